@@ -1,0 +1,110 @@
+"""The file-to-file Python API: what ``obscurance run`` does, callable from Python.
+
+Example
+-------
+>>> from obscurance import MethodOptions, WriteOptions, obscurance_file
+>>> summary = obscurance_file("dem.tif", "obscurance.tif",
+...                           MethodOptions(piece_size="500m", decay="0.05/m"),
+...                           WriteOptions(dtype="float32", jobs=2))   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from .io import OutputSpec, check_output_path, creation_options, describe_dem
+from .params import MethodOptions, Resolution, resolve
+from .pipeline import DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, run
+
+DTYPES = {"byte": "uint8", "uint8": "uint8", "float32": "float32"}
+
+
+def default_jobs() -> int:
+    """All the cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+@dataclass(frozen=True)
+class WriteOptions:
+    """How to process and write (none of it changes the values computed).
+
+    Attributes
+    ----------
+    dtype : str
+        ``byte`` (1..255, 0 = nodata, like gdaldem hillshade) or ``float32`` (W in [0, 1],
+        nodata -9999).
+    creation_options : dict
+        GDAL creation options over our defaults.
+    overwrite : bool
+        Replace an existing output.
+    block_size : int, optional
+        Processing window edge in pixels; default from ``memory_limit``.
+    jobs : int, optional
+        Worker processes; default all cores.
+    memory_limit : int
+        Bytes for the working arrays of all windows in flight.
+    band : int
+        Input band (1-based).
+    nodata : float, optional
+        Overrides the input's nodata value.
+    """
+
+    dtype: str = "byte"
+    creation_options: dict[str, str] = field(default_factory=dict)
+    overwrite: bool = False
+    block_size: int | None = None
+    jobs: int | None = None
+    memory_limit: int = DEFAULT_MEMORY_LIMIT
+    band: int = 1
+    nodata: float | None = None
+
+
+def plan_file(input_path: str, output_path: str, method: MethodOptions,
+              write: WriteOptions) -> tuple[RunPlan, Resolution]:
+    """Check the input, output and parameters and return the plan of a run (nothing written).
+
+    Raises
+    ------
+    ObscuranceError
+        For any bad input, parameter or output.
+    """
+    check_output_path(output_path, write.overwrite)
+    info = describe_dem(input_path, band=write.band, nodata=write.nodata)
+    resolution = resolve(method, info)
+    dtype = DTYPES[write.dtype]
+    spec = OutputSpec(
+        path=output_path, dtype=dtype,
+        creation_options=creation_options(write.creation_options, dtype),
+        overwrite=write.overwrite, description="obscurance",
+        tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path)},
+    )
+    jobs = write.jobs or default_jobs()
+    plan = RunPlan(dem=info, method=resolution.method, output=spec,
+                   block_size=write.block_size, jobs=jobs, memory_limit=write.memory_limit)
+    return plan, resolution
+
+
+def obscurance_file(input_path: str, output_path: str, method: MethodOptions | None = None,
+                    write: WriteOptions | None = None,
+                    progress: ProgressCallback | None = None) -> RunSummary:
+    """Compute obscurance of a DEM file and write it as a GeoTIFF with the input's grid.
+
+    Parameters
+    ----------
+    input_path, output_path : str
+    method : MethodOptions, optional
+        Method and its parameters as text with units; defaults when omitted.
+    write : WriteOptions, optional
+    progress : callable, optional
+        ``progress(done, total)`` after each window.
+
+    Returns
+    -------
+    RunSummary
+    """
+    plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write or WriteOptions())
+    return run(plan, progress)

@@ -1,0 +1,188 @@
+"""The command line: ``obscurance run`` (also ``rio obscurance``). Parse, validate, call.
+
+Errors a user can cause are :class:`~obscurance.errors.ObscuranceError`; they are shown as
+one line (``Error: ...``) with exit status 1; usage errors exit with 2, as click does.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+
+import click
+
+from . import __version__
+from .api import WriteOptions, default_jobs, plan_file
+from .errors import ObscuranceError
+from .params import MethodOptions
+from .pipeline import run
+
+_SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]?i?b?)?\s*$", re.I)
+_SIZE_FACTORS = {"": 2 ** 20, "k": 2 ** 10, "m": 2 ** 20, "g": 2 ** 30, "t": 2 ** 40}
+
+
+class MemoryParam(click.ParamType):
+    """A memory size: ``512MB``, ``2G``; a bare number is MiB."""
+
+    name = "SIZE"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001 - click's signature
+        if isinstance(value, int):
+            return value
+        match = _SIZE_RE.match(str(value))
+        if not match:
+            self.fail(f"{value!r} is not a memory size (try 512MB or 2GB)", param, ctx)
+        unit = (match.group(2) or "").lower()[:1]
+        return int(float(match.group(1)) * _SIZE_FACTORS[unit])
+
+
+class CreationOption(click.ParamType):
+    """A GDAL creation option ``NAME=VALUE``."""
+
+    name = "NAME=VALUE"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        if isinstance(value, tuple):
+            return value
+        name, sep, val = str(value).partition("=")
+        if not sep or not name.strip():
+            self.fail(f"{value!r} is not NAME=VALUE", param, ctx)
+        return name.strip().upper(), val.strip()
+
+
+class NodataParam(click.ParamType):
+    """A nodata value: a number, ``nan`` or ``-3.4e38``."""
+
+    name = "VALUE"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+
+
+def method_options(function):
+    """The method's options (shared by the commands that compute W)."""
+    options = [
+        click.option("--method", type=click.Choice(["spline"]), default="spline",
+                     show_default=True, help="spline: the paper's O(N) heuristic."),
+        click.option("--piece-size", metavar="LENGTH",
+                     help="Edge of the square pieces: 32px, 500m, 1600ft, 0.01deg; a bare "
+                          "number is pixels. [default: 32 px of ground]"),
+        click.option("--offset", metavar="LENGTH",
+                     help="The paper's C, e.g. -2m; a bare number is in the DEM's vertical "
+                          "unit. [default: 0]"),
+        click.option("--decay", metavar="RATE",
+                     help="The paper's k, e.g. 0.05/m or 0.015/ft; a bare number is per DEM "
+                          "vertical unit. [default: 40 / piece size]"),
+        click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
+                     help="Vertical unit of the DEM, overriding the file's. [default: the "
+                          "band's unit or the CRS's vertical axis, else m]"),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
+def io_options(function):
+    """Options about reading, processing and writing."""
+    options = [
+        click.option("--band", type=click.IntRange(min=1), default=1, show_default=True,
+                     help="Input band."),
+        click.option("--nodata", type=NodataParam(), help="Override the input's nodata value."),
+        click.option("--dtype", type=click.Choice(["byte", "float32"]), default="byte",
+                     show_default=True,
+                     help="byte: 1..255 for W 0..1, 0 = nodata (like gdaldem hillshade); "
+                          "float32: W in [0, 1], nodata -9999."),
+        click.option("--block-size", type=click.IntRange(min=16), metavar="N",
+                     help="Processing window edge in pixels. [default: from --memory-limit]"),
+        click.option("--memory-limit", type=MemoryParam(), default="512MB", show_default=True,
+                     help="Working memory for the windows in flight."),
+        click.option("--jobs", "-j", type=click.IntRange(min=1),
+                     help="Worker processes. [default: all cores]"),
+        click.option("--co", "creation_options", type=CreationOption(), multiple=True,
+                     help="GDAL creation option over our defaults (TILED=YES, 512x512 blocks, "
+                          "COMPRESS=DEFLATE, PREDICTOR, BIGTIFF=IF_SAFER). Repeatable."),
+        click.option("--overwrite", is_flag=True, help="Replace an existing OUTPUT."),
+        click.option("--quiet", "-q", is_flag=True, help="No report and no progress bar."),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
+def _echo(message: str) -> None:
+    click.echo(message, err=True)
+
+
+def _progress_bar(quiet: bool, label: str):
+    """A click progress bar on stderr, and the callback that advances it."""
+    if quiet:
+        return None, None
+    state = {"bar": None, "done": 0}
+
+    def advance(done: int, total: int) -> None:
+        if state["bar"] is None:
+            state["bar"] = click.progressbar(length=total, label=label, file=sys.stderr,
+                                             show_eta=True, show_percent=True)
+            state["bar"].__enter__()
+        state["bar"].update(done - state["done"])
+        state["done"] = done
+        if done == total:
+            state["bar"].__exit__(None, None, None)
+
+    return advance, state
+
+
+@click.command(name="run")
+@click.argument("input_path", metavar="INPUT", type=str)
+@click.argument("output_path", metavar="OUTPUT", type=click.Path(dir_okay=False))
+@method_options
+@io_options
+def run_command(input_path: str, output_path: str, method: str, piece_size: str | None,
+                offset: str | None, decay: str | None, z_unit: str | None, band: int,
+                nodata: float | None, dtype: str, block_size: int | None, memory_limit: int,
+                jobs: int | None, creation_options: tuple, overwrite: bool, quiet: bool) -> None:
+    """Compute the obscurance of the DEM INPUT and write it to the GeoTIFF OUTPUT.
+
+    OUTPUT has INPUT's grid, CRS and geotransform; it appears only when complete.
+    """
+    method_opts = MethodOptions(method=method, piece_size=piece_size, offset=offset,
+                                decay=decay, z_unit=z_unit)
+    write = WriteOptions(dtype=dtype, creation_options=dict(creation_options),
+                         overwrite=overwrite, block_size=block_size,
+                         jobs=jobs or default_jobs(), memory_limit=memory_limit, band=band,
+                         nodata=nodata)
+    try:
+        plan, resolution = plan_file(input_path, output_path, method_opts, write)
+        if not quiet:
+            _echo(f"obscurance {__version__}: {input_path} -> {output_path}")
+            _echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
+            for line in resolution.report:
+                _echo(f"  {line}")
+            _echo(f"  windows of {plan.resolved_block_size()} px, {plan.jobs} job(s), "
+                  f"output {dtype}")
+        progress, _ = _progress_bar(quiet, "obscurance")
+        summary = run(plan, progress)
+    except ObscuranceError as exc:
+        raise click.ClickException(str(exc)) from None
+    if not quiet:
+        stats = summary.statistics
+        extra = (f"; values {stats['STATISTICS_MINIMUM']}..{stats['STATISTICS_MAXIMUM']}, "
+                 f"mean {float(stats['STATISTICS_MEAN']):.4g}") if stats else "; all nodata"
+        _echo(f"  wrote {summary.output} in {summary.seconds:.2f} s{extra}")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="obscurance")
+def main() -> None:
+    """Obscurance relief shading for DEMs (A. V. Smal, "Illumination model for landscapes")."""
+
+
+main.add_command(run_command)
+
+#: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin.
+rio_obscurance = click.Command(
+    name="obscurance", callback=run_command.callback, params=run_command.params,
+    help=run_command.help, short_help="Obscurance relief shading of a DEM.")

@@ -1,0 +1,391 @@
+"""Raster input and output: the only module that opens files.
+
+* :func:`describe_dem` reads what the rest of the package needs to know about an input.
+* :class:`DemReader` reads windows (with halos reaching beyond the raster) as float32 plus a
+  validity mask.
+* :class:`AtomicGeoTIFF` writes an output beside its final name and renames it into place only
+  when complete, so that an interrupted run never leaves a partial or clobbered OUTPUT.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import rasterio
+from rasterio.enums import ColorInterp, MaskFlags
+from rasterio.errors import RasterioError, RasterioIOError
+from rasterio.windows import Window
+
+from .errors import InputError, OutputError
+
+#: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
+GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 64, "GDAL_NUM_THREADS": "ALL_CPUS",
+                            "GDAL_PAM_ENABLED": "NO"}
+
+#: Our GeoTIFF creation options, under the user's ``--co``.
+DEFAULT_CREATION_OPTIONS: dict[str, str] = {
+    "TILED": "YES", "BLOCKXSIZE": "512", "BLOCKYSIZE": "512",
+    "COMPRESS": "DEFLATE", "BIGTIFF": "IF_SAFER",
+}
+
+#: Output encodings: GDAL dtype and nodata value.
+OUTPUT_NODATA = {"uint8": 0, "float32": -9999.0}
+
+
+@dataclass(frozen=True)
+class DemInfo:
+    """What we know about one band of an input DEM.
+
+    Attributes
+    ----------
+    path : str
+    band : int
+    width, height : int
+    dtype : str
+    crs_wkt : str
+    transform : affine.Affine
+    nodata : float or None
+        The effective nodata value (the ``--nodata`` override or the band's).
+    uses_mask_band : bool
+        True when validity comes from a mask band / alpha rather than a value.
+    z_unit_from_file : str or None
+        The band's unit string as stored (``ft``, ``metre``, ...), or None.
+    area_or_point : str or None
+    """
+
+    path: str
+    band: int
+    width: int
+    height: int
+    dtype: str
+    crs_wkt: str
+    transform: Any
+    nodata: float | None
+    uses_mask_band: bool
+    z_unit_from_file: str | None
+    area_or_point: str | None
+    tags: dict[str, str] = field(default_factory=dict)
+
+
+def _is_local(path: str) -> bool:
+    return not (path.startswith("/vsi") or "://" in path)
+
+
+def _open(path: str):
+    if _is_local(path) and not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    if _is_local(path) and os.path.isdir(path):
+        raise InputError(f"{path}: is a folder, not a raster")
+    try:
+        return rasterio.open(path)
+    except RasterioIOError as exc:
+        message = str(exc).splitlines()[0] if str(exc) else "unreadable"
+        if _is_local(path) and not os.access(path, os.R_OK):
+            raise InputError(f"{path}: permission denied") from None
+        raise InputError(f"{path}: not a raster GDAL can read ({message})") from None
+    except RasterioError as exc:  # pragma: no cover - other GDAL failures
+        raise InputError(f"{path}: {exc}") from None
+
+
+def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemInfo:
+    """Open ``path`` and describe one band, checking it can be processed.
+
+    Parameters
+    ----------
+    path : str
+        Any GDAL-readable raster (GeoTIFF, .hgt, VRT, /vsi paths).
+    band : int
+        1-based band index.
+    nodata : float, optional
+        Overrides the band's nodata value.
+
+    Returns
+    -------
+    DemInfo
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, no CRS, rotated or sheared geotransform, band out of range.
+    """
+    with rasterio.Env(**GDAL_ENV), _open(path) as src:
+        if not 1 <= band <= src.count:
+            raise InputError(f"{path}: band {band} out of range (the file has {src.count})")
+        if src.crs is None:
+            raise InputError(f"{path}: has no CRS (assign one, e.g. gdal_edit.py -a_srs EPSG:...)")
+        t = src.transform
+        if t.b != 0 or t.d != 0:
+            raise InputError(f"{path}: rotated or sheared geotransforms are not supported "
+                             "(warp it north-up first, e.g. gdalwarp)")
+        if t.a == 0 or t.e == 0 or t.is_identity:
+            raise InputError(f"{path}: has no geotransform")
+        if np.dtype(src.dtypes[band - 1]).kind == "c":
+            raise InputError(f"{path}: complex-valued bands are not elevations")
+        flags = src.mask_flag_enums[band - 1]
+        own_nodata = src.nodatavals[band - 1]
+        effective = nodata if nodata is not None else own_nodata
+        uses_mask = (nodata is None and own_nodata is None
+                     and MaskFlags.all_valid not in flags
+                     and (MaskFlags.per_dataset in flags or MaskFlags.alpha in flags))
+        unit = src.units[band - 1] if src.units else None
+        return DemInfo(
+            path=path, band=band, width=src.width, height=src.height,
+            dtype=src.dtypes[band - 1], crs_wkt=src.crs.to_wkt(), transform=t,
+            nodata=None if effective is None else float(effective), uses_mask_band=uses_mask,
+            z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
+            tags=dict(src.tags()),
+        )
+
+
+class DemReader:
+    """Reads windows of one DEM band as float32 with a validity mask.
+
+    Opened once per worker process; windows may extend beyond the raster (halos), where the
+    result is NaN / invalid.
+    """
+
+    def __init__(self, info: DemInfo):
+        self.info = info
+        self._env = rasterio.Env(**GDAL_ENV)
+        self._env.__enter__()
+        self._src = _open(info.path)
+
+    def close(self) -> None:
+        """Close the dataset."""
+        self._src.close()
+        self._env.__exit__(None, None, None)
+
+    def __enter__(self) -> DemReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` (may reach outside the raster).
+
+        Returns
+        -------
+        dem : ndarray of float32, shape (window.height, window.width)
+            NaN where there is no data.
+        valid : ndarray of bool
+        """
+        info = self.info
+        rows, cols = int(window.height), int(window.width)
+        dem = np.full((rows, cols), np.nan, dtype=np.float32)
+        valid = np.zeros((rows, cols), dtype=bool)
+        full = Window(0, 0, info.width, info.height)
+        try:
+            inner = window.intersection(full)
+        except rasterio.errors.WindowError:
+            return dem, valid
+        if inner.width <= 0 or inner.height <= 0:
+            return dem, valid
+        data = self._src.read(info.band, window=inner)
+        ok = np.ones(data.shape, dtype=bool)
+        if info.uses_mask_band:
+            ok &= self._src.read_masks(info.band, window=inner) > 0
+        elif info.nodata is not None:
+            nodata = info.nodata
+            if np.isnan(nodata):
+                pass  # NaN is excluded below
+            elif data.dtype.kind in "iu":
+                limits = np.iinfo(data.dtype)
+                if limits.min <= nodata <= limits.max and float(nodata).is_integer():
+                    ok &= data != int(nodata)
+            else:
+                ok &= data != np.asarray(nodata).astype(data.dtype)
+        values = data.astype(np.float32, copy=False)
+        ok &= np.isfinite(values)
+        r0 = int(inner.row_off - window.row_off)
+        c0 = int(inner.col_off - window.col_off)
+        target = (slice(r0, r0 + data.shape[0]), slice(c0, c0 + data.shape[1]))
+        dem[target] = np.where(ok, values, np.float32(np.nan))
+        valid[target] = ok
+        return dem, valid
+
+
+def creation_options(user: dict[str, str], dtype: str) -> dict[str, str]:
+    """Our defaults (tiled 512×512, DEFLATE, a predictor for the dtype) under the user's."""
+    options = dict(DEFAULT_CREATION_OPTIONS)
+    options["PREDICTOR"] = "3" if dtype == "float32" else "2"
+    options.update({k.upper(): str(v) for k, v in user.items()})
+    return options
+
+
+def output_block_shape(options: dict[str, str]) -> tuple[int, int]:
+    """Block (rows, cols) the output will have with these creation options."""
+    if options.get("TILED", "NO").upper() in ("YES", "TRUE", "1"):
+        return int(options.get("BLOCKYSIZE", 256)), int(options.get("BLOCKXSIZE", 256))
+    return int(options.get("BLOCKYSIZE", 1)), 0
+
+
+def check_output_path(path: str, overwrite: bool) -> None:
+    """Refuse an existing output without ``overwrite`` and a missing output folder."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise OutputError(f"{path}: output folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise OutputError(f"{path}: is a folder")
+    if os.path.exists(path) and not overwrite:
+        raise OutputError(f"{path}: exists (use --overwrite to replace it)")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{path}: output folder {folder} is not writable")
+
+
+@dataclass
+class BandStatistics:
+    """Running statistics of the values written (nodata excluded)."""
+
+    count: int = 0
+    total: float = 0.0
+    total_sq: float = 0.0
+    minimum: float = float("inf")
+    maximum: float = float("-inf")
+    cells: int = 0
+
+    def add(self, values: np.ndarray, nodata: float) -> None:
+        """Accumulate one window of encoded output values."""
+        self.cells += values.size
+        data = values[values != nodata]
+        if data.size == 0:
+            return
+        d = data.astype(np.float64)
+        self.count += d.size
+        self.total += float(d.sum())
+        self.total_sq += float(np.square(d).sum())
+        self.minimum = min(self.minimum, float(d.min()))
+        self.maximum = max(self.maximum, float(d.max()))
+
+    def tags(self) -> dict[str, str]:
+        """GDAL's STATISTICS_* band metadata (what QGIS reads to stretch a band)."""
+        if self.count == 0:
+            return {}
+        mean = self.total / self.count
+        var = max(self.total_sq / self.count - mean * mean, 0.0)
+        return {
+            "STATISTICS_MINIMUM": f"{self.minimum:.10g}",
+            "STATISTICS_MAXIMUM": f"{self.maximum:.10g}",
+            "STATISTICS_MEAN": f"{mean:.10g}",
+            "STATISTICS_STDDEV": f"{var ** 0.5:.10g}",
+            "STATISTICS_VALID_PERCENT": f"{100.0 * self.count / max(self.cells, 1):.6g}",
+        }
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """How an output raster is written.
+
+    Attributes
+    ----------
+    path : str
+    dtype : str
+        ``uint8`` or ``float32``.
+    creation_options : dict
+        Final GDAL creation options.
+    overwrite : bool
+    description : str
+        Band description.
+    tags : dict
+        Dataset metadata (method, parameters, version).
+    """
+
+    path: str
+    dtype: str
+    creation_options: dict[str, str]
+    overwrite: bool
+    description: str
+    tags: dict[str, str]
+
+    @property
+    def nodata(self) -> float:
+        """The output's nodata value."""
+        return OUTPUT_NODATA[self.dtype]
+
+
+class AtomicGeoTIFF:
+    """A GeoTIFF written to a hidden temporary file beside its path and renamed when complete.
+
+    Use as a context manager; leaving it with an exception (Ctrl-C included) deletes the
+    temporary file and leaves any existing output untouched.
+    """
+
+    def __init__(self, spec: OutputSpec, like: DemInfo):
+        check_output_path(spec.path, spec.overwrite)
+        self.spec = spec
+        folder, name = os.path.split(os.path.abspath(spec.path))
+        self.temp_path = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:8]}.partial")
+        self.statistics = BandStatistics()
+        profile = {
+            "driver": "GTiff", "count": 1, "dtype": spec.dtype,
+            "width": like.width, "height": like.height,
+            "crs": rasterio.crs.CRS.from_wkt(like.crs_wkt), "transform": like.transform,
+            "nodata": spec.nodata, **spec.creation_options,
+        }
+        self._env = rasterio.Env(**GDAL_ENV)
+        self._env.__enter__()
+        try:
+            self._dst = rasterio.open(self.temp_path, "w", **profile)
+        except RasterioError as exc:
+            self._env.__exit__(None, None, None)
+            raise OutputError(f"{spec.path}: cannot create ({exc})") from None
+        self._like = like
+
+    def write(self, window: Window, values: np.ndarray) -> None:
+        """Write one window of encoded values."""
+        self._dst.write(values, 1, window=window)
+        self.statistics.add(values, self.spec.nodata)
+
+    def _finish_metadata(self) -> None:
+        dst = self._dst
+        dst.set_band_description(1, self.spec.description)
+        dst.colorinterp = [ColorInterp.gray]
+        tags = dict(self.spec.tags)
+        if self._like.area_or_point:
+            tags["AREA_OR_POINT"] = self._like.area_or_point
+        dst.update_tags(**tags)
+        dst.update_tags(1, **self.statistics.tags())
+
+    def __enter__(self) -> AtomicGeoTIFF:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                self._finish_metadata()
+            self._dst.close()
+        finally:
+            self._env.__exit__(None, None, None)
+            if exc_type is not None:
+                self._discard()
+        if exc_type is None:
+            self._commit()
+
+    def _discard(self) -> None:
+        try:
+            os.unlink(self.temp_path)
+        except FileNotFoundError:
+            pass
+
+    def _commit(self) -> None:
+        path = self.spec.path
+        if self.spec.overwrite:
+            os.replace(self.temp_path, path)
+            return
+        try:  # link() refuses to replace: a file that appeared meanwhile is never clobbered
+            os.link(self.temp_path, path)
+        except FileExistsError:
+            self._discard()
+            raise OutputError(f"{path}: appeared while running; result discarded "
+                              "(use --overwrite to replace it)") from None
+        except OSError:  # file systems without hard links
+            if os.path.exists(path):
+                self._discard()
+                raise OutputError(f"{path}: exists (use --overwrite to replace it)") from None
+            os.replace(self.temp_path, path)
+            return
+        self._discard()

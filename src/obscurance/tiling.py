@@ -1,0 +1,89 @@
+"""Window arithmetic on :mod:`rasterio.windows`: output windows, halos, lattice anchoring.
+
+Pure functions: nothing here opens a file.
+
+The *global lattice index* of a pixel is its column (row) counted from the CRS origin in
+whole pixels: ``floor(x0 / dx) + col``. Separate rasters on one grid share it, which is what
+lets pieces of the spline method line up across windows, files and tiles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+from rasterio.windows import Window
+
+#: Tolerance when a grid origin is meant to be a whole number of pixels from the CRS origin.
+_ORIGIN_EPS = 1e-6
+
+
+def global_origin(transform) -> tuple[int, int]:
+    """Global (row, column) lattice index of pixel (0, 0) of a north-up raster."""
+    col = math.floor(transform.c / transform.a + _ORIGIN_EPS)
+    row = math.floor(transform.f / transform.e + _ORIGIN_EPS)
+    return row, col
+
+
+def output_windows(width: int, height: int, block: int) -> Iterator[Window]:
+    """Row-major windows of at most ``block`` × ``block`` pixels covering the raster."""
+    for row in range(0, height, block):
+        for col in range(0, width, block):
+            yield Window(col, row, min(block, width - col), min(block, height - row))
+
+
+def read_window(window: Window, halo: tuple[int, int], lattice: tuple[int, int],
+                origin: tuple[int, int]) -> Window:
+    """The window to read for ``window``: grown by ``halo`` and snapped out to the lattice.
+
+    Parameters
+    ----------
+    window : Window
+        Output window in raster pixel coordinates.
+    halo : (int, int)
+        Context (x, y) in pixels the method needs on each side.
+    lattice : (int, int)
+        Period (x, y) the read window must be aligned to in global lattice indices.
+    origin : (int, int)
+        Global (row, column) of the raster's pixel (0, 0), see :func:`global_origin`.
+
+    Returns
+    -------
+    Window
+        May extend beyond the raster (negative offsets, past the far edge).
+    """
+    hx, hy = halo
+    lx, ly = lattice
+    col0 = int(window.col_off) - hx
+    row0 = int(window.row_off) - hy
+    col1 = int(window.col_off + window.width) + hx
+    row1 = int(window.row_off + window.height) + hy
+    col0 = _snap_down(col0 + origin[1], lx) - origin[1]
+    row0 = _snap_down(row0 + origin[0], ly) - origin[0]
+    col1 = -_snap_down(-(col1 + origin[1]), lx) - origin[1]
+    row1 = -_snap_down(-(row1 + origin[0]), ly) - origin[0]
+    return Window(col0, row0, col1 - col0, row1 - row0)
+
+
+def _snap_down(value: int, period: int) -> int:
+    return (value // period) * period
+
+
+def crop_slices(window: Window, within: Window) -> tuple[slice, slice]:
+    """Array slices selecting ``window`` from an array read for ``within``."""
+    r0 = int(window.row_off - within.row_off)
+    c0 = int(window.col_off - within.col_off)
+    return slice(r0, r0 + int(window.height)), slice(c0, c0 + int(window.width))
+
+
+def block_size_for(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int],
+                   workers: int, multiple: int = 512, largest: int = 8192) -> int:
+    """The largest window edge (a multiple of ``multiple``) whose working set fits.
+
+    Each of ``workers`` concurrent windows holds ``(block + 2*halo)^2 * bytes_per_pixel``.
+    Never below ``multiple`` (or 256 when ``multiple`` is larger).
+    """
+    per_worker = memory_bytes / max(workers, 1)
+    edge = math.sqrt(per_worker / bytes_per_pixel) - 2 * max(halo)
+    block = int(edge // multiple) * multiple
+    return max(min(block, largest), multiple)

@@ -1,0 +1,246 @@
+"""Parsing lengths and rates with units, and the ground size of a raster's pixels.
+
+Lengths are written like ``32px``, ``500m``, ``1.5km``, ``1600ft``, ``1600us-ft``, ``0.01deg``;
+rates (the decay k) like ``0.05/m`` or ``0.015/ft``. A bare number keeps the unit the caller
+says is the default (pixels for horizontal sizes, the DEM's vertical unit for C and k).
+
+Ground pixel size
+-----------------
+* Projected CRS: the pixel size times the CRS's linear unit (metre, foot, US survey foot).
+* Geographic CRS: ground distances come from :class:`pyproj.Geod` on the CRS's own ellipsoid.
+  A pixel's east-west width shrinks with latitude, so the size is taken at a *reference
+  latitude*: the latitude of the raster's centre (for ``run``). Its north-south height is the
+  geodesic length of one pixel step along the meridian at that latitude.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from .errors import ParameterError
+
+#: Metres per unit, for the vertical and horizontal units we accept.
+METRES_PER_UNIT: dict[str, float] = {
+    "m": 1.0,
+    "cm": 0.01,
+    "km": 1000.0,
+    "ft": 0.3048,
+    "us-ft": 1200.0 / 3937.0,
+}
+
+_UNIT_ALIASES: dict[str, str] = {
+    "m": "m", "metre": "m", "metres": "m", "meter": "m", "meters": "m",
+    "cm": "cm", "km": "km",
+    "ft": "ft", "foot": "ft", "feet": "ft", "intl-ft": "ft", "international foot": "ft",
+    "us-ft": "us-ft", "usft": "us-ft", "ftus": "us-ft", "us_ft": "us-ft",
+    "us survey foot": "us-ft", "us-foot": "us-ft", "foot_us": "us-ft", "us foot": "us-ft",
+    "px": "px", "pixel": "px", "pixels": "px",
+    "deg": "deg", "degree": "deg", "degrees": "deg", "°": "deg",
+}
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_LENGTH_RE = re.compile(rf"^\s*({_NUMBER})\s*([A-Za-z_\- °]*?)\s*$")
+_RATE_RE = re.compile(rf"^\s*({_NUMBER})\s*(?:(?:/|per\s+)\s*([A-Za-z_\- ]+?))?\s*$")
+
+
+def normalise_unit(name: str) -> str | None:
+    """Return the canonical unit name for ``name`` (``m``, ``ft``, ``us-ft``, ``px``, ...).
+
+    Parameters
+    ----------
+    name : str
+        A unit as a user or a file's metadata spells it ("metre", "US survey foot", "ft").
+
+    Returns
+    -------
+    str or None
+        The canonical name, or None when the unit is not known.
+    """
+    return _UNIT_ALIASES.get(name.strip().lower())
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A number with a canonical unit (``None`` when the user gave a bare number)."""
+
+    value: float
+    unit: str | None
+
+    def __str__(self) -> str:
+        return f"{self.value:g}{self.unit or ''}"
+
+
+def parse_length(text: str, allowed: tuple[str, ...]) -> Quantity:
+    """Parse a length such as ``500m`` or ``32px``.
+
+    Parameters
+    ----------
+    text : str
+        The user's text.
+    allowed : tuple of str
+        Canonical units accepted here (e.g. ``("px", "m", "ft", "us-ft", "deg")``).
+
+    Returns
+    -------
+    Quantity
+        With ``unit=None`` for a bare number.
+
+    Raises
+    ------
+    ParameterError
+        When the text is not a number with one of the allowed units.
+    """
+    match = _LENGTH_RE.match(str(text))
+    if not match:
+        raise ParameterError(f"cannot read {text!r} as a length (try e.g. 500m, 32px, 1600ft)")
+    value = float(match.group(1))
+    unit_text = match.group(2)
+    if not unit_text:
+        return Quantity(value, None)
+    unit = normalise_unit(unit_text)
+    if unit is None or unit not in allowed:
+        raise ParameterError(
+            f"unknown unit {unit_text!r} in {text!r}; use one of: {', '.join(allowed)}")
+    return Quantity(value, unit)
+
+
+def parse_rate(text: str, allowed: tuple[str, ...]) -> Quantity:
+    """Parse a rate per length such as ``0.05/m`` (the unit is the denominator).
+
+    Parameters
+    ----------
+    text : str
+        The user's text.
+    allowed : tuple of str
+        Canonical length units accepted as the denominator.
+
+    Returns
+    -------
+    Quantity
+        ``value`` per ``unit``; ``unit=None`` for a bare number.
+
+    Raises
+    ------
+    ParameterError
+        When the text is not a rate with one of the allowed units.
+    """
+    match = _RATE_RE.match(str(text))
+    if not match:
+        raise ParameterError(f"cannot read {text!r} as a rate (try e.g. 0.05/m or 0.015/ft)")
+    value = float(match.group(1))
+    unit_text = match.group(2)
+    if not unit_text:
+        return Quantity(value, None)
+    unit = normalise_unit(unit_text)
+    if unit is None or unit not in allowed:
+        raise ParameterError(
+            f"unknown unit {unit_text!r} in {text!r}; use one of: {', '.join(allowed)}")
+    return Quantity(value, unit)
+
+
+def length_to_unit(q: Quantity, target: str) -> float:
+    """Convert a vertical length in metric/imperial units to ``target`` units."""
+    assert q.unit is not None
+    return q.value * METRES_PER_UNIT[q.unit] / METRES_PER_UNIT[target]
+
+
+def rate_to_unit(q: Quantity, target: str) -> float:
+    """Convert a rate per ``q.unit`` to a rate per ``target`` unit."""
+    assert q.unit is not None
+    return q.value * METRES_PER_UNIT[target] / METRES_PER_UNIT[q.unit]
+
+
+@dataclass(frozen=True)
+class GroundCell:
+    """The ground size of one pixel.
+
+    Attributes
+    ----------
+    dx_m, dy_m : float
+        East-west and north-south size in metres (at ``latitude`` for geographic CRSs).
+    dx_native, dy_native : float
+        The same in the CRS's own unit (``native_unit``): metres, feet or degrees.
+    native_unit : str
+        ``m``, ``ft``, ``us-ft``, another linear unit name, or ``deg``.
+    geographic : bool
+        Whether the CRS is geographic.
+    latitude : float or None
+        The reference latitude used for geographic CRSs.
+    """
+
+    dx_m: float
+    dy_m: float
+    dx_native: float
+    dy_native: float
+    native_unit: str
+    geographic: bool
+    latitude: float | None = None
+
+
+def ground_cell(crs_wkt: str, transform, width: int, height: int,
+                latitude: float | None = None) -> GroundCell:
+    """Ground size of a pixel of a north-up raster.
+
+    Parameters
+    ----------
+    crs_wkt : str
+        The raster's CRS as WKT.
+    transform : affine.Affine
+        Its geotransform (not rotated).
+    width, height : int
+        Raster size, used to find the centre latitude of a geographic raster.
+    latitude : float, optional
+        Reference latitude (degrees) to use instead of the raster centre's.
+
+    Returns
+    -------
+    GroundCell
+    """
+    from pyproj import CRS
+
+    crs = CRS.from_wkt(crs_wkt)
+    horizontal = crs.sub_crs_list[0] if crs.is_compound else crs
+    dx, dy = abs(transform.a), abs(transform.e)
+    if horizontal.is_geographic:
+        geod = horizontal.get_geod()
+        if geod is None:  # pragma: no cover - every geographic CRS has an ellipsoid
+            raise ParameterError("the geographic CRS has no ellipsoid")
+        if latitude is None:
+            _, latitude = transform * (width / 2.0, height / 2.0)
+        latitude = max(-89.999, min(89.999, float(latitude)))
+        lat_lo = max(-90.0, latitude - dy / 2.0)
+        lat_hi = min(90.0, latitude + dy / 2.0)
+        _, _, dy_m = geod.inv(0.0, lat_lo, 0.0, lat_hi)
+        dy_m *= dy / (lat_hi - lat_lo)
+        _, _, dx_m = geod.inv(-dx / 2.0, latitude, dx / 2.0, latitude)
+        return GroundCell(dx_m, dy_m, dx, dy, "deg", True, latitude)
+    axis = horizontal.axis_info[0]
+    factor = axis.unit_conversion_factor or 1.0
+    unit = normalise_unit(axis.unit_name or "") or axis.unit_name or "m"
+    if unit in METRES_PER_UNIT and math.isclose(METRES_PER_UNIT[unit], factor, rel_tol=1e-6):
+        factor = METRES_PER_UNIT[unit]
+    return GroundCell(dx * factor, dy * factor, dx, dy, unit, False, None)
+
+
+def vertical_unit_from_crs(crs_wkt: str) -> str | None:
+    """The vertical unit of a compound CRS's vertical axis, or None when there is none."""
+    from pyproj import CRS
+
+    crs = CRS.from_wkt(crs_wkt)
+    candidates = []
+    if crs.is_compound:
+        candidates = [c for c in crs.sub_crs_list if c.is_vertical]
+    elif crs.is_vertical:
+        candidates = [crs]
+    for vertical in candidates:
+        for axis in vertical.axis_info:
+            unit = normalise_unit(axis.unit_name or "")
+            if unit in METRES_PER_UNIT:
+                return unit
+            factor = axis.unit_conversion_factor
+            for name, metres in METRES_PER_UNIT.items():
+                if factor and math.isclose(factor, metres, rel_tol=1e-6):
+                    return name
+    return None

@@ -1,0 +1,75 @@
+"""Shared fixtures: synthetic georeferenced DEMs on tmp_path, the real DEMs of ../shared."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+from rasterio.transform import from_origin
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DEMS = Path(os.environ.get("OBSCURANCE_SHARED_DEMS", REPO.parent / "shared" / "dems"))
+
+
+def fractal_terrain(rows: int, cols: int, seed: int = 0, relief: float = 100.0) -> np.ndarray:
+    """Deterministic rough terrain (power-law spectrum), float32."""
+    rng = np.random.default_rng(seed)
+    fy = np.fft.fftfreq(rows)[:, None]
+    fx = np.fft.rfftfreq(cols)[None, :]
+    f = np.sqrt(fx * fx + fy * fy)
+    f[0, 0] = 1.0
+    spectrum = (rng.normal(size=f.shape) + 1j * rng.normal(size=f.shape)) / f ** 1.6
+    spectrum[0, 0] = 0
+    z = np.fft.irfft2(spectrum, s=(rows, cols))
+    z = (z - z.min()) / (z.max() - z.min()) * relief + 200.0
+    return z.astype(np.float32)
+
+
+def write_dem(path: Path, data: np.ndarray, *, crs: str | None = "EPSG:32633",
+              transform=None, nodata=None, units: str | None = None,
+              driver: str = "GTiff", **extra) -> Path:
+    """Write a single-band DEM with explicit georeferencing."""
+    rows, cols = data.shape
+    transform = transform if transform is not None else from_origin(500000.0, 5200000.0, 10.0, 10.0)
+    profile = dict(driver=driver, width=cols, height=rows, count=1, dtype=data.dtype.name,
+                   transform=transform, nodata=nodata, **extra)
+    if crs is not None:
+        profile["crs"] = crs
+    with rasterio.open(path, "w", **profile) as dst:
+        dst.write(data, 1)
+        if units:
+            dst.units = (units,)
+    return path
+
+
+@pytest.fixture
+def terrain() -> np.ndarray:
+    """A 203 x 317 rough terrain (sizes that divide nothing)."""
+    return fractal_terrain(203, 317, seed=1)
+
+
+@pytest.fixture
+def dem_path(tmp_path: Path, terrain: np.ndarray) -> Path:
+    """The terrain as a 10 m UTM GeoTIFF, nodata -9999, with a void and a ragged edge."""
+    data = terrain.copy()
+    data[50:60, 80:95] = -9999.0
+    data[:3, 200:] = -9999.0
+    return write_dem(tmp_path / "dem.tif", data, nodata=-9999.0, units="m")
+
+
+@pytest.fixture
+def shared_dems() -> Path:
+    """../shared/dems, or skip."""
+    if not SHARED_DEMS.is_dir():
+        pytest.skip("../shared/dems is not present")
+    return SHARED_DEMS
+
+
+def read(path: Path) -> tuple[np.ndarray, dict]:
+    """Band 1 and the profile of a raster."""
+    with rasterio.open(path) as src:
+        return src.read(1), dict(src.profile) | {"tags": src.tags(), "band_tags": src.tags(1),
+                                                  "descriptions": src.descriptions}

@@ -1,0 +1,155 @@
+"""The spline method on arrays: analytic terrains, parameters as defined, tiling, edge cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from obscurance.methods.spline import (SplineParams, fit_planes, spline_halo, spline_lattice,
+                                       spline_obscurance)
+from obscurance.tiling import crop_slices, read_window
+from rasterio.windows import Window
+
+from conftest import fractal_terrain
+
+
+def plane(rows=97, cols=131, a=0.3, b=-0.7, c=50.0):
+    y, x = np.mgrid[0:rows, 0:cols]
+    return (c + a * x + b * y).astype(np.float64)
+
+
+def test_plane_gives_one_everywhere():
+    w = spline_obscurance(plane(), SplineParams(8, 8, 0.0, 0.5))
+    np.testing.assert_allclose(w, 1.0, atol=1e-6)
+
+
+def test_plane_with_negative_offset_gives_exp_kc():
+    # L = 0 on a plane; with C < 0, L >= C so W = exp(-k (0 - C)) = exp(k C).
+    k, c = 0.3, -2.0
+    w = spline_obscurance(plane(), SplineParams(8, 8, c, k))
+    np.testing.assert_allclose(w, np.exp(k * c), rtol=1e-5)
+
+
+def test_plane_fit_is_exact_and_slopes_per_pixel():
+    z = plane(64, 64, a=0.25, b=-0.5)
+    m = np.ones(z.shape, bool)
+    value, gx, gy, usable = fit_planes(z, m, SplineParams(8, 8, 0, 1))
+    assert usable.all()
+    np.testing.assert_allclose(gx, 0.25)
+    np.testing.assert_allclose(gy, -0.5)
+    # centre of piece (0, 0) is at pixel coordinate (4, 4) = pixel centre 3.5 + 0.5
+    np.testing.assert_allclose(value[0, 0], 50 + 0.25 * 3.5 + -0.5 * 3.5)
+
+
+def test_pit_darker_than_ridge():
+    y, x = np.mgrid[0:96, 0:96].astype(float)
+    bump = 5.0 * np.exp(-((x - 48) ** 2 + (y - 48) ** 2) / 30.0)
+    params = SplineParams(16, 16, 0.0, 1.0)
+    w_pit = spline_obscurance(100 - bump, params)
+    w_ridge = spline_obscurance(100 + bump, params)
+    assert w_pit[48, 48] < 0.5
+    assert w_ridge[48, 48] == pytest.approx(1.0)
+
+
+def test_decay_and_offset_behave_as_defined():
+    dem = fractal_terrain(120, 150, seed=3)
+    base = SplineParams(16, 16, 0.0, 0.2)
+    w = spline_obscurance(dem, base)
+    depth = -np.log(w) / 0.2  # max(L - 0, 0)
+    # Doubling k squares W (W = exp(-k L+)).
+    w2 = spline_obscurance(dem, SplineParams(16, 16, 0.0, 0.4))
+    np.testing.assert_allclose(w2, w ** 2, rtol=1e-5, atol=1e-7)
+    # A positive C spares depths below C entirely and shifts the rest.
+    wc = spline_obscurance(dem, SplineParams(16, 16, 1.5, 0.2))
+    expected = np.exp(-0.2 * np.maximum(depth - 1.5, 0))
+    np.testing.assert_allclose(wc, expected, rtol=1e-4, atol=1e-5)
+    # k = 0 gives W = 1.
+    assert np.all(spline_obscurance(dem, SplineParams(16, 16, 0.0, 0.0)) == 1.0)
+
+
+def test_surface_is_smooth_across_pieces():
+    # On a smooth quadratic bowl, W must vary smoothly: no jumps at piece boundaries.
+    y, x = np.mgrid[0:128, 0:128].astype(float)
+    z = 0.01 * (x - 60) ** 2 + 0.02 * (y - 70) ** 2
+    params = SplineParams(16, 16, -1.0, 0.5)
+    w = spline_obscurance(z, params).astype(float)
+    jumps = np.abs(np.diff(w[20:100, 20:100], axis=1))
+    assert jumps.max() < 0.01
+
+
+def test_input_not_modified(terrain):
+    before = terrain.copy()
+    valid = np.ones(terrain.shape, bool)
+    valid[5:9, 5:9] = False
+    valid_before = valid.copy()
+    spline_obscurance(terrain, SplineParams(8, 8, -1, 0.1), valid=valid)
+    assert np.array_equal(terrain, before)
+    assert np.array_equal(valid, valid_before)
+
+
+@pytest.mark.parametrize("piece", [(8, 8), (7, 11), (2, 3), (32, 32)])
+@pytest.mark.parametrize("origin", [(0, 0), (5, 13), (-7, 3)])
+def test_windows_equal_whole_array(terrain, piece, origin):
+    dem = terrain.copy()
+    dem[40:52, 60:90] = np.nan  # a void
+    params = SplineParams(piece[0], piece[1], -0.5, 0.3)
+    whole = spline_obscurance(dem, params, lattice_origin=origin)
+    rows, cols = dem.shape
+    for window in (Window(0, 0, 37, 29), Window(100, 61, 53, 71), Window(290, 180, 27, 23),
+                   Window(5, 190, 300, 13)):
+        src = read_window(window, spline_halo(params), spline_lattice(params), origin)
+        sub = np.full((int(src.height), int(src.width)), np.nan, np.float32)
+        r0, c0 = max(int(src.row_off), 0), max(int(src.col_off), 0)
+        r1 = min(int(src.row_off + src.height), rows)
+        c1 = min(int(src.col_off + src.width), cols)
+        sub[r0 - int(src.row_off):r1 - int(src.row_off),
+            c0 - int(src.col_off):c1 - int(src.col_off)] = dem[r0:r1, c0:c1]
+        lat = (origin[0] + int(src.row_off), origin[1] + int(src.col_off))
+        part = spline_obscurance(sub, params, lattice_origin=lat)[crop_slices(window, src)]
+        expected = whole[crop_slices(window, Window(0, 0, cols, rows))]
+        assert np.array_equal(part, expected, equal_nan=True)
+
+
+def test_nodata_is_nan_and_only_there(terrain):
+    valid = np.ones(terrain.shape, bool)
+    valid[10:30, 10:40] = False
+    w = spline_obscurance(terrain, SplineParams(16, 16, 0, 0.2), valid=valid)
+    assert np.array_equal(np.isnan(w), ~valid)
+
+
+def test_all_nodata():
+    w = spline_obscurance(np.full((20, 30), np.nan), SplineParams(4, 4, 0, 1))
+    assert np.isnan(w).all()
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (1, 50), (50, 1), (2, 2)])
+def test_tiny_rasters(shape):
+    dem = np.arange(np.prod(shape), dtype=np.float32).reshape(shape)
+    w = spline_obscurance(dem, SplineParams(2, 2, 0, 1))
+    assert w.shape == shape
+    assert np.isfinite(w).all() and (w >= 0).all() and (w <= 1).all()
+
+
+def test_isolated_specks_get_defined_values():
+    dem = np.full((64, 64), np.nan, np.float32)
+    dem[10, 10] = 5.0
+    dem[40:60, 40:60] = fractal_terrain(20, 20)
+    w = spline_obscurance(dem, SplineParams(8, 8, -1.0, 0.5))
+    assert w[10, 10] == pytest.approx(np.exp(-0.5), rel=1e-6)  # L = 0 with C = -1
+    assert np.isfinite(w[40:60, 40:60]).all()
+
+
+def test_float_dtypes_agree(terrain):
+    params = SplineParams(16, 16, -0.2, 0.3)
+    w32 = spline_obscurance(terrain, params)
+    w64 = spline_obscurance(terrain.astype(np.float64), params)
+    np.testing.assert_array_equal(w32, w64)
+
+
+def test_bad_params():
+    with pytest.raises(ValueError):
+        SplineParams(1, 4, 0, 1)
+    with pytest.raises(ValueError):
+        SplineParams(4, 4, 0, -1)
+    with pytest.raises(ValueError):
+        spline_obscurance(np.zeros(5), SplineParams(2, 2, 0, 1))
