@@ -208,7 +208,7 @@ def ground_cell(crs_wkt: str, transform, width: int, height: int,
         if geod is None:  # pragma: no cover - every geographic CRS has an ellipsoid
             raise ParameterError("the geographic CRS has no ellipsoid")
         if latitude is None:
-            _, latitude = transform * (width / 2.0, height / 2.0)
+            latitude = transform.f + transform.e * height / 2.0
         latitude = max(-89.999, min(89.999, float(latitude)))
         lat_lo = max(-90.0, latitude - dy / 2.0)
         lat_hi = min(90.0, latitude + dy / 2.0)

@@ -217,6 +217,9 @@ def _horizon_kernel(z, dx_m, dy, radius, sin_a, cos_a, decay, out):
         bmax = np.empty(cols)
         dsum = np.zeros(cols)
         tsum = np.zeros(cols)
+        bufc = np.empty(cols, np.int64)
+        bufb = np.empty(cols)
+        bufh = np.empty(cols)
         # gradient (ground units), one-sided at edges / nodata neighbours
         for c in range(cols):
             zc = z[r, c]
@@ -267,21 +270,40 @@ def _horizon_kernel(z, dx_m, dy, radius, sin_a, cos_a, decay, out):
                     chi = cols
                 w = wt[a, k]
                 d = dist[a, k]
+                invd = 1.0 / d
+                # branch-free scan; horizon records are compacted into a buffer
+                n = 0
                 for c in range(clo, chi):
                     za = z[ia, c + ja]
                     h = (za + w * (z[ib, c + jb] - za)) - zp[c]
-                    if h > bmax[c] * d:
-                        t = h / d
-                        if t > bmax[c]:
-                            if k == 0:
-                                d_prev = 0.0
-                                h_prev = 0.0
-                            else:
-                                d_prev = dist[a, k - 1]
-                                zq = z[r + i0[a, k - 1], c + j0[a, k - 1]]
-                                h_prev = (zq + wt[a, k - 1] * (z[r + i1[a, k - 1], c + j1[a, k - 1]] - zq)) - zp[c]
-                            dsum[c] += _band_deficit(bmax[c], t, sv[c], d_prev, h_prev, d, h, decay)
-                            bmax[c] = t
+                    t = h * invd
+                    b = bmax[c]
+                    rec = t > b
+                    bufc[n] = c
+                    bufb[n] = b
+                    bufh[n] = h
+                    n += rec
+                    bmax[c] = t if rec else b
+                if n == 0:
+                    continue
+                if k == 0:
+                    d_prev = 0.0
+                else:
+                    d_prev = dist[a, k - 1]
+                    qa = r + i0[a, k - 1]
+                    qb = r + i1[a, k - 1]
+                    qja = j0[a, k - 1]
+                    qjb = j1[a, k - 1]
+                    qw = wt[a, k - 1]
+                for i in range(n):
+                    c = bufc[i]
+                    h = bufh[i]
+                    if k == 0:
+                        h_prev = 0.0
+                    else:
+                        zq = z[qa, c + qja]
+                        h_prev = (zq + qw * (z[qb, c + qjb] - zq)) - zp[c]
+                    dsum[c] += _band_deficit(bufb[i], h * invd, sv[c], d_prev, h_prev, d, h, decay)
         for c in range(cols):
             if z[r, c] > ninf:
                 out[r, c] = 1.0 - dsum[c] / tsum[c]

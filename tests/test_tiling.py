@@ -1,0 +1,49 @@
+"""Window arithmetic."""
+
+from __future__ import annotations
+
+import numpy as np
+from rasterio.transform import from_origin
+from rasterio.windows import Window
+
+from obscurance.tiling import block_size_for, crop_slices, global_origin, output_windows, read_window
+
+
+def test_output_windows_cover_exactly_once():
+    cover = np.zeros((1001, 777), int)
+    for w in output_windows(777, 1001, 256):
+        cover[w.toslices()] += 1
+    assert (cover == 1).all()
+
+
+def test_read_window_snaps_to_lattice():
+    w = read_window(Window(100, 50, 30, 20), halo=(24, 24), lattice=(8, 8), origin=(3, 5))
+    assert (w.col_off + 5) % 8 == 0 and (w.row_off + 3) % 8 == 0
+    assert (w.col_off + w.width + 5) % 8 == 0 and (w.row_off + w.height + 3) % 8 == 0
+    assert w.col_off <= 100 - 24 and w.col_off + w.width >= 130 + 24
+    assert w.row_off <= 50 - 24 and w.row_off + w.height >= 70 + 24
+
+
+def test_read_window_without_lattice_is_plain_halo():
+    w = read_window(Window(0, 0, 10, 10), halo=(3, 4), lattice=(1, 1), origin=(0, 0))
+    assert w == Window(-3, -4, 16, 18)
+
+
+def test_global_origin_shared_by_adjacent_grids():
+    a = global_origin(from_origin(500000.0, 5200000.0, 10, 10))
+    b = global_origin(from_origin(500000.0 + 2570, 5200000.0 - 1230, 10, 10))
+    assert (b[0] - a[0], b[1] - a[1]) == (123, 257)
+    # SRTM-like half-pixel origins are stable too.
+    step = 1 / 1200
+    c = global_origin(from_origin(-72 - step / 2, 45 + step / 2, step, step))
+    d = global_origin(from_origin(-71 - step / 2, 45 + step / 2, step, step))
+    assert d[1] - c[1] == 1200 and d[0] == c[0]
+
+
+def test_crop_slices():
+    assert crop_slices(Window(10, 20, 5, 6), Window(4, 8, 100, 100)) == (slice(12, 18), slice(6, 11))
+
+
+def test_block_size_for_budget():
+    assert block_size_for(512 * 2 ** 20, 96, (96, 96), 2) % 512 == 0
+    assert block_size_for(1, 96, (96, 96), 2) == 512
