@@ -123,8 +123,8 @@ def compute_window(window: Window) -> tuple[Window, np.ndarray]:
     source = read_window(window, method.halo(), method.lattice(), origin)
     dem, valid = reader.read(source)
     lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
-    w = method.compute(dem, valid, source, lattice_origin)
-    return window, encode(w[crop_slices(window, source)], _worker_state["dtype"])  # type: ignore[arg-type]
+    w = method.compute(dem, valid, source, lattice_origin, crop_slices(window, source))
+    return window, encode(w, _worker_state["dtype"])  # type: ignore[arg-type]
 
 
 # ---------------------------------------------------------------- parent side

@@ -32,11 +32,13 @@ class Method(Protocol):
         """Period (x, y) in global pixel indices to which read windows are aligned."""
 
     def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
-                lattice_origin: tuple[int, int]) -> np.ndarray:
-        """W (float32, NaN where invalid) for ``dem`` read at ``window`` (raster pixels).
+                lattice_origin: tuple[int, int],
+                crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        """W (float32, NaN where invalid) for ``dem[crop]``, ``dem`` read at ``window``.
 
-        ``lattice_origin`` is the global (row, column) index of ``dem[0, 0]``
-        (:func:`obscurance.tiling.global_origin` plus the window offset).
+        ``window`` is in raster pixels; ``lattice_origin`` is the global (row, column) index
+        of ``dem[0, 0]`` (:func:`obscurance.tiling.global_origin` plus the window offset);
+        ``crop`` selects the part of ``dem`` whose W is wanted (default: all of it).
         """
 
     def metadata(self) -> dict[str, str]:
@@ -58,8 +60,10 @@ class SplineMethod:
         return spline_lattice(self.params)
 
     def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
-                lattice_origin: tuple[int, int]) -> np.ndarray:
-        return spline_obscurance(dem, self.params, valid=valid, lattice_origin=lattice_origin)
+                lattice_origin: tuple[int, int],
+                crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        return spline_obscurance(dem, self.params, valid=valid, lattice_origin=lattice_origin,
+                                 crop=crop)
 
     def metadata(self) -> dict[str, str]:
         p = self.params

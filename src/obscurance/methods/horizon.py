@@ -105,34 +105,73 @@ def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float) -> tuple[int,
     return hx, hy
 
 
+_NARROW = 0.05  # bands narrower than this (radians) use 2-point Gauss for the weight
+_SUB = 0.05  # wider bands are split into sub-bands of at most this many radians
+_G2 = 0.5 / math.sqrt(3.0)
+
+
 @nb.njit(cache=True, inline="always")
-def _band_deficit(t0, t1, s, d_prev, h_prev, d, h, decay):
-    """Deficit ``(1 - rho) * weight`` of the ray band ``t in (t0, t1]``."""
-    q0 = 1.0 / (1.0 + t0 * t0)
-    q1 = 1.0 / (1.0 + t1 * t1)
-    # atan(t1) - atan(t0), t1 > t0
-    u = (t1 - t0) / (1.0 + t0 * t1) if 1.0 + t0 * t1 > 0.0 else 2.0
-    if u < 0.0625:
-        u2 = u * u
-        dat = u * (1.0 - u2 * (1.0 / 3.0 - u2 * (0.2 - u2 * (1.0 / 7.0 - u2 * (1.0 / 9.0 - u2 * (1.0 / 11.0))))))
-    else:
-        dat = math.atan2(t1 - t0, 1.0 + t0 * t1)
-    dg = 0.5 * (q0 - q1) - 0.5 * s * (t1 * q1 - t0 * q0 + dat)
-    if not dg > 0.0:
-        return 0.0
-    if decay == 0.0:
-        return dg
-    tm = 0.5 * (t0 + t1)
+def _hit_decay(tm, d_prev, h_prev, d, h, decay):
+    """``exp(-decay * L)`` for the ray of elevation tangent ``tm``.
+
+    ``L`` is the 3-D distance to where the ray crosses the straight terrain
+    segment between samples ``(d_prev, h_prev)`` and ``(d, h)`` (horizontal
+    distance, height relative to P), or to the sample at ``d`` if the previous
+    sample is not terrain.
+    """
     x = d
-    if h_prev > -np.inf:  # previous sample is terrain: intersect the segment
+    if h_prev > -np.inf:
         f0 = tm * d_prev - h_prev
         if f0 < 0.0:
             f0 = 0.0
         f1 = h - tm * d
         den = f0 + f1
-        if den > 0.0 and f1 >= 0.0:
+        if f1 >= 0.0 and den > 0.0:
             x = d_prev + (d - d_prev) * (f0 / den)
-    return dg * math.exp(-decay * x * math.sqrt(1.0 + tm * tm))
+    return math.exp(-decay * x * math.sqrt(1.0 + tm * tm))
+
+
+@nb.njit(cache=True, inline="always")
+def _band_deficit(t0, t1, s, d_prev, h_prev, d, h, decay):
+    """Deficit ``(1 - rho) * weight`` of the ray band ``t in (t0, t1]``.
+
+    The weight is ``int (t - s) / (1 + t^2)^2 dt`` over the band (projected
+    solid angle per unit azimuth): 2-point Gauss-Legendre for narrow bands
+    (error ~1e-12 relative), closed form otherwise; wide bands are split into
+    sub-bands of equal angle, each with its own hit distance.
+    """
+    dt = t1 - t0
+    den = 1.0 + t0 * t1  # tan(a1 - a0) = dt / den
+    if den > 0.0 and dt < _NARROW * den:
+        tm = 0.5 * (t0 + t1)
+        ta = tm - _G2 * dt
+        tb = tm + _G2 * dt
+        pa = 1.0 + ta * ta
+        pb = 1.0 + tb * tb
+        dg = 0.5 * dt * ((ta - s) / (pa * pa) + (tb - s) / (pb * pb))
+        if not dg > 0.0:
+            return 0.0
+        if decay == 0.0:
+            return dg
+        return dg * _hit_decay(tm, d_prev, h_prev, d, h, decay)
+    a0 = math.atan(t0)
+    dal = math.atan2(dt, den)  # a1 - a0, in (0, pi)
+    nsub = int(math.ceil(dal / _SUB))
+    step = dal / nsub
+    acc = 0.0
+    tl = t0
+    ql = 1.0 / (1.0 + tl * tl)
+    for i in range(nsub):
+        tr = t1 if i == nsub - 1 else math.tan(a0 + (i + 1) * step)
+        qr = 1.0 / (1.0 + tr * tr)
+        dg = 0.5 * (ql - qr) - 0.5 * s * (tr * qr - tl * ql + step)
+        if dg > 0.0:
+            if decay != 0.0:
+                dg *= _hit_decay(0.5 * (tl + tr), d_prev, h_prev, d, h, decay)
+            acc += dg
+        tl = tr
+        ql = qr
+    return acc
 
 
 @nb.njit(cache=True)
@@ -215,11 +254,12 @@ def _horizon_kernel(z, dx_m, dy, radius, sin_a, cos_a, decay, out):
         zp = np.empty(cols)
         sv = np.empty(cols)
         bmax = np.empty(cols)
+        bold = np.empty(cols)
+        bufc = np.empty(cols, np.int64)
+        hcur = np.empty(cols)
+        hprv = np.empty(cols)
         dsum = np.zeros(cols)
         tsum = np.zeros(cols)
-        bufc = np.empty(cols, np.int64)
-        bufb = np.empty(cols)
-        bufh = np.empty(cols)
         # gradient (ground units), one-sided at edges / nodata neighbours
         for c in range(cols):
             zc = z[r, c]
@@ -252,58 +292,49 @@ def _horizon_kernel(z, dx_m, dy, radius, sin_a, cos_a, decay, out):
                 bmax[c] = s
                 if paired:
                     if a < nd // 2:
-                        tsum[c] += 1.0 + s * math.atan(s)
+                        tsum[c] += 1.0 + s * math.atan(s)  # T(s) + T(-s)
                 else:
                     tsum[c] += 0.5 - s * (0.25 * math.pi) + 0.5 * s * math.atan(s)
+            d_prev = 0.0
             for k in range(nk[a]):
                 ia = r + i0[a, k]
                 ib = r + i1[a, k]
                 if min(ia, ib) < 0 or max(ia, ib) >= rows:
-                    break  # every later sample is further out
+                    break  # the ray leaves the array; later samples are further out
                 ja = j0[a, k]
                 jb = j1[a, k]
-                clo = -min(ja, jb)
-                if clo < 0:
-                    clo = 0
-                chi = cols - max(ja, jb)
-                if chi > cols:
-                    chi = cols
+                # pixels whose ray is still inside the array (a shrinking range)
+                clo = max(0, -min(ja, jb))
+                chi = min(cols, cols - max(ja, jb))
+                if chi <= clo:
+                    break
                 w = wt[a, k]
                 d = dist[a, k]
                 invd = 1.0 / d
-                # branch-free scan; horizon records are compacted into a buffer
+                za_row = z[ia, clo + ja:chi + ja]
+                zb_row = z[ib, clo + jb:chi + jb]
+                zp_s = zp[clo:chi]
+                hc_s = hcur[clo:chi]
+                # vectorised: height on the ray (linear interpolation) relative to P
+                for i in range(chi - clo):
+                    za = za_row[i]
+                    hc_s[i] = (za + w * (zb_row[i] - za)) - zp_s[i]
+                # branch-free running max; horizon records compacted into a list
                 n = 0
                 for c in range(clo, chi):
-                    za = z[ia, c + ja]
-                    h = (za + w * (z[ib, c + jb] - za)) - zp[c]
-                    t = h * invd
+                    t = hcur[c] * invd
                     b = bmax[c]
                     rec = t > b
                     bufc[n] = c
-                    bufb[n] = b
-                    bufh[n] = h
-                    n += rec
+                    bold[n] = b
+                    n += 1 if rec else 0
                     bmax[c] = t if rec else b
-                if n == 0:
-                    continue
-                if k == 0:
-                    d_prev = 0.0
-                else:
-                    d_prev = dist[a, k - 1]
-                    qa = r + i0[a, k - 1]
-                    qb = r + i1[a, k - 1]
-                    qja = j0[a, k - 1]
-                    qjb = j1[a, k - 1]
-                    qw = wt[a, k - 1]
                 for i in range(n):
                     c = bufc[i]
-                    h = bufh[i]
-                    if k == 0:
-                        h_prev = 0.0
-                    else:
-                        zq = z[qa, c + qja]
-                        h_prev = (zq + qw * (z[qb, c + qjb] - zq)) - zp[c]
-                    dsum[c] += _band_deficit(bufb[i], h * invd, sv[c], d_prev, h_prev, d, h, decay)
+                    hp = hprv[c] if k > 0 else 0.0
+                    dsum[c] += _band_deficit(bold[i], bmax[c], sv[c], d_prev, hp, d, hcur[c], decay)
+                hcur, hprv = hprv, hcur
+                d_prev = d
         for c in range(cols):
             if z[r, c] > ninf:
                 out[r, c] = 1.0 - dsum[c] / tsum[c]

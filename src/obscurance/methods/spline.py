@@ -273,8 +273,87 @@ def obscurance_from_depth(depth: np.ndarray, offset: float, decay: float) -> np.
     return np.exp(-decay * np.maximum(depth - offset, 0.0))
 
 
+@dataclass(frozen=True)
+class Pivots:
+    """The pivot lattice of one array: planes at piece centres, missing ones filled.
+
+    Pivot ``(j, i)`` sits at array pixel coordinate ``(top + (j + 0.5) * piece_y,
+    left + (i + 0.5) * piece_x)`` (pixel-edge coordinates; pixel ``r`` spans ``[r, r+1)``).
+    """
+
+    value: np.ndarray
+    slope_x: np.ndarray
+    slope_y: np.ndarray
+    known: np.ndarray
+    top: int
+    left: int
+
+
+def spline_pivots(dem: np.ndarray, valid: np.ndarray | None, params: SplineParams,
+                  lattice_origin: tuple[int, int] = (0, 0)) -> Pivots:
+    """Steps 1–2 of the method: least-squares planes of the pieces, missing pivots filled.
+
+    Parameters
+    ----------
+    dem : ndarray, shape (rows, cols)
+        Heights; NaN counts as nodata. Not modified.
+    valid : ndarray of bool or None
+        False where the DEM has no data.
+    params : SplineParams
+    lattice_origin : (int, int)
+        Global (row, column) of ``dem[0, 0]`` on the piece lattice.
+
+    Returns
+    -------
+    Pivots
+    """
+    mask = _valid_mask(dem, valid)
+    z, m, top, left = _pad_to_lattice(dem, mask, params, lattice_origin)
+    value, slope_x, slope_y, usable = fit_planes(z, m, params)
+    value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable, params)
+    return Pivots(value, slope_x, slope_y, known, -top, -left)
+
+
+def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivots,
+                        params: SplineParams,
+                        crop: tuple[slice, slice] | None = None) -> np.ndarray:
+    """Steps 3–4: Ψ by bicubic Hermite interpolation of the pivots, then W = 1 − ρ̄(Ψ − Φ).
+
+    Parameters
+    ----------
+    dem, valid : ndarray
+        As given to :func:`spline_pivots`.
+    pivots : Pivots
+    params : SplineParams
+    crop : (slice, slice), optional
+        Evaluate only ``dem[crop]`` (steps of 1); default the whole array.
+
+    Returns
+    -------
+    ndarray of float32
+        W for ``dem[crop]``; NaN where there is no data.
+    """
+    rows, cols = dem.shape
+    crop = crop or (slice(0, rows), slice(0, cols))
+    r0, r1, _ = crop[0].indices(rows)
+    c0, c1, _ = crop[1].indices(cols)
+    phi = np.asarray(dem[r0:r1, c0:c1], dtype=np.float64)
+    mask = _valid_mask(dem[r0:r1, c0:c1], None if valid is None else valid[r0:r1, c0:c1])
+    out = np.full(phi.shape, np.nan, dtype=np.float32)
+    if not mask.any():
+        return out
+    psi, defined = hermite_surface(pivots.value, pivots.slope_x, pivots.slope_y, pivots.known,
+                                   np.arange(r0, r1) - pivots.top,
+                                   np.arange(c0, c1) - pivots.left, params)
+    depth = np.where(defined & mask, psi - np.where(mask, phi, 0.0), 0.0)
+    w = obscurance_from_depth(depth, params.offset, params.decay)
+    out[mask] = w[mask]
+    return out
+
+
 def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray | None = None,
-                      lattice_origin: tuple[int, int] = (0, 0)) -> np.ndarray:
+                      lattice_origin: tuple[int, int] = (0, 0),
+                      crop: tuple[slice, slice] | None = None) -> np.ndarray:
     """Obscurance W of a DEM array by the paper's spline heuristic.
 
     Parameters
@@ -288,29 +367,21 @@ def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray |
     lattice_origin : (int, int)
         Global (row, column) of ``dem[0, 0]`` on the piece lattice; pieces start at global
         indices that are multiples of the piece size. ``(0, 0)`` starts them at ``dem[0, 0]``.
+    crop : (slice, slice), optional
+        Return W only for ``dem[crop]`` (the pieces are still fitted on the whole array).
 
     Returns
     -------
-    ndarray of float32, shape (rows, cols)
+    ndarray of float32
         W in [0, 1]; NaN where the DEM has no data. Everything outside the array is treated
         as nodata.
     """
     dem = np.asarray(dem)
     if dem.ndim != 2:
         raise ValueError("dem must be a 2-D array")
-    mask = _valid_mask(dem, valid)
-    rows, cols = dem.shape
-    out = np.full(dem.shape, np.nan, dtype=np.float32)
-    if not mask.any():
-        return out
-    z, m, top, left = _pad_to_lattice(dem, mask, params, lattice_origin)
-    value, slope_x, slope_y, usable = fit_planes(z, m, params)
-    value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable, params)
-    psi, defined = hermite_surface(value, slope_x, slope_y, known,
-                                   np.arange(top, top + rows), np.arange(left, left + cols),
-                                   params)
-    phi = z[top:top + rows, left:left + cols]
-    depth = np.where(defined, psi - phi, 0.0)
-    w = obscurance_from_depth(depth, params.offset, params.decay)
-    out[mask] = w[mask]
-    return out
+    if not _valid_mask(dem, valid).any():
+        rows, cols = dem.shape
+        crop = crop or (slice(0, rows), slice(0, cols))
+        return np.full(dem[crop].shape, np.nan, dtype=np.float32)
+    pivots = spline_pivots(dem, valid, params, lattice_origin)
+    return evaluate_obscurance(dem, valid, pivots, params, crop)
