@@ -66,7 +66,7 @@ def stage_times(src: Path) -> dict[str, float]:
     from obscurance.io import AtomicGeoTIFF, DemReader
     from obscurance.methods import spline
     from obscurance.params import MethodOptions
-    from obscurance.pipeline import encode
+    from obscurance.encoding import encode
     from obscurance.tiling import crop_slices, global_origin, output_windows, read_window
 
     out = WORK / "stages.tif"

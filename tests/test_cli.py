@@ -131,20 +131,24 @@ def test_help_and_version():
     assert "0.1" in invoke("--version").output
 
 
+@pytest.mark.parametrize("delay", [0.0, 0.3])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupted_run_leaves_no_output(tmp_path, sig):
+def test_interrupted_run_leaves_no_output(tmp_path, sig, delay):
     src = write_dem(tmp_path / "big.tif", fractal_terrain(1500, 1500, seed=5))
     out = tmp_path / "o.tif"
     out.write_bytes(b"old result")
     cmd = [sys.executable, "-m", "obscurance", "run", str(src), str(out), "--overwrite",
            "--block-size", "32", "--jobs", "2", "-q"]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    # A shell without job control starts background children with SIGINT ignored; a user's
+    # terminal does not.
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 60
     while not any(p.name.endswith(".partial") for p in tmp_path.iterdir()):
         assert proc.poll() is None, proc.stderr.read()
         assert time.time() < deadline
         time.sleep(0.05)
-    time.sleep(0.3)
+    time.sleep(delay)  # 0: while the workers start; later: while they compute
     proc.send_signal(sig)
     stderr = proc.communicate(timeout=60)[1]
     assert proc.returncode != 0

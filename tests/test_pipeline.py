@@ -9,7 +9,7 @@ from rasterio.transform import from_origin
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
 from obscurance.methods.spline import SplineParams, spline_obscurance
-from obscurance.pipeline import encode
+from obscurance.encoding import encode
 from obscurance.tiling import global_origin
 
 from conftest import fractal_terrain, read, write_dem

@@ -89,11 +89,12 @@ def test_input_not_modified(terrain):
 
 @pytest.mark.parametrize("piece", [(8, 8), (7, 11), (2, 3), (32, 32)])
 @pytest.mark.parametrize("origin", [(0, 0), (5, 13), (-7, 3)])
-def test_windows_equal_whole_array(terrain, piece, origin):
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_windows_equal_whole_array(terrain, piece, origin, engine):
     dem = terrain.copy()
     dem[40:52, 60:90] = np.nan  # a void
     params = SplineParams(piece[0], piece[1], -0.5, 0.3)
-    whole = spline_obscurance(dem, params, lattice_origin=origin)
+    whole = spline_obscurance(dem, params, lattice_origin=origin, engine=engine)
     rows, cols = dem.shape
     for window in (Window(0, 0, 37, 29), Window(100, 61, 53, 71), Window(290, 180, 27, 23),
                    Window(5, 190, 300, 13)):
@@ -105,7 +106,8 @@ def test_windows_equal_whole_array(terrain, piece, origin):
         sub[r0 - int(src.row_off):r1 - int(src.row_off),
             c0 - int(src.col_off):c1 - int(src.col_off)] = dem[r0:r1, c0:c1]
         lat = (origin[0] + int(src.row_off), origin[1] + int(src.col_off))
-        part = spline_obscurance(sub, params, lattice_origin=lat)[crop_slices(window, src)]
+        part = spline_obscurance(sub, params, lattice_origin=lat, engine=engine)[
+            crop_slices(window, src)]
         expected = whole[crop_slices(window, Window(0, 0, cols, rows))]
         assert np.array_equal(part, expected, equal_nan=True)
 
@@ -153,3 +155,28 @@ def test_bad_params():
         SplineParams(4, 4, 0, -1)
     with pytest.raises(ValueError):
         spline_obscurance(np.zeros(5), SplineParams(2, 2, 0, 1))
+
+
+@pytest.mark.parametrize("piece", [(8, 8), (7, 11), (2, 3), (32, 32)])
+def test_numba_kernels_agree_with_numpy_reference(terrain, piece):
+    dem = terrain.copy()
+    dem[40:52, 60:90] = np.nan
+    dem[100:103, :] = np.nan
+    params = SplineParams(piece[0], piece[1], -0.5, 0.3)
+    fast = spline_obscurance(dem, params, lattice_origin=(3, 5), engine="numba")
+    slow = spline_obscurance(dem, params, lattice_origin=(3, 5), engine="numpy")
+    assert np.array_equal(np.isnan(fast), np.isnan(slow))
+    np.testing.assert_allclose(fast, slow, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_crop_equals_whole_cropped(terrain, engine):
+    params = SplineParams(9, 9, -0.3, 0.2)
+    whole = spline_obscurance(terrain, params, engine=engine)
+    crop = (slice(17, 150), slice(40, 41))
+    assert np.array_equal(spline_obscurance(terrain, params, crop=crop, engine=engine), whole[crop])
+
+
+def test_unknown_engine():
+    with pytest.raises(ValueError, match="engine"):
+        spline_obscurance(np.zeros((4, 4)), SplineParams(2, 2, 0, 1), engine="gpu")

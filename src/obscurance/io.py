@@ -20,6 +20,7 @@ from rasterio.enums import ColorInterp, MaskFlags
 from rasterio.errors import RasterioError, RasterioIOError
 from rasterio.windows import Window
 
+from .encoding import NODATA
 from .errors import InputError, OutputError
 
 #: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
@@ -32,8 +33,6 @@ DEFAULT_CREATION_OPTIONS: dict[str, str] = {
     "COMPRESS": "DEFLATE", "BIGTIFF": "IF_SAFER",
 }
 
-#: Output encodings: GDAL dtype and nodata value.
-OUTPUT_NODATA = {"uint8": 0, "float32": -9999.0}
 
 
 @dataclass(frozen=True)
@@ -304,7 +303,7 @@ class OutputSpec:
     @property
     def nodata(self) -> float:
         """The output's nodata value."""
-        return OUTPUT_NODATA[self.dtype]
+        return NODATA[self.dtype]
 
 
 class AtomicGeoTIFF:

@@ -12,13 +12,16 @@ import multiprocessing
 import signal
 import time
 from collections.abc import Callable, Iterator
+import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 import numpy as np
 from rasterio.windows import Window
 
 from . import __version__
+from .encoding import encode
 from .errors import ObscuranceError
 from .io import AtomicGeoTIFF, DemInfo, DemReader, OutputSpec, output_block_shape
 from .methods import Method
@@ -84,28 +87,37 @@ class RunSummary:
     statistics: dict[str, str] = field(default_factory=dict)
 
 
-def encode(w: np.ndarray, dtype: str) -> np.ndarray:
-    """Encode W for output: byte 1..255 (``1 + round(254 W)``, 0 nodata) or float32 (-9999)."""
-    invalid = ~np.isfinite(w)
-    w = np.clip(np.where(invalid, 0.0, w), 0.0, 1.0).astype(np.float32, copy=False)
-    if dtype == "uint8":
-        return np.where(invalid, np.uint8(0),
-                        (np.rint(w * np.float32(254.0)) + 1).astype(np.uint8))
-    return np.where(invalid, np.float32(-9999.0), w)
-
-
 # ---------------------------------------------------------------- worker side
 _worker_state: dict[str, object] = {}
 
+#: Results one task may hold before returning them (bounds worker memory).
+TASK_RESULT_BYTES = 64 * 1024 * 1024
 
-def _init_worker(dem: DemInfo, method: Method, dtype: str) -> None:
+
+def _init_worker(dem: DemInfo, method: Method, dtype: str, ready=None) -> None:  # noqa: ANN001
     """Open the input once for this process and keep the method."""
     if multiprocessing.parent_process() is not None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+        _single_threaded_kernels()
     old = _worker_state.get("reader")
     if old is not None:
         old.close()
     _worker_state.update(reader=DemReader(dem), method=method, dtype=dtype)
+    if ready is not None:
+        try:
+            ready.wait(timeout=STARTUP_TIMEOUT)
+        except threading.BrokenBarrierError:
+            pass
+
+
+def _single_threaded_kernels() -> None:
+    """Worker processes are the parallelism: numba's own threads would oversubscribe."""
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except (ImportError, ValueError):  # pragma: no cover
+        pass
 
 
 def _close_worker() -> None:
@@ -127,39 +139,82 @@ def compute_window(window: Window) -> tuple[Window, np.ndarray]:
     return window, encode(w, _worker_state["dtype"])  # type: ignore[arg-type]
 
 
+def compute_windows(windows: list[Window]) -> list[tuple[Window, np.ndarray]]:
+    """:func:`compute_window` for consecutive windows of one band, in order.
+
+    Neighbouring windows share the input blocks of their halos; done by one process in a row,
+    those blocks come from that process's GDAL block cache instead of being decompressed again.
+    """
+    return [compute_window(window) for window in windows]
+
+
 # ---------------------------------------------------------------- parent side
-def _results_in_process(plan: RunPlan, windows: list[Window]) -> Iterator[tuple[Window, np.ndarray]]:
+STARTUP_TIMEOUT = 120.0
+
+
+def group_windows(windows: list[Window], bytes_per_window: int) -> list[list[Window]]:
+    """Group row-major windows into tasks: runs along one band, bounded in result size."""
+    per_task = max(1, TASK_RESULT_BYTES // max(bytes_per_window, 1))
+    tasks: list[list[Window]] = []
+    for window in windows:
+        last = tasks[-1] if tasks else None
+        if (last and last[-1].row_off == window.row_off and len(last) < per_task):
+            last.append(window)
+        else:
+            tasks.append([window])
+    return tasks
+
+
+def _results_in_process(plan: RunPlan, tasks: list[list[Window]]
+                        ) -> Iterator[list[tuple[Window, np.ndarray]]]:
     _init_worker(plan.dem, plan.method, plan.output.dtype)
     try:
-        for window in windows:
-            yield compute_window(window)
+        for task in tasks:
+            yield compute_windows(task)
     finally:
         _close_worker()
 
 
-def _results_in_pool(plan: RunPlan, windows: list[Window]) -> Iterator[tuple[Window, np.ndarray]]:
+def _results_in_pool(plan: RunPlan, tasks: list[list[Window]]
+                     ) -> Iterator[list[tuple[Window, np.ndarray]]]:
+    from multiprocessing import forkserver
+
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["obscurance.pipeline"])
-    in_flight_max = 2 * plan.jobs
-    pool = ProcessPoolExecutor(max_workers=plan.jobs, mp_context=context,
-                               initializer=_init_worker,
-                               initargs=(plan.dem, plan.method, plan.output.dtype))
+    forkserver.ensure_running()
+    ready = context.Barrier(plan.jobs + 1)
+    pending: set = set()
+    queue = iter(tasks)
+    pool = None
     try:
-        pending: set = set()
-        queue = iter(windows)
-        for window in queue:
-            pending.add(pool.submit(compute_window, window))
-            if len(pending) >= in_flight_max:
-                break
+        # An interruption while workers are being started would leave a half-started worker
+        # to die noisily; it is held back until they are all up, then raised.
+        with _deferred_interrupts():
+            pool = ProcessPoolExecutor(max_workers=plan.jobs, mp_context=context,
+                                       initializer=_init_worker,
+                                       initargs=(plan.dem, plan.method, plan.output.dtype, ready))
+            for task in queue:
+                pending.add(pool.submit(compute_windows, task))
+                if len(pending) >= 2 * plan.jobs:
+                    break
+            try:
+                ready.wait(timeout=STARTUP_TIMEOUT)
+            except threading.BrokenBarrierError:
+                pass
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                yield future.result()
+                try:
+                    yield future.result()
+                except BrokenProcessPool:
+                    raise ObscuranceError("a worker process died (out of memory?)") from None
                 nxt = next(queue, None)
                 if nxt is not None:
-                    pending.add(pool.submit(compute_window, nxt))
+                    pending.add(pool.submit(compute_windows, nxt))
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        del ready
 
 
 def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
@@ -185,17 +240,21 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     if block < 1:
         raise ObscuranceError(f"block size must be positive, not {block}")
     windows = list(output_windows(plan.dem.width, plan.dem.height, block))
-    jobs = max(1, min(plan.jobs, len(windows)))
     spec = plan.output
+    tasks = group_windows(windows, block * block * np.dtype(spec.dtype).itemsize)
+    jobs = max(1, min(plan.jobs, len(tasks)))
     tags = {**spec.tags, "OBSCURANCE_VERSION": __version__}
     spec = OutputSpec(spec.path, spec.dtype, spec.creation_options, spec.overwrite,
                       spec.description, tags)
     results = (_results_in_process if jobs == 1 else _results_in_pool)(
-        RunPlan(plan.dem, plan.method, spec, block, jobs, plan.memory_limit), windows)
+        RunPlan(plan.dem, plan.method, spec, block, jobs, plan.memory_limit), tasks)
+    done = 0
     with _terminate_as_interrupt(), AtomicGeoTIFF(spec, plan.dem) as out:
         try:
-            for done, (window, values) in enumerate(results, start=1):
-                out.write(window, values)
+            for finished in results:
+                for window, values in finished:
+                    out.write(window, values)
+                done += len(finished)
                 if progress:
                     progress(done, len(windows))
         finally:
@@ -205,6 +264,28 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
         statistics = out.statistics.tags()
     return RunSummary(output=spec.path, windows=len(windows), block_size=block, jobs=jobs,
                       seconds=time.perf_counter() - start, statistics=statistics)
+
+
+class _deferred_interrupts:
+    """Within the block, SIGINT and SIGTERM are recorded; on leaving, KeyboardInterrupt."""
+
+    def __enter__(self) -> None:
+        self._received: list[int] = []
+        self._previous = {}
+        if not _in_main_thread():
+            return
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                self._previous[signum] = signal.signal(signum, self._record)
+
+    def _record(self, signum, frame):  # noqa: ANN001 - signal handler signature
+        self._received.append(signum)
+
+    def __exit__(self, exc_type, *exc: object) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        if self._received and exc_type is None:
+            raise KeyboardInterrupt
 
 
 class _terminate_as_interrupt:
@@ -225,6 +306,4 @@ class _terminate_as_interrupt:
 
 
 def _in_main_thread() -> bool:
-    import threading
-
     return threading.current_thread() is threading.main_thread()

@@ -101,16 +101,25 @@ def _valid_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
     return mask
 
 
-def _pad_to_lattice(dem: np.ndarray, mask: np.ndarray, params: SplineParams,
-                    lattice_origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """Pad with nodata to whole pieces plus one ring of pieces; return offsets of dem[0, 0]."""
+def _lattice_geometry(shape: tuple[int, int], params: SplineParams,
+                      lattice_origin: tuple[int, int]) -> tuple[int, int, int, int]:
+    """Padding (top, left) that puts dem[0, 0] on the lattice, with one ring of pieces around,
+    and the padded lattice's size in pieces (py, px)."""
     ny, nx = params.piece_y, params.piece_x
-    rows, cols = dem.shape
+    rows, cols = shape
     top = int(lattice_origin[0]) % ny + ny
     left = int(lattice_origin[1]) % nx + nx
     bottom = (-(top + rows)) % ny + ny
     right = (-(left + cols)) % nx + nx
-    z = np.zeros((top + rows + bottom, left + cols + right), dtype=np.float64)
+    return top, left, (top + rows + bottom) // ny, (left + cols + right) // nx
+
+
+def _pad_to_lattice(dem: np.ndarray, mask: np.ndarray, params: SplineParams,
+                    lattice_origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Pad with nodata to whole pieces plus one ring of pieces; return offsets of dem[0, 0]."""
+    rows, cols = dem.shape
+    top, left, py, px = _lattice_geometry(dem.shape, params, lattice_origin)
+    z = np.zeros((py * params.piece_y, px * params.piece_x), dtype=np.float64)
     m = np.zeros(z.shape, dtype=bool)
     inner = (slice(top, top + rows), slice(left, left + cols))
     z[inner] = np.where(mask, dem, 0.0)
@@ -175,9 +184,7 @@ def fit_planes(z: np.ndarray, m: np.ndarray, params: SplineParams
         czx = sxz / n - mu_x * z_mean
         czy = syz / n - mu_y * z_mean
         det = cxx * cyy - cxy * cxy
-        full_det = ((nx * nx - 1) / 12.0) * ((ny * ny - 1) / 12.0)
-        usable = ((s1 >= max(3.0, np.ceil(MIN_VALID_FRACTION * nx * ny)))
-                  & (det >= MIN_SPREAD_FRACTION * full_det))
+        usable = (s1 >= _min_count(params)) & (det >= _min_det(params))
         safe_det = np.where(usable, det, 1.0)
         slope_x = np.where(usable, (czx * cyy - czy * cxy) / safe_det, 0.0)
         slope_y = np.where(usable, (cxx * czy - cxy * czx) / safe_det, 0.0)
@@ -289,8 +296,17 @@ class Pivots:
     left: int
 
 
+def _min_count(params: SplineParams) -> float:
+    return max(3.0, float(np.ceil(MIN_VALID_FRACTION * params.piece_x * params.piece_y)))
+
+
+def _min_det(params: SplineParams) -> float:
+    nx, ny = params.piece_x, params.piece_y
+    return MIN_SPREAD_FRACTION * ((nx * nx - 1) / 12.0) * ((ny * ny - 1) / 12.0)
+
+
 def spline_pivots(dem: np.ndarray, valid: np.ndarray | None, params: SplineParams,
-                  lattice_origin: tuple[int, int] = (0, 0)) -> Pivots:
+                  lattice_origin: tuple[int, int] = (0, 0), engine: str = "numba") -> Pivots:
     """Steps 1–2 of the method: least-squares planes of the pieces, missing pivots filled.
 
     Parameters
@@ -302,21 +318,33 @@ def spline_pivots(dem: np.ndarray, valid: np.ndarray | None, params: SplineParam
     params : SplineParams
     lattice_origin : (int, int)
         Global (row, column) of ``dem[0, 0]`` on the piece lattice.
+    engine : {"numba", "numpy"}
+        The compiled kernel, or the plain numpy reference (same results to rounding).
 
     Returns
     -------
     Pivots
     """
     mask = _valid_mask(dem, valid)
-    z, m, top, left = _pad_to_lattice(dem, mask, params, lattice_origin)
-    value, slope_x, slope_y, usable = fit_planes(z, m, params)
+    if engine == "numba":
+        from ._spline_kernels import fit_pieces
+
+        top, left, py, px = _lattice_geometry(dem.shape, params, lattice_origin)
+        value, slope_x, slope_y, usable = fit_pieces(
+            np.ascontiguousarray(dem), np.ascontiguousarray(mask), top, left, params.piece_y,
+            params.piece_x, py, px, _min_count(params), _min_det(params))
+    elif engine == "numpy":
+        z, m, top, left = _pad_to_lattice(dem, mask, params, lattice_origin)
+        value, slope_x, slope_y, usable = fit_planes(z, m, params)
+    else:
+        raise ValueError(f"unknown engine {engine!r}")
     value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable, params)
     return Pivots(value, slope_x, slope_y, known, -top, -left)
 
 
 def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivots,
-                        params: SplineParams,
-                        crop: tuple[slice, slice] | None = None) -> np.ndarray:
+                        params: SplineParams, crop: tuple[slice, slice] | None = None,
+                        engine: str = "numba") -> np.ndarray:
     """Steps 3–4: Ψ by bicubic Hermite interpolation of the pivots, then W = 1 − ρ̄(Ψ − Φ).
 
     Parameters
@@ -327,6 +355,7 @@ def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivot
     params : SplineParams
     crop : (slice, slice), optional
         Evaluate only ``dem[crop]`` (steps of 1); default the whole array.
+    engine : {"numba", "numpy"}
 
     Returns
     -------
@@ -337,6 +366,16 @@ def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivot
     crop = crop or (slice(0, rows), slice(0, cols))
     r0, r1, _ = crop[0].indices(rows)
     c0, c1, _ = crop[1].indices(cols)
+    if engine == "numba":
+        from ._spline_kernels import evaluate
+
+        mask = _valid_mask(dem, valid)
+        return evaluate(np.ascontiguousarray(dem), np.ascontiguousarray(mask), pivots.value,
+                        pivots.slope_x, pivots.slope_y, pivots.known, -pivots.top,
+                        -pivots.left, params.piece_y, params.piece_x, r0, r1, c0, c1,
+                        float(params.offset), float(params.decay))
+    if engine != "numpy":
+        raise ValueError(f"unknown engine {engine!r}")
     phi = np.asarray(dem[r0:r1, c0:c1], dtype=np.float64)
     mask = _valid_mask(dem[r0:r1, c0:c1], None if valid is None else valid[r0:r1, c0:c1])
     out = np.full(phi.shape, np.nan, dtype=np.float32)
@@ -353,7 +392,8 @@ def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivot
 
 def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray | None = None,
                       lattice_origin: tuple[int, int] = (0, 0),
-                      crop: tuple[slice, slice] | None = None) -> np.ndarray:
+                      crop: tuple[slice, slice] | None = None,
+                      engine: str = "numba") -> np.ndarray:
     """Obscurance W of a DEM array by the paper's spline heuristic.
 
     Parameters
@@ -369,6 +409,9 @@ def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray |
         indices that are multiples of the piece size. ``(0, 0)`` starts them at ``dem[0, 0]``.
     crop : (slice, slice), optional
         Return W only for ``dem[crop]`` (the pieces are still fitted on the whole array).
+    engine : {"numba", "numpy"}
+        The compiled kernels (default) or the plain numpy reference; they agree to rounding
+        (|ΔW| < 1e-5).
 
     Returns
     -------
@@ -383,5 +426,5 @@ def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray |
         rows, cols = dem.shape
         crop = crop or (slice(0, rows), slice(0, cols))
         return np.full(dem[crop].shape, np.nan, dtype=np.float32)
-    pivots = spline_pivots(dem, valid, params, lattice_origin)
-    return evaluate_obscurance(dem, valid, pivots, params, crop)
+    pivots = spline_pivots(dem, valid, params, lattice_origin, engine)
+    return evaluate_obscurance(dem, valid, pivots, params, crop, engine)
