@@ -3,6 +3,8 @@
 * :func:`describe_dem` reads what the rest of the package needs to know about an input.
 * :class:`DemReader` reads windows (with halos reaching beyond the raster) as float32 plus a
   validity mask.
+* :class:`MosaicReader` reads windows of a virtual mosaic of adjacent tiles
+  (:class:`MosaicInfo`) the same way, straight from the tiles, without copying them.
 * :class:`AtomicGeoTIFF` writes an output beside its final name and renames it into place only
   when complete, so that an interrupted run never leaves a partial or clobbered OUTPUT.
 """
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import os
 import uuid
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,7 +21,7 @@ import numpy as np
 import rasterio
 from rasterio.enums import ColorInterp, MaskFlags
 from rasterio.errors import RasterioError, RasterioIOError
-from rasterio.windows import Window
+from rasterio.windows import Window, WindowError, intersection
 
 from .errors import InputError, OutputError
 
@@ -207,6 +210,130 @@ class DemReader:
         dem[target] = np.where(ok, values, np.float32(np.nan))
         valid[target] = ok
         return dem, valid
+
+
+@dataclass(frozen=True)
+class MosaicInfo:
+    """A virtual mosaic of tiles that share CRS, pixel size and grid alignment.
+
+    Attributes
+    ----------
+    tiles : tuple of DemInfo
+        The tiles, in priority order: where tiles overlap the first valid value wins.
+    offsets : tuple of (int, int)
+        (row, column) of each tile's pixel (0, 0) in the mosaic's grid.
+    scales : tuple of float
+        Factor converting each tile's values to the mosaic's vertical unit.
+    info : DemInfo
+        The mosaic as one raster (grid, CRS, float32, common vertical unit); its ``path`` is
+        only a label.
+    token : str
+        Identifies this mosaic in per-process reader caches.
+    """
+
+    tiles: tuple[DemInfo, ...]
+    offsets: tuple[tuple[int, int], ...]
+    scales: tuple[float, ...]
+    info: DemInfo
+    token: str = field(default_factory=lambda: uuid.uuid4().hex, compare=False)
+
+    @property
+    def transform(self):
+        """The mosaic's geotransform."""
+        return self.info.transform
+
+    def tile_window(self, index: int) -> Window:
+        """Tile ``index``'s extent as a window of the mosaic."""
+        tile = self.tiles[index]
+        row, col = self.offsets[index]
+        return Window(col, row, tile.width, tile.height)
+
+
+class MosaicReader:
+    """Reads windows of a :class:`MosaicInfo` as float32 with a validity mask.
+
+    The interface of :class:`DemReader` in the mosaic's pixel grid: each tile intersecting a
+    window is read straight from its file (honouring its own nodata), scaled to the common
+    vertical unit, and the first tile with a valid value wins. Gaps and the outside are NaN /
+    invalid. Tiles are opened at first use and kept open (at most ``max_open`` at once).
+    """
+
+    def __init__(self, mosaic: MosaicInfo, max_open: int = 64):
+        self.mosaic = mosaic
+        self.info = mosaic.info
+        self._max_open = max_open
+        self._readers: OrderedDict[int, DemReader] = OrderedDict()
+        self._extents = [mosaic.tile_window(i) for i in range(len(mosaic.tiles))]
+
+    def _reader(self, index: int) -> DemReader:
+        reader = self._readers.get(index)
+        if reader is not None:
+            self._readers.move_to_end(index)
+            return reader
+        while len(self._readers) >= self._max_open:
+            self._readers.popitem(last=False)[1].close()
+        reader = self._readers[index] = DemReader(self.mosaic.tiles[index])
+        return reader
+
+    def close(self) -> None:
+        """Close every open tile."""
+        while self._readers:
+            self._readers.popitem()[1].close()
+
+    def __enter__(self) -> MosaicReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` of the mosaic (may reach outside it).
+
+        Returns
+        -------
+        dem : ndarray of float32, shape (window.height, window.width)
+            In the mosaic's vertical unit; NaN where there is no data.
+        valid : ndarray of bool
+
+        Raises
+        ------
+        InputError
+            A tile cannot be read; the message names it.
+        """
+        rows, cols = int(window.height), int(window.width)
+        dem = np.full((rows, cols), np.nan, dtype=np.float32)
+        valid = np.zeros((rows, cols), dtype=bool)
+        for index, extent in enumerate(self._extents):
+            try:
+                inner = intersection(window, extent)
+            except WindowError:
+                continue
+            if inner.width <= 0 or inner.height <= 0:
+                continue
+            tile_window = Window(inner.col_off - extent.col_off, inner.row_off - extent.row_off,
+                                 inner.width, inner.height)
+            try:
+                values, ok = self._reader(index).read(tile_window)
+            except RasterioError as exc:
+                message = str(exc).splitlines()[0] if str(exc) else "read failed"
+                raise InputError(f"{self.mosaic.tiles[index].path}: {message}") from None
+            scale = self.mosaic.scales[index]
+            if scale != 1.0:
+                values = (values.astype(np.float64) * scale).astype(np.float32)
+            r0 = int(inner.row_off - window.row_off)
+            c0 = int(inner.col_off - window.col_off)
+            target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
+            take = ok & ~valid[target]
+            dem[target] = np.where(take, values, dem[target])
+            valid[target] |= take
+        return dem, valid
+
+
+def open_reader(source: DemInfo | MosaicInfo) -> DemReader | MosaicReader:
+    """A reader for one DEM band or a mosaic of tiles."""
+    if isinstance(source, MosaicInfo):
+        return MosaicReader(source)
+    return DemReader(source)
 
 
 def creation_options(user: dict[str, str], dtype: str) -> dict[str, str]:

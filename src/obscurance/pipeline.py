@@ -1,26 +1,40 @@
 """File to file: read windows with halos, compute, crop, encode, write — serial or in parallel.
 
 Parallelism follows rio-mucho: worker processes receive the input's description and the
-method once (:func:`_init_worker` opens the dataset once per process), compute whole output
-windows and return ``(window, array)``; the parent process is the only writer. ``jobs=1`` runs
-the very same worker function in-process.
+method once (:func:`_init_worker` opens the input once per process), compute whole output
+windows and return ``(key, window, array)``; the parent process is the only writer. ``jobs=1``
+runs the very same worker function in-process.
+
+The machinery is shared by ``obscurance run`` (one output) and ``obscurance batch`` (one output
+per tile of a mosaic):
+
+* :class:`WindowTask` names one output window: which output (``key``), the window in that
+  output's grid, and where that grid sits in the reader's grid (``offset``).
+* :func:`compute_tasks` computes tasks in-process, in a process pool, or on a dask cluster,
+  yielding :class:`WindowResult` in completion order.
+* :class:`OutputWriters` writes results into one :class:`~obscurance.io.AtomicGeoTIFF` per key,
+  opened at the key's first result and committed at its last, so that with tasks ordered key by
+  key only a few outputs are open at once.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import signal
+import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Hashable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
+from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
 from . import __version__
 from .errors import ObscuranceError
-from .io import AtomicGeoTIFF, DemInfo, DemReader, OutputSpec, output_block_shape
+from .io import AtomicGeoTIFF, DemInfo, OutputSpec, open_reader, output_block_shape
 from .methods import Method
 from .tiling import block_size_for, crop_slices, global_origin, output_windows, read_window
 
@@ -59,17 +73,23 @@ class RunPlan:
 
     def resolved_block_size(self) -> int:
         """The window edge used: the user's, or the largest the memory budget allows."""
-        if self.block_size:
-            return int(self.block_size)
-        rows, cols = output_block_shape(self.output.creation_options)
-        multiple = cols if cols else 512
-        return block_size_for(self.memory_limit, self.method.bytes_per_pixel,
-                              self.method.halo(), min(self.jobs, self.window_count_hint()),
-                              multiple=multiple)
+        return resolve_block_size(self.block_size, self.output, self.method, self.memory_limit,
+                                  min(self.jobs, self.window_count_hint()))
 
     def window_count_hint(self) -> int:
         """How many 512-pixel windows the raster has (bounds the useful parallelism)."""
         return max(1, -(-self.dem.width // 512) * -(-self.dem.height // 512))
+
+
+def resolve_block_size(block_size: int | None, output: OutputSpec, method: Method,
+                       memory_limit: int, workers: int) -> int:
+    """The window edge: ``block_size`` if given, else the largest ``memory_limit`` allows."""
+    if block_size:
+        return int(block_size)
+    rows, cols = output_block_shape(output.creation_options)
+    multiple = cols if cols else 512
+    return block_size_for(memory_limit, method.bytes_per_pixel, method.halo(), workers,
+                          multiple=multiple)
 
 
 @dataclass
@@ -94,18 +114,46 @@ def encode(w: np.ndarray, dtype: str) -> np.ndarray:
     return np.where(invalid, np.float32(-9999.0), w)
 
 
+@dataclass(frozen=True)
+class WindowTask:
+    """One output window to compute.
+
+    Attributes
+    ----------
+    key : hashable
+        Which output the window belongs to.
+    window : Window
+        The window in the output's pixel grid.
+    offset : (int, int)
+        (row, column) of the output's pixel (0, 0) in the reader's pixel grid.
+    """
+
+    key: Hashable
+    window: Window
+    offset: tuple[int, int] = (0, 0)
+
+
+class WindowResult(NamedTuple):
+    """A computed window: encoded ``values``, or ``error`` (a one-line message) if it failed."""
+
+    key: Hashable
+    window: Window
+    values: np.ndarray | None
+    error: str | None = None
+
+
 # ---------------------------------------------------------------- worker side
 _worker_state: dict[str, object] = {}
 
 
-def _init_worker(dem: DemInfo, method: Method, dtype: str) -> None:
-    """Open the input once for this process and keep the method."""
+def _init_worker(source: Any, method: Method, dtype: str) -> None:
+    """Open the input (a DemInfo or a MosaicInfo) once for this process and keep the method."""
     if multiprocessing.parent_process() is not None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     old = _worker_state.get("reader")
     if old is not None:
         old.close()
-    _worker_state.update(reader=DemReader(dem), method=method, dtype=dtype)
+    _worker_state.update(reader=open_reader(source), method=method, dtype=dtype)
 
 
 def _close_worker() -> None:
@@ -115,51 +163,207 @@ def _close_worker() -> None:
     _worker_state.clear()
 
 
-def compute_window(window: Window) -> tuple[Window, np.ndarray]:
-    """Read ``window`` with its method's halo, compute W, crop and encode it."""
-    reader: DemReader = _worker_state["reader"]  # type: ignore[assignment]
-    method: Method = _worker_state["method"]  # type: ignore[assignment]
+def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> WindowResult:
+    """Read ``task``'s window with the method's halo from ``reader``, compute W, crop, encode.
+
+    Errors a user can cause (unreadable data) are returned as the result's ``error``.
+    """
+    window = task.window
+    row, col = task.offset
+    target = Window(int(window.col_off) + col, int(window.row_off) + row,
+                    int(window.width), int(window.height))
     origin = global_origin(reader.info.transform)
-    source = read_window(window, method.halo(), method.lattice(), origin)
-    dem, valid = reader.read(source)
+    source = read_window(target, method.halo(), method.lattice(), origin)
+    try:
+        dem, valid = reader.read(source)
+    except (ObscuranceError, RasterioError) as exc:
+        return WindowResult(task.key, window, None, str(exc).splitlines()[0])
     lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
     w = method.compute(dem, valid, source, lattice_origin)
-    return window, encode(w[crop_slices(window, source)], _worker_state["dtype"])  # type: ignore[arg-type]
+    return WindowResult(task.key, window, encode(w[crop_slices(target, source)], dtype))
+
+
+def compute_task(task: WindowTask) -> WindowResult:
+    """:func:`compute_with` on this process's reader and method (see :func:`_init_worker`)."""
+    return compute_with(_worker_state["reader"], _worker_state["method"],  # type: ignore[arg-type]
+                        _worker_state["dtype"], task)  # type: ignore[arg-type]
+
+
+_dask_local = threading.local()
+
+
+def compute_task_dask(source: Any, method: Method, dtype: str, task: WindowTask) -> WindowResult:
+    """The dask task: open the input (once per worker thread and source) and compute ``task``.
+
+    ``source`` carries only paths and descriptions, so any worker that sees the same files
+    (shared file system, /vsis3/, ...) can run it.
+    """
+    readers: dict = getattr(_dask_local, "readers", None) or {}
+    _dask_local.readers = readers
+    token = getattr(source, "token", None) or repr(source)
+    reader = readers.get(token)
+    if reader is None:
+        for old in readers.values():
+            old.close()
+        readers.clear()
+        reader = readers[token] = open_reader(source)
+    return compute_with(reader, method, dtype, task)
 
 
 # ---------------------------------------------------------------- parent side
-def _results_in_process(plan: RunPlan, windows: list[Window]) -> Iterator[tuple[Window, np.ndarray]]:
-    _init_worker(plan.dem, plan.method, plan.output.dtype)
+def _results_in_process(source: Any, method: Method, dtype: str,
+                        tasks: list[WindowTask]) -> Iterator[WindowResult]:
+    _init_worker(source, method, dtype)
     try:
-        for window in windows:
-            yield compute_window(window)
+        for task in tasks:
+            yield compute_task(task)
     finally:
         _close_worker()
 
 
-def _results_in_pool(plan: RunPlan, windows: list[Window]) -> Iterator[tuple[Window, np.ndarray]]:
+def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                     jobs: int) -> Iterator[WindowResult]:
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["obscurance.pipeline"])
-    in_flight_max = 2 * plan.jobs
-    pool = ProcessPoolExecutor(max_workers=plan.jobs, mp_context=context,
-                               initializer=_init_worker,
-                               initargs=(plan.dem, plan.method, plan.output.dtype))
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
+                               initargs=(source, method, dtype))
     try:
-        pending: set = set()
-        queue = iter(windows)
-        for window in queue:
-            pending.add(pool.submit(compute_window, window))
-            if len(pending) >= in_flight_max:
-                break
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield future.result()
-                nxt = next(queue, None)
-                if nxt is not None:
-                    pending.add(pool.submit(compute_window, nxt))
+        yield from _bounded(tasks, lambda task: pool.submit(compute_task, task), 2 * jobs,
+                            lambda pending: wait(pending, return_when=FIRST_COMPLETED))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _bounded(tasks: Iterable[WindowTask], submit: Callable, in_flight: int,
+             wait_some: Callable) -> Iterator[WindowResult]:
+    """Submit tasks in order keeping at most ``in_flight`` pending; yield results as done."""
+    pending: set = set()
+    queue = iter(tasks)
+    for task in queue:
+        pending.add(submit(task))
+        if len(pending) >= in_flight:
+            break
+    while pending:
+        done, pending = wait_some(pending)
+        for future in done:
+            yield future.result()
+            nxt = next(queue, None)
+            if nxt is not None:
+                pending.add(submit(nxt))
+
+
+def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                     scheduler: str) -> Iterator[WindowResult]:
+    try:
+        from distributed import Client
+        from distributed import wait as dask_wait
+    except ImportError:
+        raise ObscuranceError("--scheduler needs dask.distributed: "
+                              "pip install 'obscurance[dask]'") from None
+    try:
+        client = Client(scheduler, timeout="20s", set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise ObscuranceError(f"cannot connect to the dask scheduler {scheduler}: {exc}") from None
+    try:
+        threads = sum(client.nthreads().values()) or 1
+        [shared] = client.scatter([source], broadcast=True)
+
+        def submit(task: WindowTask):
+            return client.submit(compute_task_dask, shared, method, dtype, task, pure=False)
+
+        def wait_some(pending: set):
+            result = dask_wait(list(pending), return_when="FIRST_COMPLETED")
+            return set(result.done), set(result.not_done)
+
+        yield from _bounded(tasks, submit, 2 * threads, wait_some)
+    finally:
+        client.close()
+
+
+def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                  jobs: int = 1, scheduler: str | None = None) -> Iterator[WindowResult]:
+    """Compute ``tasks`` with ``method`` on ``source``, yielding results as they complete.
+
+    Parameters
+    ----------
+    source : DemInfo or MosaicInfo
+        What to read (see :func:`obscurance.io.open_reader`).
+    method : Method
+    dtype : str
+        Output encoding, see :func:`encode`.
+    tasks : list of WindowTask
+        Submitted in this order, at most a few per worker in flight.
+    jobs : int
+        Local worker processes (1: in this process).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler: run the tasks on its workers instead.
+    """
+    if scheduler:
+        return _results_on_dask(source, method, dtype, tasks, scheduler)
+    if jobs <= 1:
+        return _results_in_process(source, method, dtype, tasks)
+    return _results_in_pool(source, method, dtype, tasks, jobs)
+
+
+class OutputWriters:
+    """Writes window results into one atomic GeoTIFF per key.
+
+    An output is created at its first result and committed when its last expected window has
+    been written; an output whose window failed is discarded (see :meth:`fail`). Leaving the
+    context with an exception discards every output still open.
+
+    Parameters
+    ----------
+    outputs : dict
+        ``key -> (OutputSpec, DemInfo whose grid the output has, number of windows)``.
+    """
+
+    def __init__(self, outputs: dict[Hashable, tuple[OutputSpec, DemInfo, int]]):
+        self._outputs = outputs
+        self._open: dict[Hashable, AtomicGeoTIFF] = {}
+        self._left = {key: count for key, (_, _, count) in outputs.items()}
+        self.failed: dict[Hashable, str] = {}
+        self.statistics: dict[Hashable, dict[str, str]] = {}
+        self.max_open = 0
+
+    def __enter__(self) -> OutputWriters:
+        return self
+
+    def write(self, result: WindowResult) -> None:
+        """Write one result (an error result fails its output)."""
+        key = result.key
+        if key in self.failed:
+            return
+        if result.error is not None:
+            self.fail(key, result.error)
+            return
+        out = self._open.get(key)
+        if out is None:
+            spec, like, _ = self._outputs[key]
+            out = self._open[key] = AtomicGeoTIFF(spec, like)
+            self.max_open = max(self.max_open, len(self._open))
+        try:
+            out.write(result.window, result.values)
+        except BaseException as exc:
+            self._open.pop(key).__exit__(type(exc), exc, None)
+            raise
+        self._left[key] -= 1
+        if self._left[key] == 0:
+            self._open.pop(key).__exit__(None, None, None)
+            self.statistics[key] = out.statistics.tags()
+
+    def fail(self, key: Hashable, message: str) -> None:
+        """Discard ``key``'s output and remember why."""
+        self.failed[key] = message
+        out = self._open.pop(key, None)
+        if out is not None:
+            error = ObscuranceError(message)
+            out.__exit__(ObscuranceError, error, None)
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        error = exc if exc is not None else ObscuranceError("incomplete")
+        for key in list(self._open):
+            self._open.pop(key).__exit__(type(error), error, None)
 
 
 def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
@@ -186,25 +390,30 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
         raise ObscuranceError(f"block size must be positive, not {block}")
     windows = list(output_windows(plan.dem.width, plan.dem.height, block))
     jobs = max(1, min(plan.jobs, len(windows)))
-    spec = plan.output
-    tags = {**spec.tags, "OBSCURANCE_VERSION": __version__}
-    spec = OutputSpec(spec.path, spec.dtype, spec.creation_options, spec.overwrite,
-                      spec.description, tags)
-    results = (_results_in_process if jobs == 1 else _results_in_pool)(
-        RunPlan(plan.dem, plan.method, spec, block, jobs, plan.memory_limit), windows)
-    with _terminate_as_interrupt(), AtomicGeoTIFF(spec, plan.dem) as out:
+    spec = with_version(plan.output)
+    tasks = [WindowTask(0, window) for window in windows]
+    results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs)
+    with _terminate_as_interrupt(), OutputWriters({0: (spec, plan.dem, len(tasks))}) as out:
         try:
-            for done, (window, values) in enumerate(results, start=1):
-                out.write(window, values)
+            for done, result in enumerate(results, start=1):
+                if result.error is not None:
+                    raise ObscuranceError(result.error)
+                out.write(result)
                 if progress:
                     progress(done, len(windows))
         finally:
             close = getattr(results, "close", None)
             if close:
                 close()
-        statistics = out.statistics.tags()
     return RunSummary(output=spec.path, windows=len(windows), block_size=block, jobs=jobs,
-                      seconds=time.perf_counter() - start, statistics=statistics)
+                      seconds=time.perf_counter() - start, statistics=out.statistics.get(0, {}))
+
+
+def with_version(spec: OutputSpec) -> OutputSpec:
+    """``spec`` with the package version in its tags."""
+    tags = {**spec.tags, "OBSCURANCE_VERSION": __version__}
+    return OutputSpec(spec.path, spec.dtype, spec.creation_options, spec.overwrite,
+                      spec.description, tags)
 
 
 class _terminate_as_interrupt:
