@@ -6,6 +6,7 @@ one line (``Error: ...``) with exit status 1; usage errors exit with 2, as click
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 
@@ -15,6 +16,7 @@ from . import __version__
 from .api import WriteOptions, default_jobs, plan_file
 from .errors import ObscuranceError
 from .params import MethodOptions
+from .batch import DEFAULT_SUFFIX, BatchOptions, plan_batch, run_batch
 from .pipeline import run
 
 _SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]?i?b?)?\s*$", re.I)
@@ -174,6 +176,74 @@ def run_command(input_path: str, output_path: str, method: str, piece_size: str 
         _echo(f"  wrote {summary.output} in {summary.seconds:.2f} s{extra}")
 
 
+@click.command(name="batch")
+@click.argument("inputs", metavar="INPUTS...", nargs=-1, required=True)
+@click.option("--out-dir", "-o", required=True, type=click.Path(file_okay=False),
+              help="Folder for the outputs (created if missing).")
+@click.option("--suffix", default=DEFAULT_SUFFIX, show_default=True,
+              help="Output name: NAME + SUFFIX + .tif for an input NAME.ext.")
+@click.option("--vrt", "vrt_path", type=click.Path(dir_okay=False),
+              help="Also write a GDAL VRT of all outputs (one layer in QGIS); replaced if it "
+                   "exists.")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Compute on this dask.distributed scheduler (e.g. tcp://host:8786) instead "
+                   "of local processes; its workers must see the same input paths.")
+@method_options
+@io_options
+def batch_command(inputs: tuple[str, ...], out_dir: str, suffix: str, vrt_path: str | None,
+                  scheduler: str | None, method: str, piece_size: str | None,
+                  offset: str | None, decay: str | None, z_unit: str | None, band: int,
+                  nodata: float | None, dtype: str, block_size: int | None, memory_limit: int,
+                  jobs: int | None, creation_options: tuple, overwrite: bool,
+                  quiet: bool) -> None:
+    """Shade many adjacent DEM tiles without seams: one output per tile in --out-dir.
+
+    INPUTS are files, globs, folders (their rasters: .tif .tiff .hgt .vrt .asc .img ...)
+    or @LIST files (one path per line). The tiles are read as one virtual mosaic, so each
+    output (on its tile's own grid) uses its neighbours' pixels at the edges, and mosaicking
+    the outputs equals `obscurance run` on the mosaic. Existing outputs are skipped unless
+    --overwrite; a failing tile is reported and the others go on (exit status 1).
+    """
+    method_opts = MethodOptions(method=method, piece_size=piece_size, offset=offset,
+                                decay=decay, z_unit=z_unit)
+    write = WriteOptions(dtype=dtype, creation_options=dict(creation_options),
+                         overwrite=overwrite, block_size=block_size,
+                         jobs=jobs or default_jobs(), memory_limit=memory_limit, band=band,
+                         nodata=nodata)
+    options = BatchOptions(out_dir=out_dir, suffix=suffix, vrt=vrt_path, scheduler=scheduler)
+    try:
+        plan, resolution = plan_batch(list(inputs), method_opts, write, options)
+        m = plan.mosaic.info
+        if not quiet:
+            _echo(f"obscurance {__version__}: batch of {len(plan.inputs)} input(s) -> {out_dir}")
+            _echo(f"  mosaic: {len(plan.mosaic.tiles)} tiles, {m.width} x {m.height} px")
+            for line in resolution.report:
+                _echo(f"  {line}")
+            where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
+            _echo(f"  {len(plan.todo)} to compute, windows of {plan.block_size} px, {where}, "
+                  f"output {dtype}")
+        progress, _ = _progress_bar(quiet, "obscurance")
+        summary = run_batch(plan, progress)
+    except ObscuranceError as exc:
+        raise click.ClickException(str(exc)) from None
+    failed = summary.failed
+    if not quiet:
+        for tile in summary.tiles:
+            if tile.status != "written":
+                _echo(f"  {tile.status}: {tile.input}"
+                      + (f" ({tile.message})" if tile.message else ""))
+        counts = ", ".join(f"{summary.counts.get(k, 0)} {k}"
+                           for k in ("written", "skipped", "failed"))
+        _echo(f"  {counts} in {summary.seconds:.2f} s")
+        if summary.vrt:
+            _echo(f"  wrote {summary.vrt}")
+    if failed:
+        names = ", ".join(os.path.basename(t.input) for t in failed[:5])
+        more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
+        raise click.ClickException(f"{len(failed)} of {len(summary.tiles)} tiles failed: "
+                                   f"{names}{more}")
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="obscurance")
 def main() -> None:
@@ -181,6 +251,7 @@ def main() -> None:
 
 
 main.add_command(run_command)
+main.add_command(batch_command)
 
 #: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin.
 rio_obscurance = click.Command(

@@ -11,8 +11,11 @@
 
 from __future__ import annotations
 
+import glob
 import os
 import uuid
+from collections.abc import Callable, Iterable
+from xml.sax.saxutils import escape, quoteattr
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
@@ -516,3 +519,149 @@ class AtomicGeoTIFF:
             os.replace(self.temp_path, path)
             return
         self._discard()
+
+
+#: Extensions a folder given as batch input is searched for (case-insensitive).
+RASTER_EXTENSIONS = (".tif", ".tiff", ".hgt", ".vrt", ".asc", ".img", ".bil", ".flt", ".dem",
+                     ".jp2")
+
+
+def expand_inputs(items: Iterable[str],
+                  exclude: Callable[[str], bool] = lambda path: False) -> list[str]:
+    """The input paths that files, globs, folders and ``@list`` files name, in order.
+
+    Parameters
+    ----------
+    items : iterable of str
+        A path (kept as given, even if missing: it fails later like any unreadable input);
+        a glob (``*.tif``, sorted); a folder (its files with a :data:`RASTER_EXTENSIONS`
+        extension, sorted, not recursive); ``@FILE``: one item per line (blank lines and ``#``
+        comments ignored, relative paths relative to FILE's folder).
+    exclude : callable
+        Drops files found through globs and folders (e.g. earlier outputs of the batch).
+
+    Returns
+    -------
+    list of str
+        Without duplicates (the first occurrence is kept).
+
+    Raises
+    ------
+    InputError
+        An unreadable list file, a glob matching nothing, a folder without rasters.
+    """
+    found: list[str] = []
+    for item in items:
+        if item.startswith("@"):
+            list_path = item[1:]
+            try:
+                with open(list_path, encoding="utf-8") as handle:
+                    lines = [line.strip() for line in handle]
+            except OSError as exc:
+                raise InputError(f"{item}: cannot read the list ({exc.strerror})") from None
+            base = os.path.dirname(list_path)
+            entries = [line if os.path.isabs(line) or not _is_local(line)
+                       else os.path.join(base, line)
+                       for line in lines if line and not line.startswith("#")]
+            found.extend(expand_inputs(entries, exclude))
+        elif any(ch in item for ch in "*?[") and _is_local(item):
+            matches = sorted(glob.glob(item))
+            if not matches:
+                raise InputError(f"{item}: matches no file")
+            for match in matches:
+                if os.path.isdir(match):
+                    found.extend(_folder_rasters(match, exclude))
+                elif not exclude(match):
+                    found.append(match)
+        elif _is_local(item) and os.path.isdir(item):
+            rasters = _folder_rasters(item, exclude)
+            if not rasters:
+                raise InputError(f"{item}: no rasters ({', '.join(RASTER_EXTENSIONS)}) in folder")
+            found.extend(rasters)
+        else:
+            found.append(item)
+    seen: set[str] = set()
+    unique = []
+    for path in found:
+        ident = os.path.realpath(path) if _is_local(path) else path
+        if ident not in seen:
+            seen.add(ident)
+            unique.append(path)
+    return unique
+
+
+def _folder_rasters(folder: str, exclude: Callable[[str], bool]) -> list[str]:
+    names = sorted(name for name in os.listdir(folder)
+                   if name.lower().endswith(RASTER_EXTENSIONS) and not name.startswith("."))
+    paths = [os.path.join(folder, name) for name in names]
+    return [path for path in paths if os.path.isfile(path) and not exclude(path)]
+
+
+def ensure_output_folder(folder: str) -> None:
+    """Create ``folder`` (and its parents) if missing; refuse a file or an unwritable folder."""
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputError(f"{folder}: is not a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{folder}: output folder is not writable")
+
+
+_VRT_TYPES = {"uint8": "Byte", "float32": "Float32"}
+
+
+def write_vrt(path: str, grid: DemInfo, outputs: list[tuple[str, Window]], dtype: str) -> None:
+    """Write a GDAL VRT mosaicking ``outputs`` on ``grid``, atomically.
+
+    Parameters
+    ----------
+    path : str
+        The VRT; replaced if it exists (it only indexes the outputs).
+    grid : DemInfo
+        The mosaic's size, transform and CRS.
+    outputs : list of (str, Window)
+        Each output file and its extent as a window of ``grid``; sources are relative to the
+        VRT's folder. Where outputs overlap, the first listed wins.
+    dtype : str
+        The outputs' dtype (``uint8`` or ``float32``).
+    """
+    folder = os.path.dirname(os.path.abspath(path))
+    t = grid.transform
+    nodata = OUTPUT_NODATA[dtype]
+    sources = []
+    for source, window in reversed(outputs):  # later sources are drawn over earlier ones
+        rel = os.path.relpath(os.path.abspath(source), folder)
+        w, h = int(window.width), int(window.height)
+        sources.append(
+            "    <SimpleSource>\n"
+            f"      <SourceFilename relativeToVRT=\"1\">{escape(rel)}</SourceFilename>\n"
+            "      <SourceBand>1</SourceBand>\n"
+            f"      <SourceProperties RasterXSize=\"{w}\" RasterYSize=\"{h}\" "
+            f"DataType=\"{_VRT_TYPES[dtype]}\" BlockXSize=\"{min(w, 512)}\" "
+            f"BlockYSize=\"{min(h, 512)}\"/>\n"
+            f"      <SrcRect xOff=\"0\" yOff=\"0\" xSize=\"{w}\" ySize=\"{h}\"/>\n"
+            f"      <DstRect xOff=\"{int(window.col_off)}\" yOff=\"{int(window.row_off)}\" "
+            f"xSize=\"{w}\" ySize=\"{h}\"/>\n"
+            "    </SimpleSource>\n")
+    xml = (f"<VRTDataset rasterXSize=\"{grid.width}\" rasterYSize=\"{grid.height}\">\n"
+           f"  <SRS dataAxisToSRSAxisMapping=\"1,2\">{escape(grid.crs_wkt)}</SRS>\n"
+           f"  <GeoTransform>{t.c!r}, {t.a!r}, {t.b!r}, {t.f!r}, {t.d!r}, {t.e!r}</GeoTransform>\n"
+           f"  <VRTRasterBand dataType={quoteattr(_VRT_TYPES[dtype])} band=\"1\">\n"
+           f"    <NoDataValue>{nodata!r}</NoDataValue>\n"
+           "    <ColorInterp>Gray</ColorInterp>\n"
+           "    <Description>obscurance</Description>\n"
+           + "".join(sources) +
+           "  </VRTRasterBand>\n</VRTDataset>\n")
+    temp = os.path.join(folder, f".{os.path.basename(path)}.{uuid.uuid4().hex[:8]}.partial")
+    try:
+        with open(temp, "w", encoding="utf-8") as handle:
+            handle.write(xml)
+        os.replace(temp, path)
+    except OSError as exc:
+        try:
+            os.unlink(temp)
+        except OSError:
+            pass
+        raise OutputError(f"{path}: cannot write the VRT ({exc.strerror})") from None

@@ -87,3 +87,41 @@ def block_size_for(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, i
     edge = math.sqrt(per_worker / bytes_per_pixel) - 2 * max(halo)
     block = int(edge // multiple) * multiple
     return max(min(block, largest), multiple)
+
+
+#: Relative tolerance for pixel sizes that are meant to be equal.
+PIXEL_SIZE_RTOL = 1e-9
+
+
+def same_pixel_size(transform, reference, rtol: float = PIXEL_SIZE_RTOL) -> bool:
+    """Whether two north-up transforms have the same pixel size (relative tolerance)."""
+    return (math.isclose(transform.a, reference.a, rel_tol=rtol)
+            and math.isclose(transform.e, reference.e, rel_tol=rtol))
+
+
+def grid_offset(transform, reference, eps: float = _ORIGIN_EPS) -> tuple[int, int] | None:
+    """(row, column) of ``transform``'s pixel (0, 0) in ``reference``'s grid.
+
+    None when the origin is not a whole number of ``reference`` pixels away (within ``eps``
+    pixels), i.e. the grids are not aligned. Both transforms must be north-up with the same
+    pixel size (see :func:`same_pixel_size`).
+    """
+    col = (transform.c - reference.c) / reference.a
+    row = (transform.f - reference.f) / reference.e
+    if abs(col - round(col)) > eps or abs(row - round(row)) > eps:
+        return None
+    return int(round(row)), int(round(col))
+
+
+def mosaic_extent(offsets: list[tuple[int, int]], shapes: list[tuple[int, int]]
+                  ) -> tuple[int, int, int, int]:
+    """The union of tiles: (row0, col0, height, width) in the reference grid.
+
+    ``offsets`` are the tiles' (row, column) from :func:`grid_offset`, ``shapes`` their
+    (height, width).
+    """
+    row0 = min(r for r, _ in offsets)
+    col0 = min(c for _, c in offsets)
+    row1 = max(r + h for (r, _), (h, _) in zip(offsets, shapes))
+    col1 = max(c + w for (_, c), (_, w) in zip(offsets, shapes))
+    return row0, col0, row1 - row0, col1 - col0

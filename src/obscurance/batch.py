@@ -1,0 +1,375 @@
+"""Many adjacent tiles in, one output per tile out, without seams: ``obscurance batch``.
+
+The tiles are read as one virtual mosaic (:class:`~obscurance.io.MosaicReader`); each tile's
+output has that tile's own grid and is computed with its neighbours' pixels as halo, so
+mosaicking the outputs equals ``obscurance run`` on the mosaic of the inputs, pixel for pixel.
+
+* :func:`output_paths` names the outputs (pure; refuses collisions and escapes).
+* :func:`build_mosaic` checks that tiles share CRS, pixel size and grid and builds the
+  :class:`~obscurance.io.MosaicInfo` (vertical units converted to one).
+* :func:`plan_batch` checks everything and returns a :class:`BatchPlan` (nothing written).
+* :func:`run_batch` computes all windows of all tiles with one pool (or a dask cluster) and
+  writes each output atomically.
+
+Reference latitude: for a geographic CRS the default piece size in pixels is derived at the
+*mosaic's* centre latitude, so it is the same for every tile of a batch (and equals ``run`` on
+the merged mosaic). Give ``--piece-size`` in pixels to make each tile's output independent of
+which other tiles are in the batch (except within one halo of an edge that gains or loses a
+neighbour, which no choice can avoid).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field, replace
+
+from rasterio.crs import CRS
+
+from .api import DTYPES, WriteOptions, default_jobs
+from .errors import InputError, ObscuranceError, OutputError, ParameterError
+from .io import (DemInfo, MosaicInfo, OutputSpec, check_output_path, creation_options,
+                 describe_dem, ensure_output_folder, expand_inputs, write_vrt)
+from .methods import Method
+from .params import MethodOptions, Resolution, resolve, resolve_z_unit
+from .pipeline import (OutputWriters, ProgressCallback, WindowTask, _terminate_as_interrupt,
+                       compute_tasks, resolve_block_size, with_version)
+from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
+from .units import METRES_PER_UNIT
+
+DEFAULT_SUFFIX = "_obscurance"
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """Where batch outputs go and how the batch runs.
+
+    Attributes
+    ----------
+    out_dir : str
+        Output folder; created if missing.
+    suffix : str
+        Output names are ``NAME + suffix + .tif`` for an input ``NAME.ext``.
+    vrt : str, optional
+        Also write a GDAL VRT of all outputs here.
+    scheduler : str, optional
+        Address of a dask.distributed scheduler to compute on instead of local processes.
+    """
+
+    out_dir: str
+    suffix: str = DEFAULT_SUFFIX
+    vrt: str | None = None
+    scheduler: str | None = None
+
+
+@dataclass(frozen=True)
+class BatchPlan:
+    """Everything a batch needs (see :func:`plan_batch`).
+
+    Attributes
+    ----------
+    mosaic : MosaicInfo
+        The tiles that could be opened.
+    method : Method
+    outputs : tuple of OutputSpec
+        One per mosaic tile.
+    todo : tuple of int
+        Indices of the tiles to compute; the others are skipped (outputs exist).
+    failed : dict
+        Inputs that could not join the mosaic: path -> message.
+    block_size, jobs, memory_limit :
+        As for ``run``.
+    options : BatchOptions
+    inputs : tuple of str
+        Every input, as expanded, in order.
+    """
+
+    mosaic: MosaicInfo
+    method: Method
+    outputs: tuple[OutputSpec, ...]
+    todo: tuple[int, ...]
+    failed: dict[str, str]
+    block_size: int
+    jobs: int
+    memory_limit: int
+    options: BatchOptions
+    inputs: tuple[str, ...] = ()
+
+
+@dataclass
+class TileOutcome:
+    """What happened to one input: ``written``, ``skipped`` or ``failed``."""
+
+    input: str
+    output: str | None
+    status: str
+    message: str = ""
+
+
+@dataclass
+class BatchSummary:
+    """What a batch did."""
+
+    tiles: list[TileOutcome]
+    windows: int
+    jobs: int
+    seconds: float
+    vrt: str | None = None
+    max_open_outputs: int = 0
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def failed(self) -> list[TileOutcome]:
+        """The tiles that failed."""
+        return [t for t in self.tiles if t.status == "failed"]
+
+
+def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
+    """Output path of each input: ``out_dir/NAME{suffix}.tif``.
+
+    Raises
+    ------
+    OutputError
+        A suffix that would leave ``out_dir``, two inputs with one output name (compared
+        case-insensitively, for case-insensitive file systems), an output that is an input.
+    """
+    if os.sep in suffix or "/" in suffix or (os.altsep and os.altsep in suffix):
+        raise OutputError(f"--suffix {suffix!r}: must not contain a path separator")
+    folder = os.path.realpath(out_dir)
+    by_name: dict[str, str] = {}
+    paths = []
+    sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
+    for path in inputs:
+        stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
+        name = f"{stem}{suffix}.tif"
+        out = os.path.join(out_dir, name)
+        if name in ("", ".", "..") or os.path.dirname(os.path.realpath(out)) != folder:
+            raise OutputError(f"{path}: its output {out} would be outside {out_dir}")
+        other = by_name.get(name.lower())
+        if other is not None:
+            raise OutputError(f"{other} and {path} would both be written to {out} "
+                              "(rename one, or run them in separate batches)")
+        if os.path.realpath(out) in sources:
+            raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
+                              "or --suffix)")
+        by_name[name.lower()] = path
+        paths.append(out)
+    return paths
+
+
+def build_mosaic(tiles: list[DemInfo], z_unit: str | None = None
+                 ) -> tuple[MosaicInfo, str, str]:
+    """Check that ``tiles`` share a grid and describe them as one mosaic.
+
+    Parameters
+    ----------
+    tiles : list of DemInfo
+        In priority order (the first valid value wins where tiles overlap).
+    z_unit : str, optional
+        ``--z-unit``: the vertical unit of every tile.
+
+    Returns
+    -------
+    mosaic : MosaicInfo
+    z_unit : str
+        The mosaic's vertical unit: the tiles' own if they agree, else metres.
+    z_source : str
+        Where it came from, for the report.
+
+    Raises
+    ------
+    InputError
+        Tiles with another CRS, pixel size or grid alignment than the first (named).
+    """
+    first = tiles[0]
+    crs = CRS.from_wkt(first.crs_wkt)
+    offsets = []
+    for tile in tiles:
+        if tile is not first and CRS.from_wkt(tile.crs_wkt) != crs:
+            raise InputError(f"{tile.path}: its CRS differs from {first.path}'s "
+                             "(reproject it first, e.g. gdalwarp -t_srs)")
+        if not same_pixel_size(tile.transform, first.transform):
+            raise InputError(
+                f"{tile.path}: pixel size {abs(tile.transform.a):.10g} x "
+                f"{abs(tile.transform.e):.10g} differs from {first.path}'s "
+                f"{abs(first.transform.a):.10g} x {abs(first.transform.e):.10g} "
+                "(no silent resampling: resample it first, e.g. gdalwarp -tr)")
+        offset = grid_offset(tile.transform, first.transform)
+        if offset is None:
+            raise InputError(f"{tile.path}: its pixel grid is not aligned with {first.path}'s "
+                             "(origins are not a whole number of pixels apart; "
+                             "gdalwarp -tap may help)")
+        offsets.append(offset)
+    units = [resolve_z_unit(tile, z_unit) for tile in tiles]
+    names = [unit for unit, _ in units]
+    if len(set(names)) == 1:
+        common, source = names[0], units[0][1]
+        if len(tiles) > 1:
+            source = f"{source}, all tiles"
+    else:
+        common = "m"
+        mixed = ", ".join(sorted(set(names)))
+        source = f"tiles in {mixed}: converted to m"
+    scales = tuple(METRES_PER_UNIT[u] / METRES_PER_UNIT[common] for u in names)
+    row0, col0, height, width = mosaic_extent(offsets, [(t.height, t.width) for t in tiles])
+    t = first.transform
+    transform = t * t.translation(col0, row0)
+    info = DemInfo(path=f"<mosaic of {len(tiles)} tiles>", band=first.band, width=width,
+                   height=height, dtype="float32", crs_wkt=first.crs_wkt, transform=transform,
+                   nodata=None, uses_mask_band=False, z_unit_from_file=common,
+                   area_or_point=first.area_or_point)
+    mosaic = MosaicInfo(tiles=tuple(tiles),
+                        offsets=tuple((r - row0, c - col0) for r, c in offsets),
+                        scales=scales, info=info)
+    return mosaic, common, source
+
+
+def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
+               options: BatchOptions) -> tuple[BatchPlan, Resolution]:
+    """Expand inputs, name outputs, open the tiles and resolve the method (nothing written).
+
+    Inputs that cannot be opened are recorded in ``plan.failed`` and left out of the mosaic.
+
+    Raises
+    ------
+    ObscuranceError
+        No inputs, colliding output names, tiles that do not share a grid, bad parameters.
+    """
+    suffix = options.suffix
+    out_real = os.path.realpath(options.out_dir)
+
+    def earlier_output(path: str) -> bool:
+        name = os.path.splitext(os.path.basename(path))[0]
+        return bool(suffix) and name.endswith(suffix) and \
+            os.path.dirname(os.path.realpath(path)) == out_real
+
+    paths = expand_inputs(inputs, exclude=earlier_output)
+    if not paths:
+        raise InputError("no input rasters")
+    outs = output_paths(paths, options.out_dir, suffix)
+    tiles: list[DemInfo] = []
+    tile_outputs: list[str] = []
+    failed: dict[str, str] = {}
+    for path, out in zip(paths, outs):
+        try:
+            tiles.append(describe_dem(path, band=write.band, nodata=write.nodata))
+            tile_outputs.append(out)
+        except InputError as exc:
+            failed[path] = str(exc)
+    if not tiles:
+        raise InputError(f"none of the {len(paths)} inputs can be read "
+                         f"(first: {next(iter(failed.values()))})")
+    mosaic, z_unit, z_source = build_mosaic(tiles, method.z_unit)
+    resolution = resolve(replace(method, z_unit=z_unit), mosaic.info)
+    report = [f"vertical unit: {z_unit} ({z_source})" if line.startswith("vertical unit:")
+              else line for line in resolution.report]
+    resolution = replace(resolution, z_unit_source=z_source, report=report)
+    if write.dtype not in DTYPES:
+        raise ParameterError(f"unknown dtype {write.dtype!r}")
+    dtype = DTYPES[write.dtype]
+    co = creation_options(write.creation_options, dtype)
+    ensure_output_folder(options.out_dir)
+    specs = []
+    todo = []
+    for index, (tile, out) in enumerate(zip(tiles, tile_outputs)):
+        spec = with_version(OutputSpec(
+            path=out, dtype=dtype, creation_options=co, overwrite=write.overwrite,
+            description="obscurance",
+            tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(tile.path),
+                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles))}))
+        specs.append(spec)
+        if os.path.exists(out) and not write.overwrite:
+            continue
+        check_output_path(out, write.overwrite)
+        todo.append(index)
+    if options.vrt:
+        vrt_folder = os.path.dirname(os.path.abspath(options.vrt))
+        if not os.path.isdir(vrt_folder):
+            raise OutputError(f"{options.vrt}: folder {vrt_folder} does not exist")
+    jobs = write.jobs or default_jobs()
+    block = resolve_block_size(write.block_size, specs[0], resolution.method,
+                               write.memory_limit, jobs)
+    plan = BatchPlan(mosaic=mosaic, method=resolution.method, outputs=tuple(specs),
+                     todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
+                     memory_limit=write.memory_limit, options=options, inputs=tuple(paths))
+    return plan, resolution
+
+
+def batch_tasks(plan: BatchPlan) -> list[WindowTask]:
+    """All windows of all tiles to compute, tile by tile (so few outputs are open at once)."""
+    tasks = []
+    for index in plan.todo:
+        tile = plan.mosaic.tiles[index]
+        offset = plan.mosaic.offsets[index]
+        tasks.extend(WindowTask(index, window, offset)
+                     for window in output_windows(tile.width, tile.height, plan.block_size))
+    return tasks
+
+
+def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> BatchSummary:
+    """Compute and write every tile of ``plan`` that is to do; go on past failing tiles.
+
+    Parameters
+    ----------
+    plan : BatchPlan
+    progress : callable, optional
+        ``progress(done_windows, total_windows)`` over all windows of all tiles.
+
+    Returns
+    -------
+    BatchSummary
+        Per input: written, skipped (its output existed) or failed (with the reason).
+    """
+    start = time.perf_counter()
+    tasks = batch_tasks(plan)
+    jobs = max(1, min(plan.jobs, len(tasks)))
+    counts: dict[int, int] = {}
+    for task in tasks:
+        counts[task.key] = counts.get(task.key, 0) + 1  # type: ignore[index]
+    mosaic = plan.mosaic
+    writers = OutputWriters({i: (plan.outputs[i], mosaic.tiles[i], n) for i, n in counts.items()})
+    if tasks:
+        dtype = plan.outputs[0].dtype
+        results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
+                                plan.options.scheduler)
+        with _terminate_as_interrupt(), writers:
+            try:
+                for done, result in enumerate(results, start=1):
+                    try:
+                        writers.write(result)
+                    except ObscuranceError as exc:
+                        writers.fail(result.key, str(exc))
+                    if progress:
+                        progress(done, len(tasks))
+            finally:
+                close = getattr(results, "close", None)
+                if close:
+                    close()
+    outcomes = []
+    index_of = {tile.path: i for i, tile in enumerate(mosaic.tiles)}
+    for path in plan.inputs or list(plan.failed) + list(index_of):
+        if path in plan.failed:
+            outcomes.append(TileOutcome(path, None, "failed", plan.failed[path]))
+            continue
+        i = index_of[path]
+        out = plan.outputs[i].path
+        if i not in counts:
+            outcomes.append(TileOutcome(path, out, "skipped", "output exists"))
+        elif i in writers.failed:
+            outcomes.append(TileOutcome(path, out, "failed", writers.failed[i]))
+        else:
+            outcomes.append(TileOutcome(path, out, "written"))
+    vrt = None
+    if plan.options.vrt:
+        present = [(t.output, mosaic.tile_window(index_of[t.input])) for t in outcomes
+                   if t.status != "failed" and t.output and os.path.exists(t.output)]
+        if present:
+            write_vrt(plan.options.vrt, mosaic.info, present, plan.outputs[0].dtype)
+            vrt = plan.options.vrt
+    summary = BatchSummary(tiles=outcomes, windows=len(tasks), jobs=jobs,
+                           seconds=time.perf_counter() - start, vrt=vrt,
+                           max_open_outputs=writers.max_open)
+    for t in outcomes:
+        summary.counts[t.status] = summary.counts.get(t.status, 0) + 1
+    return summary
+
