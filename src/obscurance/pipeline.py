@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Hashable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from itertools import islice
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -255,15 +256,15 @@ def _bounded(tasks: Iterable[WindowTask], submit: Callable, in_flight: int,
 def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
                      scheduler: str) -> Iterator[WindowResult]:
     try:
-        from distributed import Client
-        from distributed import wait as dask_wait
+        from distributed import Client, as_completed
     except ImportError:
         raise ObscuranceError("--scheduler needs dask.distributed: "
                               "pip install 'obscurance[dask]'") from None
     try:
         client = Client(scheduler, timeout="20s", set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise ObscuranceError(f"cannot connect to the dask scheduler {scheduler}: {exc}") from None
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ObscuranceError(f"cannot connect to the dask scheduler {scheduler}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
     try:
         threads = sum(client.nthreads().values()) or 1
         [shared] = client.scatter([source], broadcast=True)
@@ -271,11 +272,15 @@ def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[Window
         def submit(task: WindowTask):
             return client.submit(compute_task_dask, shared, method, dtype, task, pure=False)
 
-        def wait_some(pending: set):
-            result = dask_wait(list(pending), return_when="FIRST_COMPLETED")
-            return set(result.done), set(result.not_done)
-
-        yield from _bounded(tasks, submit, 2 * threads, wait_some)
+        queue = iter(tasks)
+        completed = as_completed([submit(task) for task in islice(queue, 2 * threads)],
+                                 loop=client.loop)
+        for future in completed:
+            result = future.result()
+            nxt = next(queue, None)
+            if nxt is not None:
+                completed.add(submit(nxt))
+            yield result
     finally:
         client.close()
 
