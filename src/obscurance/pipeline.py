@@ -261,7 +261,8 @@ def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[Window
         raise ObscuranceError("--scheduler needs dask.distributed: "
                               "pip install 'obscurance[dask]'") from None
     try:
-        client = Client(scheduler, timeout="20s", set_as_default=False)
+        # connection timeout: dask's distributed.comm.timeouts.connect (30 s by default)
+        client = Client(scheduler, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise ObscuranceError(f"cannot connect to the dask scheduler {scheduler}: "
                               f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
