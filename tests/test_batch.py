@@ -314,14 +314,22 @@ def test_jobs_and_local_dask_cluster_identical(tmp_path):
         result = batch([TILES], tmp_path / "dask", "--scheduler", address, *args)
         assert result.exit_code == 0, result.output
     finally:
-        for process in (worker, scheduler):
-            process.terminate()
+        try:  # a clean shutdown of scheduler and workers; then signals, bounded in time
+            from distributed import Client
+            with Client(address, timeout="5s") as client:
+                client.shutdown()
+        except Exception:  # noqa: BLE001 - the cluster may not have come up
+            pass
         for process in (worker, scheduler):
             try:
-                process.wait(timeout=15)
+                process.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait(timeout=5)
+                process.terminate()
+                try:
+                    process.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait(timeout=5)
     for path in sorted((tmp_path / "j1").glob("*.tif")):
         reference = read(path)[0]
         assert np.array_equal(read(tmp_path / "j2" / path.name)[0], reference), path.name
@@ -340,3 +348,15 @@ def test_unreachable_scheduler_is_a_clean_error(tmp_path):
     assert result.exit_code == 1 and "Traceback" not in result.output
     assert "cannot connect to the dask scheduler" in result.output
     assert time.perf_counter() - start < 15
+
+
+def test_few_outputs_open_at_once(tmp_path):
+    from obscurance import MethodOptions, WriteOptions
+    from obscurance.batch import BatchOptions, plan_batch, run_batch
+
+    plan, _ = plan_batch([str(TILES)], MethodOptions(piece_size="16px"),
+                         WriteOptions(jobs=2, block_size=64), BatchOptions(str(tmp_path / "o")))
+    seen = []
+    summary = run_batch(plan, lambda done, total: seen.append((done, total)))
+    assert summary.counts == {"written": 4} and seen[-1] == (summary.windows,) * 2
+    assert summary.windows > 40 and 1 <= summary.max_open_outputs <= 3
