@@ -360,3 +360,14 @@ def test_few_outputs_open_at_once(tmp_path):
     summary = run_batch(plan, lambda done, total: seen.append((done, total)))
     assert summary.counts == {"written": 4} and seen[-1] == (summary.windows,) * 2
     assert summary.windows > 40 and 1 <= summary.max_open_outputs <= 3
+
+
+def test_mosaic_reader_evicts_tiles_in_any_order(tmp_path):
+    tiles = [describe_dem(str(p)) for p in sorted(TILES.glob("*.tif"))]
+    mosaic, _, _ = build_mosaic(tiles)
+    full = Window(0, 0, mosaic.info.width, mosaic.info.height)
+    with MosaicReader(mosaic) as reader:
+        reference = reader.read(full)[0]
+    with MosaicReader(mosaic, max_open=1) as reader:  # every read evicts the oldest tile
+        for _ in range(2):
+            assert np.array_equal(reader.read(full)[0], reference)

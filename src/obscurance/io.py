@@ -156,14 +156,15 @@ class DemReader:
 
     def __init__(self, info: DemInfo):
         self.info = info
-        self._env = rasterio.Env(**GDAL_ENV)
-        self._env.__enter__()
-        self._src = _open(info.path)
+        # The GDAL environment is entered around each call, not held: a MosaicReader keeps
+        # many readers and closes them in any order, and rasterio environments must nest.
+        with rasterio.Env(**GDAL_ENV):
+            self._src = _open(info.path)
 
     def close(self) -> None:
         """Close the dataset."""
-        self._src.close()
-        self._env.__exit__(None, None, None)
+        with rasterio.Env(**GDAL_ENV):
+            self._src.close()
 
     def __enter__(self) -> DemReader:
         return self
@@ -191,10 +192,13 @@ class DemReader:
             return dem, valid
         if inner.width <= 0 or inner.height <= 0:
             return dem, valid
-        data = self._src.read(info.band, window=inner)
+        with rasterio.Env(**GDAL_ENV):
+            data = self._src.read(info.band, window=inner)
+            masks = (self._src.read_masks(info.band, window=inner)
+                     if info.uses_mask_band else None)
         ok = np.ones(data.shape, dtype=bool)
-        if info.uses_mask_band:
-            ok &= self._src.read_masks(info.band, window=inner) > 0
+        if masks is not None:
+            ok &= masks > 0
         elif info.nodata is not None:
             nodata = info.nodata
             if np.isnan(nodata):
@@ -456,18 +460,19 @@ class AtomicGeoTIFF:
             "crs": rasterio.crs.CRS.from_wkt(like.crs_wkt), "transform": like.transform,
             "nodata": spec.nodata, **spec.creation_options,
         }
-        self._env = rasterio.Env(**GDAL_ENV)
-        self._env.__enter__()
+        # The GDAL environment is entered around each call, not held: several outputs may be
+        # open at once (batch) and rasterio environments must nest.
         try:
-            self._dst = rasterio.open(self.temp_path, "w", **profile)
+            with rasterio.Env(**GDAL_ENV):
+                self._dst = rasterio.open(self.temp_path, "w", **profile)
         except RasterioError as exc:
-            self._env.__exit__(None, None, None)
             raise OutputError(f"{spec.path}: cannot create ({exc})") from None
         self._like = like
 
     def write(self, window: Window, values: np.ndarray) -> None:
         """Write one window of encoded values."""
-        self._dst.write(values, 1, window=window)
+        with rasterio.Env(**GDAL_ENV):
+            self._dst.write(values, 1, window=window)
         self.statistics.add(values, self.spec.nodata)
 
     def _finish_metadata(self) -> None:
@@ -485,11 +490,11 @@ class AtomicGeoTIFF:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            if exc_type is None:
-                self._finish_metadata()
-            self._dst.close()
+            with rasterio.Env(**GDAL_ENV):
+                if exc_type is None:
+                    self._finish_metadata()
+                self._dst.close()
         finally:
-            self._env.__exit__(None, None, None)
             if exc_type is not None:
                 self._discard()
         if exc_type is None:
