@@ -3,14 +3,20 @@
 * :func:`describe_dem` reads what the rest of the package needs to know about an input.
 * :class:`DemReader` reads windows (with halos reaching beyond the raster) as float32 plus a
   validity mask.
+* :class:`MosaicReader` reads windows of a virtual mosaic of adjacent tiles
+  (:class:`MosaicInfo`) the same way, straight from the tiles, without copying them.
 * :class:`AtomicGeoTIFF` writes an output beside its final name and renames it into place only
   when complete, so that an interrupted run never leaves a partial or clobbered OUTPUT.
 """
 
 from __future__ import annotations
 
+import glob
 import os
 import uuid
+from collections.abc import Callable, Iterable
+from xml.sax.saxutils import escape, quoteattr
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,7 +24,7 @@ import numpy as np
 import rasterio
 from rasterio.enums import ColorInterp, MaskFlags
 from rasterio.errors import RasterioError, RasterioIOError
-from rasterio.windows import Window
+from rasterio.windows import Window, WindowError, intersection
 
 from .encoding import NODATA
 from .errors import InputError, OutputError
@@ -149,14 +155,15 @@ class DemReader:
 
     def __init__(self, info: DemInfo):
         self.info = info
-        self._env = rasterio.Env(**GDAL_ENV)
-        self._env.__enter__()
-        self._src = _open(info.path)
+        # The GDAL environment is entered around each call, not held: a MosaicReader keeps
+        # many readers and closes them in any order, and rasterio environments must nest.
+        with rasterio.Env(**GDAL_ENV):
+            self._src = _open(info.path)
 
     def close(self) -> None:
         """Close the dataset."""
-        self._src.close()
-        self._env.__exit__(None, None, None)
+        with rasterio.Env(**GDAL_ENV):
+            self._src.close()
 
     def __enter__(self) -> DemReader:
         return self
@@ -184,10 +191,13 @@ class DemReader:
             return dem, valid
         if inner.width <= 0 or inner.height <= 0:
             return dem, valid
-        data = self._src.read(info.band, window=inner)
+        with rasterio.Env(**GDAL_ENV):
+            data = self._src.read(info.band, window=inner)
+            masks = (self._src.read_masks(info.band, window=inner)
+                     if info.uses_mask_band else None)
         ok = np.ones(data.shape, dtype=bool)
-        if info.uses_mask_band:
-            ok &= self._src.read_masks(info.band, window=inner) > 0
+        if masks is not None:
+            ok &= masks > 0
         elif info.nodata is not None:
             nodata = info.nodata
             if np.isnan(nodata):
@@ -206,6 +216,130 @@ class DemReader:
         dem[target] = np.where(ok, values, np.float32(np.nan))
         valid[target] = ok
         return dem, valid
+
+
+@dataclass(frozen=True)
+class MosaicInfo:
+    """A virtual mosaic of tiles that share CRS, pixel size and grid alignment.
+
+    Attributes
+    ----------
+    tiles : tuple of DemInfo
+        The tiles, in priority order: where tiles overlap the first valid value wins.
+    offsets : tuple of (int, int)
+        (row, column) of each tile's pixel (0, 0) in the mosaic's grid.
+    scales : tuple of float
+        Factor converting each tile's values to the mosaic's vertical unit.
+    info : DemInfo
+        The mosaic as one raster (grid, CRS, float32, common vertical unit); its ``path`` is
+        only a label.
+    token : str
+        Identifies this mosaic in per-process reader caches.
+    """
+
+    tiles: tuple[DemInfo, ...]
+    offsets: tuple[tuple[int, int], ...]
+    scales: tuple[float, ...]
+    info: DemInfo
+    token: str = field(default_factory=lambda: uuid.uuid4().hex, compare=False)
+
+    @property
+    def transform(self):
+        """The mosaic's geotransform."""
+        return self.info.transform
+
+    def tile_window(self, index: int) -> Window:
+        """Tile ``index``'s extent as a window of the mosaic."""
+        tile = self.tiles[index]
+        row, col = self.offsets[index]
+        return Window(col, row, tile.width, tile.height)
+
+
+class MosaicReader:
+    """Reads windows of a :class:`MosaicInfo` as float32 with a validity mask.
+
+    The interface of :class:`DemReader` in the mosaic's pixel grid: each tile intersecting a
+    window is read straight from its file (honouring its own nodata), scaled to the common
+    vertical unit, and the first tile with a valid value wins. Gaps and the outside are NaN /
+    invalid. Tiles are opened at first use and kept open (at most ``max_open`` at once).
+    """
+
+    def __init__(self, mosaic: MosaicInfo, max_open: int = 64):
+        self.mosaic = mosaic
+        self.info = mosaic.info
+        self._max_open = max_open
+        self._readers: OrderedDict[int, DemReader] = OrderedDict()
+        self._extents = [mosaic.tile_window(i) for i in range(len(mosaic.tiles))]
+
+    def _reader(self, index: int) -> DemReader:
+        reader = self._readers.get(index)
+        if reader is not None:
+            self._readers.move_to_end(index)
+            return reader
+        while len(self._readers) >= self._max_open:
+            self._readers.popitem(last=False)[1].close()
+        reader = self._readers[index] = DemReader(self.mosaic.tiles[index])
+        return reader
+
+    def close(self) -> None:
+        """Close every open tile."""
+        while self._readers:
+            self._readers.popitem()[1].close()
+
+    def __enter__(self) -> MosaicReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` of the mosaic (may reach outside it).
+
+        Returns
+        -------
+        dem : ndarray of float32, shape (window.height, window.width)
+            In the mosaic's vertical unit; NaN where there is no data.
+        valid : ndarray of bool
+
+        Raises
+        ------
+        InputError
+            A tile cannot be read; the message names it.
+        """
+        rows, cols = int(window.height), int(window.width)
+        dem = np.full((rows, cols), np.nan, dtype=np.float32)
+        valid = np.zeros((rows, cols), dtype=bool)
+        for index, extent in enumerate(self._extents):
+            try:
+                inner = intersection(window, extent)
+            except WindowError:
+                continue
+            if inner.width <= 0 or inner.height <= 0:
+                continue
+            tile_window = Window(inner.col_off - extent.col_off, inner.row_off - extent.row_off,
+                                 inner.width, inner.height)
+            try:
+                values, ok = self._reader(index).read(tile_window)
+            except RasterioError as exc:
+                message = str(exc).splitlines()[0] if str(exc) else "read failed"
+                raise InputError(f"{self.mosaic.tiles[index].path}: {message}") from None
+            scale = self.mosaic.scales[index]
+            if scale != 1.0:
+                values = (values.astype(np.float64) * scale).astype(np.float32)
+            r0 = int(inner.row_off - window.row_off)
+            c0 = int(inner.col_off - window.col_off)
+            target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
+            take = ok & ~valid[target]
+            dem[target] = np.where(take, values, dem[target])
+            valid[target] |= take
+        return dem, valid
+
+
+def open_reader(source: DemInfo | MosaicInfo) -> DemReader | MosaicReader:
+    """A reader for one DEM band or a mosaic of tiles."""
+    if isinstance(source, MosaicInfo):
+        return MosaicReader(source)
+    return DemReader(source)
 
 
 def creation_options(user: dict[str, str], dtype: str) -> dict[str, str]:
@@ -325,18 +459,19 @@ class AtomicGeoTIFF:
             "crs": rasterio.crs.CRS.from_wkt(like.crs_wkt), "transform": like.transform,
             "nodata": spec.nodata, **spec.creation_options,
         }
-        self._env = rasterio.Env(**GDAL_ENV)
-        self._env.__enter__()
+        # The GDAL environment is entered around each call, not held: several outputs may be
+        # open at once (batch) and rasterio environments must nest.
         try:
-            self._dst = rasterio.open(self.temp_path, "w", **profile)
+            with rasterio.Env(**GDAL_ENV):
+                self._dst = rasterio.open(self.temp_path, "w", **profile)
         except RasterioError as exc:
-            self._env.__exit__(None, None, None)
             raise OutputError(f"{spec.path}: cannot create ({exc})") from None
         self._like = like
 
     def write(self, window: Window, values: np.ndarray) -> None:
         """Write one window of encoded values."""
-        self._dst.write(values, 1, window=window)
+        with rasterio.Env(**GDAL_ENV):
+            self._dst.write(values, 1, window=window)
         self.statistics.add(values, self.spec.nodata)
 
     def _finish_metadata(self) -> None:
@@ -354,11 +489,11 @@ class AtomicGeoTIFF:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            if exc_type is None:
-                self._finish_metadata()
-            self._dst.close()
+            with rasterio.Env(**GDAL_ENV):
+                if exc_type is None:
+                    self._finish_metadata()
+                self._dst.close()
         finally:
-            self._env.__exit__(None, None, None)
             if exc_type is not None:
                 self._discard()
         if exc_type is None:
@@ -388,3 +523,149 @@ class AtomicGeoTIFF:
             os.replace(self.temp_path, path)
             return
         self._discard()
+
+
+#: Extensions a folder given as batch input is searched for (case-insensitive).
+RASTER_EXTENSIONS = (".tif", ".tiff", ".hgt", ".vrt", ".asc", ".img", ".bil", ".flt", ".dem",
+                     ".jp2")
+
+
+def expand_inputs(items: Iterable[str],
+                  exclude: Callable[[str], bool] = lambda path: False) -> list[str]:
+    """The input paths that files, globs, folders and ``@list`` files name, in order.
+
+    Parameters
+    ----------
+    items : iterable of str
+        A path (kept as given, even if missing: it fails later like any unreadable input);
+        a glob (``*.tif``, sorted); a folder (its files with a :data:`RASTER_EXTENSIONS`
+        extension, sorted, not recursive); ``@FILE``: one item per line (blank lines and ``#``
+        comments ignored, relative paths relative to FILE's folder).
+    exclude : callable
+        Drops files found through globs and folders (e.g. earlier outputs of the batch).
+
+    Returns
+    -------
+    list of str
+        Without duplicates (the first occurrence is kept).
+
+    Raises
+    ------
+    InputError
+        An unreadable list file, a glob matching nothing, a folder without rasters.
+    """
+    found: list[str] = []
+    for item in items:
+        if item.startswith("@"):
+            list_path = item[1:]
+            try:
+                with open(list_path, encoding="utf-8") as handle:
+                    lines = [line.strip() for line in handle]
+            except OSError as exc:
+                raise InputError(f"{item}: cannot read the list ({exc.strerror})") from None
+            base = os.path.dirname(list_path)
+            entries = [line if os.path.isabs(line) or not _is_local(line)
+                       else os.path.join(base, line)
+                       for line in lines if line and not line.startswith("#")]
+            found.extend(expand_inputs(entries, exclude))
+        elif any(ch in item for ch in "*?[") and _is_local(item):
+            matches = sorted(glob.glob(item))
+            if not matches:
+                raise InputError(f"{item}: matches no file")
+            for match in matches:
+                if os.path.isdir(match):
+                    found.extend(_folder_rasters(match, exclude))
+                elif not exclude(match):
+                    found.append(match)
+        elif _is_local(item) and os.path.isdir(item):
+            rasters = _folder_rasters(item, exclude)
+            if not rasters:
+                raise InputError(f"{item}: no rasters ({', '.join(RASTER_EXTENSIONS)}) in folder")
+            found.extend(rasters)
+        else:
+            found.append(item)
+    seen: set[str] = set()
+    unique = []
+    for path in found:
+        ident = os.path.realpath(path) if _is_local(path) else path
+        if ident not in seen:
+            seen.add(ident)
+            unique.append(path)
+    return unique
+
+
+def _folder_rasters(folder: str, exclude: Callable[[str], bool]) -> list[str]:
+    names = sorted(name for name in os.listdir(folder)
+                   if name.lower().endswith(RASTER_EXTENSIONS) and not name.startswith("."))
+    paths = [os.path.join(folder, name) for name in names]
+    return [path for path in paths if os.path.isfile(path) and not exclude(path)]
+
+
+def ensure_output_folder(folder: str) -> None:
+    """Create ``folder`` (and its parents) if missing; refuse a file or an unwritable folder."""
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputError(f"{folder}: is not a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{folder}: output folder is not writable")
+
+
+_VRT_TYPES = {"uint8": "Byte", "float32": "Float32"}
+
+
+def write_vrt(path: str, grid: DemInfo, outputs: list[tuple[str, Window]], dtype: str) -> None:
+    """Write a GDAL VRT mosaicking ``outputs`` on ``grid``, atomically.
+
+    Parameters
+    ----------
+    path : str
+        The VRT; replaced if it exists (it only indexes the outputs).
+    grid : DemInfo
+        The mosaic's size, transform and CRS.
+    outputs : list of (str, Window)
+        Each output file and its extent as a window of ``grid``; sources are relative to the
+        VRT's folder. Where outputs overlap, the first listed wins.
+    dtype : str
+        The outputs' dtype (``uint8`` or ``float32``).
+    """
+    folder = os.path.dirname(os.path.abspath(path))
+    t = grid.transform
+    nodata = NODATA[dtype]
+    sources = []
+    for source, window in reversed(outputs):  # later sources are drawn over earlier ones
+        rel = os.path.relpath(os.path.abspath(source), folder)
+        w, h = int(window.width), int(window.height)
+        sources.append(
+            "    <SimpleSource>\n"
+            f"      <SourceFilename relativeToVRT=\"1\">{escape(rel)}</SourceFilename>\n"
+            "      <SourceBand>1</SourceBand>\n"
+            f"      <SourceProperties RasterXSize=\"{w}\" RasterYSize=\"{h}\" "
+            f"DataType=\"{_VRT_TYPES[dtype]}\" BlockXSize=\"{min(w, 512)}\" "
+            f"BlockYSize=\"{min(h, 512)}\"/>\n"
+            f"      <SrcRect xOff=\"0\" yOff=\"0\" xSize=\"{w}\" ySize=\"{h}\"/>\n"
+            f"      <DstRect xOff=\"{int(window.col_off)}\" yOff=\"{int(window.row_off)}\" "
+            f"xSize=\"{w}\" ySize=\"{h}\"/>\n"
+            "    </SimpleSource>\n")
+    xml = (f"<VRTDataset rasterXSize=\"{grid.width}\" rasterYSize=\"{grid.height}\">\n"
+           f"  <SRS dataAxisToSRSAxisMapping=\"1,2\">{escape(grid.crs_wkt)}</SRS>\n"
+           f"  <GeoTransform>{t.c!r}, {t.a!r}, {t.b!r}, {t.f!r}, {t.d!r}, {t.e!r}</GeoTransform>\n"
+           f"  <VRTRasterBand dataType={quoteattr(_VRT_TYPES[dtype])} band=\"1\">\n"
+           f"    <NoDataValue>{nodata!r}</NoDataValue>\n"
+           "    <ColorInterp>Gray</ColorInterp>\n"
+           "    <Description>obscurance</Description>\n"
+           + "".join(sources) +
+           "  </VRTRasterBand>\n</VRTDataset>\n")
+    temp = os.path.join(folder, f".{os.path.basename(path)}.{uuid.uuid4().hex[:8]}.partial")
+    try:
+        with open(temp, "w", encoding="utf-8") as handle:
+            handle.write(xml)
+        os.replace(temp, path)
+    except OSError as exc:
+        try:
+            os.unlink(temp)
+        except OSError:
+            pass
+        raise OutputError(f"{path}: cannot write the VRT ({exc.strerror})") from None
