@@ -13,8 +13,10 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from .io import OutputSpec, check_output_path, creation_options, describe_dem
-from .params import MethodOptions, Resolution, resolve
+from .io import (OutputSpec, check_output_path, creation_options, describe_dem,
+                 elevation_range, sidecar_path, write_preview, write_qml)
+from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
+from .errors import OutputError
 from .pipeline import DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, run
 
 DTYPES = {"byte": "uint8", "uint8": "uint8", "float32": "float32"}
@@ -51,6 +53,14 @@ class WriteOptions:
         Input band (1-based).
     nodata : float, optional
         Overrides the input's nodata value.
+    cog : bool
+        Write a Cloud-Optimized GeoTIFF (implies overviews).
+    overviews : bool
+        Internal overviews (average resampling, nodata excluded).
+    qml : bool
+        Also write a QGIS style ``OUTPUT.qml`` (gray, min/max stretch, multiply blending).
+    preview : str, optional
+        Also write a downsampled PNG quick-look here.
     """
 
     dtype: str = "byte"
@@ -61,11 +71,19 @@ class WriteOptions:
     memory_limit: int = DEFAULT_MEMORY_LIMIT
     band: int = 1
     nodata: float | None = None
+    cog: bool = False
+    overviews: bool = False
+    qml: bool = False
+    preview: str | None = None
 
 
 def plan_file(input_path: str, output_path: str, method: MethodOptions,
-              write: WriteOptions) -> tuple[RunPlan, Resolution]:
+              write: WriteOptions, relief: ReliefOptions | None = None
+              ) -> tuple[RunPlan, Resolution]:
     """Check the input, output and parameters and return the plan of a run (nothing written).
+
+    With ``relief``, the product is relief shading (:class:`ReliefMethod` wrapping the W
+    method) instead of W; the pipeline treats both alike.
 
     Raises
     ------
@@ -73,14 +91,19 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
         For any bad input, parameter or output.
     """
     check_output_path(output_path, write.overwrite)
+    check_extra_outputs(output_path, write)
     info = describe_dem(input_path, band=write.band, nodata=write.nodata)
     resolution = resolve(method, info)
+    if relief is not None:
+        resolution = resolve_relief(relief, resolution, info,
+                                    elevation_range(info) if relief.shadows else None)
     dtype = DTYPES[write.dtype]
     spec = OutputSpec(
         path=output_path, dtype=dtype,
         creation_options=creation_options(write.creation_options, dtype),
-        overwrite=write.overwrite, description="obscurance",
+        overwrite=write.overwrite, description="obscurance" if relief is None else "relief",
         tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path)},
+        overviews=write.overviews, cog=write.cog,
     )
     jobs = write.jobs or default_jobs()
     plan = RunPlan(dem=info, method=resolution.method, output=spec,
@@ -106,5 +129,59 @@ def obscurance_file(input_path: str, output_path: str, method: MethodOptions | N
     -------
     RunSummary
     """
-    plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write or WriteOptions())
-    return run(plan, progress)
+    write = write or WriteOptions()
+    plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write)
+    summary = run(plan, progress)
+    write_extra_outputs(summary, write)
+    return summary
+
+
+def relief_file(input_path: str, output_path: str, method: MethodOptions | None = None,
+                relief: ReliefOptions | None = None, write: WriteOptions | None = None,
+                progress: ProgressCallback | None = None) -> RunSummary:
+    """Relief shading (W combined with direct light) of a DEM file, written as a GeoTIFF.
+
+    Parameters
+    ----------
+    input_path, output_path : str
+    method : MethodOptions, optional
+        The method giving W.
+    relief : ReliefOptions, optional
+        Lights, weights and shadows.
+    write : WriteOptions, optional
+    progress : callable, optional
+
+    Returns
+    -------
+    RunSummary
+    """
+    write = write or WriteOptions()
+    plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write,
+                        relief or ReliefOptions())
+    summary = run(plan, progress)
+    write_extra_outputs(summary, write)
+    return summary
+
+
+def check_extra_outputs(output_path: str, write: WriteOptions) -> None:
+    """Refuse existing (without overwrite) or impossible QML / preview paths up front."""
+    if write.qml:
+        qml = sidecar_path(output_path, ".qml")
+        if os.path.abspath(qml) == os.path.abspath(output_path):
+            raise OutputError(f"{output_path}: the QML style would replace the output")
+        check_output_path(qml, write.overwrite)
+    if write.preview:
+        if os.path.abspath(write.preview) == os.path.abspath(output_path):
+            raise OutputError(f"{write.preview}: the preview would replace the output")
+        check_output_path(write.preview, write.overwrite)
+
+
+def write_extra_outputs(summary: RunSummary, write: WriteOptions) -> list[str]:
+    """After a run: the QGIS style and the preview PNG, if asked for; returns their paths."""
+    written = []
+    if write.qml:
+        written.append(write_qml(summary.output, summary.statistics, write.overwrite))
+    if write.preview:
+        write_preview(summary.output, write.preview, write.overwrite)
+        written.append(write.preview)
+    return written

@@ -12,9 +12,9 @@ import sys
 import click
 
 from . import __version__
-from .api import WriteOptions, default_jobs, plan_file
+from .api import WriteOptions, default_jobs, plan_file, write_extra_outputs
 from .errors import ObscuranceError
-from .params import MethodOptions
+from .params import MethodOptions, ReliefOptions
 from .pipeline import run
 
 _SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]?i?b?)?\s*$", re.I)
@@ -112,6 +112,60 @@ def io_options(function):
     return function
 
 
+def publish_options(function):
+    """Options for QGIS- and web-ready outputs (every command that writes a raster)."""
+    options = [
+        click.option("--cog", is_flag=True,
+                     help="Write a Cloud-Optimized GeoTIFF (GDAL's COG driver; with overviews)."),
+        click.option("--overviews", is_flag=True,
+                     help="Build internal overviews (average resampling, nodata excluded)."),
+        click.option("--qml", is_flag=True,
+                     help="Also write a QGIS style OUTPUT.qml: gray, min/max stretch from the "
+                          "statistics, multiply blending."),
+        click.option("--preview", type=click.Path(dir_okay=False), metavar="FILE.png",
+                     help="Also write a downsampled PNG quick-look (at most 1024 px)."),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
+class LightParam(click.ParamType):
+    """A light ``AZIMUTH,ALTITUDE[,INTENSITY]`` in degrees (checked when resolved)."""
+
+    name = "AZ,ALT[,I]"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        return str(value)
+
+
+def relief_options(function):
+    """The lighting options of ``obscurance relief``."""
+    options = [
+        click.option("--light", "lights", type=LightParam(), multiple=True,
+                     help="A light: azimuth clockwise from north, altitude above the horizon "
+                          "(degrees, as gdaldem) and optional intensity. Repeatable. "
+                          "[default: 315,45]"),
+        click.option("--multidirectional", is_flag=True,
+                     help="gdaldem's -multidirectional: azimuths 225, 270, 315, 360 weighted "
+                          "per pixel by aspect (altitude/intensity from --light)."),
+        click.option("--ambient", type=float, metavar="WEIGHT",
+                     help="Weight of the obscurance W, the paper's (I_A + I'_S) k_A. "
+                          "[default: 0.45]"),
+        click.option("--diffuse", type=float, metavar="WEIGHT",
+                     help="Weight of the direct light, the paper's k_D. [default: 0.55]"),
+        click.option("--shadows", is_flag=True,
+                     help="Cast shadows: a light counts only where no terrain blocks it."),
+        click.option("--shadow-length", metavar="LENGTH",
+                     help="How far to look for blocking terrain: 2km, 500m, 100px; a bare "
+                          "number is map units. [default: relief / tan(altitude), at most "
+                          "1024 px]"),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
 def _echo(message: str) -> None:
     click.echo(message, err=True)
 
@@ -140,10 +194,12 @@ def _progress_bar(quiet: bool, label: str):
 @click.argument("output_path", metavar="OUTPUT", type=click.Path(dir_okay=False))
 @method_options
 @io_options
+@publish_options
 def run_command(input_path: str, output_path: str, method: str, piece_size: str | None,
                 offset: str | None, decay: str | None, z_unit: str | None, band: int,
                 nodata: float | None, dtype: str, block_size: int | None, memory_limit: int,
-                jobs: int | None, creation_options: tuple, overwrite: bool, quiet: bool) -> None:
+                jobs: int | None, creation_options: tuple, overwrite: bool, quiet: bool,
+                **publish) -> None:
     """Compute the obscurance of the DEM INPUT and write it to the GeoTIFF OUTPUT.
 
     OUTPUT has INPUT's grid, CRS and geotransform; it appears only when complete.
@@ -153,7 +209,7 @@ def run_command(input_path: str, output_path: str, method: str, piece_size: str 
     write = WriteOptions(dtype=dtype, creation_options=dict(creation_options),
                          overwrite=overwrite, block_size=block_size,
                          jobs=jobs or default_jobs(), memory_limit=memory_limit, band=band,
-                         nodata=nodata)
+                         nodata=nodata, **publish)
     try:
         plan, resolution = plan_file(input_path, output_path, method_opts, write)
         if not quiet:
@@ -165,6 +221,7 @@ def run_command(input_path: str, output_path: str, method: str, piece_size: str 
                   f"output {dtype}")
         progress, _ = _progress_bar(quiet, "obscurance")
         summary = run(plan, progress)
+        extras = write_extra_outputs(summary, write)
     except ObscuranceError as exc:
         raise click.ClickException(str(exc)) from None
     if not quiet:
@@ -172,6 +229,61 @@ def run_command(input_path: str, output_path: str, method: str, piece_size: str 
         extra = (f"; values {stats['STATISTICS_MINIMUM']}..{stats['STATISTICS_MAXIMUM']}, "
                  f"mean {float(stats['STATISTICS_MEAN']):.4g}") if stats else "; all nodata"
         _echo(f"  wrote {summary.output} in {summary.seconds:.2f} s{extra}")
+        for path in extras:
+            _echo(f"  wrote {path}")
+
+
+@click.command(name="relief")
+@click.argument("input_path", metavar="INPUT", type=str)
+@click.argument("output_path", metavar="OUTPUT", type=click.Path(dir_okay=False))
+@method_options
+@relief_options
+@io_options
+@publish_options
+def relief_command(input_path: str, output_path: str, method: str, piece_size: str | None,
+                   offset: str | None, decay: str | None, z_unit: str | None,
+                   lights: tuple, multidirectional: bool, ambient: float | None,
+                   diffuse: float | None, shadows: bool, shadow_length: str | None, band: int,
+                   nodata: float | None, dtype: str, block_size: int | None,
+                   memory_limit: int, jobs: int | None, creation_options: tuple,
+                   overwrite: bool, quiet: bool, **publish) -> None:
+    """Relief shading of the DEM INPUT: I = ambient * W + diffuse * direct light.
+
+    W is the obscurance of --method (as `obscurance run` computes it); the direct light is
+    Lambertian (Horn's gradient in ground units, like gdaldem hillshade) from --light sources,
+    optionally with cast --shadows. OUTPUT (byte 1..255, 0 = nodata, or float32 in [0, 1])
+    has INPUT's grid and appears only when complete.
+    """
+    method_opts = MethodOptions(method=method, piece_size=piece_size, offset=offset,
+                                decay=decay, z_unit=z_unit)
+    relief = ReliefOptions(lights=tuple(lights), multidirectional=multidirectional,
+                           ambient=ambient, diffuse=diffuse, shadows=shadows,
+                           shadow_length=shadow_length)
+    write = WriteOptions(dtype=dtype, creation_options=dict(creation_options),
+                         overwrite=overwrite, block_size=block_size,
+                         jobs=jobs or default_jobs(), memory_limit=memory_limit, band=band,
+                         nodata=nodata, **publish)
+    try:
+        plan, resolution = plan_file(input_path, output_path, method_opts, write, relief)
+        if not quiet:
+            _echo(f"obscurance {__version__} relief: {input_path} -> {output_path}")
+            _echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
+            for line in resolution.report:
+                _echo(f"  {line}")
+            _echo(f"  windows of {plan.resolved_block_size()} px, {plan.jobs} job(s), "
+                  f"output {dtype}")
+        progress, _ = _progress_bar(quiet, "relief")
+        summary = run(plan, progress)
+        extras = write_extra_outputs(summary, write)
+    except ObscuranceError as exc:
+        raise click.ClickException(str(exc)) from None
+    if not quiet:
+        stats = summary.statistics
+        extra = (f"; values {stats['STATISTICS_MINIMUM']}..{stats['STATISTICS_MAXIMUM']}, "
+                 f"mean {float(stats['STATISTICS_MEAN']):.4g}") if stats else "; all nodata"
+        _echo(f"  wrote {summary.output} in {summary.seconds:.2f} s{extra}")
+        for path in extras:
+            _echo(f"  wrote {path}")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -181,6 +293,7 @@ def main() -> None:
 
 
 main.add_command(run_command)
+main.add_command(relief_command)
 
 #: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin.
 rio_obscurance = click.Command(

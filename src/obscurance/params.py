@@ -15,11 +15,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .errors import ParameterError
 from .io import DemInfo
 from .methods import Method, SplineMethod, SplineParams
-from .units import (METRES_PER_UNIT, GroundCell, ground_cell, length_to_unit, normalise_unit,
-                    parse_length, parse_rate, rate_to_unit, vertical_unit_from_crs)
+from .methods.relief import Light, ReliefMethod, ReliefParams
+from .units import (METRES_PER_UNIT, GroundCell, ground_cell, ground_rows, length_to_unit,
+                    normalise_unit, parse_length, parse_rate, rate_to_unit,
+                    vertical_unit_from_crs)
 
 DEFAULT_PIECE_PX = 32
 DEFAULT_DECAY_PIECES = 40.0
@@ -169,3 +173,146 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     ]
     return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
                       report=report)
+
+
+# ---------------------------------------------------------------- relief (direct light)
+#: Default light: the cartographic north-west light of gdaldem hillshade.
+DEFAULT_LIGHT = (315.0, 45.0, 1.0)
+#: Default weights of W and of the direct light; chosen by eye on the sample and shared DEMs
+#: (see docs-relief.md): flat open ground renders at 0.45 + 0.55 sin 45° = 0.84.
+DEFAULT_AMBIENT = 0.45
+DEFAULT_DIFFUSE = 0.55
+#: The default shadow length is the DEM's relief over tan(lowest light altitude), capped:
+MAX_DEFAULT_SHADOW_PX = 1024
+MIN_DEFAULT_SHADOW_PX = 8
+
+
+@dataclass(frozen=True)
+class ReliefOptions:
+    """The lighting options of ``obscurance relief`` as the user wrote them.
+
+    Attributes
+    ----------
+    lights : tuple of str
+        ``AZIMUTH,ALTITUDE[,INTENSITY]`` in degrees; empty = 315,45.
+    multidirectional : bool
+        gdaldem's -multidirectional set of azimuths (225, 270, 315, 360).
+    ambient, diffuse : float, optional
+        Weights of W and of the direct light.
+    shadows : bool
+        Cast shadows.
+    shadow_length : str, optional
+        e.g. ``2km``, ``500m``, ``100px``; a bare number is in map units (the CRS's unit).
+    """
+
+    lights: tuple[str, ...] = ()
+    multidirectional: bool = False
+    ambient: float | None = None
+    diffuse: float | None = None
+    shadows: bool = False
+    shadow_length: str | None = None
+
+
+def parse_light(text: str) -> Light:
+    """``AZIMUTH,ALTITUDE[,INTENSITY]`` (degrees) as a :class:`Light`."""
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
+        raise ParameterError(f"--light {text}: use AZIMUTH,ALTITUDE[,INTENSITY] in degrees, "
+                             "e.g. 315,45")
+    azimuth, altitude = values[0] % 360.0, values[1]
+    intensity = values[2] if len(values) == 3 else 1.0
+    if not 0 < altitude <= 90:
+        raise ParameterError(f"--light {text}: the altitude must be in (0, 90] degrees")
+    if intensity < 0:
+        raise ParameterError(f"--light {text}: the intensity must not be negative")
+    return Light(azimuth, altitude, intensity)
+
+
+def _shadow_length_m(text: str | None, cell: GroundCell, lights: tuple[Light, ...],
+                     z_range_m: float | None) -> tuple[float, str]:
+    pixel_m = min(cell.dx_m, cell.dy_m)
+    if text is None:
+        tan_alt = math.tan(math.radians(min(light.altitude for light in lights)))
+        relief = z_range_m if z_range_m and math.isfinite(z_range_m) else 0.0
+        metres = relief / max(tan_alt, 1e-6)
+        capped = min(max(metres, MIN_DEFAULT_SHADOW_PX * pixel_m), MAX_DEFAULT_SHADOW_PX * pixel_m)
+        how = (f"default: relief {_fmt(relief)} m / tan(lowest altitude)"
+               + (", capped" if capped != metres else ""))
+        return capped, how
+    q = parse_length(text, ("px", "m", "km", "ft", "us-ft", "deg"))
+    if q.value <= 0:
+        raise ParameterError(f"--shadow-length {text}: must be positive")
+    if q.unit == "px":
+        return q.value * pixel_m, "--shadow-length"
+    if q.unit is None:  # map units
+        if cell.geographic:
+            return q.value * cell.dy_m / cell.dy_native, "--shadow-length (degrees)"
+        return q.value * cell.dx_m / cell.dx_native, "--shadow-length (map units)"
+    if q.unit == "deg":
+        if not cell.geographic:
+            raise ParameterError(f"--shadow-length {text}: degrees need a geographic CRS")
+        return q.value * cell.dy_m / cell.dy_native, "--shadow-length"
+    return q.value * METRES_PER_UNIT[q.unit], "--shadow-length"
+
+
+def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo,
+                   z_range: float | None = None) -> Resolution:
+    """Wrap the resolved W method into a :class:`ReliefMethod`.
+
+    Parameters
+    ----------
+    options : ReliefOptions
+    resolution : Resolution
+        The W method, resolved by :func:`resolve`.
+    info : DemInfo
+    z_range : float, optional
+        The DEM's elevation range in its vertical unit (for the default shadow length).
+
+    Raises
+    ------
+    ParameterError
+    """
+    lights = tuple(parse_light(t) for t in options.lights) or (Light(*DEFAULT_LIGHT),)
+    ambient = DEFAULT_AMBIENT if options.ambient is None else float(options.ambient)
+    diffuse = DEFAULT_DIFFUSE if options.diffuse is None else float(options.diffuse)
+    for name, value in (("--ambient", ambient), ("--diffuse", diffuse)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ParameterError(f"{name} {value:g}: must be a non-negative number")
+    if options.multidirectional and len(lights) > 1:
+        raise ParameterError("--multidirectional takes at most one --light (its altitude and "
+                             "intensity; the azimuths are 225, 270, 315, 360)")
+    z_m = METRES_PER_UNIT[resolution.z_unit]
+    cell = resolution.cell
+    rows = ground_rows(info.crs_wkt, info.transform, cell)
+    dx_rows = rows.dx_at(np.array([-0.5, info.height - 0.5]))
+    dx_m_min = float(min(dx_rows.min(), cell.dx_m))
+    length_m, how = 0.0, ""
+    if options.shadows:
+        length_m, how = _shadow_length_m(options.shadow_length, cell, lights,
+                                         None if z_range is None else z_range * z_m)
+    elif options.shadow_length is not None:
+        raise ParameterError("--shadow-length needs --shadows")
+    params = ReliefParams(lights=lights, multidirectional=options.multidirectional,
+                          ambient=ambient, diffuse=diffuse, shadows=options.shadows,
+                          shadow_length_m=length_m, z_to_m=z_m)
+    method = ReliefMethod(inner=resolution.method, params=params, rows=rows, dx_m_min=dx_m_min)
+    shown = params.effective_lights()
+    report = list(resolution.report) + [
+        "relief: I = ambient * W + diffuse * sum(intensity * max(0, n.l))"
+        f"; ambient {ambient:g}, diffuse {diffuse:g}",
+        "lights (azimuth, altitude, intensity): "
+        + ("multidirectional " if options.multidirectional else "")
+        + "; ".join(f"{x.azimuth:g},{x.altitude:g},{x.intensity:g}" for x in shown),
+    ]
+    if cell.geographic:
+        report.append(f"gradient: dx per row, {_fmt(float(dx_rows.max()))}.."
+                      f"{_fmt(float(dx_rows.min()))} m")
+    if options.shadows:
+        hx, hy = method.halo()
+        report.append(f"cast shadows: up to {_fmt(length_m)} m ({how}); halo {hx} x {hy} px")
+    return Resolution(method=method, z_unit=resolution.z_unit,
+                      z_unit_source=resolution.z_unit_source, cell=cell, report=report)

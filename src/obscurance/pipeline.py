@@ -8,6 +8,7 @@ the very same worker function in-process.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import signal
 import time
@@ -188,8 +189,7 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     jobs = max(1, min(plan.jobs, len(windows)))
     spec = plan.output
     tags = {**spec.tags, "OBSCURANCE_VERSION": __version__}
-    spec = OutputSpec(spec.path, spec.dtype, spec.creation_options, spec.overwrite,
-                      spec.description, tags)
+    spec = dataclasses.replace(spec, tags=tags)
     results = (_results_in_process if jobs == 1 else _results_in_pool)(
         RunPlan(plan.dem, plan.method, spec, block, jobs, plan.memory_limit), windows)
     with _terminate_as_interrupt(), AtomicGeoTIFF(spec, plan.dem) as out:

@@ -19,6 +19,8 @@ import math
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 from .errors import ParameterError
 
 #: Metres per unit, for the vertical and horizontal units we accept.
@@ -244,3 +246,61 @@ def vertical_unit_from_crs(crs_wkt: str) -> str | None:
                 if factor and math.isclose(factor, metres, rel_tol=1e-6):
                     return name
     return None
+
+
+@dataclass(frozen=True)
+class GroundRows:
+    """Per-row ground pixel size: a geographic raster's pixels narrow towards the poles.
+
+    Attributes
+    ----------
+    dx_m, dy_m : float
+        The pixel size in metres (at the reference latitude for geographic CRSs).
+    geographic : bool
+    lat0 : float
+        Latitude (degrees) of the centre of row 0 (geographic only).
+    dlat : float
+        Latitude step per row in degrees (negative for north-up rasters).
+    dlon_rad : float
+        Pixel width in radians of longitude.
+    semi_major, e2 : float
+        The ellipsoid's semi-major axis (m) and squared eccentricity.
+    """
+
+    dx_m: float
+    dy_m: float
+    geographic: bool = False
+    lat0: float = 0.0
+    dlat: float = 0.0
+    dlon_rad: float = 0.0
+    semi_major: float = 0.0
+    e2: float = 0.0
+
+    def dx_at(self, rows: np.ndarray) -> np.ndarray:
+        """East-west size in metres of the pixels of raster rows ``rows`` (may be outside it).
+
+        For a geographic CRS this is the length of the pixel's arc of the parallel through
+        the row's centre, ``N(phi) cos(phi) dlon``; otherwise the constant ``dx_m``.
+        """
+        rows = np.asarray(rows, dtype=np.float64)
+        if not self.geographic:
+            return np.full(rows.shape, self.dx_m)
+        phi = np.radians(np.clip(self.lat0 + self.dlat * rows, -89.999, 89.999))
+        n = self.semi_major / np.sqrt(1.0 - self.e2 * np.sin(phi) ** 2)
+        return n * np.cos(phi) * self.dlon_rad
+
+
+def ground_rows(crs_wkt: str, transform, cell: GroundCell) -> GroundRows:
+    """The :class:`GroundRows` of a north-up raster whose reference cell is ``cell``."""
+    if not cell.geographic:
+        return GroundRows(cell.dx_m, cell.dy_m)
+    from pyproj import CRS
+
+    crs = CRS.from_wkt(crs_wkt)
+    horizontal = crs.sub_crs_list[0] if crs.is_compound else crs
+    ellipsoid = horizontal.ellipsoid
+    a = float(ellipsoid.semi_major_metre)
+    b = float(ellipsoid.semi_minor_metre)
+    return GroundRows(cell.dx_m, cell.dy_m, True, lat0=transform.f + transform.e / 2.0,
+                      dlat=transform.e, dlon_rad=math.radians(abs(transform.a)),
+                      semi_major=a, e2=1.0 - (b / a) ** 2)
