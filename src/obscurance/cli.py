@@ -7,6 +7,7 @@ one line (``Error: ...``) with exit status 1; usage errors exit with 2, as click
 from __future__ import annotations
 
 import os
+import functools
 import re
 import sys
 
@@ -64,11 +65,36 @@ class NodataParam(click.ParamType):
             self.fail(f"{value!r} is not a number", param, ctx)
 
 
+def _collect(function, names: tuple[str, ...], into: str, factory):
+    """Wrap a click callback so that the options ``names`` arrive as one ``factory`` object."""
+
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        kwargs[into] = factory(**{name: kwargs.pop(name) for name in names if name in kwargs})
+        return function(*args, **kwargs)
+
+    return wrapper
+
+
+_METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius")
+_WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "memory_limit",
+                 "band", "nodata", "cog", "overviews", "qml", "preview")
+
+
+def _write_options(creation_options: tuple = (), jobs: int | None = None, **kwargs) -> WriteOptions:
+    return WriteOptions(creation_options=dict(creation_options), jobs=jobs or default_jobs(),
+                        **kwargs)
+
+
 def method_options(function):
-    """The method's options (shared by the commands that compute W)."""
+    """The method's options (shared by the commands that compute W); they reach the command
+    as one ``method_opts`` (:class:`~obscurance.params.MethodOptions`)."""
+    function = _collect(function, _METHOD_FIELDS, "method_opts", MethodOptions)
     options = [
-        click.option("--method", type=click.Choice(["spline"]), default="spline",
-                     show_default=True, help="spline: the paper's O(N) heuristic."),
+        click.option("--method", type=click.Choice(["spline", "horizon"]), default="spline",
+                     show_default=True,
+                     help="spline: the paper's O(N) heuristic; horizon: the obscurance "
+                          "integral itself, by horizon marching."),
         click.option("--piece-size", metavar="LENGTH",
                      help="Edge of the square pieces: 32px, 500m, 1600ft, 0.01deg; a bare "
                           "number is pixels. [default: 32 px of ground]"),
@@ -77,7 +103,13 @@ def method_options(function):
                           "unit. [default: 0]"),
         click.option("--decay", metavar="RATE",
                      help="The paper's k, e.g. 0.05/m or 0.015/ft; a bare number is per DEM "
-                          "vertical unit. [default: 40 / piece size]"),
+                          "vertical unit. [default: spline 40 / piece size; horizon "
+                          "1 / piece size]"),
+        click.option("--directions", type=click.IntRange(min=1), metavar="N",
+                     help="horizon: azimuths. [default: 16]"),
+        click.option("--radius", metavar="LENGTH",
+                     help="horizon: search radius, e.g. 100m; a bare number is pixels. "
+                          "[default: 3 x piece size]"),
         click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
                      help="Vertical unit of the DEM, overriding the file's. [default: the "
                           "band's unit or the CRS's vertical axis, else m]"),
@@ -88,7 +120,9 @@ def method_options(function):
 
 
 def io_options(function):
-    """Options about reading, processing and writing."""
+    """Options about reading, processing and writing; with :func:`publish_options` they reach
+    the command as one ``write`` (:class:`~obscurance.api.WriteOptions`)."""
+    function = _collect(function, _WRITE_FIELDS, "write", _write_options)
     options = [
         click.option("--band", type=click.IntRange(min=1), default=1, show_default=True,
                      help="Input band."),
@@ -197,31 +231,30 @@ def _progress_bar(quiet: bool, label: str):
 @method_options
 @io_options
 @publish_options
-def run_command(input_path: str, output_path: str, method: str, piece_size: str | None,
-                offset: str | None, decay: str | None, z_unit: str | None, band: int,
-                nodata: float | None, dtype: str, block_size: int | None, memory_limit: int,
-                jobs: int | None, creation_options: tuple, overwrite: bool, quiet: bool,
-                **publish) -> None:
+def run_command(input_path: str, output_path: str, method_opts: MethodOptions,
+                write: WriteOptions, quiet: bool) -> None:
     """Compute the obscurance of the DEM INPUT and write it to the GeoTIFF OUTPUT.
 
     OUTPUT has INPUT's grid, CRS and geotransform; it appears only when complete.
     """
-    method_opts = MethodOptions(method=method, piece_size=piece_size, offset=offset,
-                                decay=decay, z_unit=z_unit)
-    write = WriteOptions(dtype=dtype, creation_options=dict(creation_options),
-                         overwrite=overwrite, block_size=block_size,
-                         jobs=jobs or default_jobs(), memory_limit=memory_limit, band=band,
-                         nodata=nodata, **publish)
+    _run_file(input_path, output_path, method_opts, write, None, quiet, "obscurance")
+
+
+def _run_file(input_path: str, output_path: str, method_opts: MethodOptions,
+              write: WriteOptions, relief: ReliefOptions | None, quiet: bool,
+              label: str) -> None:
+    """Plan, report, run with a progress bar, write the side outputs, report."""
     try:
-        plan, resolution = plan_file(input_path, output_path, method_opts, write)
+        plan, resolution = plan_file(input_path, output_path, method_opts, write, relief)
         if not quiet:
-            _echo(f"obscurance {__version__}: {input_path} -> {output_path}")
+            product = " relief" if relief is not None else ""
+            _echo(f"obscurance {__version__}{product}: {input_path} -> {output_path}")
             _echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
             for line in resolution.report:
                 _echo(f"  {line}")
             _echo(f"  windows of {plan.resolved_block_size()} px, {plan.jobs} job(s), "
-                  f"output {dtype}")
-        progress, _ = _progress_bar(quiet, "obscurance")
+                  f"output {write.dtype}")
+        progress, _ = _progress_bar(quiet, label)
         summary = run(plan, progress)
         extras = write_extra_outputs(summary, write)
     except ObscuranceError as exc:
@@ -242,13 +275,10 @@ def run_command(input_path: str, output_path: str, method: str, piece_size: str 
 @relief_options
 @io_options
 @publish_options
-def relief_command(input_path: str, output_path: str, method: str, piece_size: str | None,
-                   offset: str | None, decay: str | None, z_unit: str | None,
+def relief_command(input_path: str, output_path: str, method_opts: MethodOptions,
                    lights: tuple, multidirectional: bool, ambient: float | None,
-                   diffuse: float | None, shadows: bool, shadow_length: str | None, band: int,
-                   nodata: float | None, dtype: str, block_size: int | None,
-                   memory_limit: int, jobs: int | None, creation_options: tuple,
-                   overwrite: bool, quiet: bool, **publish) -> None:
+                   diffuse: float | None, shadows: bool, shadow_length: str | None,
+                   write: WriteOptions, quiet: bool) -> None:
     """Relief shading of the DEM INPUT: I = ambient * W + diffuse * direct light.
 
     W is the obscurance of --method (as `obscurance run` computes it); the direct light is
@@ -256,36 +286,10 @@ def relief_command(input_path: str, output_path: str, method: str, piece_size: s
     optionally with cast --shadows. OUTPUT (byte 1..255, 0 = nodata, or float32 in [0, 1])
     has INPUT's grid and appears only when complete.
     """
-    method_opts = MethodOptions(method=method, piece_size=piece_size, offset=offset,
-                                decay=decay, z_unit=z_unit)
     relief = ReliefOptions(lights=tuple(lights), multidirectional=multidirectional,
                            ambient=ambient, diffuse=diffuse, shadows=shadows,
                            shadow_length=shadow_length)
-    write = WriteOptions(dtype=dtype, creation_options=dict(creation_options),
-                         overwrite=overwrite, block_size=block_size,
-                         jobs=jobs or default_jobs(), memory_limit=memory_limit, band=band,
-                         nodata=nodata, **publish)
-    try:
-        plan, resolution = plan_file(input_path, output_path, method_opts, write, relief)
-        if not quiet:
-            _echo(f"obscurance {__version__} relief: {input_path} -> {output_path}")
-            _echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
-            for line in resolution.report:
-                _echo(f"  {line}")
-            _echo(f"  windows of {plan.resolved_block_size()} px, {plan.jobs} job(s), "
-                  f"output {dtype}")
-        progress, _ = _progress_bar(quiet, "relief")
-        summary = run(plan, progress)
-        extras = write_extra_outputs(summary, write)
-    except ObscuranceError as exc:
-        raise click.ClickException(str(exc)) from None
-    if not quiet:
-        stats = summary.statistics
-        extra = (f"; values {stats['STATISTICS_MINIMUM']}..{stats['STATISTICS_MAXIMUM']}, "
-                 f"mean {float(stats['STATISTICS_MEAN']):.4g}") if stats else "; all nodata"
-        _echo(f"  wrote {summary.output} in {summary.seconds:.2f} s{extra}")
-        for path in extras:
-            _echo(f"  wrote {path}")
+    _run_file(input_path, output_path, method_opts, write, relief, quiet, "relief")
 
 
 @click.command(name="batch")
@@ -303,10 +307,7 @@ def relief_command(input_path: str, output_path: str, method: str, piece_size: s
 @method_options
 @io_options
 def batch_command(inputs: tuple[str, ...], out_dir: str, suffix: str, vrt_path: str | None,
-                  scheduler: str | None, method: str, piece_size: str | None,
-                  offset: str | None, decay: str | None, z_unit: str | None, band: int,
-                  nodata: float | None, dtype: str, block_size: int | None, memory_limit: int,
-                  jobs: int | None, creation_options: tuple, overwrite: bool,
+                  scheduler: str | None, method_opts: MethodOptions, write: WriteOptions,
                   quiet: bool) -> None:
     """Shade many adjacent DEM tiles without seams: one output per tile in --out-dir.
 
@@ -316,12 +317,6 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, suffix: str, vrt_path: 
     the outputs equals `obscurance run` on the mosaic. Existing outputs are skipped unless
     --overwrite; a failing tile is reported and the others go on (exit status 1).
     """
-    method_opts = MethodOptions(method=method, piece_size=piece_size, offset=offset,
-                                decay=decay, z_unit=z_unit)
-    write = WriteOptions(dtype=dtype, creation_options=dict(creation_options),
-                         overwrite=overwrite, block_size=block_size,
-                         jobs=jobs or default_jobs(), memory_limit=memory_limit, band=band,
-                         nodata=nodata)
     options = BatchOptions(out_dir=out_dir, suffix=suffix, vrt=vrt_path, scheduler=scheduler)
     try:
         plan, resolution = plan_batch(list(inputs), method_opts, write, options)
@@ -333,7 +328,7 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, suffix: str, vrt_path: 
                 _echo(f"  {line}")
             where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
             _echo(f"  {len(plan.todo)} to compute, windows of {plan.block_size} px, {where}, "
-                  f"output {dtype}")
+                  f"output {write.dtype}")
         progress, _ = _progress_bar(quiet, "obscurance")
         summary = run_batch(plan, progress)
     except ObscuranceError as exc:

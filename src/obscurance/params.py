@@ -8,6 +8,12 @@ Defaults (documented in the README):
 * offset C: 0 (a plane gives W = 1 exactly, as true obscurance does);
 * decay k: ``DEFAULT_DECAY_PIECES / piece size on the ground`` per metre, i.e. a depth of one
   fortieth of a piece below Ψ gives W = 1/e.
+
+The horizon method shares the ground scale S (the piece size on the ground):
+
+* radius: ``DEFAULT_RADIUS_PIECES`` × S;
+* decay k (per metre of 3-D distance): ``DEFAULT_HORIZON_DECAY_PIECES / S``;
+* 16 directions.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import numpy as np
 
 from .errors import ParameterError
 from .io import DemInfo
-from .methods import Method, SplineMethod, SplineParams
+from .methods import HorizonMethod, HorizonParams, Method, SplineMethod, SplineParams
 from .methods.relief import Light, ReliefMethod, ReliefParams
 from .units import (METRES_PER_UNIT, GroundCell, ground_cell, ground_rows, length_to_unit,
                     normalise_unit, parse_length, parse_rate, rate_to_unit,
@@ -31,7 +37,10 @@ DEFAULT_OFFSET_M = 0.0
 
 VERTICAL_UNITS = ("m", "cm", "km", "ft", "us-ft")
 PIECE_UNITS = ("px", "m", "km", "ft", "us-ft", "deg")
-METHODS = ("spline",)
+DEFAULT_RADIUS_PIECES = 3.0
+DEFAULT_HORIZON_DECAY_PIECES = 1.0
+DEFAULT_DIRECTIONS = 16
+METHODS = ("spline", "horizon")
 
 
 @dataclass(frozen=True)
@@ -41,7 +50,7 @@ class MethodOptions:
     Attributes
     ----------
     method : str
-        ``spline``.
+        ``spline`` or ``horizon``.
     piece_size : str, optional
         e.g. ``32px``, ``500m``, ``1600ft``, ``0.01deg``; a bare number is pixels.
     offset : str, optional
@@ -50,6 +59,10 @@ class MethodOptions:
         k, e.g. ``0.05/m``; a bare number is per DEM vertical unit.
     z_unit : str, optional
         ``m``, ``ft`` or ``us-ft``: overrides the vertical unit the file declares.
+    directions : int, optional
+        Horizon method: azimuths.
+    radius : str, optional
+        Horizon method: search radius, e.g. ``100m``; a bare number is pixels.
     """
 
     method: str = "spline"
@@ -57,6 +70,8 @@ class MethodOptions:
     offset: str | None = None
     decay: str | None = None
     z_unit: str | None = None
+    directions: int | None = None
+    radius: str | None = None
 
 
 @dataclass(frozen=True)
@@ -131,6 +146,15 @@ def _fmt(value: float) -> str:
     return f"{value:.4g}"
 
 
+def _decay(text: str, z_unit: str) -> float:
+    """``--decay`` in per-z-unit (a bare number already is)."""
+    q = parse_rate(text, VERTICAL_UNITS)
+    decay = q.value if q.unit is None else rate_to_unit(q, z_unit)
+    if decay < 0:
+        raise ParameterError(f"--decay {text}: must not be negative")
+    return decay
+
+
 def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     """Resolve ``options`` for the DEM ``info`` describes.
 
@@ -146,33 +170,66 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     nx, ny = _piece_pixels(options.piece_size, cell, info)
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
     z_m = METRES_PER_UNIT[z_unit]
+    where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
+    report = [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
+              f"vertical unit: {z_unit} ({z_source})"]
+    if options.method == "horizon":
+        method, lines = _resolve_horizon(options, info, cell, z_unit, piece_m)
+        return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
+                          report=report + lines)
 
     if options.offset is None:
         offset = DEFAULT_OFFSET_M / z_m
     else:
         q = parse_length(options.offset, VERTICAL_UNITS)
         offset = q.value if q.unit is None else length_to_unit(q, z_unit)
-    if options.decay is None:
-        decay = DEFAULT_DECAY_PIECES / piece_m * z_m
-    else:
-        q = parse_rate(options.decay, VERTICAL_UNITS)
-        decay = q.value if q.unit is None else rate_to_unit(q, z_unit)
-        if decay < 0:
-            raise ParameterError(f"--decay {options.decay}: must not be negative")
-
+    decay = DEFAULT_DECAY_PIECES / piece_m * z_m if options.decay is None else _decay(
+        options.decay, z_unit)
     params = SplineParams(piece_x=nx, piece_y=ny, offset=offset, decay=decay)
-    method = SplineMethod(params=params)
-    where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
-    report = [
-        f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
-        f"vertical unit: {z_unit} ({z_source})",
+    report += [
         f"method: spline; piece {nx} x {ny} px = {_fmt(nx * cell.dx_m)} m x "
         f"{_fmt(ny * cell.dy_m)} m",
         f"offset C = {_fmt(offset * z_m)} m = {_fmt(offset)} {z_unit}",
         f"decay k = {_fmt(decay / z_m)} /m = {_fmt(decay)} /{z_unit}",
     ]
-    return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
-                      report=report)
+    return Resolution(method=SplineMethod(params=params), z_unit=z_unit, z_unit_source=z_source,
+                      cell=cell, report=report)
+
+
+def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_unit: str,
+                     scale_m: float) -> tuple[HorizonMethod, list[str]]:
+    """The horizon method; ``scale_m`` is the ground scale S (the default piece size)."""
+    from .methods.horizon import horizon_halo_px
+
+    z_m = METRES_PER_UNIT[z_unit]
+    directions = DEFAULT_DIRECTIONS if options.directions is None else int(options.directions)
+    if directions < 1:
+        raise ParameterError(f"--directions {directions}: must be at least 1")
+    if options.radius is None:
+        radius_m = DEFAULT_RADIUS_PIECES * scale_m
+    else:
+        q = parse_length(options.radius, ("px", "m", "km", "ft", "us-ft"))
+        if q.value <= 0:
+            raise ParameterError(f"--radius {options.radius}: must be positive")
+        if q.unit in (None, "px"):
+            radius_m = q.value * math.sqrt(cell.dx_m * cell.dy_m)
+        else:
+            radius_m = q.value * METRES_PER_UNIT[q.unit]
+    if options.decay is None:
+        decay_m = DEFAULT_HORIZON_DECAY_PIECES / scale_m
+    else:
+        decay_m = _decay(options.decay, z_unit) / z_m
+    if options.offset is not None:
+        raise ParameterError("--offset is the spline method's C; the horizon method has none")
+    rows = ground_rows(info.crs_wkt, info.transform, cell)
+    dx_min = float(np.min(rows.dx_at(np.array([0, max(info.height - 1, 0)]))))
+    halo = horizon_halo_px(radius_m, dx_min, cell.dy_m)
+    params = HorizonParams(directions=directions, radius_m=radius_m, decay_per_m=decay_m,
+                           z_to_m=z_m)
+    lines = [f"method: horizon; {directions} directions, radius {_fmt(radius_m)} m "
+             f"({halo[0]} x {halo[1]} px)",
+             f"decay k = {_fmt(decay_m)} /m = {_fmt(decay_m * z_m)} /{z_unit}"]
+    return HorizonMethod(params=params, rows=rows, halo_px=halo), lines
 
 
 # ---------------------------------------------------------------- relief (direct light)

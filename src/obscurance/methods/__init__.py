@@ -13,9 +13,11 @@ from typing import Protocol
 import numpy as np
 from rasterio.windows import Window
 
+from ..units import GroundRows
 from .spline import SplineParams, spline_halo, spline_lattice, spline_obscurance
 
-__all__ = ["Method", "SplineMethod", "SplineParams", "spline_obscurance"]
+__all__ = ["HorizonMethod", "HorizonParams", "Method", "SplineMethod", "SplineParams",
+           "spline_obscurance"]
 
 
 class Method(Protocol):
@@ -71,3 +73,72 @@ class SplineMethod:
                 "OBSCURANCE_PIECE_PX": f"{p.piece_x}x{p.piece_y}",
                 "OBSCURANCE_OFFSET_Z": f"{p.offset:.10g}",
                 "OBSCURANCE_DECAY_PER_Z": f"{p.decay:.10g}"}
+
+
+@dataclass(frozen=True)
+class HorizonParams:
+    """Parameters of the horizon method, in metres.
+
+    Attributes
+    ----------
+    directions : int
+        Azimuths (>= 1).
+    radius_m : float
+        Search radius on the ground.
+    decay_per_m : float
+        k of ρ(L) = 1 − exp(−k L), L the 3-D distance to the terrain, per metre.
+    z_to_m : float
+        Metres per DEM vertical unit.
+    """
+
+    directions: int
+    radius_m: float
+    decay_per_m: float
+    z_to_m: float
+
+    def __post_init__(self) -> None:
+        if self.directions < 1:
+            raise ValueError("at least one direction")
+        if not (self.radius_m > 0 and np.isfinite(self.radius_m)):
+            raise ValueError("the radius must be positive")
+        if not (self.decay_per_m >= 0 and np.isfinite(self.decay_per_m)):
+            raise ValueError("decay must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class HorizonMethod:
+    """The obscurance integral by horizon marching (:mod:`obscurance.methods.horizon`).
+
+    ``rows`` gives each raster row's ground pixel width (geographic rasters narrow towards the
+    poles); ``halo_px`` covers the radius for the narrowest pixel of the raster.
+    """
+
+    params: HorizonParams
+    rows: GroundRows
+    halo_px: tuple[int, int]
+    name: str = "horizon"
+    bytes_per_pixel: float = 24.0
+
+    def halo(self) -> tuple[int, int]:
+        return self.halo_px
+
+    def lattice(self) -> tuple[int, int]:
+        return 1, 1
+
+    def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
+                lattice_origin: tuple[int, int],
+                crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        from .horizon import horizon_obscurance
+
+        p = self.params
+        dx = self.rows.dx_at(int(window.row_off) + np.arange(dem.shape[0]))
+        w = horizon_obscurance(dem, valid, dx, self.rows.dy_m, p.z_to_m, p.radius_m,
+                               p.directions, p.decay_per_m)
+        return w if crop is None else w[crop]
+
+    def metadata(self) -> dict[str, str]:
+        p = self.params
+        return {"OBSCURANCE_METHOD": "horizon",
+                "OBSCURANCE_DIRECTIONS": str(p.directions),
+                "OBSCURANCE_RADIUS_M": f"{p.radius_m:.10g}",
+                "OBSCURANCE_DECAY_PER_M": f"{p.decay_per_m:.10g}"}
