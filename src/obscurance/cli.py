@@ -361,6 +361,60 @@ main.add_command(run_command)
 main.add_command(batch_command)
 main.add_command(relief_command)
 
+@click.command(name="calibrate")
+@click.argument("dems", metavar="DEM...", nargs=-1, required=True)
+@click.option("--samples", type=click.IntRange(min=1), default=4, show_default=True,
+              help="Sample windows per DEM.")
+@click.option("--window", "window_px", type=click.IntRange(min=32), default=384,
+              show_default=True, help="Sample window edge in pixels.")
+@click.option("--directions", type=click.IntRange(min=1), help="Horizon reference: azimuths.")
+@click.option("--radius", metavar="LENGTH", help="Horizon reference: search radius.")
+@click.option("--decay", metavar="RATE", help="Horizon reference: k per metre (or per z unit).")
+@click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
+              help="Vertical unit of the DEMs, overriding the files'.")
+@click.option("--band", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
+def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
+                      directions: int | None, radius: str | None, decay: str | None,
+                      z_unit: str | None, band: int, as_json: bool) -> None:
+    """Fit the spline method's piece size, C and k to the horizon method on sample windows.
+
+    Reports, per DEM, the fitted parameters in map units and relative to the ground scale S
+    (the default piece: 32 px of ground), Pearson r and the mean absolute error between the
+    two methods, for the fitted parameters and for the defaults.
+    """
+    from .calibrate import CalibrationOptions, calibrate_dem, summarise
+
+    horizon = MethodOptions(method="horizon", directions=directions, radius=radius,
+                            decay=decay, z_unit=z_unit)
+    options = CalibrationOptions(samples=samples, window=window_px, horizon=horizon, band=band)
+    results = []
+    try:
+        for path in dems:
+            results.append(calibrate_dem(path, options))
+            if not as_json:
+                r = results[-1]
+                _echo(f"{path}: S = {r.scale_m:.4g} m; fitted piece {r.piece_px[0]} x "
+                      f"{r.piece_px[1]} px = {r.piece_m:.4g} m ({r.piece_per_scale:.3g} S), "
+                      f"C = {r.offset_m:.4g} m, k = {r.decay_per_m:.4g} /m "
+                      f"({r.decay_times_scale:.3g} / S); r = {r.pearson_r:.3f}, "
+                      f"MAE = {r.mean_abs_error:.4f}; defaults: r = {r.default_pearson_r:.3f}, "
+                      f"MAE = {r.default_mean_abs_error:.4f}")
+    except ObscuranceError as exc:
+        raise click.ClickException(str(exc)) from None
+    if as_json:
+        import json
+
+        click.echo(json.dumps({"dems": [r.to_dict() for r in results],
+                               "summary": summarise(results)}, indent=2))
+    else:
+        summary = summarise(results)
+        _echo(f"median over DEMs: piece {summary['piece_per_scale']:.3g} S, "
+              f"C {summary['offset_per_scale']:.3g} S, k {summary['decay_times_scale']:.3g} / S")
+
+
+main.add_command(calibrate_command)
+
 #: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin.
 rio_obscurance = click.Command(
     name="obscurance", callback=run_command.callback, params=run_command.params,

@@ -376,18 +376,30 @@ def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivot
                         float(params.offset), float(params.decay))
     if engine != "numpy":
         raise ValueError(f"unknown engine {engine!r}")
+    depth = spline_depth(dem, valid, pivots, params, crop)
+    mask = np.isfinite(depth)
+    w = obscurance_from_depth(np.where(mask, depth, 0.0), params.offset, params.decay)
+    return np.where(mask, w, np.nan).astype(np.float32)
+
+
+def spline_depth(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivots,
+                 params: SplineParams, crop: tuple[slice, slice] | None = None) -> np.ndarray:
+    """The depth L = Ψ − Φ below the spline surface (DEM vertical units) for ``dem[crop]``.
+
+    Float64; NaN where there is no data; 0 where Ψ is undefined (an isolated speck of data).
+    The numpy reference of steps 3–4 and what calibration fits C and k to.
+    """
+    rows, cols = dem.shape
+    crop = crop or (slice(0, rows), slice(0, cols))
+    r0, r1, _ = crop[0].indices(rows)
+    c0, c1, _ = crop[1].indices(cols)
     phi = np.asarray(dem[r0:r1, c0:c1], dtype=np.float64)
     mask = _valid_mask(dem[r0:r1, c0:c1], None if valid is None else valid[r0:r1, c0:c1])
-    out = np.full(phi.shape, np.nan, dtype=np.float32)
-    if not mask.any():
-        return out
     psi, defined = hermite_surface(pivots.value, pivots.slope_x, pivots.slope_y, pivots.known,
                                    np.arange(r0, r1) - pivots.top,
                                    np.arange(c0, c1) - pivots.left, params)
     depth = np.where(defined & mask, psi - np.where(mask, phi, 0.0), 0.0)
-    w = obscurance_from_depth(depth, params.offset, params.decay)
-    out[mask] = w[mask]
-    return out
+    return np.where(mask, depth, np.nan)
 
 
 def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray | None = None,
