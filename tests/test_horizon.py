@@ -1,0 +1,343 @@
+"""Tests for the horizon-based obscurance kernel (obscurance.methods.horizon)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+from obscurance.methods.horizon import horizon_halo_px, horizon_obscurance
+
+SHARED_DEMS = Path(__file__).resolve().parents[2] / "shared" / "dems"
+SLO = SHARED_DEMS / "slo_ptuj_lidar1m_1000.tif"
+
+
+def run(dem, valid=None, dx=1.0, dy=1.0, z_to_m=1.0, radius=10.0, directions=16, decay=0.05):
+    dem = np.asarray(dem)
+    if valid is None:
+        valid = np.ones(dem.shape, bool)
+    dx_m = np.broadcast_to(np.asarray(dx, dtype=np.float64), (dem.shape[0],)).copy()
+    return horizon_obscurance(dem, valid, dx_m, dy, z_to_m, radius, directions, decay)
+
+
+def smooth_terrain(rows, cols, seed=0, n_bumps=25, dtype=np.float32):
+    """Sum of Gaussian bumps and pits (heights in metres for 1 m pixels)."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:rows, 0:cols].astype(np.float64)
+    z = np.zeros((rows, cols))
+    for _ in range(n_bumps):
+        cy, cx = rng.uniform(0, rows), rng.uniform(0, cols)
+        sig = rng.uniform(2.0, 8.0)
+        amp = rng.uniform(-6.0, 6.0)
+        z += amp * np.exp(-((yy - cy) ** 2 + (xx - cx) ** 2) / (2 * sig * sig))
+    return (z + 100.0).astype(dtype)
+
+
+def pit(R, D, margin=12):
+    n = 2 * (R + margin) + 1
+    yy, xx = np.mgrid[0:n, 0:n] - (R + margin)
+    z = np.where(np.hypot(yy, xx) < R, -float(D), 0.0)
+    return z, R + margin  # dem, index of the centre
+
+
+# --------------------------------------------------------------------------- planes
+
+
+@pytest.mark.parametrize("decay", [0.0, 0.05, 3.0])
+def test_flat_plane_is_one(decay):
+    W = run(np.full((40, 50), 123.25, np.float32), radius=15.0, decay=decay)
+    assert W.dtype == np.float32 and W.shape == (40, 50)
+    np.testing.assert_allclose(W, 1.0, atol=1e-5)
+
+
+@pytest.mark.parametrize("dx,dy", [(1.0, 1.0), (2.5, 1.0), (0.7, 1.3)])
+@pytest.mark.parametrize("directions", [7, 16])
+def test_tilted_plane_is_one(dx, dy, directions):
+    rows, cols = 45, 38
+    yy, xx = np.mgrid[0:rows, 0:cols].astype(np.float64)
+    # east coordinate xx*dx, north coordinate -yy*dy; steep in both axes
+    z = 0.8 * xx * dx - 1.7 * (-yy * dy) + 500.0
+    W = run(z, dx=dx, dy=dy, radius=12.0, directions=directions, decay=0.2)
+    np.testing.assert_allclose(W, 1.0, atol=1e-5)
+
+
+def test_tilted_plane_geographic_rows_and_feet():
+    """dx varies per row; slope along the rows only (a true plane then)."""
+    rows, cols = 40, 30
+    dx = np.linspace(0.6, 0.9, rows)
+    yy = np.mgrid[0:rows, 0:cols][0].astype(np.float64)
+    z_ft = (2.0 * yy * 1.0 + 1000.0) / 0.3048  # rises southwards, in feet
+    valid = np.ones(z_ft.shape, bool)
+    W = horizon_obscurance(z_ft.astype(np.float32), valid, dx, 1.0, 0.3048, 8.0, 16, 0.1)
+    np.testing.assert_allclose(W, 1.0, atol=1e-5)
+
+
+# ----------------------------------------------------------------------- closed forms
+
+
+def v_valley(gamma_deg, rows=61, half=20, dx=1.0):
+    c0 = half
+    x_m = (np.arange(2 * half + 1) - c0) * dx
+    z = np.abs(x_m) * math.tan(math.radians(gamma_deg))
+    return np.repeat(z[None, :], rows, axis=0), rows // 2, c0
+
+
+@pytest.mark.parametrize("gamma_deg", [20.0, 45.0, 70.0])
+@pytest.mark.parametrize("decay", [0.0, 0.05, 1.0])
+def test_v_valley_floor_discrete_closed_form(gamma_deg, decay):
+    """At the floor of a V valley (walls along the rows) the walls pass through P.
+
+    Rays below a wall hit it at L = 0 (rho = 0), rays above are free
+    (rho = 1), so W does not depend on k.  In azimuth phi the wall elevation
+    tangent is tan(gamma) |sin(phi)| and, with the tangent plane horizontal,
+    W = mean_phi 1 / (1 + tan^2(gamma) sin^2(phi)).
+    """
+    dem, r0, c0 = v_valley(gamma_deg)
+    for n in (4, 16, 33):
+        W = run(dem, radius=15.0, directions=n, decay=decay)
+        phi = 2 * np.pi * np.arange(n) / n
+        expected = np.mean(1.0 / (1.0 + math.tan(math.radians(gamma_deg)) ** 2 * np.sin(phi) ** 2))
+        assert W[r0, c0] == pytest.approx(expected, abs=1e-6)
+
+
+@pytest.mark.parametrize("gamma_deg", [15.0, 40.0, 65.0])
+def test_v_valley_floor_converges_to_cos_gamma(gamma_deg):
+    """Continuum: (1/2pi) int dphi / (1 + tan^2 g sin^2 phi) = cos(gamma)."""
+    dem, r0, c0 = v_valley(gamma_deg, rows=21, half=8, dx=0.5)
+    errs = []
+    for n in (4, 8, 64):
+        W = run(dem, dx=0.5, radius=3.0, directions=n, decay=0.3)
+        errs.append(abs(float(W[r0, c0]) - math.cos(math.radians(gamma_deg))))
+    assert errs[-1] < 1e-6
+    assert errs[-1] <= errs[1] <= errs[0]
+
+
+def pit_closed_form(R, D, k):
+    """Centre of a cylindrical pit (radius R, depth D, vertical walls).
+
+    Rays above the rim, elevation > beta = atan(D/R), are free; rays below
+    hit the wall at L = R / cos(alpha).  With u = 1/cos(alpha):
+    W = 1 - 2 int_0^beta exp(-k R / cos a) sin a cos a da
+      = 1 - 2 [E3(kR) - cos^2(beta) E3(kR / cos(beta))],
+    and for k -> 0, W = cos^2(beta) = 1 - sin^2(beta).
+    """
+    from scipy.special import expn
+
+    cb = R / math.hypot(R, D)
+    if k == 0:
+        return cb * cb
+    return 1.0 - 2.0 * (expn(3, k * R) - cb * cb * expn(3, k * R / cb))
+
+
+@pytest.mark.parametrize("k", [0.0, 0.01, 0.05, 0.2])
+def test_cylindrical_pit_centre(k):
+    """The pixelated rim lies between R - 1/2 and R + 1 from the centre."""
+    R, D = 40, 40
+    dem, c = pit(R, D)
+    W = float(run(dem, radius=1.5 * R, directions=32, decay=k)[c, c])
+    lo, hi = sorted((pit_closed_form(R - 0.5, D, k), pit_closed_form(R + 1.0, D, k)))
+    assert lo - 1e-4 <= W <= hi + 1e-4
+    assert W == pytest.approx(pit_closed_form(R, D, k), abs=0.015)
+
+
+def test_cylindrical_pit_converges_with_size():
+    errs = []
+    for R in (10, 20, 80):
+        dem, c = pit(R, R * 0.6)
+        W = run(dem, radius=1.5 * R, directions=32, decay=0.5 / R)
+        errs.append(abs(float(W[c, c]) - pit_closed_form(R, 0.6 * R, 0.5 / R)))
+    assert errs[2] < errs[1] < errs[0]
+    assert errs[2] < 0.003
+
+
+def test_wall_to_the_north_is_seen_by_azimuth_zero():
+    """Azimuth 0 is north = decreasing row index; k = 0 so only the angle counts."""
+    z = np.zeros((41, 41))
+    z[10, :] = 5.0  # wall 10 rows north of the centre (20, 20)
+    W = run(z, radius=15.0, directions=4, decay=0.0)
+    t = 5.0 / 10.0
+    # sum of T over 4 azimuths with s = 0 is 2; the north band weighs (1 - 1/(1+t^2)) / 2
+    assert W[20, 20] == pytest.approx(1.0 - 0.25 * t * t / (1.0 + t * t), abs=1e-6)
+    zs = np.flipud(z)  # the same wall to the south: same W by symmetry
+    assert run(zs, radius=15.0, directions=4, decay=0.0)[20, 20] == pytest.approx(W[20, 20], abs=1e-7)
+    # a wall beyond the radius is not seen
+    assert run(z, radius=9.5, directions=4, decay=0.0)[20, 20] == pytest.approx(1.0, abs=1e-7)
+
+
+# --------------------------------------------------------------- monotonicity, limits
+
+
+def test_monotone_in_decay():
+    z = smooth_terrain(50, 60, seed=1)
+    prev = None
+    for k in (0.0, 0.01, 0.1, 1.0, 10.0):
+        W = run(z, radius=12.0, decay=k)
+        assert np.all((W >= 0) & (W <= 1))
+        if prev is not None:
+            assert np.all(W >= prev - 1e-6)  # rho grows with k, so does W
+            assert np.mean(W - prev) > 0
+        prev = W
+
+
+def test_monotone_in_radius_and_stable_beyond_pit():
+    z = smooth_terrain(60, 60, seed=2)
+    prev = None
+    for r in (2.0, 5.0, 10.0, 20.0):
+        W = run(z, radius=r, decay=0.02)
+        if prev is not None:
+            assert np.all(W <= prev)  # more terrain can only obscure more
+        prev = W
+    dem, c = pit(15, 10, margin=40)
+    w1 = run(dem, radius=20.0, directions=16)[c, c]
+    w2 = run(dem, radius=50.0, directions=16)[c, c]
+    assert w1 == w2  # nothing beyond the rim rises above it
+
+
+def test_converges_with_directions():
+    z = smooth_terrain(48, 48, seed=3, dtype=np.float64)
+    Ws = {n: run(z, radius=15.0, directions=n, decay=0.05).astype(np.float64) for n in (8, 16, 32, 64, 128)}
+    d = [np.mean(np.abs(Ws[b] - Ws[a])) for a, b in ((8, 16), (16, 32), (32, 64), (64, 128))]
+    assert d[0] > d[1] > d[2] > d[3]
+    assert d[3] < 0.2 * d[0]
+
+
+# ------------------------------------------------------------------------- nodata
+
+
+def test_nodata_is_nan_and_does_not_occlude():
+    z = np.zeros((31, 31), np.float32)
+    valid = np.ones(z.shape, bool)
+    z[15, 18] = 50.0  # a tower next to the centre ...
+    valid[15, 18] = False  # ... that is nodata
+    z[3, 3] = np.nan  # NaN dem values are nodata too (valid says True)
+    W = run(z, valid=valid, radius=10.0)
+    assert np.isnan(W[15, 18]) and np.isnan(W[3, 3])
+    assert np.isfinite(W[valid & np.isfinite(z)]).all()
+    np.testing.assert_allclose(W[valid & np.isfinite(z)], 1.0, atol=1e-6)
+
+
+def test_rays_pass_through_nodata():
+    z = np.zeros((41, 41))
+    z[8, :] = 6.0  # wall north of the centre (20, 20)
+    valid = np.ones(z.shape, bool)
+    valid[12:16, :] = False  # nodata strip between the centre and the wall
+    W_gap = run(z, valid=valid, radius=15.0, directions=4, decay=0.0)
+    W_ref = run(z, radius=15.0, directions=4, decay=0.0)
+    assert W_gap[20, 20] < 0.99
+    assert W_gap[20, 20] == pytest.approx(W_ref[20, 20], abs=1e-7)
+    assert np.isnan(W_gap[12:16]).all()
+
+
+def test_all_nodata_and_tiny_arrays():
+    z = np.ones((5, 4))
+    assert np.isnan(run(z, valid=np.zeros(z.shape, bool))).all()
+    assert run(np.ones((1, 1)), radius=5.0)[0, 0] == pytest.approx(1.0)
+    assert run(np.zeros((0, 3)), radius=5.0).shape == (0, 3)
+    assert run(np.arange(6.0).reshape(1, 6), radius=0.0)[0, 2] == 1.0  # no samples
+
+
+# ------------------------------------------------------------ tiling, determinism
+
+
+def test_tiled_equals_untiled_bit_for_bit():
+    rows, cols = 83, 71
+    rng = np.random.default_rng(7)
+    z = smooth_terrain(rows, cols, seed=4) + rng.normal(0, 0.3, (rows, cols)).astype(np.float32)
+    valid = rng.random((rows, cols)) > 0.03
+    dx = np.linspace(0.9, 1.25, rows)  # geographic-like: per-row pixel width
+    dy, radius, ndir, k = 1.1, 9.7, 12, 0.07
+    full = horizon_obscurance(z, valid, dx, dy, 1.0, radius, ndir, k)
+    tiled = np.full_like(full, -1.0)
+    th, tw = 19, 23  # does not divide 83 x 71
+    for r0 in range(0, rows, th):
+        for c0 in range(0, cols, tw):
+            r1, c1 = min(rows, r0 + th), min(cols, c0 + tw)
+            hx, hy = horizon_halo_px(radius, float(dx[max(0, r0 - 20):r1 + 20].min()), dy)
+            R0, R1 = max(0, r0 - hy), min(rows, r1 + hy)
+            C0, C1 = max(0, c0 - hx), min(cols, c1 + hx)
+            w = horizon_obscurance(z[R0:R1, C0:C1], valid[R0:R1, C0:C1], dx[R0:R1], dy, 1.0, radius, ndir, k)
+            tiled[r0:r1, c0:c1] = w[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
+    assert np.array_equal(full, tiled, equal_nan=True)
+
+
+def test_thread_count_does_not_matter():
+    z = smooth_terrain(64, 40, seed=5)
+    n0 = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = run(z, radius=10.0)
+        numba.set_num_threads(n0)
+        b = run(z, radius=10.0)
+    finally:
+        numba.set_num_threads(n0)
+    assert np.array_equal(a, b)
+    assert np.array_equal(b, run(z, radius=10.0))
+
+
+def test_inputs_unmodified_and_read_only_ok():
+    z = smooth_terrain(30, 30, seed=6)
+    z[4, 4] = np.nan
+    valid = np.ones(z.shape, bool)
+    valid[10, 10] = False
+    dx = np.full(30, 1.0)
+    copies = [a.copy() for a in (z, valid, dx)]
+    for a in (z, valid, dx):
+        a.flags.writeable = False
+    W = horizon_obscurance(z, valid, dx, 1.0, 1.0, 8.0, 16, 0.1)
+    for a, b in zip((z, valid, dx), copies):
+        assert np.array_equal(a, b, equal_nan=True)
+    assert np.isnan(W[10, 10]) and np.isnan(W[4, 4])
+
+
+def test_int_dem_and_z_scale():
+    """An int16 DEM in decimetres equals the float DEM in metres."""
+    z = np.round(smooth_terrain(30, 30, seed=8) * 10).astype(np.int16)
+    a = run(z, z_to_m=0.1, radius=8.0)
+    b = run(z.astype(np.float64) * 0.1, radius=8.0)
+    np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+# ---------------------------------------------------------------------- API checks
+
+
+def test_halo():
+    assert horizon_halo_px(100.0, 1.0, 1.0) == (101, 101)
+    assert horizon_halo_px(10.0, 0.3, 2.0) == (35, 6)
+    assert horizon_halo_px(0.0, 1.0, 1.0) == (1, 1)
+    with pytest.raises(ValueError):
+        horizon_halo_px(10.0, 0.0, 1.0)
+
+
+def test_bad_arguments():
+    z = np.zeros((4, 4))
+    v = np.ones((4, 4), bool)
+    with pytest.raises(ValueError):
+        horizon_obscurance(z, v[:3], np.ones(4), 1.0, 1.0, 5.0, 8, 0.1)
+    with pytest.raises(ValueError):
+        horizon_obscurance(z, v, np.ones(3), 1.0, 1.0, 5.0, 8, 0.1)
+    with pytest.raises(ValueError):
+        horizon_obscurance(z, v, np.ones(4), 1.0, 1.0, 5.0, 0, 0.1)
+    with pytest.raises(ValueError):
+        horizon_obscurance(z, v, np.ones(4), 1.0, 1.0, 5.0, 8, -1.0)
+
+
+# -------------------------------------------------------------------- real terrain
+
+
+@pytest.mark.skipif(not SLO.exists(), reason="shared DEMs not available")
+def test_smoke_slo_ptuj_crop():
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.windows import Window
+
+    with rasterio.open(SLO) as ds:
+        dem = ds.read(1, window=Window(400, 300, 200, 200))
+        res = abs(ds.transform.a)
+    valid = np.ones(dem.shape, bool)
+    W = horizon_obscurance(dem, valid, np.full(200, res), res, 1.0, 30.0, 16, 0.05)
+    assert W.shape == (200, 200) and W.dtype == np.float32
+    assert np.isfinite(W).all()
+    assert (W >= 0).all() and (W <= 1).all()
+    assert 0.5 < W.mean() < 1.0 and W.std() > 1e-3
