@@ -7,7 +7,7 @@ One command (from the repository root, with the package installed)::
 
 It makes synthetic fractal float32 DEMs (DEFLATE, PREDICTOR=3, 512x512 tiles) in
 benchmarks/_work/ (git-ignored), then times, for each size, median wall time and peak RSS of
-the whole process tree (sampled every 20 ms from /proc) of:
+the whole process tree (RSS and PSS, sampled every 20 ms from /proc) of:
 
 * ``gdaldem hillshade -co TILED=YES -co COMPRESS=DEFLATE`` (skipped when gdaldem is absent);
 * the I/O floor: reading the DEM and writing a byte output with the same options through our
@@ -38,14 +38,15 @@ from bench_support import IOFloorMethod, make_fractal_dem, timed_run  # noqa: E4
 
 
 def median_run(cmd: list[str], repeat: int, env=None, cleanup: Path | None = None):
-    walls, peaks = [], []
+    walls, rss, pss = [], [], []
     for _ in range(repeat):
         if cleanup is not None and cleanup.exists():
             cleanup.unlink()
-        wall, peak = timed_run(cmd, env)
+        wall, peak_rss, peak_pss = timed_run(cmd, env)
         walls.append(wall)
-        peaks.append(peak)
-    return statistics.median(walls), max(peaks), walls
+        rss.append(peak_rss)
+        pss.append(peak_pss)
+    return statistics.median(walls), max(rss), max(pss), walls
 
 
 def io_floor_main(src: str, dst: str, jobs: int) -> None:
@@ -55,7 +56,9 @@ def io_floor_main(src: str, dst: str, jobs: int) -> None:
     from obscurance.pipeline import RunPlan, run
 
     plan, _ = plan_file(src, dst, MethodOptions(), WriteOptions(jobs=jobs, overwrite=True))
-    run(RunPlan(plan.dem, IOFloorMethod(), plan.output, None, plan.jobs, plan.memory_limit))
+    # The same windows as the default run (no halo: nothing to compute).
+    run(RunPlan(plan.dem, IOFloorMethod(), plan.output, plan.resolved_block_size(), plan.jobs,
+                plan.memory_limit))
 
 
 def stage_times(src: Path) -> dict[str, float]:
@@ -139,17 +142,18 @@ def main() -> None:
         cases.append(("obscurance run --jobs 1",
                       obscurance + [str(src), str(out), "--overwrite", "-q", "--jobs", "1"]))
         for name, cmd in cases:
-            wall, peak, walls = median_run(cmd, args.repeat, env, cleanup=out)
-            rows.append((size, name, wall, mpx / wall, peak, walls))
-            print(f"{size}^2  {name:40s} {wall:7.2f} s  {mpx / wall:7.1f} Mpx/s  {peak:7.0f} MB",
-                  flush=True)
+            wall, rss, pss, walls = median_run(cmd, args.repeat, env, cleanup=out)
+            rows.append((size, name, wall, mpx / wall, rss, pss, walls))
+            print(f"{size}^2  {name:40s} {wall:7.2f} s  {mpx / wall:7.1f} Mpx/s  "
+                  f"RSS {rss:6.0f} MB  PSS {pss:6.0f} MB", flush=True)
         if not args.no_stages and size <= 8192:
             stage_rows.append((size, stage_times(src)))
 
-    lines = ["| DEM | command | median wall (s) | Mpixel/s | peak RSS (MB) | runs (s) |",
-             "|---|---|---:|---:|---:|---|"]
-    for size, name, wall, rate, peak, walls in rows:
-        lines.append(f"| {size}² | {name} | {wall:.2f} | {rate:.1f} | {peak:.0f} | "
+    lines = ["| DEM | command | median wall (s) | Mpixel/s | peak RSS, tree (MB) | "
+             "peak PSS, tree (MB) | runs (s) |",
+             "|---|---|---:|---:|---:|---:|---|"]
+    for size, name, wall, rate, rss, pss, walls in rows:
+        lines.append(f"| {size}² | {name} | {wall:.2f} | {rate:.1f} | {rss:.0f} | {pss:.0f} | "
                      f"{', '.join(f'{w:.2f}' for w in walls)} |")
     if stage_rows:
         lines += ["", "| DEM | " + " | ".join(stage_rows[0][1]) + " | total |",

@@ -133,7 +133,7 @@ def io_options(function):
                           "float32: W in [0, 1], nodata -9999."),
         click.option("--block-size", type=click.IntRange(min=16), metavar="N",
                      help="Processing window edge in pixels. [default: from --memory-limit]"),
-        click.option("--memory-limit", type=MemoryParam(), default="512MB", show_default=True,
+        click.option("--memory-limit", type=MemoryParam(), default="256MB", show_default=True,
                      help="Working memory for the windows in flight."),
         click.option("--jobs", "-j", type=click.IntRange(min=1),
                      help="Worker processes. [default: all cores]"),

@@ -8,34 +8,9 @@ One compiled pass over the window (no temporaries); NaN marks nodata on input.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
 
 NODATA = {"uint8": 0, "float32": -9999.0}
-
-
-@njit(cache=True, nogil=True)
-def _to_byte(w, out):
-    rows, cols = w.shape
-    for r in range(rows):
-        for c in range(cols):
-            v = w[r, c]
-            if math.isnan(v):
-                out[r, c] = 0
-            else:
-                v = min(max(v, 0.0), 1.0)
-                out[r, c] = np.uint8(1 + np.rint(v * np.float32(254.0)))
-
-
-@njit(cache=True, nogil=True)
-def _to_float(w, out, nodata):
-    rows, cols = w.shape
-    for r in range(rows):
-        for c in range(cols):
-            v = w[r, c]
-            out[r, c] = nodata if math.isnan(v) else min(max(v, np.float32(0.0)), np.float32(1.0))
 
 
 def encode(w: np.ndarray, dtype: str) -> np.ndarray:
@@ -51,14 +26,16 @@ def encode(w: np.ndarray, dtype: str) -> np.ndarray:
     -------
     ndarray of ``dtype``, same shape.
     """
+    from ._encoding_kernels import to_byte, to_float
+
     w = np.ascontiguousarray(w, dtype=np.float32)
     flat = w.reshape(1, -1) if w.ndim != 2 else w
     if dtype == "uint8":
         out = np.empty(flat.shape, dtype=np.uint8)
-        _to_byte(flat, out)
+        to_byte(flat, out)
     elif dtype == "float32":
         out = np.empty(flat.shape, dtype=np.float32)
-        _to_float(flat, out, np.float32(NODATA["float32"]))
+        to_float(flat, out, np.float32(NODATA["float32"]))
     else:
         raise ValueError(f"unknown output dtype {dtype!r}")
     return out.reshape(w.shape)

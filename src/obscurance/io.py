@@ -31,13 +31,13 @@ from .encoding import NODATA
 from .errors import InputError, OutputError
 
 #: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
-GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 64, "GDAL_NUM_THREADS": "ALL_CPUS",
+GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 16, "GDAL_NUM_THREADS": "ALL_CPUS",
                             "GDAL_PAM_ENABLED": "NO"}
 
 #: Our GeoTIFF creation options, under the user's ``--co``.
 DEFAULT_CREATION_OPTIONS: dict[str, str] = {
     "TILED": "YES", "BLOCKXSIZE": "512", "BLOCKYSIZE": "512",
-    "COMPRESS": "DEFLATE", "BIGTIFF": "IF_SAFER",
+    "COMPRESS": "DEFLATE", "BIGTIFF": "IF_SAFER", "NUM_THREADS": "ALL_CPUS",
 }
 
 

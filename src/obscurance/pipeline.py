@@ -43,7 +43,7 @@ from .methods import Method
 from .tiling import block_size_for, crop_slices, global_origin, output_windows, read_window
 
 #: Default budget for the working arrays of all windows in flight.
-DEFAULT_MEMORY_LIMIT = 512 * 1024 * 1024
+DEFAULT_MEMORY_LIMIT = 256 * 1024 * 1024
 
 ProgressCallback = Callable[[int, int], None]
 
@@ -139,10 +139,13 @@ class WindowResult(NamedTuple):
 # ---------------------------------------------------------------- worker side
 _worker_state: dict[str, object] = {}
 
+#: Modules the forkserver imports once, so that every worker forked from it shares them.
+FORKSERVER_PRELOAD = ["obscurance.pipeline", "obscurance.methods._spline_kernels",
+                      "obscurance._encoding_kernels"]
 #: Seconds the parent and the workers wait for each other at start-up.
 STARTUP_TIMEOUT = 120.0
 #: Encoded results one pool task may hold before returning them (bounds worker memory).
-TASK_RESULT_BYTES = 64 * 1024 * 1024
+TASK_RESULT_BYTES = 16 * 1024 * 1024
 
 
 def _init_worker(source: Any, method: Method, dtype: str, ready: Any = None) -> None:
@@ -273,7 +276,7 @@ def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[Window
     from multiprocessing import forkserver
 
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["obscurance.pipeline"])
+    context.set_forkserver_preload(FORKSERVER_PRELOAD)
     forkserver.ensure_running()
     ready = context.Barrier(jobs + 1)
     runs = group_runs(tasks, dtype)

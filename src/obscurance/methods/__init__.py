@@ -53,7 +53,7 @@ class SplineMethod:
 
     params: SplineParams
     name: str = "spline"
-    bytes_per_pixel: float = 96.0
+    bytes_per_pixel: float = 24.0
 
     def halo(self) -> tuple[int, int]:
         return spline_halo(self.params)
