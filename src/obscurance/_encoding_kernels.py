@@ -1,4 +1,5 @@
-"""Compiled (numba) kernels of :func:`obscurance.encoding.encode`: one pass, no temporaries.
+"""Compiled (numba) kernels of :func:`obscurance.encoding.encode`: one pass, no temporaries,
+statistics gathered on the way.
 
 Kept apart so that importing the package (the writer process, the CLI) does not load numba.
 """
@@ -10,22 +11,37 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def to_byte(w, out):
+def to_byte(w, out, histogram):
+    """``1 + round(254 w)`` (0 where NaN) into ``out``; counts of each value into ``histogram``."""
     rows, cols = w.shape
     for r in range(rows):
         for c in range(cols):
             v = w[r, c]
             if math.isnan(v):
-                out[r, c] = 0
+                code = 0
             else:
                 v = min(max(v, 0.0), 1.0)
-                out[r, c] = np.uint8(1 + np.rint(v * np.float32(254.0)))
+                code = np.uint8(1 + np.rint(v * np.float32(254.0)))
+            out[r, c] = code
+            histogram[code] += 1
 
 
 @njit(cache=True, nogil=True)
-def to_float(w, out, nodata):
+def to_float(w, out, nodata, sums):
+    """W clipped to [0, 1] (``nodata`` where NaN) into ``out``; ``sums`` gets count, sum,
+    sum of squares, minimum and maximum of the valid values (float64)."""
     rows, cols = w.shape
     for r in range(rows):
         for c in range(cols):
             v = w[r, c]
-            out[r, c] = nodata if math.isnan(v) else min(max(v, np.float32(0.0)), np.float32(1.0))
+            if math.isnan(v):
+                out[r, c] = nodata
+                continue
+            v = min(max(v, np.float32(0.0)), np.float32(1.0))
+            out[r, c] = v
+            d = np.float64(v)
+            sums[0] += 1.0
+            sums[1] += d
+            sums[2] += d * d
+            sums[3] = min(sums[3], d)
+            sums[4] = max(sums[4], d)

@@ -27,7 +27,7 @@ from rasterio.enums import ColorInterp, MaskFlags
 from rasterio.errors import NotGeoreferencedWarning, RasterioError, RasterioIOError
 from rasterio.windows import Window, WindowError, intersection
 
-from .encoding import NODATA
+from .encoding import NODATA, BandStatistics
 from .errors import InputError, OutputError
 
 #: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
@@ -183,40 +183,48 @@ class DemReader:
         """
         info = self.info
         rows, cols = int(window.height), int(window.width)
-        dem = np.full((rows, cols), np.nan, dtype=np.float32)
-        valid = np.zeros((rows, cols), dtype=bool)
-        full = Window(0, 0, info.width, info.height)
         try:
-            inner = window.intersection(full)
+            inner = window.intersection(Window(0, 0, info.width, info.height))
         except rasterio.errors.WindowError:
-            return dem, valid
-        if inner.width <= 0 or inner.height <= 0:
-            return dem, valid
+            inner = None
+        if inner is None or inner.width <= 0 or inner.height <= 0:
+            return (np.full((rows, cols), np.nan, dtype=np.float32),
+                    np.zeros((rows, cols), dtype=bool))
         with rasterio.Env(**GDAL_ENV):
             data = self._src.read(info.band, window=inner)
             masks = (self._src.read_masks(info.band, window=inner)
                      if info.uses_mask_band else None)
-        ok = np.ones(data.shape, dtype=bool)
-        if masks is not None:
-            ok &= masks > 0
-        elif info.nodata is not None:
-            nodata = info.nodata
-            if np.isnan(nodata):
-                pass  # NaN is excluded below
-            elif data.dtype.kind in "iu":
-                limits = np.iinfo(data.dtype)
-                if limits.min <= nodata <= limits.max and float(nodata).is_integer():
-                    ok &= data != int(nodata)
-            else:
-                ok &= data != np.asarray(nodata).astype(data.dtype)
-        values = data.astype(np.float32, copy=False)
-        ok &= np.isfinite(values)
+        ok = _valid_values(data, masks, info.nodata)
+        values = data if data.dtype == np.float32 else data.astype(np.float32)
+        if inner == window:  # inside the raster: no copy into a padded array
+            np.copyto(values, np.float32(np.nan), where=~ok)
+            return values, ok
+        dem, valid = (np.full((rows, cols), np.nan, dtype=np.float32),
+                      np.zeros((rows, cols), dtype=bool))
         r0 = int(inner.row_off - window.row_off)
         c0 = int(inner.col_off - window.col_off)
         target = (slice(r0, r0 + data.shape[0]), slice(c0, c0 + data.shape[1]))
         dem[target] = np.where(ok, values, np.float32(np.nan))
         valid[target] = ok
         return dem, valid
+
+
+def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | None) -> np.ndarray:
+    """Where ``data`` holds elevations: the mask band, else not nodata, and finite."""
+    if masks is not None:
+        ok = masks > 0
+    elif nodata is None or np.isnan(nodata):
+        ok = None
+    elif data.dtype.kind in "iu":
+        limits = np.iinfo(data.dtype)
+        inside = limits.min <= nodata <= limits.max and float(nodata).is_integer()
+        ok = data != int(nodata) if inside else None
+    else:
+        ok = data != np.asarray(nodata).astype(data.dtype)
+    if data.dtype.kind == "f":
+        finite = np.isfinite(data)
+        ok = finite if ok is None else np.logical_and(ok, finite, out=ok)
+    return np.ones(data.shape, dtype=bool) if ok is None else ok
 
 
 @dataclass(frozen=True)
@@ -371,45 +379,6 @@ def check_output_path(path: str, overwrite: bool) -> None:
         raise OutputError(f"{path}: output folder {folder} is not writable")
 
 
-@dataclass
-class BandStatistics:
-    """Running statistics of the values written (nodata excluded)."""
-
-    count: int = 0
-    total: float = 0.0
-    total_sq: float = 0.0
-    minimum: float = float("inf")
-    maximum: float = float("-inf")
-    cells: int = 0
-
-    def add(self, values: np.ndarray, nodata: float) -> None:
-        """Accumulate one window of encoded output values."""
-        self.cells += values.size
-        data = values[values != nodata]
-        if data.size == 0:
-            return
-        d = data.astype(np.float64)
-        self.count += d.size
-        self.total += float(d.sum())
-        self.total_sq += float(np.square(d).sum())
-        self.minimum = min(self.minimum, float(d.min()))
-        self.maximum = max(self.maximum, float(d.max()))
-
-    def tags(self) -> dict[str, str]:
-        """GDAL's STATISTICS_* band metadata (what QGIS reads to stretch a band)."""
-        if self.count == 0:
-            return {}
-        mean = self.total / self.count
-        var = max(self.total_sq / self.count - mean * mean, 0.0)
-        return {
-            "STATISTICS_MINIMUM": f"{self.minimum:.10g}",
-            "STATISTICS_MAXIMUM": f"{self.maximum:.10g}",
-            "STATISTICS_MEAN": f"{mean:.10g}",
-            "STATISTICS_STDDEV": f"{var ** 0.5:.10g}",
-            "STATISTICS_VALID_PERCENT": f"{100.0 * self.count / max(self.cells, 1):.6g}",
-        }
-
-
 @dataclass(frozen=True)
 class OutputSpec:
     """How an output raster is written.
@@ -478,11 +447,15 @@ class AtomicGeoTIFF:
             raise OutputError(f"{spec.path}: cannot create ({exc})") from None
         self._like = like
 
-    def write(self, window: Window, values: np.ndarray) -> None:
-        """Write one window of encoded values."""
+    def write(self, window: Window, values: np.ndarray,
+              statistics: BandStatistics | None = None) -> None:
+        """Write one window of encoded values (with their statistics, if already known)."""
         with rasterio.Env(**GDAL_ENV):
             self._dst.write(values, 1, window=window)
-        self.statistics.add(values, self.spec.nodata)
+        if statistics is None:
+            self.statistics.add(values, self.spec.nodata)
+        else:
+            self.statistics.merge(statistics)
 
     def _finish_metadata(self) -> None:
         dst = self._dst

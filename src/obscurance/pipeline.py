@@ -36,7 +36,7 @@ from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
 from . import __version__
-from .encoding import encode
+from .encoding import BandStatistics, encode_with_statistics
 from .errors import ObscuranceError
 from .io import AtomicGeoTIFF, DemInfo, OutputSpec, open_reader, output_block_shape
 from .methods import Method
@@ -128,12 +128,14 @@ class WindowTask:
 
 
 class WindowResult(NamedTuple):
-    """A computed window: encoded ``values``, or ``error`` (a one-line message) if it failed."""
+    """A computed window: encoded ``values`` and their statistics, or ``error`` (a one-line
+    message) if it failed."""
 
     key: Hashable
     window: Window
     values: np.ndarray | None
     error: str | None = None
+    statistics: BandStatistics | None = None
 
 
 # ---------------------------------------------------------------- worker side
@@ -201,7 +203,8 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
         return WindowResult(task.key, window, None, str(exc).splitlines()[0])
     lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
     w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
-    return WindowResult(task.key, window, encode(w, dtype))
+    values, statistics = encode_with_statistics(w, dtype)
+    return WindowResult(task.key, window, values, statistics=statistics)
 
 
 def compute_task(task: WindowTask) -> WindowResult:
@@ -419,7 +422,7 @@ class OutputWriters:
             out = self._open[key] = AtomicGeoTIFF(spec, like)
             self.max_open = max(self.max_open, len(self._open))
         try:
-            out.write(result.window, result.values)
+            out.write(result.window, result.values, result.statistics)
         except BaseException as exc:
             self._open.pop(key).__exit__(type(exc), exc, None)
             raise
