@@ -110,3 +110,19 @@ def test_creation_options_user_wins():
     assert options["COMPRESS"] == "LZW" and options["BLOCKXSIZE"] == "256"
     assert options["PREDICTOR"] == "3" and options["TILED"] == "YES"
     assert creation_options({}, "uint8")["PREDICTOR"] == "2"
+
+
+def test_band_scale_and_offset_are_applied(tmp_path):
+    raw = np.arange(12, dtype=np.int16).reshape(3, 4)
+    path = write_dem(tmp_path / "a.tif", raw, nodata=-1)
+    import rasterio
+
+    with rasterio.open(path, "r+") as dst:
+        dst.scales = (0.5,)
+        dst.offsets = (100.0,)
+    info = describe_dem(str(path))
+    with DemReader(info) as reader:
+        dem, valid = reader.read(Window(0, 0, 4, 3))
+        assert np.allclose(dem, raw * 0.5 + 100) and valid.all()
+        dem, _ = reader.read(Window(-1, 0, 5, 3))
+        assert np.allclose(dem[:, 1:], raw * 0.5 + 100)

@@ -61,6 +61,9 @@ class DemInfo:
     z_unit_from_file : str or None
         The band's unit string as stored (``ft``, ``metre``, ...), or None.
     area_or_point : str or None
+    tags : dict
+    scale, offset : float
+        The band's scale and offset: heights are ``raw * scale + offset`` (GDAL's convention).
     """
 
     path: str
@@ -75,6 +78,8 @@ class DemInfo:
     z_unit_from_file: str | None
     area_or_point: str | None
     tags: dict[str, str] = field(default_factory=dict)
+    scale: float = 1.0
+    offset: float = 0.0
 
 
 def _is_local(path: str) -> bool:
@@ -143,7 +148,8 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
             dtype=src.dtypes[band - 1], crs_wkt=src.crs.to_wkt(), transform=t,
             nodata=None if effective is None else float(effective), uses_mask_band=uses_mask,
             z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
-            tags=dict(src.tags()),
+            tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
+            offset=float(src.offsets[band - 1] or 0.0),
         )
 
 
@@ -195,7 +201,10 @@ class DemReader:
             masks = (self._src.read_masks(info.band, window=inner)
                      if info.uses_mask_band else None)
         ok = _valid_values(data, masks, info.nodata)
-        values = data if data.dtype == np.float32 else data.astype(np.float32)
+        if info.scale != 1.0 or info.offset != 0.0:
+            values = (data * np.float64(info.scale) + np.float64(info.offset)).astype(np.float32)
+        else:
+            values = data if data.dtype == np.float32 else data.astype(np.float32)
         if inner == window:  # inside the raster: no copy into a padded array
             np.copyto(values, np.float32(np.nan), where=~ok)
             return values, ok
