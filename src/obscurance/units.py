@@ -94,18 +94,7 @@ def parse_length(text: str, allowed: tuple[str, ...]) -> Quantity:
     ParameterError
         When the text is not a number with one of the allowed units.
     """
-    match = _LENGTH_RE.match(str(text))
-    if not match:
-        raise ParameterError(f"cannot read {text!r} as a length (try e.g. 500m, 32px, 1600ft)")
-    value = float(match.group(1))
-    unit_text = match.group(2)
-    if not unit_text:
-        return Quantity(value, None)
-    unit = normalise_unit(unit_text)
-    if unit is None or unit not in allowed:
-        raise ParameterError(
-            f"unknown unit {unit_text!r} in {text!r}; use one of: {', '.join(allowed)}")
-    return Quantity(value, unit)
+    return _parse(_LENGTH_RE, text, allowed, "a length (try e.g. 500m, 32px, 1600ft)")
 
 
 def parse_rate(text: str, allowed: tuple[str, ...]) -> Quantity:
@@ -128,9 +117,14 @@ def parse_rate(text: str, allowed: tuple[str, ...]) -> Quantity:
     ParameterError
         When the text is not a rate with one of the allowed units.
     """
-    match = _RATE_RE.match(str(text))
+    return _parse(_RATE_RE, text, allowed, "a rate (try e.g. 0.05/m or 0.015/ft)")
+
+
+def _parse(pattern: re.Pattern, text: str, allowed: tuple[str, ...], what: str) -> Quantity:
+    """A number and an optional unit (``pattern``'s two groups), checked against ``allowed``."""
+    match = pattern.match(str(text))
     if not match:
-        raise ParameterError(f"cannot read {text!r} as a rate (try e.g. 0.05/m or 0.015/ft)")
+        raise ParameterError(f"cannot read {text!r} as {what}")
     value = float(match.group(1))
     unit_text = match.group(2)
     if not unit_text:
