@@ -39,8 +39,9 @@ def batch(inputs, out_dir, *extra):
     return result
 
 
-def merged_run(tiles, tmp_path: Path, *extra) -> tuple[np.ndarray, object]:
-    """`obscurance run` on the rasterio.merge mosaic of ``tiles``: (array, transform)."""
+def merged_run(tiles, tmp_path: Path, *extra, command="run") -> tuple[np.ndarray, object]:
+    """`obscurance run` (or ``command``) on the rasterio.merge mosaic of ``tiles``:
+    (array, transform)."""
     with rasterio.open(tiles[0]) as first:
         profile = first.profile
         units = first.units
@@ -49,14 +50,15 @@ def merged_run(tiles, tmp_path: Path, *extra) -> tuple[np.ndarray, object]:
     write_dem(merged, arrays[0], crs=profile["crs"], transform=transform,
               nodata=profile["nodata"], units=units[0] if units else None)
     out = tmp_path / "merged_obscurance.tif"
-    result = invoke("run", merged, out, "--overwrite", *extra)
+    result = invoke(command, merged, out, "--overwrite", *extra)
     assert result.exit_code == 0, result.output
     data, prof = read(out)
     return data, prof["transform"]
 
 
-def assert_outputs_match(out_dir: Path, reference: np.ndarray, ref_transform, n: int) -> None:
-    outputs = sorted(out_dir.glob("*_obscurance.tif"))
+def assert_outputs_match(out_dir: Path, reference: np.ndarray, ref_transform, n: int,
+                         suffix: str = "_obscurance") -> None:
+    outputs = sorted(out_dir.glob(f"*{suffix}.tif"))
     assert len(outputs) == n
     for path in outputs:
         with rasterio.open(path) as src:
@@ -371,3 +373,99 @@ def test_mosaic_reader_evicts_tiles_in_any_order(tmp_path):
     with MosaicReader(mosaic, max_open=1) as reader:  # every read evicts the oldest tile
         for _ in range(2):
             assert np.array_equal(reader.read(full)[0], reference)
+
+
+# ------------------------------------------------------------------ --product relief
+RELIEF_FAST = ["--product", "relief", *FAST]
+
+
+@pytest.mark.parametrize("lighting", [
+    ["--shadows", "--shadow-length", "1.2km", "--light", "290,25"],
+    ["--shadows", "--light", "120,15", "--light", "315,45,0.5"],  # default shadow length
+    ["--multidirectional", "--ambient", "0.6"],
+], ids=["shadow-length", "default-shadow-length", "multidirectional"])
+def test_relief_batch_equals_relief_on_mosaic(tmp_path, lighting):
+    out = tmp_path / "out"
+    result = batch([TILES], out, "--jobs", "1", "--block-size", "96", *RELIEF_FAST, *lighting)
+    assert result.exit_code == 0, result.output
+    assert not list(out.glob("*_obscurance.tif"))
+    reference, transform = merged_run(sorted(TILES.glob("*.tif")), tmp_path, *FAST, *lighting,
+                                      command="relief")
+    assert_outputs_match(out, reference, transform, 4, suffix="_relief")
+    lengths = set()
+    for path in out.glob("*_relief.tif"):
+        tags = read(path)[1]
+        assert tags["descriptions"][0] == "relief" and tags["tags"]["OBSCURANCE_PRODUCT"] == "relief"
+        lengths.add(tags["tags"]["OBSCURANCE_SHADOW_LENGTH_M"])
+    merged_tags = read(tmp_path / "merged_obscurance.tif")[1]["tags"]
+    assert lengths == {merged_tags["OBSCURANCE_SHADOW_LENGTH_M"]}
+    if "--shadows" in lighting:
+        # shadows reach across tile edges: the halo is longer than a window
+        assert float(lengths.pop()) > 96 * 10
+
+
+def test_relief_batch_jobs_identical(tmp_path):
+    args = ["--block-size", "80", *RELIEF_FAST, "--shadows", "--light", "250,20"]
+    assert batch([TILES], tmp_path / "j1", "-j", "1", *args).exit_code == 0
+    result = batch([TILES], tmp_path / "j2", "-j", "2", *args)
+    assert result.exit_code == 0, result.output
+    outputs = sorted((tmp_path / "j1").glob("*_relief.tif"))
+    assert len(outputs) == 4
+    for path in outputs:
+        assert np.array_equal(read(tmp_path / "j2" / path.name)[0], read(path)[0]), path.name
+
+
+def test_mosaic_elevation_range_is_the_merged_range(tmp_path):
+    from obscurance.io import elevation_range
+
+    tiles = [describe_dem(str(p)) for p in sorted(TILES.glob("*.tif"))]
+    mosaic, _, _ = build_mosaic(tiles)
+    values = [read(t.path)[0] for t in tiles]
+    valid = np.concatenate([v[v != -9999.0] for v in values]).astype(np.float64)
+    assert elevation_range(mosaic) == valid.max() - valid.min()
+    assert elevation_range(mosaic) >= max(elevation_range(t) for t in tiles)
+
+
+def test_lighting_options_need_product_relief(tmp_path):
+    result = batch([TILES], tmp_path / "o", "--shadows", *FAST)
+    assert result.exit_code == 2 and "--product relief" in result.output
+    result = batch([TILES], tmp_path / "o", "--preview", tmp_path / "p.png", *FAST)
+    assert result.exit_code == 2  # no --preview in batch
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("product", ["obscurance", "relief"])
+def test_batch_cog_outputs_are_valid_with_qml(tmp_path, product):
+    cogeo = pytest.importorskip("rio_cogeo.cogeo")
+    out = tmp_path / "out"
+    result = batch([TILES], out, "--product", product, "--cog", "--qml", "-j", "1",
+                   "--piece-size", "16px", "-q")
+    assert result.exit_code == 0, result.output
+    suffix = "_relief" if product == "relief" else "_obscurance"
+    outputs = sorted(out.glob(f"*{suffix}.tif"))
+    assert len(outputs) == 4
+    for path in outputs:
+        valid, errors, _ = cogeo.cog_validate(str(path))
+        assert valid, (path.name, errors)
+        with rasterio.open(path) as dst:
+            assert dst.descriptions[0] == product
+            assert "STATISTICS_MEAN" in dst.tags(1)
+            assert dst.tags()["OBSCURANCE_MOSAIC_TILES"] == "4"
+        qml = path.with_suffix(".qml")
+        assert qml.exists() and "singlebandgray" in qml.read_text()
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
+    # resuming skips the outputs and leaves their styles alone; --qml without --overwrite
+    # refuses nothing that is skipped
+    result = batch([TILES], out, "--product", product, "--cog", "--qml", "-j", "1",
+                   "--piece-size", "16px")
+    assert result.exit_code == 0, result.output
+    assert "4 skipped" in result.output
+
+
+def test_batch_overviews_per_output(tmp_path):
+    out = tmp_path / "out"
+    result = batch([TILES], out, "--overviews", "-j", "1", "--piece-size", "16px", "-q")
+    assert result.exit_code == 0, result.output
+    for path in sorted(out.glob("*_obscurance.tif")):
+        with rasterio.open(path) as dst:
+            assert dst.overviews(1) == [2], path.name

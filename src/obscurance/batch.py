@@ -16,6 +16,12 @@ Reference latitude: for a geographic CRS the default piece size in pixels is der
 the merged mosaic). Give ``--piece-size`` in pixels to make each tile's output independent of
 which other tiles are in the batch (except within one halo of an edge that gains or loses a
 neighbour, which no choice can avoid).
+
+Relief (``--product relief``): the relief method is resolved against the mosaic too: its
+per-row ground pixel widths come from the mosaic's transform (windows are in mosaic pixels)
+and the default shadow length from the whole mosaic's elevation range
+(:func:`~obscurance.io.elevation_range` of the :class:`~obscurance.io.MosaicInfo`), so all
+tiles agree and mosaicking the outputs equals ``obscurance relief`` on the merged mosaic.
 """
 
 from __future__ import annotations
@@ -29,15 +35,27 @@ from rasterio.crs import CRS
 from .api import DTYPES, WriteOptions, default_jobs
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .io import (DemInfo, MosaicInfo, OutputSpec, check_output_path, creation_options,
-                 describe_dem, ensure_output_folder, expand_inputs, write_vrt)
+                 describe_dem, elevation_range, ensure_output_folder, expand_inputs,
+                 sidecar_path, write_qml, write_vrt)
 from .methods import Method
-from .params import MethodOptions, Resolution, resolve, resolve_z_unit
+from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
+                     resolve_z_unit)
 from .pipeline import (OutputWriters, ProgressCallback, WindowTask, _terminate_as_interrupt,
                        compute_tasks, resolve_block_size, with_version)
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
 
 DEFAULT_SUFFIX = "_obscurance"
+#: Default output suffix of ``--product relief``.
+RELIEF_SUFFIX = "_relief"
+PRODUCTS = ("obscurance", "relief")
+
+
+def default_suffix(product: str) -> str:
+    """The output name suffix of a product: ``_obscurance`` or ``_relief``."""
+    if product not in PRODUCTS:
+        raise ParameterError(f"unknown product {product!r}; use one of {', '.join(PRODUCTS)}")
+    return RELIEF_SUFFIX if product == "relief" else DEFAULT_SUFFIX
 
 
 @dataclass(frozen=True)
@@ -48,8 +66,9 @@ class BatchOptions:
     ----------
     out_dir : str
         Output folder; created if missing.
-    suffix : str
-        Output names are ``NAME + suffix + .tif`` for an input ``NAME.ext``.
+    suffix : str, optional
+        Output names are ``NAME + suffix + .tif`` for an input ``NAME.ext``; default
+        ``_obscurance``, or ``_relief`` when the batch computes relief shading.
     vrt : str, optional
         Also write a GDAL VRT of all outputs here.
     scheduler : str, optional
@@ -57,7 +76,7 @@ class BatchOptions:
     """
 
     out_dir: str
-    suffix: str = DEFAULT_SUFFIX
+    suffix: str | None = None
     vrt: str | None = None
     scheduler: str | None = None
 
@@ -82,6 +101,9 @@ class BatchPlan:
     options : BatchOptions
     inputs : tuple of str
         Every input, as expanded, in order.
+    qml : bool
+        Also write a QGIS style beside each output written.
+    overwrite : bool
     """
 
     mosaic: MosaicInfo
@@ -94,6 +116,8 @@ class BatchPlan:
     memory_limit: int
     options: BatchOptions
     inputs: tuple[str, ...] = ()
+    qml: bool = False
+    overwrite: bool = False
 
 
 @dataclass
@@ -225,10 +249,14 @@ def build_mosaic(tiles: list[DemInfo], z_unit: str | None = None
 
 
 def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
-               options: BatchOptions) -> tuple[BatchPlan, Resolution]:
+               options: BatchOptions, relief: ReliefOptions | None = None
+               ) -> tuple[BatchPlan, Resolution]:
     """Expand inputs, name outputs, open the tiles and resolve the method (nothing written).
 
     Inputs that cannot be opened are recorded in ``plan.failed`` and left out of the mosaic.
+    With ``relief``, the product is relief shading (resolved against the whole mosaic) instead
+    of W. ``write.cog``, ``write.overviews`` and ``write.qml`` apply to every output;
+    ``write.preview`` is refused (one quick-look per batch has no single raster to show).
 
     Raises
     ------
@@ -236,6 +264,12 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         No inputs, colliding output names, tiles that do not share a grid, bad parameters.
     """
     suffix = options.suffix
+    if suffix is None:
+        suffix = default_suffix("relief" if relief is not None else "obscurance")
+        options = replace(options, suffix=suffix)
+    if write.preview:
+        raise ParameterError("a preview PNG is for one output; batch writes one per tile "
+                             "(use --vrt and gdal_translate for a quick-look of all)")
     out_real = os.path.realpath(options.out_dir)
 
     def earlier_output(path: str) -> bool:
@@ -264,6 +298,10 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     report = [f"vertical unit: {z_unit} ({z_source})" if line.startswith("vertical unit:")
               else line for line in resolution.report]
     resolution = replace(resolution, z_unit_source=z_source, report=report)
+    if relief is not None:
+        # The mosaic's grid and elevation range: every tile gets the same method.
+        z_range = elevation_range(mosaic) if relief.shadows else None
+        resolution = resolve_relief(relief, resolution, mosaic.info, z_range)
     if write.dtype not in DTYPES:
         raise ParameterError(f"unknown dtype {write.dtype!r}")
     dtype = DTYPES[write.dtype]
@@ -274,13 +312,16 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     for index, (tile, out) in enumerate(zip(tiles, tile_outputs)):
         spec = with_version(OutputSpec(
             path=out, dtype=dtype, creation_options=co, overwrite=write.overwrite,
-            description="obscurance",
+            description="obscurance" if relief is None else "relief",
             tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(tile.path),
-                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles))}))
+                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles))},
+            overviews=write.overviews, cog=write.cog))
         specs.append(spec)
         if os.path.exists(out) and not write.overwrite:
             continue
         check_output_path(out, write.overwrite)
+        if write.qml:
+            check_output_path(sidecar_path(out, ".qml"), write.overwrite)
         todo.append(index)
     if options.vrt:
         vrt_folder = os.path.dirname(os.path.abspath(options.vrt))
@@ -291,7 +332,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
                                write.memory_limit, jobs)
     plan = BatchPlan(mosaic=mosaic, method=resolution.method, outputs=tuple(specs),
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
-                     memory_limit=write.memory_limit, options=options, inputs=tuple(paths))
+                     memory_limit=write.memory_limit, options=options, inputs=tuple(paths),
+                     qml=write.qml, overwrite=write.overwrite)
     return plan, resolution
 
 
@@ -345,6 +387,12 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
                 close = getattr(results, "close", None)
                 if close:
                     close()
+    if plan.qml:
+        for key, statistics in writers.statistics.items():
+            try:
+                write_qml(plan.outputs[key].path, statistics, plan.overwrite)
+            except (ObscuranceError, OSError) as exc:
+                writers.failed[key] = f"QML style: {exc}"
     outcomes = []
     index_of = {tile.path: i for i, tile in enumerate(mosaic.tiles)}
     for path in plan.inputs or list(plan.failed) + list(index_of):

@@ -16,7 +16,7 @@ import click
 from . import __version__
 from .api import WriteOptions, default_jobs, plan_file, write_extra_outputs
 from .errors import ObscuranceError
-from .batch import DEFAULT_SUFFIX, BatchOptions, plan_batch, run_batch
+from .batch import BatchOptions, plan_batch, run_batch
 from .params import MethodOptions, ReliefOptions
 from .pipeline import run
 
@@ -77,6 +77,7 @@ def _collect(function, names: tuple[str, ...], into: str, factory):
 
 
 _METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius")
+_RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length")
 _WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "memory_limit",
                  "band", "nodata", "cog", "overviews", "qml", "preview")
 
@@ -148,8 +149,7 @@ def io_options(function):
     return function
 
 
-def publish_options(function):
-    """Options for QGIS- and web-ready outputs (every command that writes a raster)."""
+def _publish_option_list(preview: bool) -> list:
     options = [
         click.option("--cog", is_flag=True,
                      help="Write a Cloud-Optimized GeoTIFF (GDAL's COG driver; with overviews)."),
@@ -158,10 +158,24 @@ def publish_options(function):
         click.option("--qml", is_flag=True,
                      help="Also write a QGIS style OUTPUT.qml: gray, min/max stretch from the "
                           "statistics, multiply blending."),
-        click.option("--preview", type=click.Path(dir_okay=False), metavar="FILE.png",
-                     help="Also write a downsampled PNG quick-look (at most 1024 px)."),
     ]
-    for option in reversed(options):
+    if preview:
+        options.append(click.option(
+            "--preview", type=click.Path(dir_okay=False), metavar="FILE.png",
+            help="Also write a downsampled PNG quick-look (at most 1024 px)."))
+    return options
+
+
+def publish_options(function):
+    """Options for QGIS- and web-ready outputs (every command that writes a raster)."""
+    for option in reversed(_publish_option_list(preview=True)):
+        function = option(function)
+    return function
+
+
+def batch_publish_options(function):
+    """:func:`publish_options` for one output per tile: without ``--preview``."""
+    for option in reversed(_publish_option_list(preview=False)):
         function = option(function)
     return function
 
@@ -176,7 +190,9 @@ class LightParam(click.ParamType):
 
 
 def relief_options(function):
-    """The lighting options of ``obscurance relief``."""
+    """The lighting options of ``obscurance relief``; they reach the command as one ``relief``
+    (:class:`~obscurance.params.ReliefOptions`)."""
+    function = _collect(function, _RELIEF_FIELDS, "relief", ReliefOptions)
     options = [
         click.option("--light", "lights", type=LightParam(), multiple=True,
                      help="A light: azimuth clockwise from north, altitude above the horizon "
@@ -276,9 +292,7 @@ def _run_file(input_path: str, output_path: str, method_opts: MethodOptions,
 @io_options
 @publish_options
 def relief_command(input_path: str, output_path: str, method_opts: MethodOptions,
-                   lights: tuple, multidirectional: bool, ambient: float | None,
-                   diffuse: float | None, shadows: bool, shadow_length: str | None,
-                   write: WriteOptions, quiet: bool) -> None:
+                   relief: ReliefOptions, write: WriteOptions, quiet: bool) -> None:
     """Relief shading of the DEM INPUT: I = ambient * W + diffuse * direct light.
 
     W is the obscurance of --method (as `obscurance run` computes it); the direct light is
@@ -286,9 +300,6 @@ def relief_command(input_path: str, output_path: str, method_opts: MethodOptions
     optionally with cast --shadows. OUTPUT (byte 1..255, 0 = nodata, or float32 in [0, 1])
     has INPUT's grid and appears only when complete.
     """
-    relief = ReliefOptions(lights=tuple(lights), multidirectional=multidirectional,
-                           ambient=ambient, diffuse=diffuse, shadows=shadows,
-                           shadow_length=shadow_length)
     _run_file(input_path, output_path, method_opts, write, relief, quiet, "relief")
 
 
@@ -296,8 +307,13 @@ def relief_command(input_path: str, output_path: str, method_opts: MethodOptions
 @click.argument("inputs", metavar="INPUTS...", nargs=-1, required=True)
 @click.option("--out-dir", "-o", required=True, type=click.Path(file_okay=False),
               help="Folder for the outputs (created if missing).")
-@click.option("--suffix", default=DEFAULT_SUFFIX, show_default=True,
-              help="Output name: NAME + SUFFIX + .tif for an input NAME.ext.")
+@click.option("--product", type=click.Choice(["obscurance", "relief"]), default="obscurance",
+              show_default=True,
+              help="obscurance: W, as `obscurance run`; relief: relief shading, as "
+                   "`obscurance relief` (with the lighting options).")
+@click.option("--suffix",
+              help="Output name: NAME + SUFFIX + .tif for an input NAME.ext. "
+                   "[default: _obscurance; _relief for --product relief]")
 @click.option("--vrt", "vrt_path", type=click.Path(dir_okay=False),
               help="Also write a GDAL VRT of all outputs (one layer in QGIS); replaced if it "
                    "exists.")
@@ -305,10 +321,12 @@ def relief_command(input_path: str, output_path: str, method_opts: MethodOptions
               help="Compute on this dask.distributed scheduler (e.g. tcp://host:8786) instead "
                    "of local processes; its workers must see the same input paths.")
 @method_options
+@relief_options
 @io_options
-def batch_command(inputs: tuple[str, ...], out_dir: str, suffix: str, vrt_path: str | None,
-                  scheduler: str | None, method_opts: MethodOptions, write: WriteOptions,
-                  quiet: bool) -> None:
+@batch_publish_options
+def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: str | None,
+                  vrt_path: str | None, scheduler: str | None, method_opts: MethodOptions,
+                  relief: ReliefOptions, write: WriteOptions, quiet: bool) -> None:
     """Shade many adjacent DEM tiles without seams: one output per tile in --out-dir.
 
     INPUTS are files, globs, folders (their rasters: .tif .tiff .hgt .vrt .asc .img ...)
@@ -316,20 +334,30 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, suffix: str, vrt_path: 
     output (on its tile's own grid) uses its neighbours' pixels at the edges, and mosaicking
     the outputs equals `obscurance run` on the mosaic. Existing outputs are skipped unless
     --overwrite; a failing tile is reported and the others go on (exit status 1).
+
+    --product relief writes relief shading instead (the lighting options of `obscurance
+    relief`), resolved for the whole mosaic: mosaicking the outputs equals `obscurance relief`
+    on the mosaic. --cog, --overviews and --qml apply to each output.
     """
+    if product != "relief" and relief != ReliefOptions():
+        raise click.UsageError("the lighting options (--light, --multidirectional, --ambient, "
+                               "--diffuse, --shadows, --shadow-length) need --product relief")
     options = BatchOptions(out_dir=out_dir, suffix=suffix, vrt=vrt_path, scheduler=scheduler)
     try:
-        plan, resolution = plan_batch(list(inputs), method_opts, write, options)
+        plan, resolution = plan_batch(list(inputs), method_opts, write, options,
+                                      relief if product == "relief" else None)
         m = plan.mosaic.info
         if not quiet:
-            _echo(f"obscurance {__version__}: batch of {len(plan.inputs)} input(s) -> {out_dir}")
+            what = " relief" if product == "relief" else ""
+            _echo(f"obscurance {__version__}{what}: batch of {len(plan.inputs)} input(s) -> "
+                  f"{out_dir}")
             _echo(f"  mosaic: {len(plan.mosaic.tiles)} tiles, {m.width} x {m.height} px")
             for line in resolution.report:
                 _echo(f"  {line}")
             where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
             _echo(f"  {len(plan.todo)} to compute, windows of {plan.block_size} px, {where}, "
                   f"output {write.dtype}")
-        progress, _ = _progress_bar(quiet, "obscurance")
+        progress, _ = _progress_bar(quiet, product)
         summary = run_batch(plan, progress)
     except ObscuranceError as exc:
         raise click.ClickException(str(exc)) from None

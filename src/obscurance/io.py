@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import glob
+import math
 import os
 import uuid
 import warnings
@@ -749,11 +750,9 @@ def convert_to_cog(source: str, target: str, options: dict[str, str]) -> None:
         raise OutputError(f"{target}: COG conversion failed ({exc})") from None
 
 
-def elevation_range(info: DemInfo, max_size: int = 1024) -> float | None:
-    """Range (max - min) of the valid elevations, from a decimated read; None if all nodata."""
+def _elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
+    """(min, max) of the valid elevations of ``info``'s band read at ``shape``; None if none."""
     with rasterio.Env(**GDAL_ENV), _open(info.path) as src:
-        scale = max(1.0, max(info.width, info.height) / max_size)
-        shape = (max(1, round(info.height / scale)), max(1, round(info.width / scale)))
         data = src.read(info.band, out_shape=shape).astype(np.float64)
         ok = np.isfinite(data)
         if info.uses_mask_band:
@@ -762,7 +761,32 @@ def elevation_range(info: DemInfo, max_size: int = 1024) -> float | None:
             ok &= data != info.nodata
     if not ok.any():
         return None
-    return float(data[ok].max() - data[ok].min())
+    return float(data[ok].min()), float(data[ok].max())
+
+
+def elevation_range(source: DemInfo | MosaicInfo, max_size: int = 1024) -> float | None:
+    """Range (max - min) of the valid elevations, from a decimated read; None if all nodata.
+
+    For a :class:`MosaicInfo` the range is over all its tiles, in the mosaic's vertical unit,
+    each tile read with the decimation the whole mosaic would get (so a mosaic of at most
+    ``max_size`` px a side gives exactly what the merged raster gives). Computed once per
+    batch, it is the same for every tile.
+    """
+    info = source.info if isinstance(source, MosaicInfo) else source
+    scale = max(1.0, max(info.width, info.height) / max_size)
+    if not isinstance(source, MosaicInfo):
+        shape = (max(1, round(info.height / scale)), max(1, round(info.width / scale)))
+        bounds = _elevation_bounds(info, shape)
+        return None if bounds is None else bounds[1] - bounds[0]
+    low, high = math.inf, -math.inf
+    for tile, factor in zip(source.tiles, source.scales):
+        shape = (max(1, round(tile.height / scale)), max(1, round(tile.width / scale)))
+        bounds = _elevation_bounds(tile, shape)
+        if bounds is None:
+            continue
+        values = (bounds[0] * factor, bounds[1] * factor)
+        low, high = min(low, *values), max(high, *values)
+    return None if low > high else float(high - low)
 
 
 def sidecar_path(output: str, suffix: str) -> str:
