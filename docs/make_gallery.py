@@ -5,9 +5,15 @@ comparison panel, ``gdaldem``. Run from the repository root::
 
     PYTHONPATH=src python docs/make_gallery.py
 
-For every sample DEM it writes one figure: the DEM (coloured), the obscurance W (spline, and
-horizon when that method exists), the relief shading (``obscurance relief --shadows`` with the
-default lights and weights) and ``gdaldem hillshade`` for comparison.
+For every sample DEM it writes one figure (one row of panels, captioned with :data:`CAPTION`):
+the DEM (coloured), the obscurance W of ``--method spline`` and of ``--method horizon`` (both
+with their defaults), the relief shading (``obscurance relief --shadows`` with the default
+lights and weights) and ``gdaldem hillshade`` (with the DEM's vertical / horizontal unit ratio
+as ``-z``, ``-s 111120`` for geographic DEMs) for comparison.
+
+Grey panels are stretched linearly to their own 2-98 % percentiles (values beyond are clipped),
+not to min/max: a few extreme pixels (pits, peaks, cast shadows) would otherwise wash the rest
+out. The caption on the figure says so.
 """
 
 from __future__ import annotations
@@ -25,9 +31,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import rasterio  # noqa: E402
 
-from obscurance import MethodOptions, ObscuranceError, WriteOptions, obscurance_file  # noqa: E402
+from obscurance import MethodOptions, WriteOptions, obscurance_file  # noqa: E402
 from obscurance.api import relief_file  # noqa: E402
 from obscurance.params import ReliefOptions  # noqa: E402
+from obscurance.units import METRES_PER_UNIT, normalise_unit  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = {
@@ -37,6 +44,13 @@ SAMPLES = {
     "synthetic_voids": ROOT / "sample_dems" / "synthetic_voids.tif",
 }
 OUT = ROOT / "docs" / "img"
+#: Percentiles the grey panels are stretched to.
+STRETCH = (2.0, 98.0)
+#: Colour of nodata pixels (voids), so that they differ from W = 1.
+NODATA_COLOUR = "#f3c9c9"
+#: The line under every figure.
+CAPTION = ("grey panels: linear stretch to each panel's 2-98 % percentiles; "
+           "W and relief with obscurance's defaults (relief --shadows); nodata in pink")
 
 
 def _read(path: Path) -> np.ndarray:
@@ -46,15 +60,12 @@ def _read(path: Path) -> np.ndarray:
 
 def panels(dem: Path, work: Path) -> list[tuple[str, np.ndarray, str]]:
     """(title, array, colour map) for one DEM."""
-    write = WriteOptions(dtype="float32", jobs=2)
+    write = WriteOptions(dtype="float32", jobs=1)
     result = [("DEM", _read(dem), "terrain")]
     for method in ("spline", "horizon"):
         out = work / f"w_{method}.tif"
-        try:
-            obscurance_file(str(dem), str(out), MethodOptions(method=method), write)
-        except (ObscuranceError, ValueError, TypeError):
-            continue  # e.g. no horizon method in this version
-        result.append((f"obscurance W ({method})", _read(out), "gray"))
+        obscurance_file(str(dem), str(out), MethodOptions(method=method), write)
+        result.append((f"W (--method {method})", _read(out), "gray"))
     out = work / "relief.tif"
     relief_file(str(dem), str(out), relief=ReliefOptions(shadows=True), write=write)
     result.append(("relief (--shadows)", _read(out), "gray"))
@@ -63,10 +74,12 @@ def panels(dem: Path, work: Path) -> list[tuple[str, np.ndarray, str]]:
         out = work / "hillshade.tif"
         with rasterio.open(dem) as src:
             geographic = src.crs.is_geographic
-            unit = (src.units[0] or "").lower()
+            z_unit = normalise_unit(src.units[0] or "m")
+            xy_m = 1.0 if geographic else src.crs.linear_units_factor[1]
+        z_factor = METRES_PER_UNIT.get(z_unit, 1.0) / xy_m
         args = ["-s", "111120"] if geographic else []
-        if "foot" in unit or unit in ("ft", "us-ft"):
-            args += ["-z", "0.3048"]
+        if abs(z_factor - 1.0) > 1e-9:
+            args += ["-z", f"{z_factor:.10g}"]
         subprocess.run([gdaldem, "hillshade", "-q", "-compute_edges", *args, str(dem),
                         str(out)], check=True)
         with rasterio.open(out) as src:
@@ -81,14 +94,19 @@ def render(name: str, dem: Path) -> Path:
         items = panels(dem, Path(tmp))
     rows, cols = items[0][1].shape
     width = 3.0 * len(items)
-    fig, axes = plt.subplots(1, len(items), figsize=(width, 3.0 * rows / cols + 0.4))
+    fig, axes = plt.subplots(1, len(items), figsize=(width, 3.0 * rows / cols + 0.65))
     for ax, (title, data, cmap) in zip(np.atleast_1d(axes), items):
-        ax.imshow(data, cmap=cmap, interpolation="lanczos",
-                  vmin=None if cmap == "terrain" else np.nanmin(data),
-                  vmax=None if cmap == "terrain" else np.nanmax(data))
+        if cmap == "terrain":
+            vmin = vmax = None
+        else:
+            vmin, vmax = np.nanpercentile(data, STRETCH)
+        colours = matplotlib.colormaps[cmap].copy()
+        colours.set_bad(NODATA_COLOUR)
+        ax.imshow(data, cmap=colours, interpolation="lanczos", vmin=vmin, vmax=vmax)
         ax.set_title(title, fontsize=9)
         ax.set_axis_off()
-    fig.tight_layout(pad=0.3)
+    fig.tight_layout(pad=0.3, rect=(0, 0.06, 1, 1))
+    fig.text(0.5, 0.015, f"{name}: {CAPTION}", ha="center", va="bottom", fontsize=8)
     OUT.mkdir(parents=True, exist_ok=True)
     path = OUT / f"{name}.png"
     fig.savefig(path, dpi=80)
