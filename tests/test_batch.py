@@ -395,7 +395,8 @@ def test_relief_batch_equals_relief_on_mosaic(tmp_path, lighting):
     lengths = set()
     for path in out.glob("*_relief.tif"):
         tags = read(path)[1]
-        assert tags["descriptions"][0] == "relief" and tags["tags"]["OBSCURANCE_PRODUCT"] == "relief"
+        assert tags["descriptions"][0] == "relief"
+        assert tags["tags"]["OBSCURANCE_PRODUCT"] == "relief"
         lengths.add(tags["tags"]["OBSCURANCE_SHADOW_LENGTH_M"])
     merged_tags = read(tmp_path / "merged_obscurance.tif")[1]["tags"]
     assert lengths == {merged_tags["OBSCURANCE_SHADOW_LENGTH_M"]}
