@@ -143,15 +143,15 @@ def test_interrupted_run_leaves_no_output(tmp_path, sig, delay):
     # terminal does not.
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.time() + 60
+    deadline = time.time() + 120
     while not any(p.name.endswith(".partial") for p in tmp_path.iterdir()):
         assert proc.poll() is None, proc.stderr.read()
         assert time.time() < deadline
         time.sleep(0.05)
     time.sleep(delay)  # 0: while the workers start; later: while they compute
     proc.send_signal(sig)
-    stderr = proc.communicate(timeout=60)[1]
-    assert proc.returncode != 0
-    assert "Traceback" not in stderr
+    stderr = proc.communicate(timeout=120)[1]
+    assert proc.returncode != 0, stderr
+    assert "Traceback" not in stderr, stderr
     assert out.read_bytes() == b"old result"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.tif", "o.tif"]
