@@ -30,7 +30,8 @@ def make_fractal_dem(path: Path, size: int, seed: int = 42) -> Path:
     rng = np.random.default_rng(seed)
     fy = np.fft.fftfreq(size).astype(np.float32)[:, None]
     fx = np.fft.rfftfreq(size).astype(np.float32)[None, :]
-    amplitude = (fx * fx + fy * fy) ** np.float32(-1.1)
+    with np.errstate(divide="ignore"):
+        amplitude = (fx * fx + fy * fy) ** np.float32(-1.1)
     amplitude[0, 0] = 0
     phase = rng.random(amplitude.shape, dtype=np.float32) * np.float32(2 * np.pi)
     spectrum = (amplitude * np.exp(1j * phase)).astype(np.complex64)
