@@ -12,6 +12,10 @@ is computed on them, and the spline method's piece size, C and k are fitted to i
 Reported per DEM: the fitted parameters in map units and relative to S (``piece / S``,
 ``C / S``, ``k * S``, which is how the defaults are expressed), the Pearson correlation r and
 the mean absolute error, for the fitted parameters and for the current defaults.
+
+The multiscale method (:mod:`obscurance.methods.multiscale`) is fitted too: its weights κ
+(relative depths) and β (tilts) by least squares (:func:`fit_multiscale_weights`), its pieces
+at their defaults. ``methods`` reports r and MAE of every method's defaults.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from rasterio.windows import Window
 
 from .errors import InputError
 from .io import DemReader, describe_dem
+from .methods.multiscale import multiscale_terms
 from .methods.spline import SplineParams, spline_depth, spline_pivots
 from .params import MethodOptions, resolve
 from .tiling import crop_slices, global_origin, read_window
@@ -80,6 +85,10 @@ class DemCalibration:
     default_mean_abs_error: float
     pixels: int
     candidates: list[dict] = field(default_factory=list)
+    #: Every method's defaults against the horizon: name -> {pearson_r, mean_abs_error}.
+    methods: dict = field(default_factory=dict)
+    #: The multiscale method fitted: weights, r, MAE, pieces (px, m), κ / s_i per metre.
+    multiscale: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready."""
@@ -119,6 +128,32 @@ def fit_offset_decay(depth: np.ndarray, target: np.ndarray) -> tuple[float, floa
     return best  # type: ignore[return-value]
 
 
+def fit_multiscale_weights(depth_sum: np.ndarray, tilt_sum: np.ndarray, target: np.ndarray
+                           ) -> tuple[float, float, float]:
+    """Least-squares κ and β of ``W = exp(-κ A - β B)`` against ``target``.
+
+    Parameters
+    ----------
+    depth_sum, tilt_sum : ndarray
+        A = Σ max(L_i, 0) / s_i and B = Σ T_i (:func:`~obscurance.methods.multiscale.
+        multiscale_terms`), 1-D.
+    target : ndarray
+        Reference W, same shape.
+
+    Returns
+    -------
+    depth_weight, tilt_weight, sse : float
+    """
+    from scipy.optimize import least_squares
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        return np.exp(-math.exp(p[0]) * depth_sum - math.exp(p[1]) * tilt_sum) - target
+
+    fit = least_squares(residual, x0=[math.log(0.2), math.log(0.07)], method="lm",
+                        max_nfev=400)
+    return math.exp(float(fit.x[0])), math.exp(float(fit.x[1])), float(np.sum(fit.fun ** 2))
+
+
 def _pearson(a: np.ndarray, b: np.ndarray) -> float:
     if a.size < 3 or np.std(a) == 0 or np.std(b) == 0:
         return float("nan")
@@ -152,6 +187,9 @@ def calibrate_dem(path: str, options: CalibrationOptions) -> DemCalibration:
     info = describe_dem(path, band=options.band, nodata=options.nodata)
     horizon = resolve(MethodOptions(**{**asdict(options.horizon), "method": "horizon"}), info)
     default = resolve(MethodOptions(z_unit=options.horizon.z_unit), info)
+    multiscale = resolve(MethodOptions(method="multiscale", z_unit=options.horizon.z_unit,
+                                       piece_size=None), info)
+    ms_params = multiscale.method.params
     z_m = METRES_PER_UNIT[default.z_unit]
     base = default.method.params
     cell = default.cell
@@ -163,9 +201,11 @@ def calibrate_dem(path: str, options: CalibrationOptions) -> DemCalibration:
         ny = max(2, round(base.piece_y * factor))
         candidates.append(SplineParams(nx, ny, 0.0, 1.0))
     reach = max(max(3 * p.piece_x, 3 * p.piece_y) for p in candidates)
-    halo = tuple(max(a, reach) for a in horizon.method.halo())
+    halo = tuple(max(a, reach, b) for a, b in zip(horizon.method.halo(),
+                                                  multiscale.method.halo()))
 
     reference, depths, defaults = [], [[] for _ in candidates], []
+    ms_depth, ms_tilt = [], []
     with DemReader(info) as reader:
         for window in sample_windows(info.width, info.height, options.samples, options.window):
             source = read_window(window, halo, (1, 1), origin)
@@ -178,6 +218,9 @@ def calibrate_dem(path: str, options: CalibrationOptions) -> DemCalibration:
                 continue
             reference.append(w_h[keep])
             defaults.append(default.method.compute(dem, valid, source, lattice, crop)[keep])
+            a, b = multiscale_terms(dem, ms_params, valid, lattice, crop)
+            ms_depth.append(a[keep])
+            ms_tilt.append(b[keep])
             for i, params in enumerate(candidates):
                 pivots = spline_pivots(dem, valid, params, lattice)
                 depths[i].append(spline_depth(dem, valid, pivots, params, crop)[keep] * z_m)
@@ -201,6 +244,26 @@ def calibrate_dem(path: str, options: CalibrationOptions) -> DemCalibration:
                             pearson_r=_pearson(w, target),
                             mean_abs_error=float(np.mean(np.abs(w - target)))))
     best = min(results, key=lambda r: r["sse"])
+
+    a, b = np.concatenate(ms_depth), np.concatenate(ms_tilt)
+    ms_default = np.exp(-ms_params.depth_weight * a - ms_params.tilt_weight * b).astype(np.float32)
+    ms_default = ms_default.astype(np.float64)
+    kappa, beta, _ = fit_multiscale_weights(a[pick], b[pick], target[pick])
+    ms_fit = np.exp(-kappa * a - beta * b)
+    sizes_m = [size * z_m for size in ms_params.piece_sizes()]
+    ms_result = dict(
+        pieces_px=[(p.piece_x, p.piece_y) for p in ms_params.pieces()], pieces_m=sizes_m,
+        depth_weight=kappa, tilt_weight=beta, depth_decay_per_m=[kappa / s for s in sizes_m],
+        pearson_r=_pearson(ms_fit, target),
+        mean_abs_error=float(np.mean(np.abs(ms_fit - target))),
+        default_depth_weight=ms_params.depth_weight,
+        default_tilt_weight=ms_params.tilt_weight)
+    methods = {
+        "spline": dict(pearson_r=_pearson(default_w, target),
+                       mean_abs_error=float(np.mean(np.abs(default_w - target)))),
+        "multiscale": dict(pearson_r=_pearson(ms_default, target),
+                           mean_abs_error=float(np.mean(np.abs(ms_default - target)))),
+    }
     p = horizon.method.params
     return DemCalibration(
         path=path, pixel_m=math.sqrt(cell.dx_m * cell.dy_m), scale_m=scale_m,
@@ -212,7 +275,7 @@ def calibrate_dem(path: str, options: CalibrationOptions) -> DemCalibration:
         pearson_r=best["pearson_r"], mean_abs_error=best["mean_abs_error"],
         default_pearson_r=_pearson(default_w, target),
         default_mean_abs_error=float(np.mean(np.abs(default_w - target))),
-        pixels=int(target.size), candidates=results)
+        pixels=int(target.size), candidates=results, methods=methods, multiscale=ms_result)
 
 
 def summarise(results: list[DemCalibration]) -> dict[str, float]:
@@ -221,5 +284,9 @@ def summarise(results: list[DemCalibration]) -> dict[str, float]:
         "piece_per_scale": float(np.median([r.piece_per_scale for r in results])),
         "offset_per_scale": float(np.median([r.offset_per_scale for r in results])),
         "decay_times_scale": float(np.median([r.decay_times_scale for r in results])),
+        "multiscale_depth_weight": float(np.median([r.multiscale["depth_weight"]
+                                                    for r in results])),
+        "multiscale_tilt_weight": float(np.median([r.multiscale["tilt_weight"]
+                                                   for r in results])),
     }
 

@@ -91,10 +91,11 @@ def method_options(function):
     as one ``method_opts`` (:class:`~obscurance.params.MethodOptions`)."""
     function = _collect(function, _METHOD_FIELDS, "method_opts", MethodOptions)
     options = [
-        click.option("--method", type=click.Choice(["spline", "horizon"]), default="spline",
-                     show_default=True,
+        click.option("--method", type=click.Choice(["spline", "horizon", "multiscale"]),
+                     default="spline", show_default=True,
                      help="spline: the paper's O(N) heuristic; horizon: the obscurance "
-                          "integral itself, by horizon marching."),
+                          "integral itself, by horizon marching; multiscale: splines of "
+                          "pieces S/8 .. 2S, depth and tilt terms (fitted to horizon)."),
         click.option("--piece-size", metavar="LENGTH",
                      help="Edge of the square pieces: 32px, 500m, 1600ft, 0.01deg; a bare "
                           "number is pixels. [default: 32 px of ground]"),
@@ -379,6 +380,8 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
                       z_unit: str | None, band: int, as_json: bool) -> None:
     """Fit the spline method's piece size, C and k to the horizon method on sample windows.
 
+    Also fits the multiscale method's two weights, and reports every method's defaults.
+
     Reports, per DEM, the fitted parameters in map units and relative to the ground scale S
     (the default piece: 32 px of ground), Pearson r and the mean absolute error between the
     two methods, for the fitted parameters and for the defaults.
@@ -400,6 +403,12 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
                       f"({r.decay_times_scale:.3g} / S); r = {r.pearson_r:.3f}, "
                       f"MAE = {r.mean_abs_error:.4f}; defaults: r = {r.default_pearson_r:.3f}, "
                       f"MAE = {r.default_mean_abs_error:.4f}")
+                m = r.multiscale
+                _echo(f"  multiscale: fitted depth weight {m['depth_weight']:.3g}, tilt weight "
+                      f"{m['tilt_weight']:.3g}; r = {m['pearson_r']:.3f}, "
+                      f"MAE = {m['mean_abs_error']:.4f}; defaults: "
+                      + ", ".join(f"{name} r = {v['pearson_r']:.3f} MAE = "
+                                  f"{v['mean_abs_error']:.4f}" for name, v in r.methods.items()))
     except ObscuranceError as exc:
         raise click.ClickException(str(exc)) from None
     if as_json:

@@ -14,6 +14,10 @@ The horizon method shares the ground scale S (the piece size on the ground):
 * radius: ``DEFAULT_RADIUS_PIECES`` × S;
 * decay k (per metre of 3-D distance): ``DEFAULT_HORIZON_DECAY_PIECES / S``;
 * 16 directions.
+
+The multiscale method (ours) takes S from ``--piece-size`` too: pieces
+``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8, 16 (S/8 … 2S) and the fitted weights κ, β of
+:mod:`obscurance.methods.multiscale`.
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ import numpy as np
 
 from .errors import ParameterError
 from .io import DemInfo
-from .methods import HorizonMethod, HorizonParams, Method, SplineMethod, SplineParams
+from .methods import (HorizonMethod, HorizonParams, Method, MultiscaleMethod, MultiscaleParams,
+                      SplineMethod, SplineParams)
 from .methods.relief import Light, ReliefMethod, ReliefParams
 from .units import (METRES_PER_UNIT, GroundCell, ground_cell, ground_rows, length_to_unit,
                     normalise_unit, parse_length, parse_rate, rate_to_unit,
@@ -40,7 +45,7 @@ PIECE_UNITS = ("px", "m", "km", "ft", "us-ft", "deg")
 DEFAULT_RADIUS_PIECES = 3.0
 DEFAULT_HORIZON_DECAY_PIECES = 1.0
 DEFAULT_DIRECTIONS = 16
-METHODS = ("spline", "horizon")
+METHODS = ("spline", "horizon", "multiscale")
 
 
 @dataclass(frozen=True)
@@ -50,7 +55,7 @@ class MethodOptions:
     Attributes
     ----------
     method : str
-        ``spline`` or ``horizon``.
+        ``spline``, ``horizon`` or ``multiscale``.
     piece_size : str, optional
         e.g. ``32px``, ``500m``, ``1600ft``, ``0.01deg``; a bare number is pixels.
     offset : str, optional
@@ -177,6 +182,10 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
         method, lines = _resolve_horizon(options, info, cell, z_unit, piece_m)
         return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
                           report=report + lines)
+    if options.method == "multiscale":
+        method, lines = _resolve_multiscale(options, cell, z_unit, nx, ny)
+        return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
+                          report=report + lines)
 
     if options.offset is None:
         offset = DEFAULT_OFFSET_M / z_m
@@ -194,6 +203,28 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     ]
     return Resolution(method=SplineMethod(params=params), z_unit=z_unit, z_unit_source=z_source,
                       cell=cell, report=report)
+
+
+def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, nx: int,
+                        ny: int) -> tuple[MultiscaleMethod, list[str]]:
+    """The multiscale method; ``nx`` x ``ny`` px is the ground scale S (the default piece)."""
+    from .methods.multiscale import DEFAULT_BASE_PER_SCALE, DEFAULT_LEVELS
+
+    for name, value in (("--offset", options.offset), ("--decay", options.decay)):
+        if value is not None:
+            raise ParameterError(f"{name} is the spline method's; the multiscale method's "
+                                 "weights are fitted constants (set the scale with --piece-size)")
+    z_m = METRES_PER_UNIT[z_unit]
+    base_x = max(2, round(nx * DEFAULT_BASE_PER_SCALE))
+    base_y = max(2, round(ny * DEFAULT_BASE_PER_SCALE))
+    params = MultiscaleParams(base_x=base_x, base_y=base_y, levels=DEFAULT_LEVELS,
+                              pixel_x=cell.dx_m / z_m, pixel_y=cell.dy_m / z_m)
+    pieces = params.pieces()
+    lines = [f"method: multiscale; pieces {', '.join(f'{p.piece_x}x{p.piece_y}' for p in pieces)}"
+             f" px ({_fmt(pieces[0].piece_x * cell.dx_m)} .. "
+             f"{_fmt(pieces[-1].piece_x * cell.dx_m)} m)",
+             f"depth weight {params.depth_weight:g}, tilt weight {params.tilt_weight:g}"]
+    return MultiscaleMethod(params=params), lines
 
 
 def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_unit: str,

@@ -14,10 +14,12 @@ import numpy as np
 from rasterio.windows import Window
 
 from ..units import GroundRows
+from .multiscale import (MultiscaleParams, multiscale_halo, multiscale_lattice,
+                         multiscale_obscurance)
 from .spline import SplineParams, spline_halo, spline_lattice, spline_obscurance
 
-__all__ = ["HorizonMethod", "HorizonParams", "Method", "SplineMethod", "SplineParams",
-           "spline_obscurance"]
+__all__ = ["HorizonMethod", "HorizonParams", "Method", "MultiscaleMethod", "MultiscaleParams",
+           "SplineMethod", "SplineParams", "multiscale_obscurance", "spline_obscurance"]
 
 
 class Method(Protocol):
@@ -73,6 +75,36 @@ class SplineMethod:
                 "OBSCURANCE_PIECE_PX": f"{p.piece_x}x{p.piece_y}",
                 "OBSCURANCE_OFFSET_Z": f"{p.offset:.10g}",
                 "OBSCURANCE_DECAY_PER_Z": f"{p.decay:.10g}"}
+
+
+@dataclass(frozen=True)
+class MultiscaleMethod:
+    """Several spline surfaces, depth and tilt terms combined (:mod:`.multiscale`)."""
+
+    params: MultiscaleParams
+    name: str = "multiscale"
+    #: dem, mask, one depth field (float64) and its gradient temporaries, two sums.
+    bytes_per_pixel: float = 96.0
+
+    def halo(self) -> tuple[int, int]:
+        return multiscale_halo(self.params)
+
+    def lattice(self) -> tuple[int, int]:
+        return multiscale_lattice(self.params)
+
+    def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
+                lattice_origin: tuple[int, int],
+                crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        return multiscale_obscurance(dem, self.params, valid=valid,
+                                     lattice_origin=lattice_origin, crop=crop)
+
+    def metadata(self) -> dict[str, str]:
+        p = self.params
+        return {"OBSCURANCE_METHOD": "multiscale",
+                "OBSCURANCE_PIECE_PX": ",".join(f"{q.piece_x}x{q.piece_y}" for q in p.pieces()),
+                "OBSCURANCE_PIXEL_Z": f"{p.pixel_x:.10g}x{p.pixel_y:.10g}",
+                "OBSCURANCE_DEPTH_WEIGHT": f"{p.depth_weight:.10g}",
+                "OBSCURANCE_TILT_WEIGHT": f"{p.tilt_weight:.10g}"}
 
 
 @dataclass(frozen=True)
