@@ -38,6 +38,8 @@ def test_calibrate_dem_reports_a_fit(tmp_path):
     assert 0 < result.pearson_r <= 1 and result.mean_abs_error < result.default_mean_abs_error
     assert result.piece_m > 0 and result.decay_per_m > 0
     assert len(result.candidates) == 6
+    assert set(result.methods) == {"spline", "multiscale"}
+    assert 0 < result.multiscale["pearson_r"] <= 1 and result.multiscale["tilt_weight"] > 0
 
 
 def test_calibrate_cli_json(tmp_path):
