@@ -2,8 +2,8 @@
 
 One command (from the repository root, with the package installed)::
 
-    python benchmarks/bench.py                 # 8192^2, 3 repeats, jobs 1 and all cores
-    python benchmarks/bench.py --sizes 4096,8192,16384 --repeat 3
+    python benchmarks/bench.py                 # 4096^2, 8192^2, 16384^2; 3 repeats
+    python benchmarks/bench.py --sizes 8192 --repeat 5
 
 It makes synthetic fractal float32 DEMs (DEFLATE, PREDICTOR=3, 512x512 tiles) in
 benchmarks/_work/ (git-ignored), then times, for each size, median wall time and peak RSS of
@@ -103,7 +103,7 @@ def stage_times(src: Path) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--sizes", default="8192")
+    parser.add_argument("--sizes", default="4096,8192,16384")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-stages", action="store_true")
     parser.add_argument("--io-floor", nargs=3, metavar=("SRC", "DST", "JOBS"), help=argparse.SUPPRESS)
@@ -141,6 +141,13 @@ def main() -> None:
                       obscurance + [str(src), str(out), "--overwrite", "-q"]))
         cases.append(("obscurance run --jobs 1",
                       obscurance + [str(src), str(out), "--overwrite", "-q", "--jobs", "1"]))
+        # Compression costs the single writer most of its time: the same at DEFLATE level 1.
+        if gdaldem:
+            cases.append(("gdaldem hillshade -co ZLEVEL=1",
+                          [gdaldem, "hillshade", "-q", "-co", "TILED=YES", "-co",
+                           "COMPRESS=DEFLATE", "-co", "ZLEVEL=1", str(src), str(out)]))
+        cases.append((f"obscurance run --co ZLEVEL=1 (--jobs {cores})",
+                      obscurance + [str(src), str(out), "--overwrite", "-q", "--co", "ZLEVEL=1"]))
         for name, cmd in cases:
             wall, rss, pss, walls = median_run(cmd, args.repeat, env, cleanup=out)
             rows.append((size, name, wall, mpx / wall, rss, pss, walls))
