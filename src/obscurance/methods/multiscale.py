@@ -39,7 +39,7 @@ Locality
 Defaults
     κ and β were fitted by least squares of W against the horizon method with its defaults
     (k = 1/S, radius 3S, 16 directions) on four real DEMs of 1 m, 30 m and 3" pixels pooled
-    (see ``docs-calibration.md``): κ = 0.185, β = 0.070.
+    (see the README, "Calibration"): κ = 0.185, β = 0.070.
 """
 
 from __future__ import annotations
