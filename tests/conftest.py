@@ -73,3 +73,22 @@ def read(path: Path) -> tuple[np.ndarray, dict]:
     with rasterio.open(path) as src:
         return src.read(1), dict(src.profile) | {"tags": src.tags(), "band_tags": src.tags(1),
                                                   "descriptions": src.descriptions}
+
+
+def window_like_pipeline(dem: np.ndarray, window, halo, lattice, origin):
+    """What the pipeline reads for ``window``: the halo-grown, lattice-snapped window of ``dem``
+    (NaN outside it), and the global lattice index of its pixel (0, 0).
+
+    Returns (sub-array, source window, lattice origin).
+    """
+    from obscurance.tiling import read_window
+
+    rows, cols = dem.shape
+    src = read_window(window, halo, lattice, origin)
+    sub = np.full((int(src.height), int(src.width)), np.nan, np.float32)
+    r0, c0 = max(int(src.row_off), 0), max(int(src.col_off), 0)
+    r1 = min(int(src.row_off + src.height), rows)
+    c1 = min(int(src.col_off + src.width), cols)
+    sub[r0 - int(src.row_off):r1 - int(src.row_off),
+        c0 - int(src.col_off):c1 - int(src.col_off)] = dem[r0:r1, c0:c1]
+    return sub, src, (origin[0] + int(src.row_off), origin[1] + int(src.col_off))

@@ -12,9 +12,9 @@ from obscurance.calibrate import CalibrationOptions, calibrate_dem
 from obscurance.cli import main
 from obscurance.methods.multiscale import (MultiscaleParams, multiscale_halo, multiscale_lattice,
                                            multiscale_obscurance)
-from obscurance.tiling import crop_slices, read_window
+from obscurance.tiling import crop_slices
 
-from conftest import fractal_terrain, read
+from conftest import fractal_terrain, read, window_like_pipeline
 
 PARAMS = MultiscaleParams(base_x=3, base_y=2, levels=3, pixel_x=10.0, pixel_y=12.0)
 
@@ -57,14 +57,7 @@ def test_windows_equal_whole_array(terrain, origin):
     assert lattice == (12, 8) and halo == (37, 25)
     for window in (Window(0, 0, 37, 29), Window(100, 61, 53, 71), Window(290, 180, 27, 23),
                    Window(5, 190, 300, 13)):
-        src = read_window(window, halo, lattice, origin)
-        sub = np.full((int(src.height), int(src.width)), np.nan, np.float32)
-        r0, c0 = max(int(src.row_off), 0), max(int(src.col_off), 0)
-        r1 = min(int(src.row_off + src.height), rows)
-        c1 = min(int(src.col_off + src.width), cols)
-        sub[r0 - int(src.row_off):r1 - int(src.row_off),
-            c0 - int(src.col_off):c1 - int(src.col_off)] = dem[r0:r1, c0:c1]
-        lat = (origin[0] + int(src.row_off), origin[1] + int(src.col_off))
+        sub, src, lat = window_like_pipeline(dem, window, halo, lattice, origin)
         part = multiscale_obscurance(sub, PARAMS, lattice_origin=lat,
                                      crop=crop_slices(window, src))
         expected = whole[crop_slices(window, Window(0, 0, cols, rows))]

@@ -7,10 +7,10 @@ import pytest
 
 from obscurance.methods.spline import (SplineParams, fit_planes, spline_halo, spline_lattice,
                                        spline_obscurance)
-from obscurance.tiling import crop_slices, read_window
+from obscurance.tiling import crop_slices
 from rasterio.windows import Window
 
-from conftest import fractal_terrain
+from conftest import fractal_terrain, window_like_pipeline
 
 
 def plane(rows=97, cols=131, a=0.3, b=-0.7, c=50.0):
@@ -98,14 +98,8 @@ def test_windows_equal_whole_array(terrain, piece, origin, engine):
     rows, cols = dem.shape
     for window in (Window(0, 0, 37, 29), Window(100, 61, 53, 71), Window(290, 180, 27, 23),
                    Window(5, 190, 300, 13)):
-        src = read_window(window, spline_halo(params), spline_lattice(params), origin)
-        sub = np.full((int(src.height), int(src.width)), np.nan, np.float32)
-        r0, c0 = max(int(src.row_off), 0), max(int(src.col_off), 0)
-        r1 = min(int(src.row_off + src.height), rows)
-        c1 = min(int(src.col_off + src.width), cols)
-        sub[r0 - int(src.row_off):r1 - int(src.row_off),
-            c0 - int(src.col_off):c1 - int(src.col_off)] = dem[r0:r1, c0:c1]
-        lat = (origin[0] + int(src.row_off), origin[1] + int(src.col_off))
+        sub, src, lat = window_like_pipeline(dem, window, spline_halo(params),
+                                             spline_lattice(params), origin)
         part = spline_obscurance(sub, params, lattice_origin=lat, engine=engine)[
             crop_slices(window, src)]
         expected = whole[crop_slices(window, Window(0, 0, cols, rows))]

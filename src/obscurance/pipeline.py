@@ -301,7 +301,8 @@ def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[Window
                                  lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
             yield from finished
     except BrokenProcessPool:
-        raise ObscuranceError("a worker process died (out of memory?)") from None
+        raise ObscuranceError("a worker process died (out of memory, or the input became "
+                              "unreadable)") from None
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
