@@ -174,19 +174,23 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     cell = ground_cell(info.crs_wkt, info.transform, info.width, info.height)
     nx, ny = _piece_pixels(options.piece_size, cell, info)
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
-    z_m = METRES_PER_UNIT[z_unit]
     where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
     report = [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
               f"vertical unit: {z_unit} ({z_source})"]
     if options.method == "horizon":
         method, lines = _resolve_horizon(options, info, cell, z_unit, piece_m)
-        return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
-                          report=report + lines)
-    if options.method == "multiscale":
+    elif options.method == "multiscale":
         method, lines = _resolve_multiscale(options, cell, z_unit, nx, ny)
-        return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
-                          report=report + lines)
+    else:
+        method, lines = _resolve_spline(options, cell, z_unit, nx, ny, piece_m)
+    return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
+                      report=report + lines)
 
+
+def _resolve_spline(options: MethodOptions, cell: GroundCell, z_unit: str, nx: int, ny: int,
+                    piece_m: float) -> tuple[SplineMethod, list[str]]:
+    """The paper's method: pieces of ``nx`` x ``ny`` px, C and k in the DEM's vertical unit."""
+    z_m = METRES_PER_UNIT[z_unit]
     if options.offset is None:
         offset = DEFAULT_OFFSET_M / z_m
     else:
@@ -195,14 +199,13 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     decay = DEFAULT_DECAY_PIECES / piece_m * z_m if options.decay is None else _decay(
         options.decay, z_unit)
     params = SplineParams(piece_x=nx, piece_y=ny, offset=offset, decay=decay)
-    report += [
+    lines = [
         f"method: spline; piece {nx} x {ny} px = {_fmt(nx * cell.dx_m)} m x "
         f"{_fmt(ny * cell.dy_m)} m",
         f"offset C = {_fmt(offset * z_m)} m = {_fmt(offset)} {z_unit}",
         f"decay k = {_fmt(decay / z_m)} /m = {_fmt(decay)} /{z_unit}",
     ]
-    return Resolution(method=SplineMethod(params=params), z_unit=z_unit, z_unit_source=z_source,
-                      cell=cell, report=report)
+    return SplineMethod(params=params), lines
 
 
 def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, nx: int,
