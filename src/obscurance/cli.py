@@ -224,8 +224,8 @@ def _echo(message: str) -> None:
 
 
 def _progress_bar(quiet: bool, label: str):
-    """A click progress bar on stderr, and the callback that advances it."""
-    if quiet:
+    """A click progress bar on stderr (when it is a terminal), and the callback advancing it."""
+    if quiet or not sys.stderr.isatty():
         return None, None
     state = {"bar": None, "done": 0}
 
@@ -269,8 +269,8 @@ def _run_file(input_path: str, output_path: str, method_opts: MethodOptions,
             _echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
             for line in resolution.report:
                 _echo(f"  {line}")
-            _echo(f"  windows of {plan.resolved_block_size()} px, {plan.jobs} job(s), "
-                  f"output {write.dtype}")
+            _echo(f"  windows of {plan.resolved_block_size()} px, {plan.effective_jobs()} "
+                  f"job(s), output {write.dtype}")
         progress, _ = _progress_bar(quiet, label)
         summary = run(plan, progress)
         extras = write_extra_outputs(summary, write)

@@ -84,6 +84,12 @@ class RunPlan:
         """How many 512-pixel windows the raster has (bounds the useful parallelism)."""
         return max(1, -(-self.dem.width // 512) * -(-self.dem.height // 512))
 
+    def effective_jobs(self) -> int:
+        """Worker processes actually used: no more than there are windows."""
+        block = self.resolved_block_size()
+        windows = -(-self.dem.width // block) * -(-self.dem.height // block)
+        return max(1, min(self.jobs, windows))
+
 
 def resolve_block_size(block_size: int | None, output: OutputSpec, method: Method,
                        memory_limit: int, workers: int) -> int:
