@@ -141,7 +141,8 @@ def io_options(function):
                      help="Worker processes. [default: all cores]"),
         click.option("--co", "creation_options", type=CreationOption(), multiple=True,
                      help="GDAL creation option over our defaults (TILED=YES, 512x512 blocks, "
-                          "COMPRESS=DEFLATE, PREDICTOR, BIGTIFF=IF_SAFER). Repeatable."),
+                          "COMPRESS=DEFLATE, PREDICTOR, BIGTIFF=IF_SAFER, NUM_THREADS=ALL_CPUS); "
+                          "e.g. ZLEVEL=1 for faster writing. Repeatable."),
         click.option("--overwrite", is_flag=True, help="Replace an existing OUTPUT."),
         click.option("--quiet", "-q", is_flag=True, help="No report and no progress bar."),
     ]
