@@ -131,9 +131,7 @@ def obscurance_file(input_path: str, output_path: str, method: MethodOptions | N
     """
     write = write or WriteOptions()
     plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write)
-    summary = run(plan, progress)
-    write_extra_outputs(summary, write)
-    return summary
+    return run_planned(plan, write, progress)[0]
 
 
 def relief_file(input_path: str, output_path: str, method: MethodOptions | None = None,
@@ -158,9 +156,21 @@ def relief_file(input_path: str, output_path: str, method: MethodOptions | None 
     write = write or WriteOptions()
     plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write,
                         relief or ReliefOptions())
+    return run_planned(plan, write, progress)[0]
+
+
+def run_planned(plan: RunPlan, write: WriteOptions, progress: ProgressCallback | None = None
+                ) -> tuple[RunSummary, list[str]]:
+    """Run a plan from :func:`plan_file`, then write its side outputs (QML, preview).
+
+    Returns
+    -------
+    summary : RunSummary
+    extras : list of str
+        Paths of the side outputs written.
+    """
     summary = run(plan, progress)
-    write_extra_outputs(summary, write)
-    return summary
+    return summary, write_extra_outputs(summary, write)
 
 
 def check_extra_outputs(output_path: str, write: WriteOptions) -> None:

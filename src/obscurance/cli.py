@@ -6,19 +6,18 @@ one line (``Error: ...``) with exit status 1; usage errors exit with 2, as click
 
 from __future__ import annotations
 
-import os
 import functools
+import os
 import re
 import sys
 
 import click
 
 from . import __version__
-from .api import WriteOptions, default_jobs, plan_file, write_extra_outputs
-from .errors import ObscuranceError
+from .api import WriteOptions, default_jobs, plan_file, run_planned
 from .batch import BatchOptions, plan_batch, run_batch
+from .errors import ObscuranceError
 from .params import MethodOptions, ReliefOptions
-from .pipeline import run
 
 _SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]?i?b?)?\s*$", re.I)
 _SIZE_FACTORS = {"": 2 ** 20, "k": 2 ** 10, "m": 2 ** 20, "g": 2 ** 30, "t": 2 ** 40}
@@ -225,9 +224,10 @@ def _echo(message: str) -> None:
 
 
 def _progress_bar(quiet: bool, label: str):
-    """A click progress bar on stderr (when it is a terminal), and the callback advancing it."""
+    """The callback advancing a click progress bar on stderr (None unless stderr is a
+    terminal and not ``quiet``)."""
     if quiet or not sys.stderr.isatty():
-        return None, None
+        return None
     state = {"bar": None, "done": 0}
 
     def advance(done: int, total: int) -> None:
@@ -240,7 +240,7 @@ def _progress_bar(quiet: bool, label: str):
         if done == total:
             state["bar"].__exit__(None, None, None)
 
-    return advance, state
+    return advance
 
 
 @click.command(name="run")
@@ -272,9 +272,7 @@ def _run_file(input_path: str, output_path: str, method_opts: MethodOptions,
                 _echo(f"  {line}")
             _echo(f"  windows of {plan.resolved_block_size()} px, {plan.effective_jobs()} "
                   f"job(s), output {write.dtype}")
-        progress, _ = _progress_bar(quiet, label)
-        summary = run(plan, progress)
-        extras = write_extra_outputs(summary, write)
+        summary, extras = run_planned(plan, write, _progress_bar(quiet, label))
     except ObscuranceError as exc:
         raise click.ClickException(str(exc)) from None
     if not quiet:
@@ -359,7 +357,7 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
             where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
             _echo(f"  {len(plan.todo)} to compute, windows of {plan.block_size} px, {where}, "
                   f"output {write.dtype}")
-        progress, _ = _progress_bar(quiet, product)
+        progress = _progress_bar(quiet, product)
         summary = run_batch(plan, progress)
     except ObscuranceError as exc:
         raise click.ClickException(str(exc)) from None
