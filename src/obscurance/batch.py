@@ -374,15 +374,17 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
         dtype = plan.outputs[0].dtype
         results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
                                 plan.options.scheduler)
-        with _terminate_as_interrupt(), writers:
+        with _terminate_as_interrupt() as signals, writers:
             try:
                 for done, result in enumerate(results, start=1):
+                    signals.check()
                     try:
                         writers.write(result)
                     except ObscuranceError as exc:
                         writers.fail(result.key, str(exc))
                     if progress:
                         progress(done, len(tasks))
+                signals.check()
             finally:
                 close = getattr(results, "close", None)
                 if close:

@@ -479,14 +479,17 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     spec = with_version(plan.output)
     tasks = [WindowTask(0, window) for window in windows]
     results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs)
-    with _terminate_as_interrupt(), OutputWriters({0: (spec, plan.dem, len(tasks))}) as out:
+    with _terminate_as_interrupt() as signals, \
+            OutputWriters({0: (spec, plan.dem, len(tasks))}) as out:
         try:
             for done, result in enumerate(results, start=1):
                 if result.error is not None:
                     raise ObscuranceError(result.error)
+                signals.check()
                 out.write(result)
                 if progress:
                     progress(done, len(windows))
+            signals.check()
         finally:
             close = getattr(results, "close", None)
             if close:
@@ -523,20 +526,34 @@ class _deferred_interrupts:
 
 
 class _terminate_as_interrupt:
-    """Within the block, SIGTERM raises KeyboardInterrupt so that cleanup runs."""
+    """Within the block, SIGTERM (and SIGINT) raise KeyboardInterrupt so that cleanup runs.
 
-    def __enter__(self) -> None:
-        self._previous = None
+    A signal that arrives while Python runs code whose exceptions are discarded (an import's
+    lock callback, a finaliser) would be lost with it; it is also remembered, and
+    :meth:`check`, called by the writing loop between windows, raises it.
+    """
+
+    def __enter__(self) -> _terminate_as_interrupt:
+        self.received = False
+        self._previous: dict = {}
         if _in_main_thread():
-            self._previous = signal.signal(signal.SIGTERM, self._raise)
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(signum) is not signal.SIG_IGN:
+                    self._previous[signum] = signal.signal(signum, self._raise)
+        return self
 
-    @staticmethod
-    def _raise(signum, frame):  # noqa: ANN001 - signal handler signature
+    def _raise(self, signum, frame):  # noqa: ANN001 - signal handler signature
+        self.received = True
         raise KeyboardInterrupt
 
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if a signal arrived and was swallowed on the way."""
+        if self.received:
+            raise KeyboardInterrupt
+
     def __exit__(self, *exc: object) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGTERM, self._previous)
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
 
 
 def _in_main_thread() -> bool:
