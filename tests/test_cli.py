@@ -131,14 +131,15 @@ def test_help_and_version():
     assert "0.1" in invoke("--version").output
 
 
+@pytest.mark.parametrize("engine", ["threads", "processes"])
 @pytest.mark.parametrize("delay", [0.0, 0.3])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupted_run_leaves_no_output(tmp_path, sig, delay):
+def test_interrupted_run_leaves_no_output(tmp_path, sig, delay, engine):
     src = write_dem(tmp_path / "big.tif", fractal_terrain(1500, 1500, seed=5))
     out = tmp_path / "o.tif"
     out.write_bytes(b"old result")
     cmd = [sys.executable, "-m", "obscurance", "run", str(src), str(out), "--overwrite",
-           "--block-size", "32", "--jobs", "2", "-q"]
+           "--block-size", "32", "--jobs", "2", "--engine", engine, "-q"]
     # A shell without job control starts background children with SIGINT ignored; a user's
     # terminal does not.
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True,

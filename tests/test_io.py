@@ -112,6 +112,15 @@ def test_creation_options_user_wins():
     assert creation_options({}, "uint8")["PREDICTOR"] == "2"
 
 
+def test_creation_options_deflate_level_and_threads():
+    assert creation_options({}, "uint8")["ZLEVEL"] == "1"
+    assert creation_options({"ZLEVEL": "6"}, "uint8")["ZLEVEL"] == "6"
+    assert "ZLEVEL" not in creation_options({"COMPRESS": "ZSTD"}, "uint8")
+    assert creation_options({}, "uint8", threads=3)["NUM_THREADS"] == "3"
+    assert creation_options({}, "uint8")["NUM_THREADS"] == "ALL_CPUS"
+    assert creation_options({"NUM_THREADS": "1"}, "uint8", threads=4)["NUM_THREADS"] == "1"
+
+
 def test_band_scale_and_offset_are_applied(tmp_path):
     raw = np.arange(12, dtype=np.int16).reshape(3, 4)
     path = write_dem(tmp_path / "a.tif", raw, nodata=-1)

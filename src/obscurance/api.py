@@ -17,7 +17,8 @@ from .io import (OutputSpec, check_output_path, creation_options, describe_dem,
                  elevation_range, sidecar_path, write_preview, write_qml)
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
 from .errors import OutputError
-from .pipeline import DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, run
+from .pipeline import (DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, check_engine,
+                       run)
 
 DTYPES = {"byte": "uint8", "uint8": "uint8", "float32": "float32"}
 
@@ -46,7 +47,11 @@ class WriteOptions:
     block_size : int, optional
         Processing window edge in pixels; default from ``memory_limit``.
     jobs : int, optional
-        Worker processes; default all cores.
+        Workers (and GDAL compression threads); default all cores. 1 runs on one core.
+    engine : {"threads", "processes"}
+        What the workers are: threads of this process (default: the kernels and GDAL release
+        the GIL, nothing is copied between workers) or processes (for methods that hold the
+        GIL).
     memory_limit : int
         Bytes for the working arrays of all windows in flight.
     band : int
@@ -68,6 +73,7 @@ class WriteOptions:
     overwrite: bool = False
     block_size: int | None = None
     jobs: int | None = None
+    engine: str = "threads"
     memory_limit: int = DEFAULT_MEMORY_LIMIT
     band: int = 1
     nodata: float | None = None
@@ -98,16 +104,17 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
         resolution = resolve_relief(relief, resolution, info,
                                     elevation_range(info) if relief.shadows else None)
     dtype = DTYPES[write.dtype]
+    jobs = write.jobs or default_jobs()
     spec = OutputSpec(
         path=output_path, dtype=dtype,
-        creation_options=creation_options(write.creation_options, dtype),
+        creation_options=creation_options(write.creation_options, dtype, jobs),
         overwrite=write.overwrite, description="obscurance" if relief is None else "relief",
         tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path)},
         overviews=write.overviews, cog=write.cog,
     )
-    jobs = write.jobs or default_jobs()
     plan = RunPlan(dem=info, method=resolution.method, output=spec,
-                   block_size=write.block_size, jobs=jobs, memory_limit=write.memory_limit)
+                   block_size=write.block_size, jobs=jobs, memory_limit=write.memory_limit,
+                   engine=check_engine(write.engine))
     return plan, resolution
 
 

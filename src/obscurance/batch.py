@@ -41,7 +41,7 @@ from .methods import Method
 from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
                      resolve_z_unit)
 from .pipeline import (OutputWriters, ProgressCallback, WindowTask, _terminate_as_interrupt,
-                       compute_tasks, resolve_block_size, with_version)
+                       check_engine, compute_tasks, resolve_block_size, with_version)
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
 
@@ -96,7 +96,7 @@ class BatchPlan:
         Indices of the tiles to compute; the others are skipped (outputs exist).
     failed : dict
         Inputs that could not join the mosaic: path -> message.
-    block_size, jobs, memory_limit :
+    block_size, jobs, memory_limit, engine :
         As for ``run``.
     options : BatchOptions
     inputs : tuple of str
@@ -115,6 +115,7 @@ class BatchPlan:
     jobs: int
     memory_limit: int
     options: BatchOptions
+    engine: str = "threads"
     inputs: tuple[str, ...] = ()
     qml: bool = False
     overwrite: bool = False
@@ -305,7 +306,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     if write.dtype not in DTYPES:
         raise ParameterError(f"unknown dtype {write.dtype!r}")
     dtype = DTYPES[write.dtype]
-    co = creation_options(write.creation_options, dtype)
+    jobs = write.jobs or default_jobs()
+    co = creation_options(write.creation_options, dtype, jobs)
     ensure_output_folder(options.out_dir)
     specs = []
     todo = []
@@ -327,13 +329,13 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         vrt_folder = os.path.dirname(os.path.abspath(options.vrt))
         if not os.path.isdir(vrt_folder):
             raise OutputError(f"{options.vrt}: folder {vrt_folder} does not exist")
-    jobs = write.jobs or default_jobs()
     block = resolve_block_size(write.block_size, specs[0], resolution.method,
                                write.memory_limit, jobs)
     plan = BatchPlan(mosaic=mosaic, method=resolution.method, outputs=tuple(specs),
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),
-                     qml=write.qml, overwrite=write.overwrite)
+                     qml=write.qml, overwrite=write.overwrite,
+                     engine=check_engine(write.engine))
     return plan, resolution
 
 
@@ -373,7 +375,7 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
     if tasks:
         dtype = plan.outputs[0].dtype
         results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
-                                plan.options.scheduler)
+                                plan.options.scheduler, plan.engine)
         with _terminate_as_interrupt() as signals, writers:
             try:
                 for done, result in enumerate(results, start=1):

@@ -77,7 +77,8 @@ def _collect(function, names: tuple[str, ...], into: str, factory):
 
 _METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius")
 _RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length")
-_WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "memory_limit",
+_WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "engine",
+                 "memory_limit",
                  "band", "nodata", "cog", "overviews", "qml", "preview")
 
 
@@ -137,11 +138,16 @@ def io_options(function):
         click.option("--memory-limit", type=MemoryParam(), default="256MB", show_default=True,
                      help="Working memory for the windows in flight."),
         click.option("--jobs", "-j", type=click.IntRange(min=1),
-                     help="Worker processes. [default: all cores]"),
+                     help="Workers, and GDAL compression threads; 1 uses one core. "
+                          "[default: all cores]"),
+        click.option("--engine", type=click.Choice(["threads", "processes"]), default="threads",
+                     show_default=True,
+                     help="Workers are threads of one process, or processes."),
         click.option("--co", "creation_options", type=CreationOption(), multiple=True,
                      help="GDAL creation option over our defaults (TILED=YES, 512x512 blocks, "
-                          "COMPRESS=DEFLATE, PREDICTOR, BIGTIFF=IF_SAFER, NUM_THREADS=ALL_CPUS); "
-                          "e.g. ZLEVEL=1 for faster writing. Repeatable."),
+                          "COMPRESS=DEFLATE, ZLEVEL=1, PREDICTOR, BIGTIFF=IF_SAFER, "
+                          "NUM_THREADS=--jobs); e.g. ZLEVEL=6 for 8 % smaller, slower "
+                          "writing. Repeatable."),
         click.option("--overwrite", is_flag=True, help="Replace an existing OUTPUT."),
         click.option("--quiet", "-q", is_flag=True, help="No report and no progress bar."),
     ]

@@ -34,11 +34,14 @@ from .errors import InputError, OutputError
 #: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
 GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 16, "GDAL_NUM_THREADS": "ALL_CPUS",
                             "GDAL_PAM_ENABLED": "NO"}
+#: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
+#: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
+READER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_NUM_THREADS": "1"}
 
 #: Our GeoTIFF creation options, under the user's ``--co``.
 DEFAULT_CREATION_OPTIONS: dict[str, str] = {
     "TILED": "YES", "BLOCKXSIZE": "512", "BLOCKYSIZE": "512",
-    "COMPRESS": "DEFLATE", "BIGTIFF": "IF_SAFER", "NUM_THREADS": "ALL_CPUS",
+    "COMPRESS": "DEFLATE", "BIGTIFF": "IF_SAFER",
 }
 
 
@@ -165,12 +168,12 @@ class DemReader:
         self.info = info
         # The GDAL environment is entered around each call, not held: a MosaicReader keeps
         # many readers and closes them in any order, and rasterio environments must nest.
-        with rasterio.Env(**GDAL_ENV):
+        with rasterio.Env(**READER_ENV):
             self._src = _open(info.path)
 
     def close(self) -> None:
         """Close the dataset."""
-        with rasterio.Env(**GDAL_ENV):
+        with rasterio.Env(**READER_ENV):
             self._src.close()
 
     def __enter__(self) -> DemReader:
@@ -197,7 +200,7 @@ class DemReader:
         if inner is None or inner.width <= 0 or inner.height <= 0:
             return (np.full((rows, cols), np.nan, dtype=np.float32),
                     np.zeros((rows, cols), dtype=bool))
-        with rasterio.Env(**GDAL_ENV):
+        with rasterio.Env(**READER_ENV):
             data = self._src.read(info.band, window=inner)
             masks = (self._src.read_masks(info.band, window=inner)
                      if info.uses_mask_band else None)
@@ -361,11 +364,22 @@ def open_reader(source: DemInfo | MosaicInfo) -> DemReader | MosaicReader:
     return DemReader(source)
 
 
-def creation_options(user: dict[str, str], dtype: str) -> dict[str, str]:
-    """Our defaults (tiled 512×512, DEFLATE, a predictor for the dtype) under the user's."""
+#: DEFLATE level unless the user gives one. With the predictor, level 1 (libdeflate) writes
+#: byte shading 4x faster than level 6 and smaller than gdaldem's default (level 6, no
+#: predictor); see the README's Performance section.
+DEFAULT_DEFLATE_LEVEL = "1"
+
+
+def creation_options(user: dict[str, str], dtype: str, threads: int | None = None
+                     ) -> dict[str, str]:
+    """Our defaults (tiled 512×512, DEFLATE level 1, a predictor for the dtype, ``threads``
+    compression threads or all cores) under the user's."""
     options = dict(DEFAULT_CREATION_OPTIONS)
     options["PREDICTOR"] = "3" if dtype == "float32" else "2"
+    options["NUM_THREADS"] = str(threads) if threads else "ALL_CPUS"
     options.update({k.upper(): str(v) for k, v in user.items()})
+    if options.get("COMPRESS", "").upper() == "DEFLATE" and "ZLEVEL" not in options:
+        options["ZLEVEL"] = DEFAULT_DEFLATE_LEVEL
     return options
 
 

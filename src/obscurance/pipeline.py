@@ -25,7 +25,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Hashable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from itertools import islice
@@ -41,6 +41,11 @@ from .errors import ObscuranceError
 from .io import AtomicGeoTIFF, DemInfo, OutputSpec, open_reader, output_block_shape
 from .methods import Method
 from .tiling import block_size_for, crop_slices, global_origin, output_windows, read_window
+
+#: Local parallel engines: worker threads of this process (the default: the kernels and GDAL
+#: release the GIL, results need no copying and the process is loaded once) or worker
+#: processes (for a method that holds the GIL).
+ENGINES = ("threads", "processes")
 
 #: Default budget for the working arrays of all windows in flight.
 DEFAULT_MEMORY_LIMIT = 256 * 1024 * 1024
@@ -63,9 +68,11 @@ class RunPlan:
     block_size : int or None
         Output window edge in pixels; None derives it from ``memory_limit``.
     jobs : int
-        Worker processes; 1 runs in-process.
+        Workers; 1 runs in-process.
     memory_limit : int
         Bytes for the working arrays of all windows in flight.
+    engine : {"threads", "processes"}
+        What the workers are (see :data:`ENGINES`).
     """
 
     dem: DemInfo
@@ -74,6 +81,7 @@ class RunPlan:
     block_size: int | None = None
     jobs: int = 1
     memory_limit: int = DEFAULT_MEMORY_LIMIT
+    engine: str = "threads"
 
     def resolved_block_size(self) -> int:
         """The window edge used: the user's, or the largest the memory budget allows."""
@@ -89,6 +97,13 @@ class RunPlan:
         block = self.resolved_block_size()
         windows = -(-self.dem.width // block) * -(-self.dem.height // block)
         return max(1, min(self.jobs, windows))
+
+
+def check_engine(engine: str) -> str:
+    """``engine`` if it is one of :data:`ENGINES`."""
+    if engine not in ENGINES:
+        raise ObscuranceError(f"unknown engine {engine!r} (one of {', '.join(ENGINES)})")
+    return engine
 
 
 def resolve_block_size(block_size: int | None, output: OutputSpec, method: Method,
@@ -315,6 +330,33 @@ def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[Window
         del ready
 
 
+def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                        jobs: int) -> Iterator[WindowResult]:
+    """Worker threads, each with its own reader; the kernels and GDAL release the GIL."""
+    local = threading.local()
+    readers: list = []
+    lock = threading.Lock()
+
+    def work(run: list[WindowTask]) -> list[WindowResult]:
+        reader = getattr(local, "reader", None)
+        if reader is None:
+            reader = local.reader = open_reader(source)
+            with lock:
+                readers.append(reader)
+        return [compute_with(reader, method, dtype, task) for task in run]
+
+    runs = group_runs(tasks, dtype)
+    pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="obscurance")
+    try:
+        for finished in _bounded(runs, lambda run: pool.submit(work, run), 2 * jobs,
+                                 lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
+            yield from finished
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for reader in readers:
+            reader.close()
+
+
 def _bounded(tasks: Iterable, submit: Callable, in_flight: int,
              wait_some: Callable) -> Iterator:
     """Submit tasks in order keeping at most ``in_flight`` pending; yield results as done."""
@@ -367,7 +409,8 @@ def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[Window
 
 
 def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
-                  jobs: int = 1, scheduler: str | None = None) -> Iterator[WindowResult]:
+                  jobs: int = 1, scheduler: str | None = None,
+                  engine: str = "threads") -> Iterator[WindowResult]:
     """Compute ``tasks`` with ``method`` on ``source``, yielding results as they complete.
 
     Parameters
@@ -380,7 +423,9 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
     tasks : list of WindowTask
         Submitted in this order, at most a few per worker in flight.
     jobs : int
-        Local worker processes (1: in this process).
+        Local workers (1: in this process).
+    engine : {"threads", "processes"}
+        What local workers are.
     scheduler : str, optional
         Address of a dask.distributed scheduler: run the tasks on its workers instead.
     """
@@ -388,6 +433,8 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
         return _results_on_dask(source, method, dtype, tasks, scheduler)
     if jobs <= 1:
         return _results_in_process(source, method, dtype, tasks)
+    if engine == "threads":
+        return _results_in_threads(source, method, dtype, tasks, jobs)
     return _results_in_pool(source, method, dtype, tasks, jobs)
 
 
@@ -478,7 +525,7 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     jobs = max(1, min(plan.jobs, len(windows)))
     spec = with_version(plan.output)
     tasks = [WindowTask(0, window) for window in windows]
-    results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs)
+    results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs, engine=plan.engine)
     with _terminate_as_interrupt() as signals, \
             OutputWriters({0: (spec, plan.dem, len(tasks))}) as out:
         try:

@@ -83,6 +83,7 @@ result bit for bit.
 from __future__ import annotations
 
 import math
+import threading
 
 import numba as nb
 import numpy as np
@@ -369,6 +370,11 @@ def _gradient(z, r, c, dxr, dy):
     return gx, gy
 
 
+#: Serialises calls of the parallel kernel: it already uses every core, and numba's workqueue
+#: threading layer aborts when two threads enter a parallel region at once.
+_KERNEL_LOCK = threading.Lock()
+
+
 @nb.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")
 def _horizon_kernel(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, out):
     """W for every pixel of ``z`` (``zscale`` metres per unit, nodata = -inf) into ``out``.
@@ -589,6 +595,7 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
         cos_a[nd // 2:] = -cos_a[: nd // 2]
     out = np.empty((rows, cols), np.float32)
     if rows and cols:
-        _horizon_kernel(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
-                        float(decay_per_m), out)
+        with _KERNEL_LOCK:  # numba's parallel kernels may not be entered by two threads at once
+                _horizon_kernel(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
+                            float(decay_per_m), out)
     return out
