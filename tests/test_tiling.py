@@ -47,3 +47,19 @@ def test_crop_slices():
 def test_block_size_for_budget():
     assert block_size_for(512 * 2 ** 20, 96, (96, 96), 2) % 512 == 0
     assert block_size_for(1, 96, (96, 96), 2) == 512
+
+
+def test_output_windows_in_stripes_cover_the_raster_once():
+    from obscurance.tiling import output_windows
+
+    for width, height, block, stripe in [(100, 70, 16, 32), (100, 70, 16, None), (30, 9, 7, 14),
+                                         (100, 70, 16, 400)]:
+        seen = np.zeros((height, width), dtype=int)
+        windows = list(output_windows(width, height, block, stripe))
+        for w in windows:
+            assert w.width <= block and w.height <= block
+            seen[int(w.row_off):int(w.row_off + w.height),
+                 int(w.col_off):int(w.col_off + w.width)] += 1
+        assert (seen == 1).all()
+    first = list(output_windows(100, 70, 16, 32))[:3]
+    assert [(int(w.col_off), int(w.row_off)) for w in first] == [(0, 0), (16, 0), (0, 16)]

@@ -28,6 +28,7 @@ from rasterio.enums import ColorInterp, MaskFlags
 from rasterio.errors import NotGeoreferencedWarning, RasterioError, RasterioIOError
 from rasterio.windows import Window, WindowError, intersection
 
+from .blockcache import BlockCache
 from .encoding import NODATA, BandStatistics
 from .errors import InputError, OutputError
 
@@ -68,6 +69,8 @@ class DemInfo:
     tags : dict
     scale, offset : float
         The band's scale and offset: heights are ``raw * scale + offset`` (GDAL's convention).
+    block_shape : (int, int)
+        The band's (rows, cols) block: GDAL decodes whole blocks.
     """
 
     path: str
@@ -84,6 +87,7 @@ class DemInfo:
     tags: dict[str, str] = field(default_factory=dict)
     scale: float = 1.0
     offset: float = 0.0
+    block_shape: tuple[int, int] = (0, 0)
 
 
 def _is_local(path: str) -> bool:
@@ -154,18 +158,21 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
             z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
             tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
             offset=float(src.offsets[band - 1] or 0.0),
+            block_shape=tuple(int(n) for n in src.block_shapes[band - 1]),
         )
 
 
 class DemReader:
     """Reads windows of one DEM band as float32 with a validity mask.
 
-    Opened once per worker process; windows may extend beyond the raster (halos), where the
-    result is NaN / invalid.
+    Opened once per worker; windows may extend beyond the raster (halos), where the result is
+    NaN / invalid. Worker threads of one process may share a :class:`BlockCache` so that the
+    blocks under overlapping halos are decoded once.
     """
 
-    def __init__(self, info: DemInfo):
+    def __init__(self, info: DemInfo, cache: BlockCache | None = None):
         self.info = info
+        self._cache = cache
         # The GDAL environment is entered around each call, not held: a MosaicReader keeps
         # many readers and closes them in any order, and rasterio environments must nest.
         with rasterio.Env(**READER_ENV):
@@ -200,6 +207,24 @@ class DemReader:
         if inner is None or inner.width <= 0 or inner.height <= 0:
             return (np.full((rows, cols), np.nan, dtype=np.float32),
                     np.zeros((rows, cols), dtype=bool))
+        if self._cache is not None:
+            values, ok = self._cache.read(inner, self._decode)
+        else:
+            values, ok = self._decode(inner)
+        if inner == window:  # inside the raster: no copy into a padded array
+            return values, ok
+        dem, valid = (np.full((rows, cols), np.nan, dtype=np.float32),
+                      np.zeros((rows, cols), dtype=bool))
+        r0 = int(inner.row_off - window.row_off)
+        c0 = int(inner.col_off - window.col_off)
+        target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
+        dem[target] = values
+        valid[target] = ok
+        return dem, valid
+
+    def _decode(self, inner: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``inner`` (inside the raster): float32 heights, NaN where not valid."""
+        info = self.info
         with rasterio.Env(**READER_ENV):
             data = self._src.read(info.band, window=inner)
             masks = (self._src.read_masks(info.band, window=inner)
@@ -209,17 +234,8 @@ class DemReader:
             values = (data * np.float64(info.scale) + np.float64(info.offset)).astype(np.float32)
         else:
             values = data if data.dtype == np.float32 else data.astype(np.float32)
-        if inner == window:  # inside the raster: no copy into a padded array
-            np.copyto(values, np.float32(np.nan), where=~ok)
-            return values, ok
-        dem, valid = (np.full((rows, cols), np.nan, dtype=np.float32),
-                      np.zeros((rows, cols), dtype=bool))
-        r0 = int(inner.row_off - window.row_off)
-        c0 = int(inner.col_off - window.col_off)
-        target = (slice(r0, r0 + data.shape[0]), slice(c0, c0 + data.shape[1]))
-        dem[target] = np.where(ok, values, np.float32(np.nan))
-        valid[target] = ok
-        return dem, valid
+        np.copyto(values, np.float32(np.nan), where=~ok)
+        return values, ok
 
 
 def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | None) -> np.ndarray:
@@ -357,11 +373,12 @@ class MosaicReader:
         return dem, valid
 
 
-def open_reader(source: DemInfo | MosaicInfo) -> DemReader | MosaicReader:
-    """A reader for one DEM band or a mosaic of tiles."""
+def open_reader(source: DemInfo | MosaicInfo, cache: BlockCache | None = None
+                ) -> DemReader | MosaicReader:
+    """A reader for one DEM band (sharing ``cache``, if given) or a mosaic of tiles."""
     if isinstance(source, MosaicInfo):
         return MosaicReader(source)
-    return DemReader(source)
+    return DemReader(source, cache)
 
 
 #: DEFLATE level unless the user gives one. With the predictor, level 1 (libdeflate) writes

@@ -38,6 +38,7 @@ from rasterio.windows import Window
 from . import __version__
 from .encoding import BandStatistics, encode_with_statistics
 from .errors import ObscuranceError
+from .blockcache import BlockCache, cache_unit
 from .io import AtomicGeoTIFF, DemInfo, OutputSpec, open_reader, output_block_shape
 from .methods import Method
 from .tiling import block_size_for, crop_slices, global_origin, output_windows, read_window
@@ -49,6 +50,11 @@ ENGINES = ("threads", "processes")
 
 #: Default budget for the working arrays of all windows in flight.
 DEFAULT_MEMORY_LIMIT = 256 * 1024 * 1024
+#: Default bound of the decoded input blocks shared by worker threads.
+DEFAULT_CACHE_BYTES = 64 * 1024 * 1024
+#: Windows are visited in vertical stripes about this wide (pixels): the blocks under the
+#: halos between one row of windows and the next are then few, whatever the raster's width.
+STRIPE_WIDTH = 4096
 
 ProgressCallback = Callable[[int, int], None]
 
@@ -171,10 +177,12 @@ STARTUP_TIMEOUT = 120.0
 TASK_RESULT_BYTES = 16 * 1024 * 1024
 
 
-def _init_worker(source: Any, method: Method, dtype: str, ready: Any = None) -> None:
+def _init_worker(source: Any, method: Method, dtype: str, ready: Any = None,
+                 cache: BlockCache | None = None) -> None:
     """Open the input (a DemInfo or a MosaicInfo) once for this process and keep the method.
 
-    ``ready`` is a barrier the parent waits on until every worker is up.
+    ``ready`` is a barrier the parent waits on until every worker is up; ``cache`` the
+    reader's :class:`BlockCache` (in-process runs).
     """
     if multiprocessing.parent_process() is not None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
@@ -182,7 +190,7 @@ def _init_worker(source: Any, method: Method, dtype: str, ready: Any = None) -> 
     old = _worker_state.get("reader")
     if old is not None:
         old.close()
-    _worker_state.update(reader=open_reader(source), method=method, dtype=dtype)
+    _worker_state.update(reader=open_reader(source, cache), method=method, dtype=dtype)
     if ready is not None:
         try:
             ready.wait(timeout=STARTUP_TIMEOUT)
@@ -213,11 +221,8 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
     Errors a user can cause (unreadable data) are returned as the result's ``error``.
     """
     window = task.window
-    row, col = task.offset
-    target = Window(int(window.col_off) + col, int(window.row_off) + row,
-                    int(window.width), int(window.height))
+    target, source = task_windows(reader.info.transform, method, task)
     origin = global_origin(reader.info.transform)
-    source = read_window(target, method.halo(), method.lattice(), origin)
     try:
         dem, valid = reader.read(source)
     except (ObscuranceError, RasterioError) as exc:
@@ -226,6 +231,28 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
     w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
     values, statistics = encode_with_statistics(w, dtype)
     return WindowResult(task.key, window, values, statistics=statistics)
+
+
+def task_windows(transform: Any, method: Method, task: WindowTask) -> tuple[Window, Window]:
+    """``task``'s window in the reader's grid, and the window to read for it (with the
+    method's halo, snapped to its lattice)."""
+    window = task.window
+    row, col = task.offset
+    target = Window(int(window.col_off) + col, int(window.row_off) + row,
+                    int(window.width), int(window.height))
+    return target, read_window(target, method.halo(), method.lattice(),
+                               global_origin(transform))
+
+
+def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
+                       max_bytes: int) -> BlockCache | None:
+    """A cache of decoded blocks for the reads of ``tasks`` (one DEM band; None for a mosaic,
+    whose tiles are read each by its own reader)."""
+    if not isinstance(source, DemInfo):
+        return None
+    unit = cache_unit(source.block_shape, source.width, source.height)
+    reads = (task_windows(source.transform, method, task)[1] for task in tasks)
+    return BlockCache(unit, source.width, source.height, reads, max_bytes)
 
 
 def compute_task(task: WindowTask) -> WindowResult:
@@ -285,9 +312,10 @@ def compute_task_dask(source: Any, method: Method, dtype: str, task: WindowTask)
 
 
 # ---------------------------------------------------------------- parent side
-def _results_in_process(source: Any, method: Method, dtype: str,
-                        tasks: list[WindowTask]) -> Iterator[WindowResult]:
-    _init_worker(source, method, dtype)
+def _results_in_process(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                        cache_bytes: int) -> Iterator[WindowResult]:
+    _init_worker(source, method, dtype, cache=shared_block_cache(source, method, tasks,
+                                                                 cache_bytes))
     try:
         for task in tasks:
             yield compute_task(task)
@@ -331,16 +359,20 @@ def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[Window
 
 
 def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
-                        jobs: int) -> Iterator[WindowResult]:
-    """Worker threads, each with its own reader; the kernels and GDAL release the GIL."""
+                        jobs: int, cache_bytes: int) -> Iterator[WindowResult]:
+    """Worker threads, each with its own reader; the kernels and GDAL release the GIL.
+
+    The readers share one :class:`BlockCache` of at most ``cache_bytes``.
+    """
     local = threading.local()
     readers: list = []
     lock = threading.Lock()
+    cache = shared_block_cache(source, method, tasks, cache_bytes)
 
     def work(run: list[WindowTask]) -> list[WindowResult]:
         reader = getattr(local, "reader", None)
         if reader is None:
-            reader = local.reader = open_reader(source)
+            reader = local.reader = open_reader(source, cache)
             with lock:
                 readers.append(reader)
         return [compute_with(reader, method, dtype, task) for task in run]
@@ -409,8 +441,8 @@ def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[Window
 
 
 def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
-                  jobs: int = 1, scheduler: str | None = None,
-                  engine: str = "threads") -> Iterator[WindowResult]:
+                  jobs: int = 1, scheduler: str | None = None, engine: str = "threads",
+                  cache_bytes: int = DEFAULT_CACHE_BYTES) -> Iterator[WindowResult]:
     """Compute ``tasks`` with ``method`` on ``source``, yielding results as they complete.
 
     Parameters
@@ -426,15 +458,17 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
         Local workers (1: in this process).
     engine : {"threads", "processes"}
         What local workers are.
+    cache_bytes : int
+        Bound of the decoded blocks the threads share (see :class:`BlockCache`).
     scheduler : str, optional
         Address of a dask.distributed scheduler: run the tasks on its workers instead.
     """
     if scheduler:
         return _results_on_dask(source, method, dtype, tasks, scheduler)
     if jobs <= 1:
-        return _results_in_process(source, method, dtype, tasks)
+        return _results_in_process(source, method, dtype, tasks, cache_bytes)
     if engine == "threads":
-        return _results_in_threads(source, method, dtype, tasks, jobs)
+        return _results_in_threads(source, method, dtype, tasks, jobs, cache_bytes)
     return _results_in_pool(source, method, dtype, tasks, jobs)
 
 
@@ -521,7 +555,8 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     block = plan.resolved_block_size()
     if block < 1:
         raise ObscuranceError(f"block size must be positive, not {block}")
-    windows = list(output_windows(plan.dem.width, plan.dem.height, block))
+    windows = list(output_windows(plan.dem.width, plan.dem.height, block,
+                                  stripe=-(-STRIPE_WIDTH // block) * block))
     jobs = max(1, min(plan.jobs, len(windows)))
     spec = with_version(plan.output)
     tasks = [WindowTask(0, window) for window in windows]

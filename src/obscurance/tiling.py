@@ -25,11 +25,19 @@ def global_origin(transform) -> tuple[int, int]:
     return row, col
 
 
-def output_windows(width: int, height: int, block: int) -> Iterator[Window]:
-    """Row-major windows of at most ``block`` × ``block`` pixels covering the raster."""
-    for row in range(0, height, block):
-        for col in range(0, width, block):
-            yield Window(col, row, min(block, width - col), min(block, height - row))
+def output_windows(width: int, height: int, block: int,
+                   stripe: int | None = None) -> Iterator[Window]:
+    """Windows of at most ``block`` × ``block`` pixels covering the raster.
+
+    Row-major; with ``stripe`` (a multiple of ``block``), row-major within vertical stripes
+    ``stripe`` pixels wide, taken left to right.
+    """
+    stripe = width if not stripe or stripe >= width else stripe
+    for left in range(0, width, stripe):
+        right = min(left + stripe, width)
+        for row in range(0, height, block):
+            for col in range(left, right, block):
+                yield Window(col, row, min(block, right - col), min(block, height - row))
 
 
 def read_window(window: Window, halo: tuple[int, int], lattice: tuple[int, int],

@@ -1,0 +1,172 @@
+"""Decoded input blocks shared by the worker threads of one process.
+
+Windows read with halos overlap, and a compressed GeoTIFF is decoded a whole block at a time,
+so without sharing, every block a halo touches is decoded again by the next window: 1.7–2.8
+times the decoding of the raster itself, the largest single cost of a run. A
+:class:`BlockCache` is built from the list of windows the run will read; it decodes each
+block once, hands it to every read that needs it, and drops it after the last one. It is
+bounded (``max_bytes``): a block pushed out early is decoded again when it is needed.
+
+Nothing here opens a file: the reader passes the function that decodes one block.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import Counter, OrderedDict
+from collections.abc import Callable, Iterable, Iterator
+
+import numpy as np
+from rasterio.windows import Window
+
+#: Smallest cache unit edge in pixels: stripped or small-tiled inputs are decoded in units of
+#: whole blocks at least this large, not one strip at a time.
+MIN_UNIT = 256
+
+Decoded = tuple[np.ndarray, np.ndarray]  # (float32 values, bool valid)
+
+
+def cache_unit(block_shape: tuple[int, int], width: int, height: int) -> tuple[int, int]:
+    """The (rows, cols) of one cache unit: whole input blocks, at least :data:`MIN_UNIT`
+    on each side (or the raster's size), so that a unit never splits a block."""
+    units = []
+    for block, size in zip(block_shape, (height, width)):
+        block = max(1, min(int(block) or size, size))
+        units.append(min(block * math.ceil(MIN_UNIT / block), max(size, 1)))
+    return units[0], units[1]
+
+
+class _Entry:
+    __slots__ = ("ready", "data", "nbytes")
+
+    def __init__(self) -> None:
+        self.ready = threading.Event()
+        self.data: Decoded | None = None
+        self.nbytes = 0
+
+
+class BlockCache:
+    """Decoded units of one raster band, each kept until the last planned read that needs it.
+
+    Parameters
+    ----------
+    unit : (int, int)
+        Rows and columns of a unit (see :func:`cache_unit`).
+    width, height : int
+        The raster's size.
+    windows : iterable of Window
+        Every window the run will read (halos included; parts outside the raster are ignored),
+        each as often as it will be read.
+    max_bytes : int
+        The most decoded data to hold; beyond it the oldest units are dropped.
+    """
+
+    def __init__(self, unit: tuple[int, int], width: int, height: int,
+                 windows: Iterable[Window], max_bytes: int):
+        self.unit = unit
+        self.width = width
+        self.height = height
+        self.max_bytes = max_bytes
+        self._uses: Counter = Counter()  # planned reads still to come, per unit
+        for window in windows:
+            self._uses.update(self.units(window))
+        self._entries: OrderedDict[tuple[int, int], _Entry] = OrderedDict()
+        self._lock = threading.Lock()
+        self._bytes = 0
+        self.decoded = 0  # units decoded, for tests and benchmarks
+
+    def units(self, window: Window) -> Iterator[tuple[int, int]]:
+        """(row, col) indices of the units ``window`` touches inside the raster."""
+        r0 = max(int(window.row_off), 0)
+        c0 = max(int(window.col_off), 0)
+        r1 = min(int(window.row_off + window.height), self.height)
+        c1 = min(int(window.col_off + window.width), self.width)
+        if r1 <= r0 or c1 <= c0:
+            return
+        ur, uc = self.unit
+        for i in range(r0 // ur, (r1 - 1) // ur + 1):
+            for j in range(c0 // uc, (c1 - 1) // uc + 1):
+                yield i, j
+
+    def unit_window(self, index: tuple[int, int]) -> Window:
+        """The raster window of unit ``index``."""
+        ur, uc = self.unit
+        row, col = index[0] * ur, index[1] * uc
+        return Window(col, row, min(uc, self.width - col), min(ur, self.height - row))
+
+    def read(self, window: Window, decode: Callable[[Window], Decoded]) -> Decoded:
+        """Assemble ``window`` (inside the raster) from its units, decoding the missing ones
+        with ``decode(unit_window) -> (values, valid)``."""
+        rows, cols = int(window.height), int(window.width)
+        values = np.empty((rows, cols), dtype=np.float32)
+        valid = np.empty((rows, cols), dtype=bool)
+        for index in list(self.units(window)):
+            unit = self.unit_window(index)
+            data = self._acquire(index, unit, decode)
+            r0 = int(unit.row_off - window.row_off)
+            c0 = int(unit.col_off - window.col_off)
+            # the overlap of the unit and the window, in each one's coordinates
+            top, left = max(r0, 0), max(c0, 0)
+            bottom = min(r0 + int(unit.height), rows)
+            right = min(c0 + int(unit.width), cols)
+            src = (slice(top - r0, bottom - r0), slice(left - c0, right - c0))
+            values[top:bottom, left:right] = data[0][src]
+            valid[top:bottom, left:right] = data[1][src]
+            self._release(index)
+        return values, valid
+
+    def _acquire(self, index: tuple[int, int], unit: Window,
+                 decode: Callable[[Window], Decoded]) -> Decoded:
+        with self._lock:
+            entry = self._entries.get(index)
+            owner = entry is None
+            if owner:
+                entry = self._entries[index] = _Entry()
+        if not owner:
+            entry.ready.wait()
+            if entry.data is not None:
+                return entry.data
+            return decode(unit)  # the owner failed: let this read fail (or succeed) alone
+        try:
+            data = decode(unit)
+        except BaseException:
+            with self._lock:
+                self._entries.pop(index, None)
+            entry.ready.set()
+            raise
+        with self._lock:
+            self.decoded += 1
+            entry.data = data
+            entry.nbytes = data[0].nbytes + data[1].nbytes
+            self._bytes += entry.nbytes
+            entry.ready.set()
+            if self._uses.get(index, 0) <= 0:  # not planned: used by this read only
+                self._drop(index)
+            self._trim()
+        return data
+
+    def _release(self, index: tuple[int, int]) -> None:
+        with self._lock:
+            self._uses[index] -= 1
+            if self._uses[index] <= 0:
+                del self._uses[index]
+                if index in self._entries and self._entries[index].ready.is_set():
+                    self._drop(index)
+
+    def _drop(self, index: tuple[int, int]) -> None:
+        # a reader waiting on the entry keeps its own reference to the data
+        self._bytes -= self._entries.pop(index).nbytes
+
+    def _trim(self) -> None:
+        """Drop the oldest decoded units while over budget (the lock is held)."""
+        for index in list(self._entries):
+            if self._bytes <= self.max_bytes:
+                break
+            if self._entries[index].ready.is_set():
+                self._drop(index)
+
+    @property
+    def nbytes(self) -> int:
+        """Decoded bytes held now."""
+        return self._bytes

@@ -1,0 +1,90 @@
+"""The shared cache of decoded blocks: same data as direct reads, each block decoded once."""
+
+from __future__ import annotations
+
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from rasterio.windows import Window
+
+from obscurance.blockcache import BlockCache, cache_unit
+
+RASTER = np.arange(50 * 70, dtype=np.float32).reshape(50, 70)
+
+
+class Decoder:
+    def __init__(self, fail_first: bool = False):
+        self.calls = 0
+        self.fail_first = fail_first
+        self.lock = threading.Lock()
+
+    def __call__(self, window: Window):
+        with self.lock:
+            self.calls += 1
+            fail = self.fail_first and self.calls == 1
+        if fail:
+            raise OSError("unreadable block")
+        r, c = int(window.row_off), int(window.col_off)
+        values = RASTER[r:r + int(window.height), c:c + int(window.width)].copy()
+        return values, values % 7 != 0
+
+
+WINDOWS = [Window(c, r, 23, 19) for r in range(0, 50, 17) for c in range(0, 70, 21)]
+
+
+def clipped(window: Window) -> Window:
+    return window.intersection(Window(0, 0, 70, 50))
+
+
+def test_cache_unit_covers_whole_blocks():
+    assert cache_unit((512, 512), 8192, 8192) == (512, 512)
+    assert cache_unit((1, 8192), 8192, 8192) == (256, 8192)  # strips: 256 of them at once
+    assert cache_unit((16, 100), 100, 40) == (40, 100)  # never beyond the raster
+    assert cache_unit((0, 0), 10, 10) == (10, 10)
+
+
+@pytest.mark.parametrize("jobs", [1, 4])
+def test_reads_equal_direct_reads_and_decode_each_unit_once(jobs):
+    windows = [clipped(w) for w in WINDOWS]
+    cache = BlockCache((10, 16), 70, 50, windows, max_bytes=10**9)
+    decode = Decoder()
+    with ThreadPoolExecutor(jobs) as pool:
+        results = list(pool.map(lambda w: cache.read(w, decode), windows))
+    for window, (values, valid) in zip(windows, results):
+        expected, expected_valid = Decoder()(window)
+        assert np.array_equal(values, expected) and np.array_equal(valid, expected_valid)
+    assert decode.calls == cache.decoded == 5 * 5  # every unit once
+    assert cache.nbytes == 0  # all released after their last planned read
+
+
+def test_budget_bounds_the_cache_and_costs_only_decoding_again():
+    windows = [clipped(w) for w in WINDOWS]
+    unit_bytes = 10 * 16 * 5
+    cache = BlockCache((10, 16), 70, 50, windows, max_bytes=2 * unit_bytes)
+    decode = Decoder()
+    peak = 0
+    for window in windows:
+        values, _ = cache.read(window, decode)
+        peak = max(peak, cache.nbytes)
+        assert np.array_equal(values, Decoder()(window)[0])
+    assert peak <= 2 * unit_bytes
+    assert decode.calls > 25
+
+
+def test_unplanned_reads_are_served_and_not_kept():
+    cache = BlockCache((10, 16), 70, 50, [], max_bytes=10**9)
+    values, _ = cache.read(Window(5, 5, 30, 30), Decoder())
+    assert np.array_equal(values, RASTER[5:35, 5:35])
+    assert cache.nbytes == 0
+
+
+def test_a_failed_decode_is_raised_and_not_cached():
+    window = Window(0, 0, 10, 10)
+    cache = BlockCache((10, 16), 70, 50, [window, window], max_bytes=10**9)
+    decode = Decoder(fail_first=True)
+    with pytest.raises(OSError, match="unreadable"):
+        cache.read(window, decode)
+    values, _ = cache.read(window, decode)
+    assert np.array_equal(values, RASTER[:10, :10])
