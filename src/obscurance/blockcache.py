@@ -5,7 +5,8 @@ so without sharing, every block a halo touches is decoded again by the next wind
 times the decoding of the raster itself, the largest single cost of a run. A
 :class:`BlockCache` is built from the list of windows the run will read; it decodes each
 block once, hands it to every read that needs it, and drops it after the last one. It is
-bounded (``max_bytes``): a block pushed out early is decoded again when it is needed.
+bounded (``max_bytes``): when it is full, the block whose next planned read is farthest away
+is dropped (Belady's rule), and decoded again when that read comes.
 
 Nothing here opens a file: the reader passes the function that decodes one block.
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 
 import math
 import threading
-from collections import Counter, OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
@@ -59,7 +60,12 @@ class BlockCache:
         Every window the run will read (halos included; parts outside the raster are ignored),
         each as often as it will be read.
     max_bytes : int
-        The most decoded data to hold; beyond it the oldest units are dropped.
+        The most decoded data to hold; beyond it, the units needed last are dropped.
+
+    Notes
+    -----
+    Reads are assumed to come roughly in the planned order (a few in flight at once); the
+    order only affects which unit is dropped when the cache is full, never the data.
     """
 
     def __init__(self, unit: tuple[int, int], width: int, height: int,
@@ -68,9 +74,11 @@ class BlockCache:
         self.width = width
         self.height = height
         self.max_bytes = max_bytes
-        self._uses: Counter = Counter()  # planned reads still to come, per unit
-        for window in windows:
-            self._uses.update(self.units(window))
+        # positions in the plan of the reads still to come, per unit
+        self._plan: dict[tuple[int, int], deque[int]] = {}
+        for position, window in enumerate(windows):
+            for index in self.units(window):
+                self._plan.setdefault(index, deque()).append(position)
         self._entries: OrderedDict[tuple[int, int], _Entry] = OrderedDict()
         self._lock = threading.Lock()
         self._bytes = 0
@@ -141,16 +149,18 @@ class BlockCache:
             entry.nbytes = data[0].nbytes + data[1].nbytes
             self._bytes += entry.nbytes
             entry.ready.set()
-            if self._uses.get(index, 0) <= 0:  # not planned: used by this read only
+            if not self._plan.get(index):  # not planned: used by this read only
                 self._drop(index)
             self._trim()
         return data
 
     def _release(self, index: tuple[int, int]) -> None:
         with self._lock:
-            self._uses[index] -= 1
-            if self._uses[index] <= 0:
-                del self._uses[index]
+            plan = self._plan.get(index)
+            if plan:
+                plan.popleft()
+            if not plan:
+                self._plan.pop(index, None)
                 if index in self._entries and self._entries[index].ready.is_set():
                     self._drop(index)
 
@@ -159,12 +169,17 @@ class BlockCache:
         self._bytes -= self._entries.pop(index).nbytes
 
     def _trim(self) -> None:
-        """Drop the oldest decoded units while over budget (the lock is held)."""
-        for index in list(self._entries):
-            if self._bytes <= self.max_bytes:
-                break
-            if self._entries[index].ready.is_set():
-                self._drop(index)
+        """While over budget, drop the decoded unit whose next planned read is farthest away
+        (the lock is held)."""
+        while self._bytes > self.max_bytes:
+            ready = [index for index, entry in self._entries.items() if entry.ready.is_set()]
+            if not ready:
+                return
+            self._drop(max(ready, key=self._next_use))
+
+    def _next_use(self, index: tuple[int, int]) -> float:
+        plan = self._plan.get(index)
+        return plan[0] if plan else math.inf
 
     @property
     def nbytes(self) -> int:

@@ -135,8 +135,9 @@ def io_options(function):
                           "float32: W in [0, 1], nodata -9999."),
         click.option("--block-size", type=click.IntRange(min=16), metavar="N",
                      help="Processing window edge in pixels. [default: from --memory-limit]"),
-        click.option("--memory-limit", type=MemoryParam(), default="256MB", show_default=True,
-                     help="Working memory for the windows in flight."),
+        click.option("--memory-limit", type=MemoryParam(), default="128MB", show_default=True,
+                     help="Working memory for the windows in flight and the cache of decoded "
+                          "input blocks (a quarter of it, at most 32 MB)."),
         click.option("--jobs", "-j", type=click.IntRange(min=1),
                      help="Workers, and GDAL compression threads; 1 uses one core. "
                           "[default: all cores]"),

@@ -33,7 +33,7 @@ from .encoding import NODATA, BandStatistics
 from .errors import InputError, OutputError
 
 #: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
-GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 16, "GDAL_NUM_THREADS": "ALL_CPUS",
+GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8, "GDAL_NUM_THREADS": "ALL_CPUS",
                             "GDAL_PAM_ENABLED": "NO"}
 #: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
 #: are the parallelism, and GDAL's decoding threads would compete with them for the cores.

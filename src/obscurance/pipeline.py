@@ -38,6 +38,7 @@ from rasterio.windows import Window
 from . import __version__
 from .encoding import BandStatistics, encode_with_statistics
 from .errors import ObscuranceError
+from ._allocator import limit_malloc_arenas
 from .blockcache import BlockCache, cache_unit
 from .io import AtomicGeoTIFF, DemInfo, OutputSpec, open_reader, output_block_shape
 from .methods import Method
@@ -48,10 +49,12 @@ from .tiling import block_size_for, crop_slices, global_origin, output_windows, 
 #: processes (for a method that holds the GIL).
 ENGINES = ("threads", "processes")
 
-#: Default budget for the working arrays of all windows in flight.
-DEFAULT_MEMORY_LIMIT = 256 * 1024 * 1024
-#: Default bound of the decoded input blocks shared by worker threads.
-DEFAULT_CACHE_BYTES = 64 * 1024 * 1024
+#: Default budget for the working arrays of all windows in flight and the decoded-block cache.
+DEFAULT_MEMORY_LIMIT = 128 * 1024 * 1024
+#: Bound of the decoded input blocks shared by worker threads, at most a quarter of the
+#: memory limit (with 512-pixel blocks and :data:`STRIPE_WIDTH`: each block decoded 1.0-1.25
+#: times; at least three units are kept).
+DEFAULT_CACHE_BYTES = 32 * 1024 * 1024
 #: Windows are visited in vertical stripes about this wide (pixels): the blocks under the
 #: halos between one row of windows and the next are then few, whatever the raster's width.
 STRIPE_WIDTH = 4096
@@ -76,7 +79,8 @@ class RunPlan:
     jobs : int
         Workers; 1 runs in-process.
     memory_limit : int
-        Bytes for the working arrays of all windows in flight.
+        Bytes for the working arrays of all windows in flight and the decoded-block cache
+        (see :func:`cache_budget`).
     engine : {"threads", "processes"}
         What the workers are (see :data:`ENGINES`).
     """
@@ -112,15 +116,21 @@ def check_engine(engine: str) -> str:
     return engine
 
 
+def cache_budget(memory_limit: int) -> int:
+    """The part of ``memory_limit`` for the decoded-block cache (the rest is for windows)."""
+    return min(DEFAULT_CACHE_BYTES, memory_limit // 4)
+
+
 def resolve_block_size(block_size: int | None, output: OutputSpec, method: Method,
                        memory_limit: int, workers: int) -> int:
-    """The window edge: ``block_size`` if given, else the largest ``memory_limit`` allows."""
+    """The window edge: ``block_size`` if given, else the largest ``memory_limit`` allows
+    beside the decoded-block cache."""
     if block_size:
         return int(block_size)
     rows, cols = output_block_shape(output.creation_options)
     multiple = cols if cols else 512
-    return block_size_for(memory_limit, method.bytes_per_pixel, method.halo(), workers,
-                          multiple=multiple)
+    return block_size_for(memory_limit - cache_budget(memory_limit), method.bytes_per_pixel,
+                          method.halo(), workers, multiple=multiple)
 
 
 @dataclass
@@ -252,7 +262,8 @@ def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
         return None
     unit = cache_unit(source.block_shape, source.width, source.height)
     reads = (task_windows(source.transform, method, task)[1] for task in tasks)
-    return BlockCache(unit, source.width, source.height, reads, max_bytes)
+    unit_bytes = unit[0] * unit[1] * 5  # float32 heights and a bool mask
+    return BlockCache(unit, source.width, source.height, reads, max(max_bytes, 3 * unit_bytes))
 
 
 def compute_task(task: WindowTask) -> WindowResult:
@@ -364,6 +375,7 @@ def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[Win
 
     The readers share one :class:`BlockCache` of at most ``cache_bytes``.
     """
+    limit_malloc_arenas()
     local = threading.local()
     readers: list = []
     lock = threading.Lock()
@@ -556,11 +568,12 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     if block < 1:
         raise ObscuranceError(f"block size must be positive, not {block}")
     windows = list(output_windows(plan.dem.width, plan.dem.height, block,
-                                  stripe=-(-STRIPE_WIDTH // block) * block))
+                                  stripe=stripe_width(plan.dem, block)))
     jobs = max(1, min(plan.jobs, len(windows)))
     spec = with_version(plan.output)
     tasks = [WindowTask(0, window) for window in windows]
-    results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs, engine=plan.engine)
+    results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs, engine=plan.engine,
+                            cache_bytes=cache_budget(plan.memory_limit))
     with _terminate_as_interrupt() as signals, \
             OutputWriters({0: (spec, plan.dem, len(tasks))}) as out:
         try:
@@ -578,6 +591,14 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
                 close()
     return RunSummary(output=spec.path, windows=len(windows), block_size=block, jobs=jobs,
                       seconds=time.perf_counter() - start, statistics=out.statistics.get(0, {}))
+
+
+def stripe_width(dem: DemInfo, block: int) -> int | None:
+    """The width of the stripes windows are visited in (see :data:`STRIPE_WIDTH`): none for a
+    stripped input, whose every block spans the raster's width."""
+    if dem.block_shape[1] >= dem.width:
+        return None
+    return -(-STRIPE_WIDTH // block) * block
 
 
 def with_version(spec: OutputSpec) -> OutputSpec:

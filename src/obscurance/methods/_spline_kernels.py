@@ -4,8 +4,8 @@ They compute exactly what the numpy reference in :mod:`obscurance.methods.spline
 (:func:`~obscurance.methods.spline.fit_planes` and
 :func:`~obscurance.methods.spline.hermite_surface` followed by ρ̄), in one pass each, without
 whole-window temporaries. Each output value is computed by the same operations in the same
-order whatever the window, so tiled results stay bit-identical. Serial on purpose: the
-pipeline parallelises over windows with worker processes.
+order whatever the window, so tiled results stay bit-identical. Serial and free of the GIL on
+purpose: the pipeline parallelises over windows with worker threads.
 """
 
 from __future__ import annotations

@@ -101,6 +101,16 @@ def _valid_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
     return mask
 
 
+def _kernel_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
+    """The mask the compiled kernels take: ``valid`` as is (they skip non-finite heights
+    themselves), or where ``dem`` is finite."""
+    if valid is None:
+        return np.isfinite(dem)
+    if valid.shape != dem.shape:
+        raise ValueError("valid mask and dem differ in shape")
+    return np.ascontiguousarray(valid, dtype=bool)
+
+
 def _lattice_geometry(shape: tuple[int, int], params: SplineParams,
                       lattice_origin: tuple[int, int]) -> tuple[int, int, int, int]:
     """Padding (top, left) that puts dem[0, 0] on the lattice, with one ring of pieces around,
@@ -325,15 +335,15 @@ def spline_pivots(dem: np.ndarray, valid: np.ndarray | None, params: SplineParam
     -------
     Pivots
     """
-    mask = _valid_mask(dem, valid)
     if engine == "numba":
         from ._spline_kernels import fit_pieces
 
         top, left, py, px = _lattice_geometry(dem.shape, params, lattice_origin)
         value, slope_x, slope_y, usable = fit_pieces(
-            np.ascontiguousarray(dem), np.ascontiguousarray(mask), top, left, params.piece_y,
+            np.ascontiguousarray(dem), _kernel_mask(dem, valid), top, left, params.piece_y,
             params.piece_x, py, px, _min_count(params), _min_det(params))
     elif engine == "numpy":
+        mask = _valid_mask(dem, valid)
         z, m, top, left = _pad_to_lattice(dem, mask, params, lattice_origin)
         value, slope_x, slope_y, usable = fit_planes(z, m, params)
     else:
@@ -369,8 +379,7 @@ def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivot
     if engine == "numba":
         from ._spline_kernels import evaluate
 
-        mask = _valid_mask(dem, valid)
-        return evaluate(np.ascontiguousarray(dem), np.ascontiguousarray(mask), pivots.value,
+        return evaluate(np.ascontiguousarray(dem), _kernel_mask(dem, valid), pivots.value,
                         pivots.slope_x, pivots.slope_y, pivots.known, -pivots.top,
                         -pivots.left, params.piece_y, params.piece_x, r0, r1, c0, c1,
                         float(params.offset), float(params.decay))
