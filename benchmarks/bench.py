@@ -6,26 +6,29 @@ One command (from the repository root, with the package installed)::
     python benchmarks/bench.py --sizes 8192 --repeat 5
 
 It makes synthetic fractal float32 DEMs (DEFLATE, PREDICTOR=3, 512x512 tiles) in
-benchmarks/_work/ (git-ignored), then times, for each size, median wall time and peak RSS of
-the whole process tree (RSS and PSS, sampled every 20 ms from /proc) of:
+benchmarks/_work/ (git-ignored), then times, for each size, median wall time, peak RSS and PSS
+of the whole process tree (sampled every 20 ms from /proc) and the output's size, of:
 
-* ``gdaldem hillshade -co TILED=YES -co COMPRESS=DEFLATE`` (skipped when gdaldem is absent);
+* ``gdaldem hillshade -co TILED=YES -co COMPRESS=DEFLATE`` (skipped when gdaldem is absent),
+  and the same with our creation options (``PREDICTOR=2 ZLEVEL=1``);
 * the I/O floor: reading the DEM and writing a byte output with the same options through our
-  own reader, windows, worker pool and writer, with no computation;
-* ``obscurance run`` with defaults (byte, DEFLATE) and with ``--jobs 1``.
+  own reader, windows, workers and writer, with no computation: writing a constant, and
+  writing the real output's values (copied from a memory-mapped array);
+* ``obscurance run`` with defaults (byte, DEFLATE), with ``--jobs 1``, with gdaldem's
+  compression (``--co PREDICTOR=1 --co ZLEVEL=6``) and with ``--engine processes``.
 
-It also reports per-stage times of one in-process pass (read, fit, interpolate, encode,
-transfer = pickling a window's result, write). Results are printed as a Markdown table and
-written to benchmarks/results.md.
+It also times the pipeline alone (in-process ``run()``, no start-up) with one and with all
+workers, and the stages of one single-threaded pass (read, fit, interpolate, encode, write).
+Results are printed as Markdown tables and written to benchmarks/results.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import pickle
 import shutil
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -38,7 +41,7 @@ from bench_support import IOFloorMethod, make_fractal_dem, timed_run  # noqa: E4
 
 
 def median_run(cmd: list[str], repeat: int, env=None, cleanup: Path | None = None):
-    walls, rss, pss = [], [], []
+    walls, rss, pss, size = [], [], [], 0
     for _ in range(repeat):
         if cleanup is not None and cleanup.exists():
             cleanup.unlink()
@@ -46,57 +49,106 @@ def median_run(cmd: list[str], repeat: int, env=None, cleanup: Path | None = Non
         walls.append(wall)
         rss.append(peak_rss)
         pss.append(peak_pss)
-    return statistics.median(walls), max(rss), max(pss), walls
+        if cleanup is not None and cleanup.exists():
+            size = cleanup.stat().st_size
+    return statistics.median(walls), max(rss), max(pss), walls, size
 
 
-def io_floor_main(src: str, dst: str, jobs: int) -> None:
-    """Subprocess entry: the I/O floor through the real pipeline."""
+def _floor_plan(src: str, dst: str, jobs: int, values: str | None):
     from obscurance.api import WriteOptions, plan_file
     from obscurance.params import MethodOptions
-    from obscurance.pipeline import RunPlan, run
+    from obscurance.pipeline import RunPlan
 
     plan, _ = plan_file(src, dst, MethodOptions(), WriteOptions(jobs=jobs, overwrite=True))
     # The same windows as the default run (no halo: nothing to compute).
-    run(RunPlan(plan.dem, IOFloorMethod(), plan.output, plan.resolved_block_size(), plan.jobs,
-                plan.memory_limit))
+    return RunPlan(plan.dem, IOFloorMethod(values), plan.output, plan.resolved_block_size(),
+                   plan.jobs, plan.memory_limit)
+
+
+def io_floor_main(src: str, dst: str, jobs: int, values: str | None) -> None:
+    """Subprocess entry: the I/O floor through the real pipeline."""
+    from obscurance.pipeline import run
+
+    run(_floor_plan(src, dst, jobs, values))
+
+
+def real_values(src: Path, size: int, env) -> Path:
+    """The float32 W of ``src`` as a .npy (for the floor that writes the real bytes)."""
+    import numpy as np
+    import rasterio
+
+    npy = WORK / f"w_{size}.npy"
+    if npy.exists():
+        return npy
+    tif = WORK / f"w_{size}.tif"
+    subprocess.run([sys.executable, "-m", "obscurance", "run", str(src), str(tif), "--dtype",
+                    "float32", "--overwrite", "-q"], check=True, env=env)
+    with rasterio.open(tif) as ds:
+        w = ds.read(1)
+    w[w == -9999] = np.nan
+    np.save(npy, w)
+    tif.unlink()
+    return npy
+
+
+def pipeline_seconds(src: Path, jobs: int, repeat: int) -> float:
+    """Median wall time of the in-process pipeline (``run()``; no start-up, kernels loaded)."""
+    from obscurance.api import WriteOptions, plan_file
+    from obscurance.params import MethodOptions
+    from obscurance.pipeline import run
+
+    out = WORK / "pipeline.tif"
+    times = []
+    for attempt in range(repeat + 1):  # the first loads the kernels and warms the page cache
+        plan, _ = plan_file(str(src), str(out), MethodOptions(),
+                            WriteOptions(jobs=jobs, overwrite=True))
+        start = time.perf_counter()
+        run(plan)
+        if attempt:
+            times.append(time.perf_counter() - start)
+    return statistics.median(times)
 
 
 def stage_times(src: Path) -> dict[str, float]:
-    """One in-process pass over all windows, timing each stage."""
+    """One single-threaded pass over the windows of a ``--jobs 1`` run, timing each stage."""
     import numpy as np
 
     from obscurance.api import WriteOptions, plan_file
+    from obscurance.encoding import encode_with_statistics
     from obscurance.io import AtomicGeoTIFF, DemReader
     from obscurance.methods import spline
     from obscurance.params import MethodOptions
-    from obscurance.encoding import encode
-    from obscurance.tiling import crop_slices, global_origin, output_windows, read_window
+    from obscurance.pipeline import (WindowTask, cache_budget, shared_block_cache, stripe_width,
+                                     task_windows)
+    from obscurance.tiling import crop_slices, global_origin, output_windows
 
     out = WORK / "stages.tif"
     plan, _ = plan_file(str(src), str(out), MethodOptions(), WriteOptions(jobs=1, overwrite=True))
     method = plan.method
     params = method.params
     origin = global_origin(plan.dem.transform)
-    t = dict.fromkeys(["read", "fit", "interpolate", "encode", "transfer", "write"], 0.0)
-    with DemReader(plan.dem) as reader, AtomicGeoTIFF(plan.output, plan.dem) as writer:
-        for window in output_windows(plan.dem.width, plan.dem.height, plan.resolved_block_size()):
+    block = plan.resolved_block_size()
+    tasks = [WindowTask(0, w) for w in output_windows(plan.dem.width, plan.dem.height, block,
+                                                      stripe_width(plan.dem, block))]
+    cache = shared_block_cache(plan.dem, method, tasks, cache_budget(plan.memory_limit))
+    t = dict.fromkeys(["read", "fit", "interpolate", "encode", "write"], 0.0)
+    with DemReader(plan.dem, cache) as reader, AtomicGeoTIFF(plan.output, plan.dem) as writer:
+        for task in tasks:
             c0 = time.perf_counter()
-            source = read_window(window, method.halo(), method.lattice(), origin)
+            target, source = task_windows(plan.dem.transform, method, task)
             dem, valid = reader.read(source)
             c1 = time.perf_counter()
             lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
             pivots = spline.spline_pivots(dem, valid, params, lattice_origin)
             c2 = time.perf_counter()
-            w = spline.evaluate_obscurance(dem, valid, pivots, params, crop_slices(window, source))
+            w = spline.evaluate_obscurance(dem, valid, pivots, params, crop_slices(target, source))
             c3 = time.perf_counter()
-            values = encode(w, plan.output.dtype)
+            values, stats = encode_with_statistics(w, plan.output.dtype)
             c4 = time.perf_counter()
-            values = pickle.loads(pickle.dumps((window, values)))[1]
+            writer.write(task.window, np.ascontiguousarray(values), stats)
             c5 = time.perf_counter()
-            writer.write(window, np.ascontiguousarray(values))
-            c6 = time.perf_counter()
             for key, a, b in [("read", c0, c1), ("fit", c1, c2), ("interpolate", c2, c3),
-                              ("encode", c3, c4), ("transfer", c4, c5), ("write", c5, c6)]:
+                              ("encode", c3, c4), ("write", c4, c5)]:
                 t[key] += b - a
     return t
 
@@ -106,10 +158,12 @@ def main() -> None:
     parser.add_argument("--sizes", default="4096,8192,16384")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-stages", action="store_true")
-    parser.add_argument("--io-floor", nargs=3, metavar=("SRC", "DST", "JOBS"), help=argparse.SUPPRESS)
+    parser.add_argument("--io-floor", nargs=4, metavar=("SRC", "DST", "JOBS", "VALUES"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.io_floor:
-        io_floor_main(args.io_floor[0], args.io_floor[1], int(args.io_floor[2]))
+        src, dst, jobs, values = args.io_floor
+        io_floor_main(src, dst, int(jobs), None if values == "-" else values)
         return
 
     WORK.mkdir(exist_ok=True)
@@ -119,57 +173,73 @@ def main() -> None:
     obscurance = [exe, "-m", "obscurance", "run"]
     gdaldem = shutil.which("gdaldem")
     cores = len(os.sched_getaffinity(0))
-    rows = []
-    stage_rows = []
+    rows, stage_rows, pipeline_rows = [], [], []
     # Compile numba kernels (cached) before timing.
     warm = make_fractal_dem(WORK / "dem_512.tif", 512)
     timed_run(obscurance + [str(warm), str(WORK / "warm.tif"), "--overwrite", "-q"], env)
 
     for size in [int(s) for s in args.sizes.split(",")]:
         src = make_fractal_dem(WORK / f"dem_{size}.tif", size)
+        values = real_values(src, size, env)
         mpx = size * size / 1e6
         out = WORK / f"out_{size}.tif"
+        floor = [exe, str(HERE / "bench.py"), "--io-floor", str(src), str(out)]
         cases = []
         if gdaldem:
-            cases.append(("gdaldem hillshade", [gdaldem, "hillshade", "-q", "-co", "TILED=YES",
-                                                "-co", "COMPRESS=DEFLATE", str(src), str(out)]))
-        cases.append((f"I/O floor (--jobs {cores})",
-                      [exe, str(HERE / "bench.py"), "--io-floor", str(src), str(out), str(cores)]))
-        cases.append(("I/O floor (--jobs 1)",
-                      [exe, str(HERE / "bench.py"), "--io-floor", str(src), str(out), "1"]))
-        cases.append((f"obscurance run (default, --jobs {cores})",
-                      obscurance + [str(src), str(out), "--overwrite", "-q"]))
-        cases.append(("obscurance run --jobs 1",
-                      obscurance + [str(src), str(out), "--overwrite", "-q", "--jobs", "1"]))
-        # Compression costs the single writer most of its time: the same at DEFLATE level 1.
-        if gdaldem:
-            cases.append(("gdaldem hillshade -co ZLEVEL=1",
-                          [gdaldem, "hillshade", "-q", "-co", "TILED=YES", "-co",
-                           "COMPRESS=DEFLATE", "-co", "ZLEVEL=1", str(src), str(out)]))
-        cases.append((f"obscurance run --co ZLEVEL=1 (--jobs {cores})",
-                      obscurance + [str(src), str(out), "--overwrite", "-q", "--co", "ZLEVEL=1"]))
+            hillshade = [gdaldem, "hillshade", "-q", "-co", "TILED=YES", "-co", "COMPRESS=DEFLATE"]
+            cases.append(("gdaldem hillshade", hillshade + [str(src), str(out)]))
+            cases.append(("gdaldem hillshade, our compression (PREDICTOR=2 ZLEVEL=1)",
+                          hillshade + ["-co", "PREDICTOR=2", "-co", "ZLEVEL=1", str(src),
+                                       str(out)]))
+        cases += [
+            (f"I/O floor, constant output (--jobs {cores})", floor + [str(cores), "-"]),
+            (f"I/O floor, the real output's bytes (--jobs {cores})",
+             floor + [str(cores), str(values)]),
+            ("I/O floor, the real output's bytes (--jobs 1)", floor + ["1", str(values)]),
+            (f"obscurance run (default, --jobs {cores})",
+             obscurance + [str(src), str(out), "--overwrite", "-q"]),
+            ("obscurance run --jobs 1",
+             obscurance + [str(src), str(out), "--overwrite", "-q", "--jobs", "1"]),
+            ("obscurance run, gdaldem's compression (--co PREDICTOR=1 --co ZLEVEL=6)",
+             obscurance + [str(src), str(out), "--overwrite", "-q", "--co", "PREDICTOR=1",
+                           "--co", "ZLEVEL=6"]),
+            (f"obscurance run --engine processes (--jobs {cores})",
+             obscurance + [str(src), str(out), "--overwrite", "-q", "--engine", "processes"]),
+        ]
         for name, cmd in cases:
-            wall, rss, pss, walls = median_run(cmd, args.repeat, env, cleanup=out)
-            rows.append((size, name, wall, mpx / wall, rss, pss, walls))
-            print(f"{size}^2  {name:40s} {wall:7.2f} s  {mpx / wall:7.1f} Mpx/s  "
-                  f"RSS {rss:6.0f} MB  PSS {pss:6.0f} MB", flush=True)
-        if not args.no_stages and size <= 8192:
+            wall, rss, pss, walls, nbytes = median_run(cmd, args.repeat, env, cleanup=out)
+            rows.append((size, name, wall, mpx / wall, rss, pss, nbytes, walls))
+            print(f"{size}^2  {name:60s} {wall:7.2f} s  {mpx / wall:7.1f} Mpx/s  "
+                  f"RSS {rss:6.0f} MB  PSS {pss:6.0f} MB  {nbytes / 1e6:6.1f} MB", flush=True)
+        one = pipeline_seconds(src, 1, args.repeat)
+        many = pipeline_seconds(src, cores, args.repeat)
+        pipeline_rows.append((size, one, many))
+        print(f"{size}^2  pipeline alone: --jobs 1 {one:.2f} s, --jobs {cores} {many:.2f} s, "
+              f"{one / many:.2f}x", flush=True)
+        if not args.no_stages:
             stage_rows.append((size, stage_times(src)))
 
     lines = ["| DEM | command | median wall (s) | Mpixel/s | peak RSS, tree (MB) | "
-             "peak PSS, tree (MB) | runs (s) |",
-             "|---|---|---:|---:|---:|---:|---|"]
-    for size, name, wall, rate, rss, pss, walls in rows:
+             "peak PSS, tree (MB) | output (MB) | runs (s) |",
+             "|---|---|---:|---:|---:|---:|---:|---|"]
+    for size, name, wall, rate, rss, pss, nbytes, walls in rows:
         lines.append(f"| {size}² | {name} | {wall:.2f} | {rate:.1f} | {rss:.0f} | {pss:.0f} | "
-                     f"{', '.join(f'{w:.2f}' for w in walls)} |")
+                     f"{nbytes / 1e6:.1f} | {', '.join(f'{w:.2f}' for w in walls)} |")
+    lines += ["", f"| DEM | pipeline alone, --jobs 1 (s) | pipeline alone, --jobs {cores} (s) | "
+              "speed-up |", "|---|---:|---:|---:|"]
+    for size, one, many in pipeline_rows:
+        lines.append(f"| {size}² | {one:.2f} | {many:.2f} | {one / many:.2f}x |")
     if stage_rows:
-        lines += ["", "| DEM | " + " | ".join(stage_rows[0][1]) + " | total |",
-                  "|---|" + "---:|" * (len(stage_rows[0][1]) + 1)]
+        keys = list(stage_rows[0][1])
+        lines += ["", "| DEM | " + " | ".join(keys) + " | total | total per Mpixel |",
+                  "|---|" + "---:|" * (len(keys) + 2)]
         for size, t in stage_rows:
+            total = sum(t.values())
             lines.append(f"| {size}² | " + " | ".join(f"{v:.2f}" for v in t.values())
-                         + f" | {sum(t.values()):.2f} |")
+                         + f" | {total:.2f} | {total / (size * size / 1e6) * 1000:.1f} ms |")
         lines.append("")
-        lines.append("Per-stage seconds of one in-process pass (--jobs 1), summed over windows.")
+        lines.append("Per-stage seconds of one single-threaded pass over the windows of a "
+                     "--jobs 1 run.")
     text = "\n".join(lines)
     print(text)
     (HERE / "results.md").write_text(text + "\n")

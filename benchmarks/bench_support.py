@@ -55,8 +55,15 @@ def make_fractal_dem(path: Path, size: int, seed: int = 42) -> Path:
 
 @dataclass(frozen=True)
 class IOFloorMethod:
-    """No computation: W = 1 wherever there is data. Same windows, reader, pool and writer."""
+    """No computation: the same windows, reader, workers, encoding and writer as a run.
 
+    Without ``values``, W = 1 wherever there is data (a constant output, which DEFLATE
+    compresses almost for free). With ``values`` (the path of a float32 ``.npy`` of the real
+    W of this DEM, memory-mapped), each window's W is copied from it, so that the writer
+    compresses exactly the bytes of the real run.
+    """
+
+    values: str | None = None
     name: str = "io-floor"
     bytes_per_pixel: float = 8.0
 
@@ -67,7 +74,12 @@ class IOFloorMethod:
         return 1, 1
 
     def compute(self, dem, valid, window, lattice_origin, crop=None):
-        w = np.where(valid, np.float32(1.0), np.float32(np.nan))
+        if self.values is None:
+            w = np.where(valid, np.float32(1.0), np.float32(np.nan))
+            return w if crop is None else w[crop]
+        real = np.load(self.values, mmap_mode="r")
+        r0, c0 = int(window.row_off), int(window.col_off)
+        w = np.array(real[r0:r0 + int(window.height), c0:c0 + int(window.width)])
         return w if crop is None else w[crop]
 
     def metadata(self) -> dict[str, str]:

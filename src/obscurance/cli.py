@@ -6,7 +6,9 @@ one line (``Error: ...``) with exit status 1; usage errors exit with 2, as click
 
 from __future__ import annotations
 
+import atexit
 import functools
+import gc
 import os
 import re
 import sys
@@ -386,10 +388,23 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
                                    f"{names}{more}")
 
 
+def _settle_garbage_collector() -> None:
+    """The command's process: what is imported stays for its life.
+
+    Frozen, the objects of the modules (numba's alone are hundreds of thousands) are no longer
+    traversed by each full collection during the run, nor collected one by one at exit, which
+    took about 0.17 s after the output was complete.
+    """
+    gc.freeze()
+    atexit.unregister(gc.freeze)  # once, however often main() runs in one process (tests)
+    atexit.register(gc.freeze)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="obscurance")
 def main() -> None:
     """Obscurance relief shading for DEMs (A. V. Smal, "Illumination model for landscapes")."""
+    _settle_garbage_collector()
 
 
 main.add_command(run_command)
