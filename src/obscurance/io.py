@@ -18,7 +18,6 @@ import uuid
 import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Iterable
-from xml.sax.saxutils import escape, quoteattr
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -674,6 +673,8 @@ def write_vrt(path: str, grid: DemInfo, outputs: list[tuple[str, Window]], dtype
     dtype : str
         The outputs' dtype (``uint8`` or ``float32``).
     """
+    from xml.sax.saxutils import escape, quoteattr  # (it imports urllib: 30 ms at start-up)
+
     folder = os.path.dirname(os.path.abspath(path))
     t = grid.transform
     nodata = NODATA[dtype]
