@@ -48,10 +48,10 @@ def test_cache_unit_covers_whole_blocks():
 @pytest.mark.parametrize("jobs", [1, 4])
 def test_reads_equal_direct_reads_and_decode_each_unit_once(jobs):
     windows = [clipped(w) for w in WINDOWS]
-    cache = BlockCache((10, 16), 70, 50, windows, max_bytes=10**9)
+    cache = BlockCache.for_raster((10, 16), 70, 50, windows, max_bytes=10**9)
     decode = Decoder()
     with ThreadPoolExecutor(jobs) as pool:
-        results = list(pool.map(lambda w: cache.read(w, decode), windows))
+        results = list(pool.map(lambda w: cache.read(0, w, decode), windows))
     for window, (values, valid) in zip(windows, results):
         expected, expected_valid = Decoder()(window)
         assert np.array_equal(values, expected) and np.array_equal(valid, expected_valid)
@@ -62,11 +62,11 @@ def test_reads_equal_direct_reads_and_decode_each_unit_once(jobs):
 def test_budget_bounds_the_cache_and_costs_only_decoding_again():
     windows = [clipped(w) for w in WINDOWS]
     unit_bytes = 10 * 16 * 5
-    cache = BlockCache((10, 16), 70, 50, windows, max_bytes=2 * unit_bytes)
+    cache = BlockCache.for_raster((10, 16), 70, 50, windows, max_bytes=2 * unit_bytes)
     decode = Decoder()
     peak = 0
     for window in windows:
-        values, _ = cache.read(window, decode)
+        values, _ = cache.read(0, window, decode)
         peak = max(peak, cache.nbytes)
         assert np.array_equal(values, Decoder()(window)[0])
     assert peak <= 2 * unit_bytes
@@ -74,17 +74,33 @@ def test_budget_bounds_the_cache_and_costs_only_decoding_again():
 
 
 def test_unplanned_reads_are_served_and_not_kept():
-    cache = BlockCache((10, 16), 70, 50, [], max_bytes=10**9)
-    values, _ = cache.read(Window(5, 5, 30, 30), Decoder())
+    cache = BlockCache.for_raster((10, 16), 70, 50, [], max_bytes=10**9)
+    values, _ = cache.read(0, Window(5, 5, 30, 30), Decoder())
     assert np.array_equal(values, RASTER[5:35, 5:35])
     assert cache.nbytes == 0
 
 
 def test_a_failed_decode_is_raised_and_not_cached():
     window = Window(0, 0, 10, 10)
-    cache = BlockCache((10, 16), 70, 50, [window, window], max_bytes=10**9)
+    cache = BlockCache.for_raster((10, 16), 70, 50, [window, window], max_bytes=10**9)
     decode = Decoder(fail_first=True)
     with pytest.raises(OSError, match="unreadable"):
-        cache.read(window, decode)
-    values, _ = cache.read(window, decode)
+        cache.read(0, window, decode)
+    values, _ = cache.read(0, window, decode)
     assert np.array_equal(values, RASTER[:10, :10])
+
+
+def test_several_rasters_share_one_budget_and_plan():
+    cache = BlockCache(max_bytes=10**9)
+    cache.add_raster("a", (10, 16), 70, 50)
+    cache.add_raster("b", (25, 25), 30, 30)
+    reads = [[("a", Window(0, 0, 20, 20)), ("b", Window(0, 0, 30, 30))],
+             [("b", Window(20, 20, 10, 10))], [("a", Window(10, 10, 20, 20))]]
+    cache.plan(reads)
+    decode_a, decode_b = Decoder(), Decoder()
+    for parts in reads:
+        for raster, window in parts:
+            values, _ = cache.read(raster, window, decode_a if raster == "a" else decode_b)
+            assert np.array_equal(values, Decoder()(window)[0])
+    assert decode_a.calls == 6 and decode_b.calls == 4  # each unit of each raster once
+    assert cache.nbytes == 0

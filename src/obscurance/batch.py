@@ -41,7 +41,8 @@ from .methods import Method
 from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
                      resolve_z_unit)
 from .pipeline import (OutputWriters, ProgressCallback, WindowTask, _terminate_as_interrupt,
-                       check_engine, compute_tasks, resolve_block_size, with_version)
+                       cache_budget, check_engine, compute_tasks, resolve_block_size,
+                       with_version)
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
 
@@ -375,7 +376,8 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
     if tasks:
         dtype = plan.outputs[0].dtype
         results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
-                                plan.options.scheduler, plan.engine)
+                                plan.options.scheduler, plan.engine,
+                                cache_budget(plan.memory_limit))
         with _terminate_as_interrupt() as signals, writers:
             try:
                 for done, result in enumerate(results, start=1):

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import threading
 from collections import OrderedDict, deque
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Hashable, Iterable, Iterator
 
 import numpy as np
 from rasterio.windows import Window
@@ -48,17 +48,13 @@ class _Entry:
 
 
 class BlockCache:
-    """Decoded units of one raster band, each kept until the last planned read that needs it.
+    """Decoded units of raster bands, each kept until the last planned read that needs it.
+
+    One cache serves one raster (a DEM band) or many (the tiles of a mosaic), each known by a
+    key: :meth:`add_raster` describes them, :meth:`plan` lists the reads to come.
 
     Parameters
     ----------
-    unit : (int, int)
-        Rows and columns of a unit (see :func:`cache_unit`).
-    width, height : int
-        The raster's size.
-    windows : iterable of Window
-        Every window the run will read (halos included; parts outside the raster are ignored),
-        each as often as it will be read.
     max_bytes : int
         The most decoded data to hold; beyond it, the units needed last are dropped.
 
@@ -68,49 +64,69 @@ class BlockCache:
     order only affects which unit is dropped when the cache is full, never the data.
     """
 
-    def __init__(self, unit: tuple[int, int], width: int, height: int,
-                 windows: Iterable[Window], max_bytes: int):
-        self.unit = unit
-        self.width = width
-        self.height = height
+    def __init__(self, max_bytes: int):
         self.max_bytes = max_bytes
-        # positions in the plan of the reads still to come, per unit
-        self._plan: dict[tuple[int, int], deque[int]] = {}
-        for position, window in enumerate(windows):
-            for index in self.units(window):
-                self._plan.setdefault(index, deque()).append(position)
-        self._entries: OrderedDict[tuple[int, int], _Entry] = OrderedDict()
+        self._grids: dict[Hashable, tuple[tuple[int, int], int, int]] = {}
+        # positions in the plan of the reads still to come, per (raster, row, col) unit
+        self._plan: dict[tuple, deque[int]] = {}
+        self._entries: OrderedDict[tuple, _Entry] = OrderedDict()
         self._lock = threading.Lock()
         self._bytes = 0
         self.decoded = 0  # units decoded, for tests and benchmarks
 
-    def units(self, window: Window) -> Iterator[tuple[int, int]]:
-        """(row, col) indices of the units ``window`` touches inside the raster."""
+    @classmethod
+    def for_raster(cls, unit: tuple[int, int], width: int, height: int,
+                   windows: Iterable[Window], max_bytes: int) -> BlockCache:
+        """A cache for one raster (key 0) and the planned reads ``windows``, in order."""
+        cache = cls(max_bytes)
+        cache.add_raster(0, unit, width, height)
+        cache.plan([(0, window)] for window in windows)
+        return cache
+
+    def add_raster(self, raster: Hashable, unit: tuple[int, int], width: int,
+                   height: int) -> None:
+        """Describe raster ``raster``: its size and its unit (see :func:`cache_unit`)."""
+        self._grids[raster] = (unit, width, height)
+
+    def plan(self, reads: Iterable[Iterable[tuple[Hashable, Window]]]) -> None:
+        """Add reads to come, in order; each read is a list of (raster, window) parts
+        (parts outside a raster are ignored)."""
+        position = max((p[-1] for p in self._plan.values() if p), default=-1) + 1
+        for parts in reads:
+            for raster, window in parts:
+                for index in self.units(raster, window):
+                    self._plan.setdefault((raster, *index), deque()).append(position)
+            position += 1
+
+    def units(self, raster: Hashable, window: Window) -> Iterator[tuple[int, int]]:
+        """(row, col) indices of the units ``window`` touches inside raster ``raster``."""
+        (ur, uc), width, height = self._grids[raster]
         r0 = max(int(window.row_off), 0)
         c0 = max(int(window.col_off), 0)
-        r1 = min(int(window.row_off + window.height), self.height)
-        c1 = min(int(window.col_off + window.width), self.width)
+        r1 = min(int(window.row_off + window.height), height)
+        c1 = min(int(window.col_off + window.width), width)
         if r1 <= r0 or c1 <= c0:
             return
-        ur, uc = self.unit
         for i in range(r0 // ur, (r1 - 1) // ur + 1):
             for j in range(c0 // uc, (c1 - 1) // uc + 1):
                 yield i, j
 
-    def unit_window(self, index: tuple[int, int]) -> Window:
-        """The raster window of unit ``index``."""
-        ur, uc = self.unit
+    def unit_window(self, raster: Hashable, index: tuple[int, int]) -> Window:
+        """The window of unit ``index`` in raster ``raster``."""
+        (ur, uc), width, height = self._grids[raster]
         row, col = index[0] * ur, index[1] * uc
-        return Window(col, row, min(uc, self.width - col), min(ur, self.height - row))
+        return Window(col, row, min(uc, width - col), min(ur, height - row))
 
-    def read(self, window: Window, decode: Callable[[Window], Decoded]) -> Decoded:
-        """Assemble ``window`` (inside the raster) from its units, decoding the missing ones
-        with ``decode(unit_window) -> (values, valid)``."""
+    def read(self, raster: Hashable, window: Window,
+             decode: Callable[[Window], Decoded]) -> Decoded:
+        """Assemble ``window`` (inside raster ``raster``) from its units, decoding the missing
+        ones with ``decode(unit_window) -> (values, valid)``."""
         rows, cols = int(window.height), int(window.width)
         values = np.empty((rows, cols), dtype=np.float32)
         valid = np.empty((rows, cols), dtype=bool)
-        for index in list(self.units(window)):
-            unit = self.unit_window(index)
+        for unit_index in list(self.units(raster, window)):
+            index = (raster, *unit_index)
+            unit = self.unit_window(raster, unit_index)
             data = self._acquire(index, unit, decode)
             r0 = int(unit.row_off - window.row_off)
             c0 = int(unit.col_off - window.col_off)
@@ -124,7 +140,7 @@ class BlockCache:
             self._release(index)
         return values, valid
 
-    def _acquire(self, index: tuple[int, int], unit: Window,
+    def _acquire(self, index: tuple, unit: Window,
                  decode: Callable[[Window], Decoded]) -> Decoded:
         with self._lock:
             entry = self._entries.get(index)
@@ -154,7 +170,7 @@ class BlockCache:
             self._trim()
         return data
 
-    def _release(self, index: tuple[int, int]) -> None:
+    def _release(self, index: tuple) -> None:
         with self._lock:
             plan = self._plan.get(index)
             if plan:
@@ -164,7 +180,7 @@ class BlockCache:
                 if index in self._entries and self._entries[index].ready.is_set():
                     self._drop(index)
 
-    def _drop(self, index: tuple[int, int]) -> None:
+    def _drop(self, index: tuple) -> None:
         # a reader waiting on the entry keeps its own reference to the data
         self._bytes -= self._entries.pop(index).nbytes
 
@@ -177,7 +193,7 @@ class BlockCache:
                 return
             self._drop(max(ready, key=self._next_use))
 
-    def _next_use(self, index: tuple[int, int]) -> float:
+    def _next_use(self, index: tuple) -> float:
         plan = self._plan.get(index)
         return plan[0] if plan else math.inf
 

@@ -169,9 +169,10 @@ class DemReader:
     blocks under overlapping halos are decoded once.
     """
 
-    def __init__(self, info: DemInfo, cache: BlockCache | None = None):
+    def __init__(self, info: DemInfo, cache: BlockCache | None = None, cache_key: Any = 0):
         self.info = info
         self._cache = cache
+        self._cache_key = cache_key
         # The GDAL environment is entered around each call, not held: a MosaicReader keeps
         # many readers and closes them in any order, and rasterio environments must nest.
         with rasterio.Env(**READER_ENV):
@@ -207,7 +208,7 @@ class DemReader:
             return (np.full((rows, cols), np.nan, dtype=np.float32),
                     np.zeros((rows, cols), dtype=bool))
         if self._cache is not None:
-            values, ok = self._cache.read(inner, self._decode)
+            values, ok = self._cache.read(self._cache_key, inner, self._decode)
         else:
             values, ok = self._decode(inner)
         if inner == window:  # inside the raster: no copy into a padded array
@@ -291,6 +292,23 @@ class MosaicInfo:
         row, col = self.offsets[index]
         return Window(col, row, tile.width, tile.height)
 
+    def tile_parts(self, window: Window) -> list[tuple[int, Window, Window]]:
+        """The tiles ``window`` (of the mosaic) touches, in priority order: (index, the part
+        in the mosaic's grid, the same part in the tile's grid)."""
+        parts = []
+        for index in range(len(self.tiles)):
+            extent = self.tile_window(index)
+            try:
+                inner = intersection(window, extent)
+            except WindowError:
+                continue
+            if inner.width <= 0 or inner.height <= 0:
+                continue
+            parts.append((index, inner, Window(inner.col_off - extent.col_off,
+                                               inner.row_off - extent.row_off,
+                                               inner.width, inner.height)))
+        return parts
+
 
 class MosaicReader:
     """Reads windows of a :class:`MosaicInfo` as float32 with a validity mask.
@@ -299,14 +317,16 @@ class MosaicReader:
     window is read straight from its file (honouring its own nodata), scaled to the common
     vertical unit, and the first tile with a valid value wins. Gaps and the outside are NaN /
     invalid. Tiles are opened at first use and kept open (at most ``max_open`` at once).
+    Worker threads may share a :class:`BlockCache` whose rasters are the tile indices.
     """
 
-    def __init__(self, mosaic: MosaicInfo, max_open: int = 64):
+    def __init__(self, mosaic: MosaicInfo, max_open: int = 64,
+                 cache: BlockCache | None = None):
         self.mosaic = mosaic
         self.info = mosaic.info
         self._max_open = max_open
+        self._cache = cache
         self._readers: OrderedDict[int, DemReader] = OrderedDict()
-        self._extents = [mosaic.tile_window(i) for i in range(len(mosaic.tiles))]
 
     def _reader(self, index: int) -> DemReader:
         reader = self._readers.get(index)
@@ -315,7 +335,7 @@ class MosaicReader:
             return reader
         while len(self._readers) >= self._max_open:
             self._readers.popitem(last=False)[1].close()
-        reader = self._readers[index] = DemReader(self.mosaic.tiles[index])
+        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._cache, index)
         return reader
 
     def close(self) -> None:
@@ -344,17 +364,9 @@ class MosaicReader:
             A tile cannot be read; the message names it.
         """
         rows, cols = int(window.height), int(window.width)
-        dem = np.full((rows, cols), np.nan, dtype=np.float32)
-        valid = np.zeros((rows, cols), dtype=bool)
-        for index, extent in enumerate(self._extents):
-            try:
-                inner = intersection(window, extent)
-            except WindowError:
-                continue
-            if inner.width <= 0 or inner.height <= 0:
-                continue
-            tile_window = Window(inner.col_off - extent.col_off, inner.row_off - extent.row_off,
-                                 inner.width, inner.height)
+        parts = self.mosaic.tile_parts(window)
+        dem = valid = None
+        for index, inner, tile_window in parts:
             try:
                 values, ok = self._reader(index).read(tile_window)
             except RasterioError as exc:
@@ -363,20 +375,28 @@ class MosaicReader:
             scale = self.mosaic.scales[index]
             if scale != 1.0:
                 values = (values.astype(np.float64) * scale).astype(np.float32)
+            if len(parts) == 1 and inner == window:  # one tile covers the window
+                return values, ok
+            if dem is None:
+                dem = np.full((rows, cols), np.nan, dtype=np.float32)
+                valid = np.zeros((rows, cols), dtype=bool)
             r0 = int(inner.row_off - window.row_off)
             c0 = int(inner.col_off - window.col_off)
             target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
-            take = ok & ~valid[target]
-            dem[target] = np.where(take, values, dem[target])
+            take = ok & ~valid[target]  # the first tile with a valid value wins
+            np.copyto(dem[target], values, where=take)
             valid[target] |= take
+        if dem is None:
+            return (np.full((rows, cols), np.nan, dtype=np.float32),
+                    np.zeros((rows, cols), dtype=bool))
         return dem, valid
 
 
 def open_reader(source: DemInfo | MosaicInfo, cache: BlockCache | None = None
                 ) -> DemReader | MosaicReader:
-    """A reader for one DEM band (sharing ``cache``, if given) or a mosaic of tiles."""
+    """A reader for one DEM band or a mosaic of tiles (sharing ``cache``, if given)."""
     if isinstance(source, MosaicInfo):
-        return MosaicReader(source)
+        return MosaicReader(source, cache=cache)
     return DemReader(source, cache)
 
 

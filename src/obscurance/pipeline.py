@@ -255,15 +255,25 @@ def task_windows(transform: Any, method: Method, task: WindowTask) -> tuple[Wind
 
 
 def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
-                       max_bytes: int) -> BlockCache | None:
-    """A cache of decoded blocks for the reads of ``tasks`` (one DEM band; None for a mosaic,
-    whose tiles are read each by its own reader)."""
-    if not isinstance(source, DemInfo):
-        return None
-    unit = cache_unit(source.block_shape, source.width, source.height)
+                       max_bytes: int) -> BlockCache:
+    """A cache of decoded blocks for the reads of ``tasks``, in order: of one DEM band, or of
+    the tiles of a mosaic (keyed by tile index). At least three units are kept."""
+    rasters = ([(0, source)] if isinstance(source, DemInfo)
+               else list(enumerate(source.tiles)))
+    largest = 0
+    cache = BlockCache(max_bytes)
+    for key, info in rasters:
+        unit = cache_unit(info.block_shape, info.width, info.height)
+        cache.add_raster(key, unit, info.width, info.height)
+        largest = max(largest, unit[0] * unit[1] * 5)  # float32 heights and a bool mask
+    cache.max_bytes = max(max_bytes, 3 * largest)
     reads = (task_windows(source.transform, method, task)[1] for task in tasks)
-    unit_bytes = unit[0] * unit[1] * 5  # float32 heights and a bool mask
-    return BlockCache(unit, source.width, source.height, reads, max(max_bytes, 3 * unit_bytes))
+    if isinstance(source, DemInfo):
+        cache.plan([(0, window)] for window in reads)
+    else:
+        cache.plan([(index, part) for index, _, part in source.tile_parts(window)]
+                   for window in reads)
+    return cache
 
 
 def compute_task(task: WindowTask) -> WindowResult:
