@@ -7,7 +7,8 @@ One command (from the repository root, with the package installed)::
 
 It makes synthetic fractal float32 DEMs (DEFLATE, PREDICTOR=3, 512x512 tiles) in
 benchmarks/_work/ (git-ignored), then times, for each size, median wall time, peak RSS and PSS
-of the whole process tree (sampled every 20 ms from /proc) and the output's size, of:
+of the whole process tree (sampled from /proc, in one more run than those timed) and the
+output's size, of:
 
 * ``gdaldem hillshade -co TILED=YES -co COMPRESS=DEFLATE`` (skipped when gdaldem is absent),
   and the same with our creation options (``PREDICTOR=2 ZLEVEL=1``);
@@ -41,17 +42,17 @@ from bench_support import IOFloorMethod, make_fractal_dem, timed_run  # noqa: E4
 
 
 def median_run(cmd: list[str], repeat: int, env=None, cleanup: Path | None = None):
-    walls, rss, pss, size = [], [], [], 0
-    for _ in range(repeat):
+    """Median wall time of ``repeat`` unobserved runs; peak memory from one more, sampled."""
+    walls, size = [], 0
+    for attempt in range(repeat + 1):
         if cleanup is not None and cleanup.exists():
             cleanup.unlink()
-        wall, peak_rss, peak_pss = timed_run(cmd, env)
-        walls.append(wall)
-        rss.append(peak_rss)
-        pss.append(peak_pss)
+        wall, rss, pss = timed_run(cmd, env, sample=attempt == repeat)
+        if attempt < repeat:
+            walls.append(wall)
         if cleanup is not None and cleanup.exists():
             size = cleanup.stat().st_size
-    return statistics.median(walls), max(rss), max(pss), walls, size
+    return statistics.median(walls), rss, pss, walls, size
 
 
 def _floor_plan(src: str, dst: str, jobs: int, values: str | None):

@@ -86,52 +86,67 @@ class IOFloorMethod:
         return {"OBSCURANCE_METHOD": "io-floor"}
 
 
-def _tree_memory_kb(pid: int) -> tuple[int, int]:
-    """(RSS, PSS) summed over a process and its descendants, in kB.
-
-    RSS counts pages shared between processes (the forkserver's preloaded modules) once per
-    process; PSS splits them, so its sum is the memory the tree really holds.
-    """
-    rss = pss = 0
-    stack = [pid]
+def _tree_pids(pid: int) -> list[int]:
+    pids, stack = [], [pid]
     while stack:
         p = stack.pop()
+        pids.append(p)
         try:
-            with open(f"/proc/{p}/smaps_rollup") as fh:
-                for line in fh:
-                    if line.startswith("Rss:"):
-                        rss += int(line.split()[1])
-                    elif line.startswith("Pss:"):
-                        pss += int(line.split()[1])
             for task in os.listdir(f"/proc/{p}/task"):
                 with open(f"/proc/{p}/task/{task}/children") as fh:
                     stack.extend(int(c) for c in fh.read().split())
         except (FileNotFoundError, ProcessLookupError, PermissionError):
             continue
-    return rss, pss
+    return pids
 
 
-def timed_run(cmd: list[str], env: dict[str, str] | None = None
+def _sum_field(pids: list[int], name: str, field: str) -> int:
+    total = 0
+    for p in pids:
+        try:
+            with open(f"/proc/{p}/{name}") as fh:
+                for line in fh:
+                    if line.startswith(field):
+                        total += int(line.split()[1])
+                        break
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+    return total
+
+
+def timed_run(cmd: list[str], env: dict[str, str] | None = None, sample: bool = True
               ) -> tuple[float, float, float]:
-    """Run ``cmd``; return (wall seconds, peak RSS and peak PSS of the process tree in MB)."""
+    """Run ``cmd``; return (wall seconds, peak RSS and peak PSS of the process tree in MB).
+
+    With ``sample``, the tree's RSS (``/proc/PID/status``, cheap) is summed every 10 ms and
+    its PSS (``smaps_rollup``: the kernel walks the page tables, which costs the measured
+    run some CPU) every 100 ms; RSS counts pages shared between processes once per process,
+    PSS splits them. Without, only the wall time is measured (the peaks are 0): time runs
+    and memory runs are kept apart.
+    """
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     peak = [0, 0]
     stop = threading.Event()
 
-    def sample() -> None:
+    def watch() -> None:
+        tick = 0
         while not stop.is_set():
-            rss, pss = _tree_memory_kb(proc.pid)
-            peak[0] = max(peak[0], rss)
-            peak[1] = max(peak[1], pss)
-            time.sleep(0.02)
+            pids = _tree_pids(proc.pid)
+            peak[0] = max(peak[0], _sum_field(pids, "status", "VmRSS:"))
+            if tick % 10 == 0:
+                peak[1] = max(peak[1], _sum_field(pids, "smaps_rollup", "Pss:"))
+            tick += 1
+            time.sleep(0.01)
 
-    sampler = threading.Thread(target=sample, daemon=True)
-    sampler.start()
+    watcher = threading.Thread(target=watch, daemon=True)
+    if sample:
+        watcher.start()
     _, err = proc.communicate()
     wall = time.perf_counter() - start
     stop.set()
-    sampler.join()
+    if sample:
+        watcher.join()
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed: {err.decode()[-2000:]}")
     return wall, peak[0] / 1024.0, peak[1] / 1024.0
