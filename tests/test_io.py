@@ -135,3 +135,15 @@ def test_band_scale_and_offset_are_applied(tmp_path):
         assert np.allclose(dem, raw * 0.5 + 100) and valid.all()
         dem, _ = reader.read(Window(-1, 0, 5, 3))
         assert np.allclose(dem[:, 1:], raw * 0.5 + 100)
+
+
+@pytest.mark.parametrize("nodata", [-9999.0, None, float("nan")])
+def test_float32_reads_mark_nodata_nan_and_infinities(tmp_path, nodata):
+    raw = np.array([[1.0, -9999.0, np.nan], [np.inf, 5.0, -np.inf]], dtype=np.float32)
+    path = write_dem(tmp_path / "f.tif", raw, nodata=nodata)
+    with DemReader(describe_dem(str(path))) as reader:
+        dem, valid = reader.read(Window(0, 0, 3, 2))
+    expected = np.isfinite(raw) & (raw != -9999.0 if nodata == -9999.0 else True)
+    assert np.array_equal(valid, expected)
+    assert np.array_equal(np.isnan(dem), ~expected)
+    assert np.array_equal(dem[expected], raw[expected])

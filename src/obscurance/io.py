@@ -229,6 +229,15 @@ class DemReader:
             data = self._src.read(info.band, window=inner)
             masks = (self._src.read_masks(info.band, window=inner)
                      if info.uses_mask_band else None)
+        if (data.dtype == np.float32 and masks is None and info.scale == 1.0
+                and info.offset == 0.0 and data.flags.c_contiguous):
+            from ._nodata_kernels import mask_nodata
+
+            ok = np.empty(data.shape, dtype=bool)
+            has_nodata = (info.nodata is not None and not np.isnan(info.nodata)
+                          and abs(info.nodata) <= float(np.finfo(np.float32).max))
+            mask_nodata(data, has_nodata, np.float32(info.nodata if has_nodata else 0.0), ok)
+            return data, ok
         ok = _valid_values(data, masks, info.nodata)
         if info.scale != 1.0 or info.offset != 0.0:
             values = (data * np.float64(info.scale) + np.float64(info.offset)).astype(np.float32)

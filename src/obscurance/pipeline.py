@@ -1,17 +1,23 @@
 """File to file: read windows with halos, compute, crop, encode, write — serial or in parallel.
 
-Parallelism follows rio-mucho: worker processes receive the input's description and the
-method once (:func:`_init_worker` opens the input once per process), compute whole output
-windows and return ``(key, window, array)``; the parent process is the only writer. ``jobs=1``
-runs the very same worker function in-process.
+Parallelism follows rio-mucho: workers receive the input's description and the method once,
+open the input once each, compute whole output windows and return ``(key, window, array)``;
+the calling thread is the only writer. :func:`compute_with` is the one worker function, run
+in-process (``jobs=1``), by worker threads (the default engine: the compiled kernels and GDAL
+release the GIL, so threads compute in parallel without copying results, and the process is
+loaded once), by worker processes (``engine="processes"``, :func:`_init_worker`) or by dask.
+
+In-process and on threads, the readers share a :class:`~obscurance.blockcache.BlockCache`
+planned from the task list, so the input blocks under overlapping halos are decoded once;
+windows are visited in vertical stripes (:data:`STRIPE_WIDTH`) to keep that cache small.
 
 The machinery is shared by ``obscurance run`` (one output) and ``obscurance batch`` (one output
 per tile of a mosaic):
 
 * :class:`WindowTask` names one output window: which output (``key``), the window in that
   output's grid, and where that grid sits in the reader's grid (``offset``).
-* :func:`compute_tasks` computes tasks in-process, in a process pool, or on a dask cluster,
-  yielding :class:`WindowResult` in completion order.
+* :func:`compute_tasks` computes tasks in-process, on worker threads, in a process pool, or
+  on a dask cluster, yielding :class:`WindowResult` in completion order.
 * :class:`OutputWriters` writes results into one :class:`~obscurance.io.AtomicGeoTIFF` per key,
   opened at the key's first result and committed at its last, so that with tasks ordered key by
   key only a few outputs are open at once.
@@ -180,7 +186,7 @@ _worker_state: dict[str, object] = {}
 
 #: Modules the forkserver imports once, so that every worker forked from it shares them.
 FORKSERVER_PRELOAD = ["obscurance.pipeline", "obscurance.methods._spline_kernels",
-                      "obscurance._encoding_kernels"]
+                      "obscurance._encoding_kernels", "obscurance._nodata_kernels"]
 #: Seconds the parent and the workers wait for each other at start-up.
 STARTUP_TIMEOUT = 120.0
 #: Encoded results one pool task may hold before returning them (bounds worker memory).
@@ -399,7 +405,7 @@ def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[Win
                 readers.append(reader)
         return [compute_with(reader, method, dtype, task) for task in run]
 
-    runs = group_runs(tasks, dtype)
+    runs = [[task] for task in tasks]  # no transfer cost: one window per task balances best
     pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="obscurance")
     try:
         for finished in _bounded(runs, lambda run: pool.submit(work, run), 2 * jobs,
