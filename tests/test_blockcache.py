@@ -40,7 +40,8 @@ def clipped(window: Window) -> Window:
 
 def test_cache_unit_covers_whole_blocks():
     assert cache_unit((512, 512), 8192, 8192) == (512, 512)
-    assert cache_unit((1, 8192), 8192, 8192) == (256, 8192)  # strips: 256 of them at once
+    assert cache_unit((1, 8192), 8192, 8192) == (8, 8192)  # strips: 64K pixels at once
+    assert cache_unit((256, 256), 8192, 8192) == (256, 256)
     assert cache_unit((16, 100), 100, 40) == (40, 100)  # never beyond the raster
     assert cache_unit((0, 0), 10, 10) == (10, 10)
 

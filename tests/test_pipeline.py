@@ -174,3 +174,17 @@ def test_creation_options_pass_through(tmp_path, dem_path):
                  creation_options={"COMPRESS": "LZW", "BLOCKXSIZE": "256", "BLOCKYSIZE": "256"})
     with rasterio.open(out) as dst:
         assert dst.compression.name == "lzw" and dst.block_shapes[0] == (256, 256)
+
+
+@pytest.mark.parametrize("layout", [dict(tiled=True, blockxsize=32, blockysize=48),
+                                    dict(tiled=False, blockysize=3)])
+def test_input_block_layout_does_not_change_output(tmp_path, dem_path, layout):
+    """Tiled or stripped input, decoded through the shared block cache: the same output."""
+    data, profile = read(dem_path)
+    other = tmp_path / "layout.tif"
+    write_dem(other, data, transform=profile["transform"], nodata=profile["nodata"],
+              compress="deflate", **layout)
+    reference, _ = read(run_to(tmp_path, dem_path, "ref.tif", jobs=1))
+    for jobs, block in [(1, 37), (2, 64), (3, 100)]:
+        got, _ = read(run_to(tmp_path, other, f"o{jobs}.tif", jobs=jobs, block_size=block))
+        assert np.array_equal(got, reference), (layout, jobs, block)

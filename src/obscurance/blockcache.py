@@ -21,21 +21,26 @@ from collections.abc import Callable, Hashable, Iterable, Iterator
 import numpy as np
 from rasterio.windows import Window
 
-#: Smallest cache unit edge in pixels: stripped or small-tiled inputs are decoded in units of
-#: whole blocks at least this large, not one strip at a time.
+#: Smallest cache unit edge in pixels (or the raster's): small tiles are grouped into units.
 MIN_UNIT = 256
+#: Smallest cache unit in pixels: strips are grouped into units of at least this many pixels.
+MIN_UNIT_PIXELS = 65536
 
 Decoded = tuple[np.ndarray, np.ndarray]  # (float32 values, bool valid)
 
 
 def cache_unit(block_shape: tuple[int, int], width: int, height: int) -> tuple[int, int]:
-    """The (rows, cols) of one cache unit: whole input blocks, at least :data:`MIN_UNIT`
-    on each side (or the raster's size), so that a unit never splits a block."""
-    units = []
-    for block, size in zip(block_shape, (height, width)):
+    """The (rows, cols) of one cache unit: whole input blocks, so that a unit never splits a
+    block; at least :data:`MIN_UNIT` columns and :data:`MIN_UNIT_PIXELS` pixels (or the
+    raster's size). A 512×512 tile is one unit; strips of a 8192-pixel-wide raster go by 8."""
+    def whole(block: int, size: int, at_least: int) -> int:
         block = max(1, min(int(block) or size, size))
-        units.append(min(block * math.ceil(MIN_UNIT / block), max(size, 1)))
-    return units[0], units[1]
+        return min(block * math.ceil(at_least / block), max(size, 1))
+
+    cols = whole(block_shape[1], width, MIN_UNIT)
+    rows = whole(block_shape[0], height, max(MIN_UNIT if cols < width else 1,
+                                             math.ceil(MIN_UNIT_PIXELS / cols)))
+    return rows, cols
 
 
 class _Entry:

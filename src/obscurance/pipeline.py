@@ -260,20 +260,32 @@ def task_windows(transform: Any, method: Method, task: WindowTask) -> tuple[Wind
                                global_origin(transform))
 
 
+_CACHED_BYTES_PER_PIXEL = 5  # float32 heights and a bool mask
+
+
 def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
                        max_bytes: int) -> BlockCache:
     """A cache of decoded blocks for the reads of ``tasks``, in order: of one DEM band, or of
-    the tiles of a mosaic (keyed by tile index). At least three units are kept."""
+    the tiles of a mosaic (keyed by tile index).
+
+    At most ``max_bytes``, but at least three units, and for a stripped input the rows one row
+    of windows reads across the whole width (its memory then grows with the width).
+    """
     rasters = ([(0, source)] if isinstance(source, DemInfo)
                else list(enumerate(source.tiles)))
-    largest = 0
+    reads = [task_windows(source.transform, method, task)[1] for task in tasks]
+    tallest = max((int(w.height) for w in reads), default=0)
+    need = 0
     cache = BlockCache(max_bytes)
     for key, info in rasters:
         unit = cache_unit(info.block_shape, info.width, info.height)
         cache.add_raster(key, unit, info.width, info.height)
-        largest = max(largest, unit[0] * unit[1] * 5)  # float32 heights and a bool mask
-    cache.max_bytes = max(max_bytes, 3 * largest)
-    reads = (task_windows(source.transform, method, task)[1] for task in tasks)
+        need = max(need, 3 * unit[0] * unit[1] * _CACHED_BYTES_PER_PIXEL)
+        if unit[1] >= info.width:
+            # Strips: a row of windows reads the same rows of the whole width; holding them
+            # (and the next units down) decodes each strip once.
+            need = max(need, (tallest + 2 * unit[0]) * info.width * _CACHED_BYTES_PER_PIXEL)
+    cache.max_bytes = max(max_bytes, need)
     if isinstance(source, DemInfo):
         cache.plan([(0, window)] for window in reads)
     else:
