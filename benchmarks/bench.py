@@ -19,7 +19,8 @@ output's size, of:
   compression (``--co PREDICTOR=1 --co ZLEVEL=6``) and with ``--engine processes``.
 
 It also times the pipeline alone (in-process ``run()``, no start-up) with one and with all
-workers, and the stages of one single-threaded pass (read, fit, interpolate, encode, write).
+workers, in alternating pairs, with the cores it keeps busy, and the stages of one
+single-threaded pass (read, fit, interpolate, encode, write).
 Results are printed as Markdown tables and written to benchmarks/results.md.
 """
 
@@ -92,22 +93,38 @@ def real_values(src: Path, size: int, env) -> Path:
     return npy
 
 
-def pipeline_seconds(src: Path, jobs: int, repeat: int) -> float:
-    """Median wall time of the in-process pipeline (``run()``; no start-up, kernels loaded)."""
+def pipeline_scaling(src: Path, jobs: int, repeat: int) -> dict[str, float]:
+    """The in-process pipeline (``run()``: no start-up, kernels loaded) with one worker and
+    with ``jobs``, in alternating pairs (this machine's speed drifts between runs): median
+    wall times, the median of the pairs' speed-ups, and the cores used (CPU / wall) with
+    ``jobs`` workers."""
+    import resource
+
     from obscurance.api import WriteOptions, plan_file
     from obscurance.params import MethodOptions
     from obscurance.pipeline import run
 
-    out = WORK / "pipeline.tif"
-    times = []
-    for attempt in range(repeat + 1):  # the first loads the kernels and warms the page cache
-        plan, _ = plan_file(str(src), str(out), MethodOptions(),
-                            WriteOptions(jobs=jobs, overwrite=True))
+    def once(workers: int) -> tuple[float, float]:
+        plan, _ = plan_file(str(src), str(WORK / "pipeline.tif"), MethodOptions(),
+                            WriteOptions(jobs=workers, overwrite=True))
+        usage = resource.getrusage(resource.RUSAGE_SELF)
         start = time.perf_counter()
         run(plan)
-        if attempt:
-            times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_SELF)
+        return wall, (after.ru_utime + after.ru_stime) - (usage.ru_utime + usage.ru_stime)
+
+    once(jobs)  # loads the kernels and warms the page cache
+    ones, manys, ratios, cores = [], [], [], []
+    for _ in range(repeat):
+        one, _ = once(1)
+        many, cpu = once(jobs)
+        ones.append(one)
+        manys.append(many)
+        ratios.append(one / many)
+        cores.append(cpu / many)
+    return {"one": statistics.median(ones), "many": statistics.median(manys),
+            "speedup": statistics.median(ratios), "cores": statistics.median(cores)}
 
 
 def stage_times(src: Path) -> dict[str, float]:
@@ -212,11 +229,11 @@ def main() -> None:
             rows.append((size, name, wall, mpx / wall, rss, pss, nbytes, walls))
             print(f"{size}^2  {name:60s} {wall:7.2f} s  {mpx / wall:7.1f} Mpx/s  "
                   f"RSS {rss:6.0f} MB  PSS {pss:6.0f} MB  {nbytes / 1e6:6.1f} MB", flush=True)
-        one = pipeline_seconds(src, 1, args.repeat)
-        many = pipeline_seconds(src, cores, args.repeat)
-        pipeline_rows.append((size, one, many))
-        print(f"{size}^2  pipeline alone: --jobs 1 {one:.2f} s, --jobs {cores} {many:.2f} s, "
-              f"{one / many:.2f}x", flush=True)
+        scaling = pipeline_scaling(src, cores, args.repeat)
+        pipeline_rows.append((size, scaling))
+        print(f"{size}^2  pipeline alone: --jobs 1 {scaling['one']:.2f} s, --jobs {cores} "
+              f"{scaling['many']:.2f} s, speed-up {scaling['speedup']:.2f}x, "
+              f"{scaling['cores']:.2f} cores busy", flush=True)
         if not args.no_stages:
             stage_rows.append((size, stage_times(src)))
 
@@ -227,9 +244,11 @@ def main() -> None:
         lines.append(f"| {size}² | {name} | {wall:.2f} | {rate:.1f} | {rss:.0f} | {pss:.0f} | "
                      f"{nbytes / 1e6:.1f} | {', '.join(f'{w:.2f}' for w in walls)} |")
     lines += ["", f"| DEM | pipeline alone, --jobs 1 (s) | pipeline alone, --jobs {cores} (s) | "
-              "speed-up |", "|---|---:|---:|---:|"]
-    for size, one, many in pipeline_rows:
-        lines.append(f"| {size}² | {one:.2f} | {many:.2f} | {one / many:.2f}x |")
+              f"speed-up (median of pairs) | cores busy with --jobs {cores} |",
+              "|---|---:|---:|---:|---:|"]
+    for size, sc in pipeline_rows:
+        lines.append(f"| {size}² | {sc['one']:.2f} | {sc['many']:.2f} | {sc['speedup']:.2f}x | "
+                     f"{sc['cores']:.2f} |")
     if stage_rows:
         keys = list(stage_rows[0][1])
         lines += ["", "| DEM | " + " | ".join(keys) + " | total | total per Mpixel |",
