@@ -44,6 +44,8 @@ def test_cache_unit_covers_whole_blocks():
     assert cache_unit((256, 256), 8192, 8192) == (256, 256)
     assert cache_unit((16, 100), 100, 40) == (40, 100)  # never beyond the raster
     assert cache_unit((0, 0), 10, 10) == (10, 10)
+    assert cache_unit((0, 0), 9000, 9000) == (512, 512)  # unknown
+    assert cache_unit((9000, 9000), 9000, 9000) == (512, 512)  # one huge strip: not whole
 
 
 @pytest.mark.parametrize("jobs", [1, 4])

@@ -25,6 +25,9 @@ from rasterio.windows import Window
 MIN_UNIT = 256
 #: Smallest cache unit in pixels: strips are grouped into units of at least this many pixels.
 MIN_UNIT_PIXELS = 65536
+#: Blocks larger than this (pixels; a whole-image strip, say) are not cached whole: they are
+#: read in :data:`MIN_UNIT`-sized squares, as GDAL would read them without the cache.
+MAX_BLOCK_PIXELS = 4 * 1024 * 1024
 
 Decoded = tuple[np.ndarray, np.ndarray]  # (float32 values, bool valid)
 
@@ -32,7 +35,12 @@ Decoded = tuple[np.ndarray, np.ndarray]  # (float32 values, bool valid)
 def cache_unit(block_shape: tuple[int, int], width: int, height: int) -> tuple[int, int]:
     """The (rows, cols) of one cache unit: whole input blocks, so that a unit never splits a
     block; at least :data:`MIN_UNIT` columns and :data:`MIN_UNIT_PIXELS` pixels (or the
-    raster's size). A 512×512 tile is one unit; strips of a 8192-pixel-wide raster go by 8."""
+    raster's size). A 512×512 tile is one unit; strips of a 8192-pixel-wide raster go by 8.
+    An unknown (0) or huge block shape gives 512×512 units."""
+    rows, cols = (int(n) for n in block_shape)
+    if rows <= 0 or cols <= 0 or rows * cols > MAX_BLOCK_PIXELS:
+        return min(2 * MIN_UNIT, max(height, 1)), min(2 * MIN_UNIT, max(width, 1))
+
     def whole(block: int, size: int, at_least: int) -> int:
         block = max(1, min(int(block) or size, size))
         return min(block * math.ceil(at_least / block), max(size, 1))

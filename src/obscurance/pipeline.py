@@ -261,6 +261,8 @@ def task_windows(transform: Any, method: Method, task: WindowTask) -> tuple[Wind
 
 
 _CACHED_BYTES_PER_PIXEL = 5  # float32 heights and a bool mask
+#: How far the decoded-block cache may grow beyond its budget to hold a row of strips.
+STRIP_CACHE_FACTOR = 4
 
 
 def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
@@ -269,7 +271,8 @@ def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
     the tiles of a mosaic (keyed by tile index).
 
     At most ``max_bytes``, but at least three units, and for a stripped input the rows one row
-    of windows reads across the whole width (its memory then grows with the width).
+    of windows reads across the whole width, up to :data:`STRIP_CACHE_FACTOR` × ``max_bytes``
+    (a wider stripped input decodes parts of its strips more than once: tile it for speed).
     """
     rasters = ([(0, source)] if isinstance(source, DemInfo)
                else list(enumerate(source.tiles)))
@@ -284,7 +287,8 @@ def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
         if unit[1] >= info.width:
             # Strips: a row of windows reads the same rows of the whole width; holding them
             # (and the next units down) decodes each strip once.
-            need = max(need, (tallest + 2 * unit[0]) * info.width * _CACHED_BYTES_PER_PIXEL)
+            strips = (tallest + 2 * unit[0]) * info.width * _CACHED_BYTES_PER_PIXEL
+            need = max(need, min(strips, STRIP_CACHE_FACTOR * max_bytes))
     cache.max_bytes = max(max_bytes, need)
     if isinstance(source, DemInfo):
         cache.plan([(0, window)] for window in reads)
