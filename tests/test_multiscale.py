@@ -14,7 +14,7 @@ from obscurance.methods.multiscale import (MultiscaleParams, multiscale_halo, mu
                                            multiscale_obscurance)
 from obscurance.tiling import crop_slices
 
-from conftest import fractal_terrain, read, window_like_pipeline
+from conftest import read, window_like_pipeline
 
 PARAMS = MultiscaleParams(base_x=3, base_y=2, levels=3, pixel_x=10.0, pixel_y=12.0)
 

@@ -12,7 +12,7 @@ from obscurance.methods.spline import SplineParams, spline_obscurance
 from obscurance.encoding import encode
 from obscurance.tiling import global_origin
 
-from conftest import fractal_terrain, read, write_dem
+from conftest import read, write_dem
 
 METHOD = MethodOptions(piece_size="9px", offset="-0.5m", decay="0.2/m")
 

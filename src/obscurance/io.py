@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import functools
 import glob
 import math
 import os
@@ -25,7 +26,7 @@ import numpy as np
 import rasterio
 from rasterio.enums import ColorInterp, MaskFlags
 from rasterio.errors import NotGeoreferencedWarning, RasterioError, RasterioIOError
-from rasterio.windows import Window, WindowError, intersection
+from rasterio.windows import Window
 
 from .blockcache import BlockCache
 from .encoding import NODATA, BandStatistics
@@ -301,21 +302,27 @@ class MosaicInfo:
         row, col = self.offsets[index]
         return Window(col, row, tile.width, tile.height)
 
+    @functools.cached_property
+    def _extents(self) -> np.ndarray:
+        """(row0, col0, row1, col1) of every tile in the mosaic's grid (for :meth:`tile_parts`;
+        a mosaic may have thousands of tiles)."""
+        return np.array([(r, c, r + t.height, c + t.width)
+                         for (r, c), t in zip(self.offsets, self.tiles)],
+                        dtype=np.int64).reshape(-1, 4)
+
     def tile_parts(self, window: Window) -> list[tuple[int, Window, Window]]:
         """The tiles ``window`` (of the mosaic) touches, in priority order: (index, the part
         in the mosaic's grid, the same part in the tile's grid)."""
+        r0, c0 = int(window.row_off), int(window.col_off)
+        r1, c1 = r0 + int(window.height), c0 + int(window.width)
+        e = self._extents
+        hits = np.flatnonzero((e[:, 0] < r1) & (e[:, 2] > r0) & (e[:, 1] < c1) & (e[:, 3] > c0))
         parts = []
-        for index in range(len(self.tiles)):
-            extent = self.tile_window(index)
-            try:
-                inner = intersection(window, extent)
-            except WindowError:
-                continue
-            if inner.width <= 0 or inner.height <= 0:
-                continue
-            parts.append((index, inner, Window(inner.col_off - extent.col_off,
-                                               inner.row_off - extent.row_off,
-                                               inner.width, inner.height)))
+        for index in hits.tolist():
+            tr0, tc0, tr1, tc1 = (int(v) for v in e[index])
+            top, left = max(r0, tr0), max(c0, tc0)
+            inner = Window(left, top, min(c1, tc1) - left, min(r1, tr1) - top)
+            parts.append((index, inner, Window(left - tc0, top - tr0, inner.width, inner.height)))
         return parts
 
 
