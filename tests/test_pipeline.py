@@ -188,3 +188,18 @@ def test_input_block_layout_does_not_change_output(tmp_path, dem_path, layout):
     for jobs, block in [(1, 37), (2, 64), (3, 100)]:
         got, _ = read(run_to(tmp_path, other, f"o{jobs}.tif", jobs=jobs, block_size=block))
         assert np.array_equal(got, reference), (layout, jobs, block)
+
+
+def test_out_of_memory_in_a_window_is_a_clean_error(tmp_path, dem_path, monkeypatch):
+    from obscurance.errors import ObscuranceError
+    from obscurance.methods import SplineMethod
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(SplineMethod, "compute", exhausted)
+    for jobs in (1, 2):
+        with pytest.raises(ObscuranceError, match="out of memory"):
+            run_to(tmp_path, dem_path, f"o{jobs}.tif", jobs=jobs, block_size=64)
+        assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+        assert not (tmp_path / f"o{jobs}.tif").exists()

@@ -234,18 +234,23 @@ def _close_worker() -> None:
 def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> WindowResult:
     """Read ``task``'s window with the method's halo from ``reader``, compute W, crop, encode.
 
-    Errors a user can cause (unreadable data) are returned as the result's ``error``.
+    Errors a user can cause (unreadable data, a window too large for the memory there is) are
+    returned as the result's ``error``.
     """
     window = task.window
     target, source = task_windows(reader.info.transform, method, task)
     origin = global_origin(reader.info.transform)
     try:
         dem, valid = reader.read(source)
+        lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
+        w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
+        values, statistics = encode_with_statistics(w, dtype)
     except (ObscuranceError, RasterioError) as exc:
         return WindowResult(task.key, window, None, str(exc).splitlines()[0])
-    lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
-    w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
-    values, statistics = encode_with_statistics(w, dtype)
+    except MemoryError:
+        return WindowResult(task.key, window, None, f"out of memory computing a window of "
+                            f"{int(source.width)} x {int(source.height)} px (lower "
+                            f"--memory-limit, --block-size or --jobs)")
     return WindowResult(task.key, window, values, statistics=statistics)
 
 
