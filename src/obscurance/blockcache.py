@@ -26,7 +26,7 @@ MIN_UNIT = 256
 #: Smallest cache unit in pixels: strips are grouped into units of at least this many pixels.
 MIN_UNIT_PIXELS = 65536
 #: Blocks larger than this (pixels; a whole-image strip, say) are not cached whole: they are
-#: read in :data:`MIN_UNIT`-sized squares, as GDAL would read them without the cache.
+#: read in squares of 2 × :data:`MIN_UNIT` pixels, as GDAL would read them without the cache.
 MAX_BLOCK_PIXELS = 4 * 1024 * 1024
 
 Decoded = tuple[np.ndarray, np.ndarray]  # (float32 values, bool valid)

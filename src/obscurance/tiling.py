@@ -32,7 +32,7 @@ def output_windows(width: int, height: int, block: int,
     Row-major; with ``stripe`` (a multiple of ``block``), row-major within vertical stripes
     ``stripe`` pixels wide, taken left to right.
     """
-    stripe = width if not stripe or stripe >= width else stripe
+    stripe = max(1, width if not stripe or stripe >= width else stripe)
     for left in range(0, width, stripe):
         right = min(left + stripe, width)
         for row in range(0, height, block):
