@@ -281,20 +281,21 @@ def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
     """
     rasters = ([(0, source)] if isinstance(source, DemInfo)
                else list(enumerate(source.tiles)))
+    units = {key: cache_unit(info.block_shape, info.width, info.height) for key, info in rasters}
     reads = [task_windows(source.transform, method, task)[1] for task in tasks]
     tallest = max((int(w.height) for w in reads), default=0)
-    need = 0
-    cache = BlockCache(max_bytes)
+    budget = max_bytes
     for key, info in rasters:
-        unit = cache_unit(info.block_shape, info.width, info.height)
-        cache.add_raster(key, unit, info.width, info.height)
-        need = max(need, 3 * unit[0] * unit[1] * _CACHED_BYTES_PER_PIXEL)
-        if unit[1] >= info.width:
+        rows, cols = units[key]
+        budget = max(budget, 3 * rows * cols * _CACHED_BYTES_PER_PIXEL)
+        if cols >= info.width:
             # Strips: a row of windows reads the same rows of the whole width; holding them
             # (and the next units down) decodes each strip once.
-            strips = (tallest + 2 * unit[0]) * info.width * _CACHED_BYTES_PER_PIXEL
-            need = max(need, min(strips, STRIP_CACHE_FACTOR * max_bytes))
-    cache.max_bytes = max(max_bytes, need)
+            strips = (tallest + 2 * rows) * info.width * _CACHED_BYTES_PER_PIXEL
+            budget = max(budget, min(strips, STRIP_CACHE_FACTOR * max_bytes))
+    cache = BlockCache(budget)
+    for key, info in rasters:
+        cache.add_raster(key, units[key], info.width, info.height)
     if isinstance(source, DemInfo):
         cache.plan([(0, window)] for window in reads)
     else:
@@ -632,8 +633,8 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
 
 def stripe_width(dem: DemInfo, block: int) -> int | None:
     """The width of the stripes windows are visited in (see :data:`STRIPE_WIDTH`): none for a
-    stripped input, whose every block spans the raster's width."""
-    if dem.block_shape[1] >= dem.width:
+    stripped input, whose every cache unit spans the raster's width."""
+    if cache_unit(dem.block_shape, dem.width, dem.height)[1] >= dem.width:
         return None
     return -(-STRIPE_WIDTH // block) * block
 
