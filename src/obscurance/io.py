@@ -206,16 +206,14 @@ class DemReader:
         except rasterio.errors.WindowError:
             inner = None
         if inner is None or inner.width <= 0 or inner.height <= 0:
-            return (np.full((rows, cols), np.nan, dtype=np.float32),
-                    np.zeros((rows, cols), dtype=bool))
+            return _no_data(rows, cols)
         if self._cache is not None:
             values, ok = self._cache.read(self._cache_key, inner, self._decode)
         else:
             values, ok = self._decode(inner)
         if inner == window:  # inside the raster: no copy into a padded array
             return values, ok
-        dem, valid = (np.full((rows, cols), np.nan, dtype=np.float32),
-                      np.zeros((rows, cols), dtype=bool))
+        dem, valid = _no_data(rows, cols)
         r0 = int(inner.row_off - window.row_off)
         c0 = int(inner.col_off - window.col_off)
         target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
@@ -246,6 +244,11 @@ class DemReader:
             values = data if data.dtype == np.float32 else data.astype(np.float32)
         np.copyto(values, np.float32(np.nan), where=~ok)
         return values, ok
+
+
+def _no_data(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """A window with no data: NaN heights, all invalid."""
+    return np.full((rows, cols), np.nan, dtype=np.float32), np.zeros((rows, cols), dtype=bool)
 
 
 def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | None) -> np.ndarray:
@@ -394,8 +397,7 @@ class MosaicReader:
             if len(parts) == 1 and inner == window:  # one tile covers the window
                 return values, ok
             if dem is None:
-                dem = np.full((rows, cols), np.nan, dtype=np.float32)
-                valid = np.zeros((rows, cols), dtype=bool)
+                dem, valid = _no_data(rows, cols)
             r0 = int(inner.row_off - window.row_off)
             c0 = int(inner.col_off - window.col_off)
             target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
@@ -403,8 +405,7 @@ class MosaicReader:
             np.copyto(dem[target], values, where=take)
             valid[target] |= take
         if dem is None:
-            return (np.full((rows, cols), np.nan, dtype=np.float32),
-                    np.zeros((rows, cols), dtype=bool))
+            return _no_data(rows, cols)
         return dem, valid
 
 
