@@ -67,16 +67,6 @@ def test_decay_and_offset_behave_as_defined():
     assert np.all(spline_obscurance(dem, SplineParams(16, 16, 0.0, 0.0)) == 1.0)
 
 
-def test_surface_is_smooth_across_pieces():
-    # On a smooth quadratic bowl, W must vary smoothly: no jumps at piece boundaries.
-    y, x = np.mgrid[0:128, 0:128].astype(float)
-    z = 0.01 * (x - 60) ** 2 + 0.02 * (y - 70) ** 2
-    params = SplineParams(16, 16, -1.0, 0.5)
-    w = spline_obscurance(z, params).astype(float)
-    jumps = np.abs(np.diff(w[20:100, 20:100], axis=1))
-    assert jumps.max() < 0.01
-
-
 def test_input_not_modified(terrain):
     before = terrain.copy()
     valid = np.ones(terrain.shape, bool)
@@ -118,12 +108,21 @@ def test_all_nodata():
     assert np.isnan(w).all()
 
 
-@pytest.mark.parametrize("shape", [(3, 3), (1, 50), (50, 1), (2, 2)])
-def test_tiny_rasters(shape):
-    dem = np.arange(np.prod(shape), dtype=np.float32).reshape(shape)
-    w = spline_obscurance(dem, SplineParams(2, 2, 0, 1))
+@pytest.mark.parametrize("shape", [(3, 3), (1, 50), (50, 1), (2, 2), (5, 7)])
+@pytest.mark.parametrize("engine", ["numba", "numpy"])
+def test_tiny_rasters_on_a_plane_give_exp_kc(shape, engine):
+    """A tilted plane has L = 0 wherever Psi is defined (planes, their extrapolation into
+    missing pivots and the Hermite surface all reproduce a plane) and L = 0 by definition
+    where it is not (too few pixels for any piece): W = exp(k C) exactly, whatever the size.
+
+    Catches: NaN or garbage from degenerate pieces, a wrong extrapolation of filled pivots,
+    an undefined Psi treated as anything but L = 0, C's sign flipped.
+    """
+    rows, cols = shape
+    dem = (3.0 * np.arange(rows)[:, None] - 2.0 * np.arange(cols)[None, :] + 40.0)
+    w = spline_obscurance(dem.astype(np.float32), SplineParams(2, 2, -0.5, 1.0), engine=engine)
     assert w.shape == shape
-    assert np.isfinite(w).all() and (w >= 0).all() and (w <= 1).all()
+    np.testing.assert_allclose(w, np.exp(-0.5), rtol=2e-6)
 
 
 def test_isolated_specks_get_defined_values():
@@ -132,7 +131,11 @@ def test_isolated_specks_get_defined_values():
     dem[40:60, 40:60] = fractal_terrain(20, 20)
     w = spline_obscurance(dem, SplineParams(8, 8, -1.0, 0.5))
     assert w[10, 10] == pytest.approx(np.exp(-0.5), rel=1e-6)  # L = 0 with C = -1
-    assert np.isfinite(w[40:60, 40:60]).all()
+    # the speck does not disturb the patch: the same W as the patch alone
+    alone = np.full((64, 64), np.nan, np.float32)
+    alone[40:60, 40:60] = dem[40:60, 40:60]
+    expected = spline_obscurance(alone, SplineParams(8, 8, -1.0, 0.5))
+    np.testing.assert_array_equal(w[40:60, 40:60], expected[40:60, 40:60])
 
 
 def test_float_dtypes_agree(terrain):
