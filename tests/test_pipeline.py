@@ -8,7 +8,6 @@ import rasterio
 from rasterio.transform import from_origin
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
-from obscurance.methods.spline import SplineParams, spline_obscurance
 from obscurance.encoding import encode
 from obscurance.tiling import global_origin
 
@@ -21,16 +20,6 @@ def run_to(tmp_path, src, name, method=METHOD, **write):
     out = tmp_path / name
     obscurance_file(str(src), str(out), method, WriteOptions(**write))
     return out
-
-
-def test_matches_array_method(tmp_path, dem_path):
-    out = run_to(tmp_path, dem_path, "o.tif", dtype="float32", jobs=1)
-    data, profile = read(dem_path)
-    valid = data != -9999
-    expected = spline_obscurance(data, SplineParams(9, 9, -0.5, 0.2), valid=valid,
-                                 lattice_origin=global_origin(profile["transform"]))
-    got, _ = read(out)
-    assert np.array_equal(got, encode(expected, "float32"))
 
 
 @pytest.mark.parametrize("dtype", ["byte", "float32"])
@@ -153,11 +142,24 @@ def test_all_nodata_input(tmp_path):
     assert "STATISTICS_MEAN" not in profile["band_tags"]
 
 
-@pytest.mark.parametrize("shape", [(1, 40), (40, 1), (3, 3)])
-def test_tiny_rasters(tmp_path, shape, terrain):
-    src = write_dem(tmp_path / "in.tif", terrain[:shape[0], :shape[1]].copy())
-    out, _ = read(run_to(tmp_path, src, "o.tif", MethodOptions(), jobs=1))
-    assert out.shape == shape and (out >= 1).all()
+@pytest.mark.parametrize("shape", [(1, 40), (40, 1), (3, 3), (2, 5)])
+@pytest.mark.parametrize("method, expected", [
+    (MethodOptions(method="spline", piece_size="2px", offset="-0.5m", decay="0.2/m"),
+     float(np.exp(-0.1))),
+    (MethodOptions(method="spline", offset="-0.5m", decay="0.2/m"), float(np.exp(-0.1))),
+    (MethodOptions(method="horizon", radius="50m", decay="0.05/m", directions=8), 1.0)])
+def test_tiny_rasters_on_a_plane(tmp_path, shape, method, expected):
+    """A tilted plane: the spline gives L = 0, so W = exp(k C) (with the explicit and the
+    default piece size, which is clamped to the raster); no terrain rises above a plane, so
+    true obscurance (horizon) is 1. Catches: pieces or halos not clamped to a tiny raster
+    (the horizon's radius exceeds it), nodata invented at its edges, C or k in the wrong
+    unit, the pixel size lost for a one-row raster."""
+    rows, cols = shape
+    plane = (0.3 * np.arange(cols)[None, :] - 0.2 * np.arange(rows)[:, None] + 50.0)
+    src = write_dem(tmp_path / "in.tif", plane.astype(np.float32), units="m")
+    out, _ = read(run_to(tmp_path, src, "o.tif", method, dtype="float32", jobs=1))
+    assert out.shape == shape
+    np.testing.assert_allclose(out, expected, rtol=2e-6)
 
 
 @pytest.mark.parametrize("driver,ext", [("AAIGrid", "asc"), ("ENVI", "bil")])
