@@ -126,9 +126,20 @@ def test_rio_entry_point_registered():
     assert "obscurance" in names
 
 
-def test_help_and_version():
+def test_help_and_version(tmp_path, dem_path):
+    """``--version`` and the version stamped into outputs are the installed package's.
+
+    Catches: ``__version__`` drifting from pyproject's version (a release whose outputs and
+    ``--version`` name the previous one), a help text that lost the options.
+    """
+    from importlib.metadata import version
+
     assert "--piece-size" in invoke("run", "--help").output
-    assert "0.1" in invoke("--version").output
+    installed = version("obscurance")
+    assert invoke("--version").output == f"obscurance, version {installed}\n"
+    out = tmp_path / "o.tif"
+    assert invoke("run", dem_path, out, "--method", "spline", "-j", "1", "-q").exit_code == 0
+    assert read(out)[1]["tags"]["OBSCURANCE_VERSION"] == installed
 
 
 @pytest.mark.parametrize("engine", ["threads", "processes"])

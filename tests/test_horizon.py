@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
-import numba
 import numpy as np
 import pytest
 
 from obscurance.methods.horizon import horizon_halo_px, horizon_obscurance
 
-SHARED_DEMS = Path(__file__).resolve().parents[2] / "shared" / "dems"
+from conftest import SHARED_DEMS
+
 SLO = SHARED_DEMS / "slo_ptuj_lidar1m_1000.tif"
 
 
@@ -261,20 +260,6 @@ def test_tiled_equals_untiled_bit_for_bit():
             w = horizon_obscurance(z[R0:R1, C0:C1], valid[R0:R1, C0:C1], dx[R0:R1], dy, 1.0, radius, ndir, k)
             tiled[r0:r1, c0:c1] = w[r0 - R0:r1 - R0, c0 - C0:c1 - C0]
     assert np.array_equal(full, tiled, equal_nan=True)
-
-
-def test_thread_count_does_not_matter():
-    z = smooth_terrain(64, 40, seed=5)
-    n0 = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        a = run(z, radius=10.0)
-        numba.set_num_threads(n0)
-        b = run(z, radius=10.0)
-    finally:
-        numba.set_num_threads(n0)
-    assert np.array_equal(a, b)
-    assert np.array_equal(b, run(z, radius=10.0))
 
 
 def test_inputs_unmodified_and_read_only_ok():

@@ -9,6 +9,10 @@ tests do not depend on defaults or on the byte encoding.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import rasterio
@@ -145,3 +149,30 @@ def test_horizon_cli_tiles_and_jobs_do_not_change_output(tmp_path, big_dems, ras
         extra = ["--block-size", block] if block else []
         invoke("run", src, out, *common, *extra, "-j", jobs)
         assert np.array_equal(read_float(out), reference), (block, jobs)
+
+
+def test_horizon_output_independent_of_kernel_threads(tmp_path, big_dems):
+    """The horizon kernel may use threads of its own (numba): run the CLI in processes with
+    NUMBA_NUM_THREADS=1 with --jobs 1 and NUMBA_NUM_THREADS=3 with --jobs 2 (set
+    explicitly, so several threads run even on a one-core machine, where numba's default is
+    a single thread): one result. This replaces a test that compared numba's default thread
+    count with itself on a one-core machine.
+
+    Catches: rows or tasks of a parallel kernel sharing a buffer, a reduction whose order
+    depends on the thread count, the kernel lock removed so two window threads enter the
+    parallel region at once.
+    """
+    src = big_dems["projected"]
+    outputs = []
+    for threads, jobs in [(1, 1), (3, 2)]:
+        out = tmp_path / f"t{threads}j{jobs}.tif"
+        env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+        proc = subprocess.run(
+            [sys.executable, "-m", "obscurance", "run", str(src), str(out), "--method",
+             "horizon", "--radius", "150m", "--decay", "0.05/m", "--directions", "8",
+             "--dtype", "float32", "--block-size", "256", "-j", str(jobs), "-q"],
+            env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        outputs.append(read_float(out))
+    for got in outputs[1:]:
+        assert np.array_equal(got, outputs[0])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from rasterio.transform import from_origin
 from rasterio.windows import Window
 
@@ -44,9 +45,40 @@ def test_crop_slices():
     assert crop_slices(Window(10, 20, 5, 6), Window(4, 8, 100, 100)) == (slice(12, 18), slice(6, 11))
 
 
-def test_block_size_for_budget():
-    assert block_size_for(512 * 2 ** 20, 96, (96, 96), 2) % 512 == 0
-    assert block_size_for(1, 96, (96, 96), 2) == 512
+@pytest.mark.parametrize("memory_mb", [8, 64, 100, 512, 2048, 65536])
+@pytest.mark.parametrize("bytes_per_pixel", [24.0, 96.0])
+@pytest.mark.parametrize("halo", [(0, 0), (96, 96), (30, 200)])
+@pytest.mark.parametrize("workers", [1, 2, 7])
+@pytest.mark.parametrize("multiple", [256, 512])
+def test_block_size_for_is_the_largest_that_fits_the_budget(memory_mb, bytes_per_pixel, halo,
+                                                             workers, multiple):
+    """``workers`` windows of (block + 2 halo)^2 pixels fit in the memory; one step larger
+    would not (or the cap is reached); the floor applies only when nothing larger fits.
+
+    Catches: the budget not divided among the workers, the halo left out or counted once,
+    rounding up instead of down, the cap or the floor ignored, bytes per pixel ignored.
+    """
+    memory = memory_mb * 2 ** 20
+    largest = 8192
+    block = block_size_for(memory, bytes_per_pixel, halo, workers, multiple, largest)
+
+    def working_set(edge: int) -> float:
+        return workers * (edge + 2 * max(halo)) ** 2 * bytes_per_pixel
+
+    assert block % multiple == 0 and multiple <= block <= largest
+    if block > multiple:
+        assert working_set(block) <= memory
+    if block < largest:
+        assert working_set(block + multiple) > memory
+
+
+def test_block_size_for_known_values():
+    # 512 MiB over 2 workers at 96 B/px: sqrt(2^28 / 96) = 1672 px; minus 2 x 96 = 1480 -> 1024
+    assert block_size_for(512 * 2 ** 20, 96, (96, 96), 2) == 1024
+    assert block_size_for(512 * 2 ** 20, 96, (96, 96), 1) == 2048    # 2365 - 192 = 2173
+    assert block_size_for(512 * 2 ** 20, 24, (0, 0), 1) == 4608      # sqrt(2^29 / 24) = 4729
+    assert block_size_for(1, 96, (96, 96), 2) == 512                 # the floor
+    assert block_size_for(2 ** 50, 1, (0, 0), 1) == 8192             # the cap
 
 
 def test_output_windows_in_stripes_cover_the_raster_once():
