@@ -139,19 +139,26 @@ def _correlation(ours, theirs, mask):
                                             ("sf_south_usgs24k_ft_converted.tif", 0.3048)])
 @pytest.mark.parametrize("multi", [False, True])
 def test_direct_light_agrees_with_gdaldem(tmp_path, shared_dems, name, z_factor, multi):
+    """Equal to gdaldem's rounding away from edges and voids (synthetic cases, and why, in
+    test_relief_gdaldem.py)."""
+    from scipy import ndimage
+
     src = shared_dems / name
     ours_path = tmp_path / "ours.tif"
-    relief_file(str(src), str(ours_path), relief=ReliefOptions(multidirectional=multi,
-                                                               **DIRECT_ONLY),
-                write=WriteOptions(jobs=1))
+    relief_file(str(src), str(ours_path), MethodOptions(method="spline", piece_size="9px"),
+                relief=ReliefOptions(multidirectional=multi, **DIRECT_ONLY),
+                write=WriteOptions(jobs=1, dtype="float32"))
     ours, _ = read(ours_path)
     args = ["-z", str(z_factor)] + (["-multidirectional"] if multi else ["-az", "315", "-alt", "45"])
-    theirs = _gdaldem(args, src, tmp_path / "gdal.tif")
-    mask = (ours > 0) & (theirs > 0)
-    assert mask.mean() > 0.9
-    assert _correlation(ours, theirs, mask) > 0.98
-    if not multi:  # same formula: within a grey level or two except near voids
-        assert np.median(np.abs(ours[mask].astype(int) - theirs[mask])) <= 1
+    theirs = _gdaldem(args, src, tmp_path / "gdal.tif").astype(np.float64)
+    with rasterio.open(src) as ds:
+        has_data = ds.read_masks(1) > 0
+    comparable = np.zeros(has_data.shape, bool)
+    comparable[1:-1, 1:-1] = True
+    comparable &= ~ndimage.binary_dilation(~has_data, iterations=1)
+    assert comparable.mean() > 0.9
+    error_in_grey_levels = np.abs(1.0 + 254.0 * ours[comparable] - theirs[comparable])
+    assert error_in_grey_levels.max() <= 0.5 + 0.02
 
 
 @needs_gdaldem

@@ -78,7 +78,7 @@ def test_direct_light_equals_gdaldem_hillshade(tmp_path, synthetic, dem, ours_ar
     mask = comparable(data)
     assert mask.mean() > 0.95
     error_in_grey_levels = np.abs(1.0 + 254.0 * ours[mask] - theirs[mask])
-    assert error_in_grey_levels.max() <= 0.5 + 1e-3
+    assert error_in_grey_levels.max() <= 0.5 + 0.02  # gdaldem rounds (in float32)
     # the comparison has something to compare: lit, grazing and shaded slopes alike
     assert np.ptp(theirs[mask]) > 150
     # nodata where the input has none, and nowhere else
