@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -15,9 +16,10 @@ RASTER = np.arange(50 * 70, dtype=np.float32).reshape(50, 70)
 
 
 class Decoder:
-    def __init__(self, fail_first: bool = False):
+    def __init__(self, fail_first: bool = False, delay: float = 0.0):
         self.calls = 0
         self.fail_first = fail_first
+        self.delay = delay  # seconds per decode, like GDAL releasing the GIL while it inflates
         self.lock = threading.Lock()
 
     def __call__(self, window: Window):
@@ -26,6 +28,7 @@ class Decoder:
             fail = self.fail_first and self.calls == 1
         if fail:
             raise OSError("unreadable block")
+        time.sleep(self.delay)
         r, c = int(window.row_off), int(window.col_off)
         values = RASTER[r:r + int(window.height), c:c + int(window.width)].copy()
         return values, values % 7 != 0
@@ -50,9 +53,13 @@ def test_cache_unit_covers_whole_blocks():
 
 @pytest.mark.parametrize("jobs", [1, 4])
 def test_reads_equal_direct_reads_and_decode_each_unit_once(jobs):
+    """With 4 threads, decoding takes long enough (and releases the GIL) that neighbouring
+    windows ask for a unit while another thread is still decoding it, on any number of
+    cores. Catches: a reader decoding a unit again instead of waiting for the one in
+    flight, a unit released while another thread still needs it."""
     windows = [clipped(w) for w in WINDOWS]
     cache = BlockCache.for_raster((10, 16), 70, 50, windows, max_bytes=10**9)
-    decode = Decoder()
+    decode = Decoder(delay=0.02 if jobs > 1 else 0.0)
     with ThreadPoolExecutor(jobs) as pool:
         results = list(pool.map(lambda w: cache.read(0, w, decode), windows))
     for window, (values, valid) in zip(windows, results):
