@@ -76,8 +76,18 @@ def test_calibrate_dem_reports_what_the_commands_compute(tmp_path):
     r, mae = figures(fitted)
     assert result.pearson_r == pytest.approx(r, abs=1e-5)
     assert result.mean_abs_error == pytest.approx(mae, rel=1e-4)
+    for i, candidate in enumerate(result.candidates):
+        cx, cy = candidate["piece_px"]
+        w = run(f"candidate{i}", "--method", "spline", "--piece-size", f"{cx}px",
+                "--offset", f"{candidate['offset_m']:.12f}m",
+                "--decay", f"{candidate['decay_per_m']:.12f}/m")
+        r, mae = figures(w)
+        assert candidate["pearson_r"] == pytest.approx(r, abs=1e-5), candidate
+        assert candidate["mean_abs_error"] == pytest.approx(mae, rel=1e-4), candidate
     r, mae = figures(default_spline)
     assert result.default_pearson_r == pytest.approx(r, abs=1e-5)
+    assert result.default_mean_abs_error == pytest.approx(mae, rel=1e-4)
+    assert result.methods["spline"]["pearson_r"] == pytest.approx(r, abs=1e-5)
     assert result.methods["spline"]["mean_abs_error"] == pytest.approx(mae, rel=1e-4)
     r, mae = figures(default_multiscale)
     assert result.methods["multiscale"]["pearson_r"] == pytest.approx(r, abs=1e-5)
