@@ -23,6 +23,7 @@ from rasterio.windows import Window
 from obscurance import MethodOptions, WriteOptions, obscurance_file
 from obscurance.cli import main
 from obscurance.io import describe_dem
+from obscurance.methods.spline import SplineParams
 from obscurance.params import resolve
 from obscurance.tiling import global_origin
 
@@ -107,6 +108,9 @@ def test_file_equals_method_on_the_whole_array(tmp_path, big_dems, name, raster,
     """
     src = big_dems[raster]
     options = METHODS[name]
+    if name == "spline":  # the reference is the paper's method with these very parameters
+        assert resolve(options, describe_dem(str(src))).method.params == SplineParams(
+            9, 9, -0.5, 0.2)
     expected = whole_array_reference(src, options)
     got = run_float(src, tmp_path / "o.tif", options, jobs=jobs, block_size=block)
     assert got.shape == (ROWS, COLS)
