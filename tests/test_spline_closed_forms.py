@@ -129,7 +129,7 @@ def join_mismatch(psi_line: np.ndarray, pivots: np.ndarray, n: int):
         sel = (centres >= p0) & (centres < p1)
         assert sel.sum() == n
         s = centres[sel] - p1                     # local coordinate, 0 at the right pivot
-        coef, res, *_ = np.polyfit(s, psi_line[sel], 3, full=True)
+        coef = np.polyfit(s, psi_line[sel], 3)
         residual = max(residual, float(np.max(np.abs(np.polyval(coef, s) - psi_line[sel]))))
         fits.append((coef, p1))
     value_jump = slope_jump = 0.0
@@ -151,7 +151,8 @@ def test_spline_is_cubic_between_pivots_and_joins_with_continuous_slope(piece, e
 
     Catches: bilinear interpolation (slope jumps at every pivot), Catmull-Rom-like tangents
     that differ on either side, a wrong interval index (two cubics in one interval), the
-    pivot lattice off by a pixel, a nonzero or one-sided twist term.
+    pivot lattice off by a pixel or half a pixel, a cross term that differs between
+    neighbouring patches.
     """
     nx, ny = piece
     dem = fractal_terrain(100, 123, seed=11, relief=20.0).astype(np.float64)
@@ -161,8 +162,7 @@ def test_spline_is_cubic_between_pivots_and_joins_with_continuous_slope(piece, e
     for axis, n, length in ((1, nx, dem.shape[1]), (0, ny, dem.shape[0])):
         pivots = whole_piece_pivots(0, length, n)
         lines = psi if axis == 1 else psi.T
-        # lines crossing whole pieces away from the border pivots (filled ones are fine too,
-        # but keep to where Psi is defined by whole pieces in the other direction as well)
+        # the lines between the outermost whole-piece pivots of the other axis
         other = interior(0, dem.shape[0] if axis == 1 else dem.shape[1], ny if axis == 1 else nx)
         worst = np.max([join_mismatch(line, pivots, n) for line in lines[other]], axis=0)
         residual, value_jump, slope_jump = worst
