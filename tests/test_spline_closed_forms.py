@@ -233,3 +233,49 @@ def test_matches_lstsq_planes_and_scipy_hermite(piece, origin, engine):
     if engine == "numpy":
         depth = spline_depth(dem, None, pivots, params)[np.ix_(row_mask, col_mask)]
         np.testing.assert_allclose(depth, psi - dem[np.ix_(row_mask, col_mask)], atol=1e-9)
+
+
+# ------------------------------------------------------ the closed form end to end (CLI)
+
+@pytest.mark.parametrize("unit, metres_per_unit", [("m", 1.0), ("ft", 0.3048)])
+def test_paraboloid_through_the_cli_in_map_units(tmp_path, unit, metres_per_unit):
+    """``obscurance run --method spline`` on a paraboloid stored in metres or feet, on
+    10 m x 20 m pixels, with the piece, C and k in metres: W = exp(-k (delta - C)) in the
+    interior, delta from the piece size in pixels (80 m = 8 x 4 px) and the curvatures in
+    metres per pixel^2.
+
+    Catches: C or k not converted from metres to the DEM's feet, the piece converted to
+    pixels with the wrong axis' pixel size, the lattice origin of the file's grid lost, the
+    file pipeline's windows or crops disturbing the interior.
+    """
+    import rasterio
+    from click.testing import CliRunner
+    from rasterio.transform import from_origin
+
+    from obscurance.cli import main
+    from obscurance.tiling import global_origin
+
+    from conftest import write_dem
+
+    rows, cols, a, b = 203, 151, 0.02, 0.05        # metres per pixel^2 along columns, rows
+    nx, ny = 8, 4
+    delta = a * (nx * nx - 1) / 12.0 + b * (ny * ny - 1) / 12.0
+    transform = from_origin(500_030.0, 5_200_060.0, 10.0, 20.0)
+    dem_m = paraboloid(rows, cols, a, b)
+    stored = (dem_m / metres_per_unit).astype(np.float32)
+    src = write_dem(tmp_path / f"dem_{unit}.tif", stored, units=unit, transform=transform)
+    # The file holds float32 heights: each is off by up to `rounding` metres, which moves a
+    # pivot's value by at most that, Psi by at most about twice that, L by three times.
+    rounding = float(np.max(np.abs(stored.astype(np.float64) * metres_per_unit - dem_m)))
+    out = tmp_path / "w.tif"
+    result = CliRunner().invoke(main, [
+        "run", str(src), str(out), "--method", "spline", "--piece-size", "80m",
+        "--offset", "-0.5m", "--decay", "0.7/m", "--dtype", "float32", "--block-size", "64",
+        "-j", "2", "-q"])
+    assert result.exit_code == 0, result.output
+    with rasterio.open(out) as dst:
+        w = dst.read(1)
+    origin = global_origin(transform)
+    inside = np.ix_(interior(origin[0], rows, ny), interior(origin[1], cols, nx))
+    np.testing.assert_allclose(w[inside], math.exp(-0.7 * (delta + 0.5)),
+                               rtol=0.7 * 4 * rounding + 2e-7)
