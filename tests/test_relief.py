@@ -140,7 +140,9 @@ def _correlation(ours, theirs, mask):
 @pytest.mark.parametrize("multi", [False, True])
 def test_direct_light_agrees_with_gdaldem(tmp_path, shared_dems, name, z_factor, multi):
     """Equal to gdaldem's rounding away from edges and voids (synthetic cases, and why, in
-    test_relief_gdaldem.py)."""
+    test_relief_gdaldem.py). Catches on real data what those catch (light direction, Horn's
+    gradient, the feet DEM's vertical unit, multidirectional weights), and masking faults
+    around real voids."""
     from scipy import ndimage
 
     src = shared_dems / name

@@ -131,7 +131,8 @@ def test_isolated_specks_get_defined_values():
     dem[40:60, 40:60] = fractal_terrain(20, 20)
     w = spline_obscurance(dem, SplineParams(8, 8, -1.0, 0.5))
     assert w[10, 10] == pytest.approx(np.exp(-0.5), rel=1e-6)  # L = 0 with C = -1
-    # the speck does not disturb the patch: the same W as the patch alone
+    # the speck does not disturb the patch: the same W as the patch alone (catches a speck's
+    # unusable piece being used as a plane or spreading through the filling of pivots)
     alone = np.full((64, 64), np.nan, np.float32)
     alone[40:60, 40:60] = dem[40:60, 40:60]
     expected = spline_obscurance(alone, SplineParams(8, 8, -1.0, 0.5))

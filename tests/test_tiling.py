@@ -73,6 +73,8 @@ def test_block_size_for_is_the_largest_that_fits_the_budget(memory_mb, bytes_per
 
 
 def test_block_size_for_known_values():
+    """Worked by hand. Catches a formula that is self-consistent but wrong (e.g. the
+    square root of the whole budget rather than of the per-worker share)."""
     # 512 MiB over 2 workers at 96 B/px: sqrt(2^28 / 96) = 1672 px; minus 2 x 96 = 1480 -> 1024
     assert block_size_for(512 * 2 ** 20, 96, (96, 96), 2) == 1024
     assert block_size_for(512 * 2 ** 20, 96, (96, 96), 1) == 2048    # 2365 - 192 = 2173
