@@ -153,6 +153,11 @@ def io_options(function):
                           "writing. Repeatable."),
         click.option("--overwrite", is_flag=True, help="Replace an existing OUTPUT."),
         click.option("--quiet", "-q", is_flag=True, help="No report and no progress bar."),
+        click.option("--progress-format", type=click.Choice(["bar", "lines"]), default="bar",
+                     show_default=True, expose_value=False, callback=_remember_progress_format,
+                     help="bar: a progress bar when stderr is a terminal; lines: one "
+                          "'PROGRESS <done> <total>' line per window on stderr (for programs, "
+                          "e.g. the QGIS plugin; also with --quiet)."),
     ]
     for option in reversed(options):
         function = option(function)
@@ -232,9 +237,23 @@ def _echo(message: str) -> None:
     click.echo(message, err=True)
 
 
+def _remember_progress_format(ctx: click.Context, param: click.Parameter, value: str) -> None:
+    ctx.meta["obscurance.progress_format"] = value
+
+
+def _progress_lines(done: int, total: int) -> None:
+    """``--progress-format lines``: one machine-readable line per window."""
+    sys.stderr.write(f"PROGRESS {done} {total}\n")
+    sys.stderr.flush()
+
+
 def _progress_bar(quiet: bool, label: str):
-    """The callback advancing a click progress bar on stderr (None unless stderr is a
-    terminal and not ``quiet``)."""
+    """The progress callback: ``PROGRESS`` lines with ``--progress-format lines``, else one
+    advancing a click progress bar on stderr (None unless stderr is a terminal and not
+    ``quiet``)."""
+    context = click.get_current_context(silent=True)
+    if context is not None and context.meta.get("obscurance.progress_format") == "lines":
+        return _progress_lines
     if quiet or not sys.stderr.isatty():
         return None
     state = {"bar": None, "done": 0}
@@ -477,3 +496,7 @@ main.add_command(calibrate_command)
 rio_obscurance = click.Command(
     name="obscurance", callback=run_command.callback, params=run_command.params,
     help=run_command.help, short_help="Obscurance relief shading of a DEM.")
+
+from .cli_qgis import qgis_plugin_command  # noqa: E402 - the command lives in its own module
+
+main.add_command(qgis_plugin_command)
