@@ -370,3 +370,50 @@ def test_the_provider_setting_chooses_the_executable(provider_run):
     assert not fake["ok"] and fake["error"] == "the fake obscurance ran"
     # a setting that points nowhere falls back to the recorded executable
     assert result["missing_setting_run"]["ok"], result["missing_setting_run"]
+
+
+def test_qgis_loads_and_renders_the_outputs(tmp_path, dem_path):
+    """QGIS opens what we write as we wrote it: CRS, extent, nodata, statistics, overviews,
+    the .qml style; and renders it as the style says (grey, min/max stretch, voids clear)."""
+    outputs = {"relief_cog": ("relief", "--cog"), "float32": ("run", "--dtype", "float32")}
+    layers = {}
+    for name, (command, *extra) in outputs.items():
+        path = tmp_path / f"{name}.tif"
+        done = cli(command, dem_path, path, *extra, "--qml", "-j", "1", "-q")
+        assert done.exit_code == 0, done.output
+        layers[name] = {"path": str(path), "qml": str(path.with_suffix(".qml")),
+                        "png": str(tmp_path / f"{name}_rendered.png")}
+    result = run_qgis_script("layer_checks.py", {"layers": layers}, tmp_path)
+    for name, spec in layers.items():
+        seen = result["layers"][name]
+        assert seen["valid"], name
+        with rasterio.open(spec["path"]) as out:
+            data = out.read(1)
+            valid = data != out.nodata
+            tags = out.tags(1)
+            assert seen["crs_authid"] == out.crs.to_string() == "EPSG:32633"
+            b = out.bounds
+            assert seen["extent"] == pytest.approx([b.left, b.bottom, b.right, b.top])
+            assert seen["size"] == [out.width, out.height] and seen["bands"] == 1
+            assert seen["has_nodata"] and seen["nodata"] == out.nodata
+            assert seen["overviews"] == bool(out.overviews(1))
+        stats = seen["statistics"]
+        assert stats["count"] == valid.sum()
+        # the band statistics (written with 10 digits) are the data's
+        assert stats["minimum"] == data[valid].min()
+        assert stats["maximum"] == data[valid].max()
+        assert stats["minimum"] == pytest.approx(float(tags["STATISTICS_MINIMUM"]), rel=1e-9)
+        assert stats["maximum"] == pytest.approx(float(tags["STATISTICS_MAXIMUM"]), rel=1e-9)
+        assert stats["mean"] == pytest.approx(float(tags["STATISTICS_MEAN"]), rel=1e-6)
+        assert seen["style_loaded"], seen["style_message"]
+        assert seen["renderer"] == "singlebandgray" and seen["multiply"]
+        low, high = seen["stretch"]
+        assert (low, high) == pytest.approx((stats["minimum"], stats["maximum"]), rel=1e-9)
+        # the rendering: grey = the min/max stretch of the value, voids show the background
+        assert seen["rendered"] and seen["rendered_size"] == seen["size"]
+        with rasterio.open(spec["png"]) as png:
+            rgb = png.read([1, 2, 3]).astype(int)
+        assert (rgb[0] == rgb[1]).all() and (rgb[1] == rgb[2]).all()
+        expected = np.clip((data.astype(float) - low) / (high - low) * 255.0, 0, 255)
+        assert np.abs(rgb[0][valid] - expected[valid]).max() <= 1.0
+        assert (rgb[0][~valid] == 255).all() and (~valid).sum() > 100

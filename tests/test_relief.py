@@ -290,27 +290,3 @@ def test_relief_report_and_help(tmp_path, dem_path):
                    "--piece-size"):
         assert option in text
 
-
-def test_qgis_loads_the_output(tmp_path, dem_path):
-    qgis_core = pytest.importorskip("qgis.core")
-    out = tmp_path / "o.tif"
-    assert invoke("relief", dem_path, out, "--cog", "--qml", "-j", "1", "-q").exit_code == 0
-    app = qgis_core.QgsApplication([], False)
-    app.initQgis()
-    try:
-        layer = qgis_core.QgsRasterLayer(str(out), "relief")
-        assert layer.isValid()
-        with rasterio.open(out) as dst:
-            assert layer.crs().authid() == dst.crs.to_string()
-            e = layer.extent()
-            b = dst.bounds
-            assert (e.xMinimum(), e.yMinimum(), e.xMaximum(), e.yMaximum()) == pytest.approx(
-                (b.left, b.bottom, b.right, b.top))
-            stats = dst.tags(1)
-        message, ok = layer.loadNamedStyle(str(tmp_path / "o.qml"))
-        assert ok, message
-        assert layer.renderer().type() == "singlebandgray"
-        band = layer.dataProvider().bandStatistics(1)
-        assert band.minimumValue == float(stats["STATISTICS_MINIMUM"])
-    finally:
-        app.exitQgis()
