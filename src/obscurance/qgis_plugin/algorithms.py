@@ -52,24 +52,29 @@ class CliOption:
         """The Processing parameter for this option of ``command``."""
         recorded = option(command, self.flag)
         default = recorded["default"]
+        label = self.label
+        text = recorded["default_text"]
+        if default is None and self.kind not in ("choice", "flag") and text:
+            # the CLI's own words (the whole of them in the tooltip's help)
+            label += f"; unset: {text if len(text) <= 32 else 'as the command line'}"
         if self.kind == "choice":
             choices = self.choices(command)
             index = 0 if default is None else choices.index(default)
-            param = QgsProcessingParameterEnum(self.name, self.label, choices,
+            param = QgsProcessingParameterEnum(self.name, label, choices,
                                                defaultValue=index)
         elif self.kind == "flag":
-            param = QgsProcessingParameterBoolean(self.name, self.label,
+            param = QgsProcessingParameterBoolean(self.name, label,
                                                   defaultValue=bool(default))
         elif self.kind in ("int", "float"):
             number = (QgsProcessingParameterNumber.Integer if self.kind == "int"
                       else QgsProcessingParameterNumber.Double)
-            param = QgsProcessingParameterNumber(self.name, self.label, number,
+            param = QgsProcessingParameterNumber(self.name, label, number,
                                                  defaultValue=default,
                                                  optional=default is None)
             if self.minimum is not None:
                 param.setMinimum(self.minimum)
         else:
-            param = QgsProcessingParameterString(self.name, self.label, defaultValue=None,
+            param = QgsProcessingParameterString(self.name, label, defaultValue=None,
                                                  optional=True)
         param.setHelp(recorded["help"])
         if self.advanced:
@@ -107,33 +112,33 @@ class CliOption:
 METHOD_OPTIONS = [
     CliOption("METHOD", "--method", "choice", "Method"),
     CliOption("PIECE_SIZE", "--piece-size", "text",
-              "Piece size (32px, 500m, 1600ft, 0.01deg; bare number: pixels)"),
+              "Piece size (32px, 500m, 1600ft, 0.01deg; number: pixels)"),
     CliOption("OFFSET", "--offset", "text",
-              "Offset C (e.g. -2m; bare number: the DEM's vertical unit)"),
+              "Offset C (-2m; number: vertical unit)"),
     CliOption("DECAY", "--decay", "text",
-              "Decay rate k (e.g. 0.05/m, 0.015/ft; bare number: per vertical unit)"),
-    CliOption("DIRECTIONS", "--directions", "int", "Horizon method: directions (azimuths)",
+              "Decay rate k (0.05/m, 0.015/ft; number: per vertical unit)"),
+    CliOption("DIRECTIONS", "--directions", "int", "Horizon: directions",
               minimum=1),
     CliOption("RADIUS", "--radius", "text",
-              "Horizon method: search radius (e.g. 100m; bare number: pixels)"),
+              "Horizon: search radius (100m; number: pixels)"),
     CliOption("Z_UNIT", "--z-unit", "choice", "Vertical unit of the DEM"),
 ]
 RELIEF_OPTIONS = [
     CliOption("LIGHTS", "--light", "lights",
-              "Lights: AZIMUTH,ALTITUDE[,INTENSITY] in degrees, several separated by ;"),
+              "Lights: AZIMUTH,ALTITUDE[,INTENSITY] in degrees (several: a; b)"),
     CliOption("MULTIDIRECTIONAL", "--multidirectional", "flag",
               "Multidirectional (gdaldem's: azimuths 225, 270, 315, 360 weighted by aspect)"),
-    CliOption("AMBIENT", "--ambient", "float", "Ambient weight (of the obscurance W)",
+    CliOption("AMBIENT", "--ambient", "float", "Ambient weight (of W)",
               minimum=0.0),
-    CliOption("DIFFUSE", "--diffuse", "float", "Diffuse weight (of the direct light)",
+    CliOption("DIFFUSE", "--diffuse", "float", "Diffuse weight (of direct light)",
               minimum=0.0),
     CliOption("SHADOWS", "--shadows", "flag", "Cast shadows"),
     CliOption("SHADOW_LENGTH", "--shadow-length", "text",
-              "Shadow length (2km, 500m, 100px; bare number: map units)"),
+              "Shadow length (2km, 500m, 100px; number: map units)"),
 ]
 OUTPUT_OPTIONS = [
     CliOption("DTYPE", "--dtype", "choice", "Output data type"),
-    CliOption("JOBS", "--jobs", "int", "Workers (empty: all cores)", minimum=1),
+    CliOption("JOBS", "--jobs", "int", "Workers", minimum=1),
     CliOption("MEMORY_LIMIT", "--memory-limit", "text", "Working memory (e.g. 512MB, 2GB)",
               advanced=True),
     CliOption("BLOCK_SIZE", "--block-size", "int", "Processing window edge (pixels)",
