@@ -342,7 +342,7 @@ class BatchAlgorithm(CliAlgorithm):
         return "batch"
 
     def displayName(self):  # noqa: N802
-        return "Batch of tiles (obscurance or relief)"
+        return "Batch of tiles"
 
     def initAlgorithm(self, config=None):
         self.addParameter(QgsProcessingParameterMultipleLayers(
