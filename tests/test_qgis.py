@@ -180,6 +180,9 @@ def provider_run(tmp_path_factory):
             "obscurance": {"algorithm": "obscurance:obscurance",
                            "parameters": {"INPUT": str(jacksboro),
                                           "OUTPUT": str(work / "loaded.tif")}},
+            "temporary": {"algorithm": "obscurance:relief",
+                          "parameters": {"INPUT": str(jacksboro), "SHADOWS": True,
+                                         "OUTPUT": "TEMPORARY_OUTPUT"}},
             "batch": {"algorithm": "obscurance:batch",
                       "parameters": {"INPUTS": tiles, "VRT": True,
                                      "OUTPUT": str(work / "loaded_batch")}}},
@@ -349,6 +352,11 @@ def test_toolbox_loads_the_output_with_its_style(provider_run):
         stats = out.tags(1)
     assert layer["minimum"] == float(stats["STATISTICS_MINIMUM"])
     assert layer["maximum"] == float(stats["STATISTICS_MAXIMUM"])
+    temporary = provider_run["result"]["loaded"]["temporary"]
+    (layer,) = temporary["layers"]
+    assert temporary["errors"] == [] and layer["name"] == "Relief shading"
+    assert layer["source"] == temporary["results"]["OUTPUT"] and layer["source"].endswith(".tif")
+    assert layer["renderer"] == "singlebandgray" and layer["multiply"]
     (mosaic,) = provider_run["result"]["loaded"]["batch"]["layers"]
     assert mosaic["source"] == str(work / "loaded_batch" / "mosaic.vrt")
     assert mosaic["renderer"] == "singlebandgray" and mosaic["multiply"]
