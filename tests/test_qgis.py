@@ -141,7 +141,7 @@ def provider_run(tmp_path_factory):
         "relief_options": ("obscurance:relief", {
             "METHOD": enum_index("relief", "--method", "spline"),
             "PIECE_SIZE": "1500m", "OFFSET": "-1m", "DECAY": "0.02/m",
-            "LIGHTS": "300,40; 45,30,0.5", "AMBIENT": 0.3,
+            "LIGHTS": "300,40; 45, 30, 0.5", "AMBIENT": 0.3,
             "DIFFUSE": 0.8, "SHADOWS": True, "SHADOW_LENGTH": "3km",
             "DTYPE": enum_index("relief", "--dtype", other_choice("relief", "--dtype",
                                                                   "float32"))},

@@ -97,15 +97,15 @@ class CliOption:
             value = algorithm.parameterAsBoolean(parameters, self.name, context)
             return [self.flag] if value and not default else []
         if self.kind in ("int", "float"):
-            if parameters.get(self.name) is None:
+            if parameters.get(self.name) in (None, ""):
                 return []
             value = (algorithm.parameterAsInt if self.kind == "int"
                      else algorithm.parameterAsDouble)(parameters, self.name, context)
             return [] if value == default else [self.flag, repr(value)]
         text = (algorithm.parameterAsString(parameters, self.name, context) or "").strip()
-        if self.kind == "lights":
-            return [arg for light in re.split(r"[;\s]+", text) if light
-                    for arg in (self.flag, light)]
+        if self.kind == "lights":  # "315,45; 45, 30, 0.5": one --light each, spaces dropped
+            lights = ("".join(light.split()) for light in re.split(r"[;\n]", text))
+            return [arg for light in lights if light for arg in (self.flag, light)]
         return [self.flag, text] if text else []
 
 
