@@ -186,10 +186,14 @@ def provider_run(tmp_path_factory):
             "batch": {"algorithm": "obscurance:batch",
                       "parameters": {"INPUTS": tiles, "VRT": True,
                                      "OUTPUT": str(work / "loaded_batch")}}},
+        "model": {"parameters": {"DEM": str(jacksboro),
+                                 "relief:shaded": str(work / "model_relief.tif")}},
         "fake_executable": str(fake),
         "setting_run": {"algorithm": "obscurance:obscurance",
                         "parameters": {"INPUT": str(jacksboro), "OUTPUT": str(out / "s.tif")}},
     }
+    model_ref = cli("relief", jacksboro, work / "cli_model_relief.tif", "--shadows", "-q")
+    assert model_ref.exit_code == 0, model_ref.output
     result = run_qgis_script("provider_checks.py", spec, work)
     return {"result": result, "work": work, "out": out, "reference": reference}
 
@@ -305,6 +309,13 @@ def test_non_default_parameters_reach_the_cli(provider_run):
     assert default.split()[2:] == [str(provider_run["work"] / JACKSBORO.name), str(provider_run["out"] /
                                                        "obscurance_default.tif"),
                                    "--qml", "--overwrite", "--progress-format", "lines"]
+
+
+def test_a_model_runs_the_algorithm(provider_run):
+    run = provider_run["result"]["model"]
+    assert run["ok"], run
+    work = provider_run["work"]
+    assert_same_raster(work / "model_relief.tif", work / "cli_model_relief.tif")
 
 
 def test_batch_outputs_are_the_cli_outputs(provider_run):

@@ -93,6 +93,28 @@ def run(processing, spec):
     return record
 
 
+def relief_model():
+    """A model (as the graphical modeler saves it): DEM -> obscurance:relief with shadows."""
+    from qgis.core import (QgsProcessingModelAlgorithm, QgsProcessingModelChildAlgorithm,
+                           QgsProcessingModelChildParameterSource as Source,
+                           QgsProcessingModelOutput, QgsProcessingModelParameter,
+                           QgsProcessingParameterRasterLayer)
+
+    model = QgsProcessingModelAlgorithm("relief model", "tests")
+    model.addModelParameter(QgsProcessingParameterRasterLayer("DEM", "DEM"),
+                            QgsProcessingModelParameter("DEM"))
+    child = QgsProcessingModelChildAlgorithm("obscurance:relief")
+    child.setChildId("relief")
+    child.addParameterSources("INPUT", [Source.fromModelParameter("DEM")])
+    child.addParameterSources("SHADOWS", [Source.fromStaticValue(True)])
+    output = QgsProcessingModelOutput("shaded", "Shaded relief")
+    output.setChildOutputName("OUTPUT")
+    output.setChildId("relief")
+    child.setModelOutputs({"shaded": output})
+    model.addChildAlgorithm(child)
+    return model
+
+
 def main():
     app = QgsApplication([], False)
     app.initQgis()
@@ -156,6 +178,11 @@ def main():
     for name, spec in SPEC["runs"].items():
         RESULT["runs"][name] = run(processing, spec)
         save()
+
+    # in a model of the graphical modeler: obscurance:relief as a child algorithm
+    RESULT["model"] = run(processing, {"algorithm": relief_model(),
+                                       "parameters": SPEC["model"]["parameters"]})
+    save()
 
     # as the toolbox does: outputs go to the project, loaded with the post-processor's style
     RESULT["loaded"] = {}
