@@ -35,7 +35,8 @@ def test_run_writes_output_and_report(tmp_path, dem_path):
     out = tmp_path / "o.tif"
     result = invoke("run", dem_path, out, "--jobs", "1")
     assert result.exit_code == 0, result.output
-    assert "piece 32 x 32 px = 320 m x 320 m" in result.output
+    assert "method: multiscale; pieces 4x4, 8x8, 16x16, 32x32, 64x64 px (40 .. 640 m)" \
+        in result.output
     assert "vertical unit: m" in result.output
     assert out.exists()
 
@@ -46,7 +47,8 @@ def test_quiet_prints_nothing(tmp_path, dem_path):
 
 
 def test_options_in_map_units(tmp_path, dem_path):
-    result = invoke("run", dem_path, tmp_path / "o.tif", "--piece-size", "500m", "--offset",
+    result = invoke("run", dem_path, tmp_path / "o.tif", "--method", "spline",
+                    "--piece-size", "500m", "--offset",
                     "-2m", "--decay", "0.05/m", "--dtype", "float32", "-j", "1",
                     "--co", "COMPRESS=LZW", "--block-size", "100")
     assert result.exit_code == 0, result.output
@@ -67,9 +69,10 @@ def test_unlabelled_vertical_unit_is_reported_as_assumed(tmp_path, terrain):
     (["--piece-size", "5000px"], "larger than the raster"),
     (["--piece-size", "12 furlongs"], "unknown unit"),
     (["--piece-size", "0.01deg"], "degrees need a geographic CRS"),
-    (["--offset", "2px"], "unknown unit"),
-    (["--decay", "0.1/parsec"], "unknown unit"),
-    (["--decay", "-0.1/m"], "must not be negative"),
+    (["--method", "spline", "--offset", "2px"], "unknown unit"),
+    (["--method", "spline", "--decay", "0.1/parsec"], "unknown unit"),
+    (["--method", "spline", "--decay", "-0.1/m"], "must not be negative"),
+    (["--decay", "0.1/m"], "applies to --method spline"),
     (["--band", "3"], "band 3 out of range"),
     (["--co", "COMPRESS"], "NAME=VALUE"),
     (["--z-unit", "yards"], "Invalid value"),

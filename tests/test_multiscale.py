@@ -1,6 +1,9 @@
-"""The multiscale method: planes, pits and ridges, tiling, inputs, CLI, real DEMs."""
+"""The multiscale method: closed forms, the compiled kernels against the numpy reference,
+tiling, inputs, CLI, and a DEM held out of the fit."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -8,32 +11,106 @@ from click.testing import CliRunner
 from rasterio.windows import Window
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
-from obscurance.calibrate import CalibrationOptions, calibrate_dem
 from obscurance.cli import main
-from obscurance.methods.multiscale import (MultiscaleParams, multiscale_halo, multiscale_lattice,
-                                           multiscale_obscurance)
+from obscurance.methods.multiscale import (DEFAULT_WEIGHTS, MultiscaleParams, multiscale_halo,
+                                           multiscale_lattice, multiscale_obscurance)
 from obscurance.tiling import crop_slices
 
 from conftest import read, window_like_pipeline
 
-PARAMS = MultiscaleParams(base_x=3, base_y=2, levels=3, pixel_x=10.0, pixel_y=12.0)
+WEIGHTS3 = ((0.05, 2.0, 0.1, 0.03), (0.12, 1.0, 0.13, 0.09), (0.2, 0.5, 0.08, 0.05))
+PARAMS = MultiscaleParams(base_x=3, base_y=2, levels=3, pixel_x=10.0, pixel_y=12.0,
+                          weights=WEIGHTS3)
+ENGINES = ("numba", "numpy")
 
 
-def test_planes_give_one():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_planes_give_exactly_one(engine):
+    """Every plane, level or tilted, gives W = 1: all depths and tilts are 0.
+
+    Catches: a tilt measured against the horizontal instead of Ψ, ∇Φ or ∇Ψ in the wrong unit
+    or axis (a tilted plane would darken), the coverage factor applied as 1 − c.
+    """
     rows, cols = np.mgrid[0:97, 0:131].astype(np.float64)
     for plane in (np.full((97, 131), 250.0), 400.0 + 0.7 * cols - 1.3 * rows):
-        w = multiscale_obscurance(plane, PARAMS, lattice_origin=(5, 11))
-        assert np.allclose(w, 1.0, atol=1e-6)
+        w = multiscale_obscurance(plane, PARAMS, lattice_origin=(5, 11), engine=engine)
+        assert np.all(w == np.float32(1.0))
 
 
-def test_pit_darker_than_ridge():
+def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
+    """Closed form in the interior of z = a x² + b y² (x, y in pixels).
+
+    A least-squares plane of an nx × ny piece sits δ = a (nx² − 1)/12 + b (ny² − 1)/12 above
+    the paraboloid at the piece's centre with the paraboloid's slopes, so the Hermite surface
+    through the pivots is the paraboloid lifted by δ (Hermite with zero twist reproduces a
+    quadratic): L = δ everywhere inside, ∇L = 0 (no tilt), coverage 1.
+    """
+    exponent = 0.0
+    for (w_d, w_q, _, _), piece, size in zip(params.weights, params.pieces(),
+                                             params.piece_sizes()):
+        delta = (a * (piece.piece_x ** 2 - 1) + b * (piece.piece_y ** 2 - 1)) / 12.0
+        d = max(delta, 0.0) / size
+        exponent += w_d * d + w_q * d * d / (1 + d * d)
+    return math.exp(-exponent)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("a, b", [(0.02, 0.035), (0.3, 0.1), (-0.05, -0.02)])
+def test_paraboloid_interior_closed_form(engine, a, b):
+    """A bowl gives the closed-form W in the interior; a dome gives exactly 1.
+
+    Catches: bilinear instead of bicubic Hermite interpolation (L would vary and ∇L ≠ 0), a
+    half-pixel shift of the pivots, depths not divided by each level's own piece, the sine
+    term's 1 + D² lost, the weights of one level applied to another.
+    """
+    rows, cols = np.mgrid[0:150, 0:170].astype(np.float64)
+    dem = a * (cols - 80.3) ** 2 + b * (rows - 70.1) ** 2
+    w = multiscale_obscurance(dem, PARAMS, lattice_origin=(0, 0), engine=engine)
+    largest = PARAMS.pieces()[-1]
+    inner = w[2 * largest.piece_y:-2 * largest.piece_y, 2 * largest.piece_x:-2 * largest.piece_x]
+    expected = _paraboloid_w(a, b, PARAMS)
+    assert inner.size > 500
+    assert np.allclose(inner, expected, rtol=0, atol=2e-6)
+    if a < 0:
+        assert expected == 1.0 and np.all(inner == np.float32(1.0))
+    else:
+        assert expected < 0.999
+
+
+def test_fused_kernel_matches_numpy_reference(terrain):
+    """The compiled path (moment sums aggregated level to level, one fused evaluation) and
+    the plain numpy reference (each level's planes fitted from the pixels) agree to rounding,
+    with voids, on and off the lattice.
+
+    Catches: a wrong shift when moments move to the parent's centre, children of the wrong
+    parent, Ψ's gradient from the wrong Hermite derivative, one-sided ∇Φ next to voids.
+    """
+    dem = terrain.astype(np.float32)
+    dem[40:52, 60:90] = np.nan
+    valid = np.ones(dem.shape, bool)
+    valid[100:130, 10:14] = False
+    for origin in ((0, 0), (7, 13)):
+        a = multiscale_obscurance(dem, PARAMS, valid=valid, lattice_origin=origin)
+        b = multiscale_obscurance(dem, PARAMS, valid=valid, lattice_origin=origin,
+                                  engine="numpy")
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        assert np.nanmax(np.abs(a - b)) < 1e-5
+        assert np.nanmin(a) < 0.95  # the terrain is not trivially open
+
+
+def test_pit_darker_than_ridge_and_edges_open():
+    """A pit is dark, the same shape as a ridge is nearly open; beyond the raster's edge
+    there is nothing to occlude, so a pit cut by the edge is lighter than a whole one."""
     rows, cols = np.mgrid[-60:60, -60:60].astype(np.float64)
     bump = 40.0 * np.exp(-(rows ** 2 + cols ** 2) / (2 * 12.0 ** 2))
-    params = MultiscaleParams(base_x=3, base_y=3, levels=3, pixel_x=1.0, pixel_y=1.0)
+    params = MultiscaleParams(base_x=3, base_y=3, levels=3, pixel_x=1.0, pixel_y=1.0,
+                              weights=WEIGHTS3)
     pit = multiscale_obscurance(100.0 - bump, params)
     ridge = multiscale_obscurance(100.0 + bump, params)
     assert pit[60, 60] < ridge[60, 60] - 0.05
     assert ridge[60, 60] > 0.97 and np.all((pit > 0) & (pit <= 1))
+    half = multiscale_obscurance((100.0 - bump)[:, 60:], params)
+    assert half[60, 0] > pit[60, 60]
 
 
 def test_inputs_unmodified(terrain):
@@ -54,7 +131,7 @@ def test_windows_equal_whole_array(terrain, origin):
     whole = multiscale_obscurance(dem, PARAMS, lattice_origin=origin)
     rows, cols = dem.shape
     halo, lattice = multiscale_halo(PARAMS), multiscale_lattice(PARAMS)
-    assert lattice == (12, 8) and halo == (37, 25)
+    assert lattice == (12, 8) and halo == (36, 24)
     for window in (Window(0, 0, 37, 29), Window(100, 61, 53, 71), Window(290, 180, 27, 23),
                    Window(5, 190, 300, 13)):
         sub, src, lat = window_like_pipeline(dem, window, halo, lattice, origin)
@@ -62,6 +139,12 @@ def test_windows_equal_whole_array(terrain, origin):
                                      crop=crop_slices(window, src))
         expected = whole[crop_slices(window, Window(0, 0, cols, rows))]
         assert np.array_equal(part, expected, equal_nan=True)
+
+
+def test_bad_weights_refused():
+    for weights in (WEIGHTS3[:2], ((0, 0, 0, -1),) * 3, ((0, 0, 0, np.nan),) * 3):
+        with pytest.raises(ValueError):
+            MultiscaleParams(3, 3, 3, 1.0, 1.0, weights=weights)
 
 
 def test_block_size_and_jobs_do_not_change_output(tmp_path, dem_path):
@@ -80,22 +163,32 @@ def test_block_size_and_jobs_do_not_change_output(tmp_path, dem_path):
         assert np.array_equal(got, reference), (block, jobs)
 
 
-def test_cli_multiscale(tmp_path, dem_path):
+def test_default_method_is_multiscale(tmp_path, dem_path):
     out = tmp_path / "o.tif"
-    result = CliRunner().invoke(main, ["run", str(dem_path), str(out), "--method", "multiscale",
-                                       "--piece-size", "320m"])
+    result = CliRunner().invoke(main, ["run", str(dem_path), str(out)])
     assert result.exit_code == 0, result.output
     data, profile = read(out)
     assert profile["tags"]["OBSCURANCE_METHOD"] == "multiscale"
-    assert data[data > 0].min() < data[data > 0].max() == 255
+    assert profile["tags"]["OBSCURANCE_WEIGHTS"] == ";".join(
+        ",".join(f"{w:.6g}" for w in level) for level in DEFAULT_WEIGHTS)
+    assert "obscurance tone" in profile["tags"]["OBSCURANCE_BYTE_ENCODING"]
+    valid = data[data > 0]
+    assert valid.max() - valid.min() > 100
     bad = CliRunner().invoke(main, ["run", str(dem_path), str(tmp_path / "p.tif"),
-                                    "--method", "multiscale", "--offset", "1m"])
-    assert bad.exit_code != 0 and "--offset" in bad.output
+                                    "--offset", "1m"])
+    assert bad.exit_code != 0 and "--offset" in bad.output and "--method spline" in bad.output
 
 
-def test_real_dem_correlation(shared_dems):
-    """Defaults against the horizon defaults on a real DEM: r 0.952 measured (4 x 384² px)."""
-    result = calibrate_dem(str(shared_dems / "sf_south_usgs24k_ft_converted.tif"),
-                           CalibrationOptions(samples=2, window=256))
-    assert result.methods["multiscale"]["pearson_r"] > 0.9
-    assert result.methods["multiscale"]["pearson_r"] > result.methods["spline"]["pearson_r"]
+def test_held_out_dem(shared_dems):
+    """Weights fitted on the other real DEMs, scored on one left out (sf_south, 30 m in feet):
+    the out-of-sample r against the horizon integral (measured 0.93 on these samples) and a
+    wide margin over the paper's single-scale heuristic fitted the same way."""
+    from obscurance.calibrate import CalibrationOptions, calibrate
+
+    dems = [shared_dems / "sf_south_usgs24k_ft_converted.tif",
+            shared_dems / "slo_ptuj_lidar1m_1000.tif", shared_dems / "N44W072.hgt"]
+    report = calibrate([str(p) for p in dems], CalibrationOptions(samples=1, window=192,
+                                                                   max_pixels=3000))
+    held_out = report.out_of_sample["multiscale"][0].pearson_r
+    assert held_out > 0.88
+    assert held_out > report.out_of_sample["spline"][0].pearson_r + 0.1

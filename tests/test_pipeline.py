@@ -13,7 +13,7 @@ from obscurance.tiling import global_origin
 
 from conftest import read, write_dem
 
-METHOD = MethodOptions(piece_size="9px", offset="-0.5m", decay="0.2/m")
+METHOD = MethodOptions(method="spline", piece_size="9px", offset="-0.5m", decay="0.2/m")
 
 
 def run_to(tmp_path, src, name, method=METHOD, **write):
@@ -66,9 +66,9 @@ def test_nodata_exactly_where_input_nodata(tmp_path, dem_path):
     assert out[src != -9999].min() >= 1
 
 
-def test_byte_encoding_like_gdaldem():
+def test_relief_byte_encoding_like_gdaldem():
     w = np.array([0.0, 1.0, 0.5, np.nan], np.float32)
-    assert encode(w, "uint8").tolist() == [1, 255, 128, 0]
+    assert encode(w, "uint8", "relief").tolist() == [1, 255, 128, 0]
     assert encode(w, "float32").tolist() == [0.0, 1.0, 0.5, -9999.0]
 
 
@@ -96,13 +96,13 @@ def test_geographic_equals_projected_with_same_ground_pixels(tmp_path, terrain):
     geo = write_dem(tmp_path / "geo.tif", terrain, crs="EPSG:4326", transform=geo_t)
     from obscurance.io import describe_dem
     from obscurance.params import resolve
-    res = resolve(MethodOptions(), describe_dem(str(geo)))
+    res = resolve(MethodOptions(method="spline", piece_size="32px"), describe_dem(str(geo)))
     dx, dy = res.cell.dx_m, res.cell.dy_m
     row0, col0 = global_origin(geo_t)
     proj_t = from_origin((col0 + 0.25) * dx, -(row0 + 0.25) * dy, dx, dy)
     proj = write_dem(tmp_path / "proj.tif", terrain, crs="EPSG:32619", transform=proj_t)
     assert global_origin(proj_t) == (row0, col0)
-    for method in (MethodOptions(piece_size="1000m", decay="0.05/m"), MethodOptions()):
+    for method in (MethodOptions(method="spline", piece_size="1000m", decay="0.05/m"), MethodOptions()):
         a, _ = read(run_to(tmp_path, geo, "a.tif", method, dtype="float32", jobs=1, overwrite=True))
         b, _ = read(run_to(tmp_path, proj, "b.tif", method, dtype="float32", jobs=1, overwrite=True))
         np.testing.assert_allclose(a, b, atol=1e-6)
@@ -114,7 +114,7 @@ def test_geographic_piece_is_square_on_the_ground(tmp_path, terrain):
                     transform=from_origin(10.0, 60.5, step, step))
     from obscurance.io import describe_dem
     from obscurance.params import resolve
-    params = resolve(MethodOptions(piece_size="1000m"), describe_dem(str(geo))).method.params
+    params = resolve(MethodOptions(method="spline", piece_size="1000m"), describe_dem(str(geo))).method.params
     # At 60.4 N a 3" pixel is ~46 m wide and ~93 m tall.
     assert params.piece_x == round(1000 / 46.0) or abs(params.piece_x - 1000 / 46.0) < 1
     assert params.piece_y == 11

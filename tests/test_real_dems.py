@@ -49,7 +49,7 @@ def test_srtm_geographic_pieces_square_on_ground(shared_dems, tmp_path):
     from obscurance.io import describe_dem
     from obscurance.params import resolve
 
-    res = resolve(MethodOptions(piece_size="2km"), describe_dem(str(shared_dems / "N44W072.hgt")))
+    res = resolve(MethodOptions(method="spline", piece_size="2km"), describe_dem(str(shared_dems / "N44W072.hgt")))
     p = res.method.params
     assert res.cell.geographic and res.cell.latitude == pytest.approx(44.5, abs=0.01)
     assert p.piece_x * res.cell.dx_m == pytest.approx(2000, rel=0.03)

@@ -212,7 +212,7 @@ def test_cog_is_valid_and_keeps_metadata(tmp_path, dem_path, command, dtype):
         assert dst.units[0] == ("1" if dtype == "float32" else "DN")
         assert dst.colorinterp[0] == rasterio.enums.ColorInterp.gray
         assert dst.nodata == (0 if dtype == "byte" else -9999)
-        assert dst.tags()["OBSCURANCE_METHOD"] == "spline"
+        assert dst.tags()["OBSCURANCE_METHOD"] == "multiscale"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dem.tif", "o.tif"]
 
 

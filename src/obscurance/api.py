@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
+from .encoding import byte_encoding_tags
 from .io import (OutputSpec, check_output_path, creation_options, describe_dem,
                  elevation_range, sidecar_path, write_preview, write_qml)
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
@@ -109,7 +110,8 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
         path=output_path, dtype=dtype,
         creation_options=creation_options(write.creation_options, dtype, jobs),
         overwrite=write.overwrite, description="obscurance" if relief is None else "relief",
-        tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path)},
+        tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path),
+              **(byte_encoding_tags(resolution.method.product) if dtype == "uint8" else {})},
         overviews=write.overviews, cog=write.cog,
     )
     plan = RunPlan(dem=info, method=resolution.method, output=spec,

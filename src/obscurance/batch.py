@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 
 from rasterio.crs import CRS
 
+from .encoding import byte_encoding_tags
 from .api import DTYPES, WriteOptions, default_jobs
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .io import (DemInfo, MosaicInfo, OutputSpec, check_output_path, creation_options,
@@ -317,7 +318,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
             path=out, dtype=dtype, creation_options=co, overwrite=write.overwrite,
             description="obscurance" if relief is None else "relief",
             tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(tile.path),
-                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles))},
+                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles)),
+                  **(byte_encoding_tags(resolution.method.product) if dtype == "uint8" else {})},
             overviews=write.overviews, cog=write.cog))
         specs.append(spec)
         if os.path.exists(out) and not write.overwrite:

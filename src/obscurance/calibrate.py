@@ -1,26 +1,31 @@
-"""Calibrating the spline heuristic against the horizon integral it approximates.
+"""Calibrating the heuristics against the horizon integral they approximate, out of sample.
 
-For each DEM, sample windows are read (through :mod:`obscurance.io`), the horizon method's W
-is computed on them, and the spline method's piece size, C and k are fitted to it:
+For each DEM, sample windows are read (through :mod:`obscurance.io`) and the horizon method's
+W (the reference) is computed on them, together with:
 
-* for each candidate piece size (multiples of the ground scale S, the default piece), the
-  depth L = Ψ − Φ is computed once;
-* C and k are then fitted by least squares of ``exp(-k max(L - C, 0))`` against the horizon W
-  (:func:`fit_offset_decay`);
-* the piece size with the smallest squared error wins.
+* the multiscale method's terms per level (:func:`~obscurance.methods.multiscale.
+  multiscale_features`) and its W with the current defaults;
+* the spline method's depth L = Ψ − Φ for candidate piece sizes (multiples of the ground
+  scale S), relative to the piece, and its W with the current defaults.
 
-Reported per DEM: the fitted parameters in map units and relative to S (``piece / S``,
-``C / S``, ``k * S``, which is how the defaults are expressed), the Pearson correlation r and
-the mean absolute error, for the fitted parameters and for the current defaults.
+Then, over all the DEMs given:
 
-The multiscale method (:mod:`obscurance.methods.multiscale`) is fitted too: its weights κ
-(relative depths) and β (tilts) by least squares (:func:`fit_multiscale_weights`), its pieces
-at their defaults. ``methods`` reports r and MAE of every method's defaults.
+* **fits**: the multiscale weights (non-negative least squares of ``exp(−Σ w f)`` against the
+  reference, each DEM weighted equally) and the spline method's piece size, C and k relative
+  to the piece (the paper's "fine-tuning");
+* **leave one out**: for each DEM (or each group of DEMs, e.g. adjacent tiles of one survey),
+  both are fitted on the *other* DEMs and scored on it — the out-of-sample Pearson r and mean
+  absolute error that the README reports;
+* **defaults**: every method's current defaults scored on each DEM (out of sample only for
+  DEMs the defaults were not fitted on).
+
+Nothing here is used at run time: the methods' defaults are constants.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -28,14 +33,16 @@ from rasterio.windows import Window
 
 from .errors import InputError
 from .io import DemReader, describe_dem
-from .methods.multiscale import multiscale_terms
+from .methods.multiscale import TERMS, multiscale_features
 from .methods.spline import SplineParams, spline_depth, spline_pivots
-from .params import MethodOptions, resolve
+from .params import DEFAULT_PIECE_PX, MethodOptions, resolve
 from .tiling import crop_slices, global_origin, read_window
 from .units import METRES_PER_UNIT
 
-#: Candidate piece sizes, as multiples of the ground scale S.
-PIECE_FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+#: Candidate spline piece sizes, as multiples of the ground scale S.
+PIECE_FACTORS = (0.25, 0.5, 1.0, 2.0)
+#: How DEMs are left out together: one at a time, or all DEMs of one folder at a time.
+LEAVE_OUT = ("file", "folder")
 
 
 @dataclass(frozen=True)
@@ -53,7 +60,10 @@ class CalibrationOptions:
     band : int
     nodata : float or None
     max_pixels : int
-        Pixels per DEM used in the least-squares fit (a fixed-seed subsample).
+        Pixels per DEM used in the least-squares fits (a fixed-seed subsample).
+    leave_out : {"file", "folder"}
+        Leave one DEM out at a time, or every DEM of one folder (adjacent tiles of one survey
+        are not independent samples).
     """
 
     samples: int = 4
@@ -61,103 +71,76 @@ class CalibrationOptions:
     horizon: MethodOptions = field(default_factory=lambda: MethodOptions(method="horizon"))
     band: int = 1
     nodata: float | None = None
-    max_pixels: int = 60000
+    max_pixels: int = 8000
+    leave_out: str = "file"
 
 
 @dataclass
-class DemCalibration:
-    """The result for one DEM (all lengths in metres, k per metre)."""
+class DemSample:
+    """What one DEM contributes: the reference and every method's inputs at sampled pixels."""
 
     path: str
-    pixel_m: float
+    group: str
     scale_m: float
-    horizon: dict
-    piece_m: float
-    piece_px: tuple[int, int]
-    offset_m: float
-    decay_per_m: float
-    piece_per_scale: float
-    offset_per_scale: float
-    decay_times_scale: float
+    levels: int
+    target: np.ndarray
+    multiscale: np.ndarray
+    spline: np.ndarray
+    defaults: dict[str, np.ndarray]
+    fit_rows: np.ndarray
+
+
+@dataclass
+class Score:
+    """Pearson r and mean absolute error of a method's W against the reference."""
+
     pearson_r: float
     mean_abs_error: float
-    default_pearson_r: float
-    default_mean_abs_error: float
-    pixels: int
-    candidates: list[dict] = field(default_factory=list)
-    #: Every method's defaults against the horizon: name -> {pearson_r, mean_abs_error}.
-    methods: dict = field(default_factory=dict)
-    #: The multiscale method fitted: weights, r, MAE, pieces (px, m), κ / s_i per metre.
-    multiscale: dict = field(default_factory=dict)
+
+
+@dataclass
+class CalibrationReport:
+    """The result over all DEMs (see the module docstring). Lengths relative to the piece."""
+
+    dems: list[str]
+    groups: list[str]
+    scale_m: list[float]
+    pixels: list[int]
+    #: method -> per DEM, the current defaults' score.
+    defaults: dict[str, list[Score]]
+    #: method -> per DEM, the score when fitted on the other DEMs (groups).
+    out_of_sample: dict[str, list[Score]]
+    #: The fits on all DEMs: multiscale weights (levels x 4) and spline parameters.
+    multiscale_weights: list[list[float]]
+    spline_fit: dict[str, float]
+    #: method -> per DEM, the fits' in-sample scores (not results: fitted on that DEM too).
+    in_sample: dict[str, list[Score]]
 
     def to_dict(self) -> dict:
         """JSON-ready."""
         return asdict(self)
 
-
-def fit_offset_decay(depth: np.ndarray, target: np.ndarray) -> tuple[float, float, float]:
-    """Least-squares C and k of ``W = exp(-k max(L - C, 0))`` against ``target``.
-
-    Parameters
-    ----------
-    depth : ndarray
-        L = Ψ − Φ (metres), 1-D.
-    target : ndarray
-        Reference W, same shape.
-
-    Returns
-    -------
-    offset, decay, sse : float
-        C (m), k (1/m) and the sum of squared errors.
-    """
-    from scipy.optimize import least_squares
-
-    spread = float(np.std(depth)) or 1.0
-
-    def residual(p: np.ndarray) -> np.ndarray:
-        c, log_k = p
-        return np.exp(-math.exp(log_k) * np.maximum(depth - c, 0.0)) - target
-
-    best = None
-    for c0 in (-spread, 0.0, spread):
-        for k0 in (0.3 / spread, 1.0 / spread, 3.0 / spread):
-            fit = least_squares(residual, x0=[c0, math.log(k0)], method="lm", max_nfev=400)
-            sse = float(np.sum(fit.fun ** 2))
-            if best is None or sse < best[2]:
-                best = (float(fit.x[0]), math.exp(float(fit.x[1])), sse)
-    return best  # type: ignore[return-value]
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Median and minimum r per method, out of sample and for the defaults."""
+        out = {}
+        for kind, table in (("out_of_sample", self.out_of_sample), ("defaults", self.defaults)):
+            for method, scores in table.items():
+                r = np.array([s.pearson_r for s in scores], dtype=np.float64)
+                out[f"{kind}:{method}"] = {"median_r": float(np.nanmedian(r)),
+                                           "min_r": float(np.nanmin(r))}
+        return out
 
 
-def fit_multiscale_weights(depth_sum: np.ndarray, tilt_sum: np.ndarray, target: np.ndarray
-                           ) -> tuple[float, float, float]:
-    """Least-squares κ and β of ``W = exp(-κ A - β B)`` against ``target``.
-
-    Parameters
-    ----------
-    depth_sum, tilt_sum : ndarray
-        A = Σ max(L_i, 0) / s_i and B = Σ T_i (:func:`~obscurance.methods.multiscale.
-        multiscale_terms`), 1-D.
-    target : ndarray
-        Reference W, same shape.
-
-    Returns
-    -------
-    depth_weight, tilt_weight, sse : float
-    """
-    from scipy.optimize import least_squares
-
-    def residual(p: np.ndarray) -> np.ndarray:
-        return np.exp(-math.exp(p[0]) * depth_sum - math.exp(p[1]) * tilt_sum) - target
-
-    fit = least_squares(residual, x0=[math.log(0.2), math.log(0.07)], method="lm",
-                        max_nfev=400)
-    return math.exp(float(fit.x[0])), math.exp(float(fit.x[1])), float(np.sum(fit.fun ** 2))
-
-
-def _pearson(a: np.ndarray, b: np.ndarray) -> float:
+def pearson(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson correlation, NaN when either side is constant."""
     if a.size < 3 or np.std(a) == 0 or np.std(b) == 0:
         return float("nan")
     return float(np.corrcoef(a, b)[0, 1])
+
+
+def score(w: np.ndarray, target: np.ndarray) -> Score:
+    """:class:`Score` of ``w`` against ``target``."""
+    return Score(pearson(w, target), float(np.mean(np.abs(w - target))))
 
 
 def sample_windows(width: int, height: int, samples: int, size: int) -> list[Window]:
@@ -176,36 +159,36 @@ def sample_windows(width: int, height: int, samples: int, size: int) -> list[Win
     return unique[:samples] if len(unique) > samples else unique
 
 
-def calibrate_dem(path: str, options: CalibrationOptions) -> DemCalibration:
-    """Fit the spline method to the horizon method on sample windows of one DEM.
+def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
+    """Read sample windows of one DEM and compute the reference and every method's inputs.
 
     Raises
     ------
     ObscuranceError
-        Bad input or parameters.
+        Bad input or parameters; no valid pixel in the windows.
     """
     info = describe_dem(path, band=options.band, nodata=options.nodata)
+    z_unit = options.horizon.z_unit
     horizon = resolve(MethodOptions(**{**asdict(options.horizon), "method": "horizon"}), info)
-    default = resolve(MethodOptions(z_unit=options.horizon.z_unit), info)
-    multiscale = resolve(MethodOptions(method="multiscale", z_unit=options.horizon.z_unit,
-                                       piece_size=None), info)
+    multiscale = resolve(MethodOptions(method="multiscale", z_unit=z_unit), info)
+    spline = resolve(MethodOptions(method="spline", z_unit=z_unit), info)
+    scale = resolve(MethodOptions(method="horizon", z_unit=z_unit), info)
+    z_m = METRES_PER_UNIT[scale.z_unit]
+    cell = scale.cell
     ms_params = multiscale.method.params
-    z_m = METRES_PER_UNIT[default.z_unit]
-    base = default.method.params
-    cell = default.cell
-    scale_m = math.sqrt(base.piece_x * cell.dx_m * base.piece_y * cell.dy_m)
-    origin = global_origin(info.transform)
-    candidates = []
-    for factor in PIECE_FACTORS:
-        nx = max(2, round(base.piece_x * factor))
-        ny = max(2, round(base.piece_y * factor))
-        candidates.append(SplineParams(nx, ny, 0.0, 1.0))
+    s_m = DEFAULT_PIECE_PX * math.sqrt(cell.dx_m * cell.dy_m)
+    nx_s = max(2, round(s_m / cell.dx_m))
+    ny_s = max(2, round(s_m / cell.dy_m))
+    candidates = [SplineParams(max(2, round(nx_s * f)), max(2, round(ny_s * f)), 0.0, 1.0)
+                  for f in PIECE_FACTORS]
+    piece_m = [math.sqrt(p.piece_x * cell.dx_m * p.piece_y * cell.dy_m) for p in candidates]
     reach = max(max(3 * p.piece_x, 3 * p.piece_y) for p in candidates)
-    halo = tuple(max(a, reach, b) for a, b in zip(horizon.method.halo(),
-                                                  multiscale.method.halo()))
+    halo = tuple(max(a, b, c, reach) for a, b, c in zip(
+        horizon.method.halo(), multiscale.method.halo(), spline.method.halo()))
+    origin = global_origin(info.transform)
 
-    reference, depths, defaults = [], [[] for _ in candidates], []
-    ms_depth, ms_tilt = [], []
+    target, features, depths = [], [], []
+    defaults: dict[str, list[np.ndarray]] = {"multiscale": [], "spline": []}
     with DemReader(info) as reader:
         for window in sample_windows(info.width, info.height, options.samples, options.window):
             source = read_window(window, halo, (1, 1), origin)
@@ -216,77 +199,146 @@ def calibrate_dem(path: str, options: CalibrationOptions) -> DemCalibration:
             keep = np.isfinite(w_h)
             if not keep.any():
                 continue
-            reference.append(w_h[keep])
-            defaults.append(default.method.compute(dem, valid, source, lattice, crop)[keep])
-            a, b = multiscale_terms(dem, ms_params, valid, lattice, crop)
-            ms_depth.append(a[keep])
-            ms_tilt.append(b[keep])
-            for i, params in enumerate(candidates):
+            target.append(w_h[keep].astype(np.float64))
+            f = multiscale_features(dem, ms_params, valid, lattice, crop)
+            features.append(f.reshape(-1, *f.shape[2:])[:, keep].T)
+            for name, resolution in (("multiscale", multiscale), ("spline", spline)):
+                w = resolution.method.compute(dem, valid, source, lattice, crop)
+                defaults[name].append(w[keep].astype(np.float64))
+            per_piece = []
+            for params, size in zip(candidates, piece_m):
                 pivots = spline_pivots(dem, valid, params, lattice)
-                depths[i].append(spline_depth(dem, valid, pivots, params, crop)[keep] * z_m)
-    if not reference:
+                per_piece.append(spline_depth(dem, valid, pivots, params, crop)[keep]
+                                 * z_m / size)
+            depths.append(np.stack(per_piece, axis=-1))
+    if not target:
         raise InputError(f"{path}: no valid pixels in the sample windows")
-    target = np.concatenate(reference).astype(np.float64)
-    default_w = np.concatenate(defaults).astype(np.float64)
+    y = np.concatenate(target)
     rng = np.random.default_rng(0)
-    pick = (rng.choice(target.size, options.max_pixels, replace=False)
-            if target.size > options.max_pixels else np.arange(target.size))
-
-    results = []
-    for params, parts in zip(candidates, depths):
-        depth = np.concatenate(parts).astype(np.float64)
-        c, k, sse = fit_offset_decay(depth[pick], target[pick])
-        w = np.exp(-k * np.maximum(depth - c, 0.0))
-        results.append(dict(piece_px=(params.piece_x, params.piece_y),
-                            piece_m=math.sqrt(params.piece_x * cell.dx_m * params.piece_y
-                                              * cell.dy_m),
-                            offset_m=c, decay_per_m=k, sse=sse,
-                            pearson_r=_pearson(w, target),
-                            mean_abs_error=float(np.mean(np.abs(w - target)))))
-    best = min(results, key=lambda r: r["sse"])
-
-    a, b = np.concatenate(ms_depth), np.concatenate(ms_tilt)
-    ms_default = np.exp(-ms_params.depth_weight * a - ms_params.tilt_weight * b).astype(np.float32)
-    ms_default = ms_default.astype(np.float64)
-    kappa, beta, _ = fit_multiscale_weights(a[pick], b[pick], target[pick])
-    ms_fit = np.exp(-kappa * a - beta * b)
-    sizes_m = [size * z_m for size in ms_params.piece_sizes()]
-    ms_result = dict(
-        pieces_px=[(p.piece_x, p.piece_y) for p in ms_params.pieces()], pieces_m=sizes_m,
-        depth_weight=kappa, tilt_weight=beta, depth_decay_per_m=[kappa / s for s in sizes_m],
-        pearson_r=_pearson(ms_fit, target),
-        mean_abs_error=float(np.mean(np.abs(ms_fit - target))),
-        default_depth_weight=ms_params.depth_weight,
-        default_tilt_weight=ms_params.tilt_weight)
-    methods = {
-        "spline": dict(pearson_r=_pearson(default_w, target),
-                       mean_abs_error=float(np.mean(np.abs(default_w - target)))),
-        "multiscale": dict(pearson_r=_pearson(ms_default, target),
-                           mean_abs_error=float(np.mean(np.abs(ms_default - target)))),
-    }
-    p = horizon.method.params
-    return DemCalibration(
-        path=path, pixel_m=math.sqrt(cell.dx_m * cell.dy_m), scale_m=scale_m,
-        horizon=dict(directions=p.directions, radius_m=p.radius_m, decay_per_m=p.decay_per_m),
-        piece_m=best["piece_m"], piece_px=best["piece_px"], offset_m=best["offset_m"],
-        decay_per_m=best["decay_per_m"], piece_per_scale=best["piece_m"] / scale_m,
-        offset_per_scale=best["offset_m"] / scale_m,
-        decay_times_scale=best["decay_per_m"] * scale_m,
-        pearson_r=best["pearson_r"], mean_abs_error=best["mean_abs_error"],
-        default_pearson_r=_pearson(default_w, target),
-        default_mean_abs_error=float(np.mean(np.abs(default_w - target))),
-        pixels=int(target.size), candidates=results, methods=methods, multiscale=ms_result)
+    rows = (np.sort(rng.choice(y.size, options.max_pixels, replace=False))
+            if y.size > options.max_pixels else np.arange(y.size))
+    group = (os.path.dirname(os.path.abspath(path)) if options.leave_out == "folder"
+             else os.path.abspath(path))
+    return DemSample(path=path, group=group, scale_m=s_m, levels=ms_params.levels, target=y,
+                     multiscale=np.nan_to_num(np.concatenate(features)),
+                     spline=np.nan_to_num(np.concatenate(depths)),
+                     defaults={k: np.concatenate(v) for k, v in defaults.items()},
+                     fit_rows=rows)
 
 
-def summarise(results: list[DemCalibration]) -> dict[str, float]:
-    """Median dimensionless parameters over DEMs: the suggested defaults."""
-    return {
-        "piece_per_scale": float(np.median([r.piece_per_scale for r in results])),
-        "offset_per_scale": float(np.median([r.offset_per_scale for r in results])),
-        "decay_times_scale": float(np.median([r.decay_times_scale for r in results])),
-        "multiscale_depth_weight": float(np.median([r.multiscale["depth_weight"]
-                                                    for r in results])),
-        "multiscale_tilt_weight": float(np.median([r.multiscale["tilt_weight"]
-                                                   for r in results])),
-    }
+def fit_multiscale_weights(samples: list[DemSample]) -> np.ndarray:
+    """Non-negative least squares of ``exp(−X w)`` against the reference, DEMs weighted
+    equally."""
+    from scipy.optimize import least_squares
 
+    x = np.concatenate([s.multiscale[s.fit_rows] for s in samples])
+    y = np.concatenate([s.target[s.fit_rows] for s in samples])
+    sw = np.sqrt(np.concatenate([np.full(s.fit_rows.size, 1.0 / s.fit_rows.size)
+                                 for s in samples]))
+
+    def residual(w: np.ndarray) -> np.ndarray:
+        return (np.exp(-x @ w) - y) * sw
+
+    fit = least_squares(residual, np.full(x.shape[1], 0.05), bounds=(0.0, np.inf))
+    return fit.x
+
+
+def fit_offset_decay(depth: np.ndarray, target: np.ndarray,
+                     weights: np.ndarray | None = None) -> tuple[float, float, float]:
+    """Least-squares C and k of ``W = exp(-k max(L - C, 0))`` against ``target``.
+
+    Parameters
+    ----------
+    depth : ndarray
+        L = Ψ − Φ, 1-D (any unit; C comes out in it and k per it).
+    target : ndarray
+        Reference W, same shape.
+    weights : ndarray, optional
+        Per-sample weights of the squared errors.
+
+    Returns
+    -------
+    offset, decay, sse : float
+        C, k and the (weighted) sum of squared errors.
+    """
+    from scipy.optimize import least_squares
+
+    spread = float(np.std(depth)) or 1.0
+    sw = np.ones_like(depth) if weights is None else np.sqrt(weights)
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        c, log_k = p
+        return (np.exp(-math.exp(log_k) * np.maximum(depth - c, 0.0)) - target) * sw
+
+    best = None
+    for c0 in (-spread, 0.0, spread):
+        for k0 in (0.3 / spread, 1.0 / spread, 3.0 / spread):
+            fit = least_squares(residual, x0=[c0, math.log(k0)], method="lm", max_nfev=400)
+            sse = float(np.sum(fit.fun ** 2))
+            if best is None or sse < best[2]:
+                best = (float(fit.x[0]), math.exp(float(fit.x[1])), sse)
+    return best  # type: ignore[return-value]
+
+
+def fit_spline(samples: list[DemSample]) -> dict[str, float]:
+    """The piece factor, C / piece and k × piece fitting all samples best (pooled)."""
+    y = np.concatenate([s.target[s.fit_rows] for s in samples])
+    weights = np.concatenate([np.full(s.fit_rows.size, 1.0 / s.fit_rows.size) for s in samples])
+    best = None
+    for index, factor in enumerate(PIECE_FACTORS):
+        x = np.concatenate([s.spline[s.fit_rows, index] for s in samples])
+        c, k, sse = fit_offset_decay(x, y, weights)
+        if best is None or sse < best["sse"]:
+            best = {"piece_per_scale": factor, "index": index, "offset_per_piece": c,
+                    "decay_times_piece": k, "sse": sse}
+    return best  # type: ignore[return-value]
+
+
+def _multiscale_w(sample: DemSample, weights: np.ndarray) -> np.ndarray:
+    return np.exp(-sample.multiscale @ weights)
+
+
+def _spline_w(sample: DemSample, fit: dict[str, float]) -> np.ndarray:
+    x = sample.spline[:, int(fit["index"])]
+    return np.exp(-fit["decay_times_piece"] * np.maximum(x - fit["offset_per_piece"], 0.0))
+
+
+def calibrate(paths: list[str], options: CalibrationOptions) -> CalibrationReport:
+    """Fit and score the heuristics against the horizon integral over several DEMs.
+
+    Raises
+    ------
+    ObscuranceError
+        Bad input or parameters.
+    """
+    if options.leave_out not in LEAVE_OUT:
+        raise ValueError(f"leave_out must be one of {LEAVE_OUT}")
+    samples = [sample_dem(path, options) for path in paths]
+    if len({s.levels for s in samples}) != 1:
+        raise InputError("the DEMs resolve to different numbers of multiscale levels")
+    weights = fit_multiscale_weights(samples)
+    spline_fit = fit_spline(samples)
+    groups = sorted({s.group for s in samples})
+    out_of_sample: dict[str, list[Score | None]] = {"multiscale": [None] * len(samples),
+                                                    "spline": [None] * len(samples)}
+    for group in groups:
+        train = [s for s in samples if s.group != group]
+        if not train:
+            continue
+        w_fit, s_fit = fit_multiscale_weights(train), fit_spline(train)
+        for i, s in enumerate(samples):
+            if s.group == group:
+                out_of_sample["multiscale"][i] = score(_multiscale_w(s, w_fit), s.target)
+                out_of_sample["spline"][i] = score(_spline_w(s, s_fit), s.target)
+    nan = Score(float("nan"), float("nan"))
+    return CalibrationReport(
+        dems=[s.path for s in samples], groups=[s.group for s in samples],
+        scale_m=[s.scale_m for s in samples], pixels=[int(s.target.size) for s in samples],
+        defaults={m: [score(s.defaults[m], s.target) for s in samples]
+                  for m in ("multiscale", "spline")},
+        out_of_sample={m: [v or nan for v in values] for m, values in out_of_sample.items()},
+        multiscale_weights=weights.reshape(samples[0].levels, len(TERMS)).tolist(),
+        spline_fit={k: float(v) for k, v in spline_fit.items()},
+        in_sample={"multiscale": [score(_multiscale_w(s, weights), s.target) for s in samples],
+                   "spline": [score(_spline_w(s, spline_fit), s.target) for s in samples]},
+    )

@@ -94,21 +94,23 @@ def method_options(function):
     as one ``method_opts`` (:class:`~obscurance.params.MethodOptions`)."""
     function = _collect(function, _METHOD_FIELDS, "method_opts", MethodOptions)
     options = [
-        click.option("--method", type=click.Choice(["spline", "horizon", "multiscale"]),
-                     default="spline", show_default=True,
-                     help="spline: the paper's O(N) heuristic; horizon: the obscurance "
-                          "integral itself, by horizon marching; multiscale: splines of "
-                          "pieces S/8 .. 2S, depth and tilt terms (fitted to horizon)."),
+        click.option("--method", type=click.Choice(["multiscale", "spline", "horizon"]),
+                     default="multiscale", show_default=True,
+                     help="multiscale: the paper's spline surfaces at pieces S/8 .. 2S, "
+                          "depth and tilt terms, calibrated to the integral; spline: the "
+                          "paper's O(N) heuristic, one piece size; horizon: the obscurance "
+                          "integral itself, by horizon marching."),
         click.option("--piece-size", metavar="LENGTH",
-                     help="Edge of the square pieces: 32px, 500m, 1600ft, 0.01deg; a bare "
-                          "number is pixels. [default: 32 px of ground]"),
+                     help="The ground scale S (spline: the piece edge): 32px, 500m, 1600ft, "
+                          "0.01deg; a bare number is pixels. [default: S = 32 px of ground; "
+                          "spline pieces S/2]"),
         click.option("--offset", metavar="LENGTH",
-                     help="The paper's C, e.g. -2m; a bare number is in the DEM's vertical "
-                          "unit. [default: 0]"),
+                     help="spline: the paper's C, e.g. -2m; a bare number is in the DEM's "
+                          "vertical unit. [default: -0.00428 x piece]"),
         click.option("--decay", metavar="RATE",
-                     help="The paper's k, e.g. 0.05/m or 0.015/ft; a bare number is per DEM "
-                          "vertical unit. [default: spline 40 / piece size; horizon "
-                          "1 / piece size]"),
+                     help="spline and horizon: the paper's k, e.g. 0.05/m or 0.015/ft; a bare "
+                          "number is per DEM vertical unit. [default: spline 0.91 / piece; "
+                          "horizon 1 / S]"),
         click.option("--directions", type=click.IntRange(min=1), metavar="N",
                      help="horizon: azimuths. [default: 16]"),
         click.option("--radius", metavar="LENGTH",
@@ -442,52 +444,56 @@ main.add_command(relief_command)
 @click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
               help="Vertical unit of the DEMs, overriding the files'.")
 @click.option("--band", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--leave-out", type=click.Choice(["file", "folder"]), default="file",
+              show_default=True,
+              help="Out-of-sample scores leave one DEM out at a time, or every DEM of one "
+                   "folder (adjacent tiles of one survey).")
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
 def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
                       directions: int | None, radius: str | None, decay: str | None,
-                      z_unit: str | None, band: int, as_json: bool) -> None:
-    """Fit the spline method's piece size, C and k to the horizon method on sample windows.
+                      z_unit: str | None, band: int, leave_out: str, as_json: bool) -> None:
+    """Score the multiscale and spline heuristics against the horizon integral, out of sample.
 
-    Also fits the multiscale method's two weights, and reports every method's defaults.
-
-    Reports, per DEM, the fitted parameters in map units and relative to the ground scale S
-    (the default piece: 32 px of ground), Pearson r and the mean absolute error between the
-    two methods, for the fitted parameters and for the defaults.
+    On sample windows of each DEM: the horizon method's W (the reference), and for each DEM
+    the multiscale weights and the spline method's piece size, C and k fitted on the *other*
+    DEMs and scored on it (leave one out: Pearson r, mean absolute error); then the current
+    defaults' scores, and the fits on all DEMs (relative to the ground scale S and the piece).
     """
-    from .calibrate import CalibrationOptions, calibrate_dem, summarise
+    from .calibrate import CalibrationOptions, calibrate
 
     horizon = MethodOptions(method="horizon", directions=directions, radius=radius,
                             decay=decay, z_unit=z_unit)
-    options = CalibrationOptions(samples=samples, window=window_px, horizon=horizon, band=band)
-    results = []
+    options = CalibrationOptions(samples=samples, window=window_px, horizon=horizon, band=band,
+                                 leave_out=leave_out)
     try:
-        for path in dems:
-            results.append(calibrate_dem(path, options))
-            if not as_json:
-                r = results[-1]
-                _echo(f"{path}: S = {r.scale_m:.4g} m; fitted piece {r.piece_px[0]} x "
-                      f"{r.piece_px[1]} px = {r.piece_m:.4g} m ({r.piece_per_scale:.3g} S), "
-                      f"C = {r.offset_m:.4g} m, k = {r.decay_per_m:.4g} /m "
-                      f"({r.decay_times_scale:.3g} / S); r = {r.pearson_r:.3f}, "
-                      f"MAE = {r.mean_abs_error:.4f}; defaults: r = {r.default_pearson_r:.3f}, "
-                      f"MAE = {r.default_mean_abs_error:.4f}")
-                m = r.multiscale
-                _echo(f"  multiscale: fitted depth weight {m['depth_weight']:.3g}, tilt weight "
-                      f"{m['tilt_weight']:.3g}; r = {m['pearson_r']:.3f}, "
-                      f"MAE = {m['mean_abs_error']:.4f}; defaults: "
-                      + ", ".join(f"{name} r = {v['pearson_r']:.3f} MAE = "
-                                  f"{v['mean_abs_error']:.4f}" for name, v in r.methods.items()))
+        report = calibrate(list(dems), options)
     except ObscuranceError as exc:
         raise click.ClickException(str(exc)) from None
     if as_json:
         import json
 
-        click.echo(json.dumps({"dems": [r.to_dict() for r in results],
-                               "summary": summarise(results)}, indent=2))
-    else:
-        summary = summarise(results)
-        _echo(f"median over DEMs: piece {summary['piece_per_scale']:.3g} S, "
-              f"C {summary['offset_per_scale']:.3g} S, k {summary['decay_times_scale']:.3g} / S")
+        click.echo(json.dumps({**report.to_dict(), "summary": report.summary()}, indent=2))
+        return
+    methods = ("multiscale", "spline")
+    _echo("r against the horizon integral; out of sample: fitted on the other DEMs"
+          + (" (folders)" if leave_out == "folder" else ""))
+    _echo(f"{'DEM':40s} {'S (m)':>8s} " + " ".join(f"{m + ' out':>15s} {m + ' dflt':>16s}"
+                                                 for m in methods))
+    for i, path in enumerate(report.dems):
+        cells = " ".join(f"{report.out_of_sample[m][i].pearson_r:15.3f} "
+                         f"{report.defaults[m][i].pearson_r:16.3f}" for m in methods)
+        _echo(f"{os.path.basename(path)[:40]:40s} {report.scale_m[i]:8.4g} {cells}")
+    summary = report.summary()
+    for kind in ("out_of_sample", "defaults"):
+        _echo(f"{kind.replace('_', ' ')}: " + "; ".join(
+            f"{m} median r {summary[f'{kind}:{m}']['median_r']:.3f}, "
+            f"min {summary[f'{kind}:{m}']['min_r']:.3f}" for m in methods))
+    fit = report.spline_fit
+    _echo(f"spline fitted on all: piece {fit['piece_per_scale']:g} S, C = "
+          f"{fit['offset_per_piece']:.4g} x piece, k = {fit['decay_times_piece']:.4g} / piece")
+    _echo("multiscale weights fitted on all (per level: depth, depth sine², tilt below, "
+          "tilt above): " + "; ".join(", ".join(f"{w:.4g}" for w in level)
+                                      for level in report.multiscale_weights))
 
 
 main.add_command(calibrate_command)

@@ -1,25 +1,89 @@
-"""Encoding W for output files, and the statistics of what is written.
+"""Encoding W (or relief shading I) for output files, and the statistics of what is written.
 
-* ``uint8``: ``1 + round(254 W)`` (1..255), 0 = nodata, like ``gdaldem hillshade``.
-* ``float32``: W in [0, 1], nodata -9999.
+``float32``
+    The value itself, clipped to [0, 1]; nodata −9999.
+``uint8``, relief shading
+    ``1 + round(254 I)`` (1..255), 0 = nodata, like ``gdaldem hillshade``; the band's GDAL
+    scale and offset (1/254, −1/254) give I back.
+``uint8``, obscurance W: the *obscurance tone*
+    One fixed mapping for every file (tiles of a batch agree pixel for pixel). W of real
+    terrain lies mostly in 0.9–1 and what matters to the eye is the occlusion ``A = −ln W``
+    over several orders of magnitude (a faint furrow, a gully, a canyon), so the byte is
+    logarithmic in A above a floor and linear below it::
+
+        t  = min(1, ln(1 + A / A0) / ln(1 + A1 / A0)),   A = −ln W,  A0 = 0.002,  A1 = 0.5
+        DN = 255 − round(254 t)                          (W = 1 → 255; W ≤ e^−0.5 → 1)
+
+    and back, exactly up to the rounding of DN::
+
+        W = exp(−A0 (exp((255 − DN) / 254 · ln(1 + A1 / A0)) − 1))
+
+    The formula is recorded in the band's metadata (``OBSCURANCE_W_FROM_DN``). On real DEMs of
+    1 m lidar to 3" SRTM the default method's bytes span 100–160 DN between their 2nd and 98th
+    percentiles, with well under 1 % of pixels at DN ≤ 2 (README, "Output").
 
 :func:`encode_with_statistics` runs one compiled pass over a window (no temporaries) and also
-returns the window's :class:`BandStatistics`, so that the worker that computed a window, not
-the single writer, pays for the statistics; the writer only merges them.
+returns the window's :class:`BandStatistics` (with a histogram, for the display range), so
+that the worker that computed a window, not the single writer, pays for the statistics.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
 NODATA = {"uint8": 0, "float32": -9999.0}
+#: The obscurance tone's floor A0 and ceiling A1 of the occlusion A = −ln W.
+TONE_FLOOR = 0.002
+TONE_CEILING = 0.5
+TONE_SPAN = math.log1p(TONE_CEILING / TONE_FLOOR)
+#: Histogram bins of float32 outputs (values in [0, 1]).
+FLOAT_BINS = 4097
+#: Percentiles of the display range (QGIS's default cumulative count cut).
+DISPLAY_PERCENTILES = (2.0, 98.0)
+PRODUCTS = ("obscurance", "relief")
+
+
+def w_from_tone(dn: np.ndarray) -> np.ndarray:
+    """W from obscurance-tone bytes (the inverse of the mapping; NaN where DN is 0)."""
+    dn = np.asarray(dn, dtype=np.float64)
+    t = (255.0 - dn) / 254.0
+    w = np.exp(-TONE_FLOOR * np.expm1(t * TONE_SPAN))
+    return np.where(dn == 0, np.nan, w)
+
+
+def tone_from_w(w: np.ndarray) -> np.ndarray:
+    """Obscurance-tone bytes of W (numpy; the compiled encoder does the same in one pass)."""
+    w = np.asarray(w, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = -np.log(np.clip(w, 0.0, 1.0))
+        t = np.minimum(np.log1p(a / TONE_FLOOR) / TONE_SPAN, 1.0)
+    dn = 255.0 - np.rint(254.0 * t)
+    return np.where(np.isnan(w), 0, dn).astype(np.uint8)
+
+
+def byte_encoding_tags(product: str) -> dict[str, str]:
+    """Dataset metadata that documents how a byte output's DN encode the value."""
+    if product == "relief":
+        return {"OBSCURANCE_BYTE_ENCODING": "linear: DN = 1 + round(254 I), 0 = nodata",
+                "OBSCURANCE_VALUE_FROM_DN": "I = (DN - 1) / 254"}
+    return {"OBSCURANCE_BYTE_ENCODING":
+            f"obscurance tone: DN = 255 - round(254 min(1, ln(1 + A / {TONE_FLOOR:g}) / "
+            f"ln(1 + {TONE_CEILING:g} / {TONE_FLOOR:g}))), A = -ln W, 0 = nodata",
+            "OBSCURANCE_W_FROM_DN":
+            f"W = exp(-{TONE_FLOOR:g} * (exp((255 - DN) / 254 * ln(1 + {TONE_CEILING:g} / "
+            f"{TONE_FLOOR:g})) - 1))"}
 
 
 @dataclass
 class BandStatistics:
-    """Running statistics of encoded values (nodata excluded), mergeable across windows."""
+    """Running statistics of encoded values (nodata excluded), mergeable across windows.
+
+    ``histogram`` counts each byte value (uint8) or ``FLOAT_BINS`` bins over [0, 1]
+    (float32); empty when unknown.
+    """
 
     count: int = 0
     total: float = 0.0
@@ -27,6 +91,7 @@ class BandStatistics:
     minimum: float = float("inf")
     maximum: float = float("-inf")
     cells: int = 0
+    histogram: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def merge(self, other: BandStatistics) -> None:
         """Add another window's statistics."""
@@ -36,6 +101,11 @@ class BandStatistics:
         self.minimum = min(self.minimum, other.minimum)
         self.maximum = max(self.maximum, other.maximum)
         self.cells += other.cells
+        if other.histogram.size:
+            if self.histogram.size == 0:
+                self.histogram = other.histogram.copy()
+            elif self.histogram.size == other.histogram.size:
+                self.histogram = self.histogram + other.histogram
 
     def add(self, values: np.ndarray, nodata: float) -> None:
         """Accumulate a window of encoded values (numpy; for values not from :func:`encode`)."""
@@ -44,32 +114,67 @@ class BandStatistics:
         if data.size == 0:
             return
         d = data.astype(np.float64)
+        histogram = (np.bincount(data.ravel(), minlength=256).astype(np.int64)
+                     if values.dtype == np.uint8 else np.zeros(0, dtype=np.int64))
         self.merge(BandStatistics(d.size, float(d.sum()), float(np.square(d).sum()),
-                                  float(d.min()), float(d.max()), 0))
+                                  float(d.min()), float(d.max()), 0, histogram))
+
+    def percentile(self, q: float) -> float | None:
+        """The ``q``-th percentile of the values, from the histogram (None when unknown)."""
+        counts = self.histogram
+        if counts.size == 0 or self.count == 0:
+            return None
+        valid = counts.copy()
+        levels = (np.arange(valid.size, dtype=np.float64) if valid.size == 256
+                  else np.linspace(0.0, 1.0, valid.size))
+        if valid.size == 256:
+            valid[0] = 0  # nodata
+        cumulative = np.cumsum(valid)
+        if cumulative[-1] == 0:
+            return None
+        index = int(np.searchsorted(cumulative, q / 100.0 * cumulative[-1], side="left"))
+        return float(levels[min(index, valid.size - 1)])
+
+    def display_range(self) -> tuple[float, float] | None:
+        """The 2nd and 98th percentiles (QGIS's default stretch), or None when unknown."""
+        low, high = (self.percentile(q) for q in DISPLAY_PERCENTILES)
+        if low is None or high is None:
+            return None
+        return (low, high) if high > low else (self.minimum, self.maximum)
 
     def tags(self) -> dict[str, str]:
-        """GDAL's STATISTICS_* band metadata (what QGIS reads to stretch a band)."""
+        """GDAL's STATISTICS_* band metadata (what QGIS reads to stretch a band), and the
+        display range (2–98 %) as ``OBSCURANCE_DISPLAY_MIN``/``MAX``."""
         if self.count == 0:
             return {}
         mean = self.total / self.count
         var = max(self.total_sq / self.count - mean * mean, 0.0)
-        return {
+        tags = {
             "STATISTICS_MINIMUM": f"{self.minimum:.10g}",
             "STATISTICS_MAXIMUM": f"{self.maximum:.10g}",
             "STATISTICS_MEAN": f"{mean:.10g}",
             "STATISTICS_STDDEV": f"{var ** 0.5:.10g}",
             "STATISTICS_VALID_PERCENT": f"{100.0 * self.count / max(self.cells, 1):.6g}",
         }
+        shown = self.display_range()
+        if shown is not None:
+            tags["OBSCURANCE_DISPLAY_MIN"] = f"{shown[0]:.10g}"
+            tags["OBSCURANCE_DISPLAY_MAX"] = f"{shown[1]:.10g}"
+        return tags
 
 
-def encode_with_statistics(w: np.ndarray, dtype: str) -> tuple[np.ndarray, BandStatistics]:
-    """Encode W (float32, NaN = nodata) as ``uint8`` or ``float32`` output values.
+def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance"
+                           ) -> tuple[np.ndarray, BandStatistics]:
+    """Encode W (or relief I) (float32, NaN = nodata) as ``uint8`` or ``float32`` values.
 
     Parameters
     ----------
     w : ndarray
-        W in [0, 1] (values outside are clipped); NaN where there is no data.
+        Values in [0, 1] (values outside are clipped); NaN where there is no data.
     dtype : {"uint8", "float32"}
+    product : {"obscurance", "relief"}
+        Bytes of obscurance take the obscurance tone, bytes of relief the linear mapping
+        (see the module docstring).
 
     Returns
     -------
@@ -77,31 +182,38 @@ def encode_with_statistics(w: np.ndarray, dtype: str) -> tuple[np.ndarray, BandS
     statistics : BandStatistics
         Of ``values``, nodata excluded.
     """
-    from ._encoding_kernels import to_byte, to_float
+    from ._encoding_kernels import to_byte, to_float, to_tone_byte
 
+    if product not in PRODUCTS:
+        raise ValueError(f"unknown product {product!r}")
     w = np.ascontiguousarray(w, dtype=np.float32)
     flat = w.reshape(1, -1) if w.ndim != 2 else w
     if dtype == "uint8":
         out = np.empty(flat.shape, dtype=np.uint8)
         histogram = np.zeros(256, dtype=np.int64)
-        to_byte(flat, out, histogram)
+        if product == "relief":
+            to_byte(flat, out, histogram)
+        else:
+            to_tone_byte(flat, out, histogram, TONE_FLOOR, TONE_SPAN)
         codes = np.nonzero(histogram[1:])[0] + 1
         level = np.arange(256, dtype=np.float64)
         stats = BandStatistics(int(histogram[1:].sum()), float((histogram * level).sum()),
                                float((histogram * level * level).sum()),
                                float(codes[0]) if codes.size else float("inf"),
-                               float(codes[-1]) if codes.size else float("-inf"), w.size)
+                               float(codes[-1]) if codes.size else float("-inf"), w.size,
+                               histogram)
     elif dtype == "float32":
         out = np.empty(flat.shape, dtype=np.float32)
         sums = np.array([0.0, 0.0, 0.0, np.inf, -np.inf])
-        to_float(flat, out, np.float32(NODATA["float32"]), sums)
+        histogram = np.zeros(FLOAT_BINS, dtype=np.int64)
+        to_float(flat, out, np.float32(NODATA["float32"]), sums, histogram)
         stats = BandStatistics(int(sums[0]), float(sums[1]), float(sums[2]), float(sums[3]),
-                               float(sums[4]), w.size)
+                               float(sums[4]), w.size, histogram)
     else:
         raise ValueError(f"unknown output dtype {dtype!r}")
     return out.reshape(w.shape), stats
 
 
-def encode(w: np.ndarray, dtype: str) -> np.ndarray:
-    """Encode W for output; see :func:`encode_with_statistics`."""
-    return encode_with_statistics(w, dtype)[0]
+def encode(w: np.ndarray, dtype: str, product: str = "obscurance") -> np.ndarray:
+    """Encode values for output; see :func:`encode_with_statistics`."""
+    return encode_with_statistics(w, dtype, product)[0]

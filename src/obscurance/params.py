@@ -36,9 +36,14 @@ from .units import (METRES_PER_UNIT, GroundCell, ground_cell, ground_rows, lengt
                     normalise_unit, parse_length, parse_rate, rate_to_unit,
                     vertical_unit_from_crs)
 
+#: The ground scale S: 32 pixels' worth of ground.
 DEFAULT_PIECE_PX = 32
-DEFAULT_DECAY_PIECES = 40.0
-DEFAULT_OFFSET_M = 0.0
+#: The spline method's defaults, from its own calibration against the horizon integral
+#: (README, "Calibration": the best pooled fit, scored leave-one-DEM-out): pieces of S / 2,
+#: C = SPLINE_OFFSET_PER_PIECE × piece, k = SPLINE_DECAY_PIECES / piece (on the ground).
+SPLINE_PIECE_PER_SCALE = 0.5
+SPLINE_OFFSET_PER_PIECE = -0.00428
+SPLINE_DECAY_PIECES = 0.91
 
 VERTICAL_UNITS = ("m", "cm", "km", "ft", "us-ft")
 PIECE_UNITS = ("px", "m", "km", "ft", "us-ft", "deg")
@@ -70,7 +75,7 @@ class MethodOptions:
         Horizon method: search radius, e.g. ``100m``; a bare number is pixels.
     """
 
-    method: str = "spline"
+    method: str = "multiscale"
     piece_size: str | None = None
     offset: str | None = None
     decay: str | None = None
@@ -173,6 +178,9 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     z_unit, z_source = resolve_z_unit(info, options.z_unit)
     cell = ground_cell(info.crs_wkt, info.transform, info.width, info.height)
     nx, ny = _piece_pixels(options.piece_size, cell, info)
+    if options.method == "spline" and options.piece_size is None:
+        nx = max(2, round(nx * SPLINE_PIECE_PER_SCALE))
+        ny = max(2, round(ny * SPLINE_PIECE_PER_SCALE))
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
     where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
     report = [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
@@ -192,11 +200,11 @@ def _resolve_spline(options: MethodOptions, cell: GroundCell, z_unit: str, nx: i
     """The paper's method: pieces of ``nx`` x ``ny`` px, C and k in the DEM's vertical unit."""
     z_m = METRES_PER_UNIT[z_unit]
     if options.offset is None:
-        offset = DEFAULT_OFFSET_M / z_m
+        offset = SPLINE_OFFSET_PER_PIECE * piece_m / z_m
     else:
         q = parse_length(options.offset, VERTICAL_UNITS)
         offset = q.value if q.unit is None else length_to_unit(q, z_unit)
-    decay = DEFAULT_DECAY_PIECES / piece_m * z_m if options.decay is None else _decay(
+    decay = SPLINE_DECAY_PIECES / piece_m * z_m if options.decay is None else _decay(
         options.decay, z_unit)
     params = SplineParams(piece_x=nx, piece_y=ny, offset=offset, decay=decay)
     lines = [
@@ -215,8 +223,10 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
 
     for name, value in (("--offset", options.offset), ("--decay", options.decay)):
         if value is not None:
-            raise ParameterError(f"{name} is the spline method's; the multiscale method's "
-                                 "weights are fitted constants (set the scale with --piece-size)")
+            raise ParameterError(f"{name} applies to --method spline (and --decay to horizon); "
+                                 "the default multiscale method's weights are fitted constants "
+                                 "(add --method spline for the paper's C and k, or set the "
+                                 "scale with --piece-size)")
     z_m = METRES_PER_UNIT[z_unit]
     base_x = max(2, round(nx * DEFAULT_BASE_PER_SCALE))
     base_y = max(2, round(ny * DEFAULT_BASE_PER_SCALE))
@@ -226,7 +236,8 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
     lines = [f"method: multiscale; pieces {', '.join(f'{p.piece_x}x{p.piece_y}' for p in pieces)}"
              f" px ({_fmt(pieces[0].piece_x * cell.dx_m)} .. "
              f"{_fmt(pieces[-1].piece_x * cell.dx_m)} m)",
-             f"depth weight {params.depth_weight:g}, tilt weight {params.tilt_weight:g}"]
+             f"{params.levels} levels x 4 fitted weights (depth, depth sine², tilt below, "
+             "tilt above)"]
     return MultiscaleMethod(params=params), lines
 
 

@@ -244,7 +244,7 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
         dem, valid = reader.read(source)
         lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
         w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
-        values, statistics = encode_with_statistics(w, dtype)
+        values, statistics = encode_with_statistics(w, dtype, method.product)
     except (ObscuranceError, RasterioError) as exc:
         return WindowResult(task.key, window, None, str(exc).splitlines()[0])
     except MemoryError:

@@ -26,6 +26,8 @@ class Method(Protocol):
     """What the tiler needs of an obscurance method."""
 
     name: str
+    #: What the values are: ``obscurance`` (W) or ``relief`` (I); chooses the byte encoding.
+    product: str
     #: Peak working memory per read pixel, for choosing window sizes.
     bytes_per_pixel: float
 
@@ -55,6 +57,7 @@ class SplineMethod:
 
     params: SplineParams
     name: str = "spline"
+    product: str = "obscurance"
     bytes_per_pixel: float = 24.0
 
     def halo(self) -> tuple[int, int]:
@@ -83,8 +86,10 @@ class MultiscaleMethod:
 
     params: MultiscaleParams
     name: str = "multiscale"
-    #: dem, mask, one depth field (float64) and its gradient temporaries, two sums.
-    bytes_per_pixel: float = 96.0
+    product: str = "obscurance"
+    #: dem (float32), mask, output; moment sums (9 float64 per smallest piece of >= 4 px)
+    #: and every level's pivots (about a third more): 48 bytes per read pixel at most.
+    bytes_per_pixel: float = 48.0
 
     def halo(self) -> tuple[int, int]:
         return multiscale_halo(self.params)
@@ -103,8 +108,8 @@ class MultiscaleMethod:
         return {"OBSCURANCE_METHOD": "multiscale",
                 "OBSCURANCE_PIECE_PX": ",".join(f"{q.piece_x}x{q.piece_y}" for q in p.pieces()),
                 "OBSCURANCE_PIXEL_Z": f"{p.pixel_x:.10g}x{p.pixel_y:.10g}",
-                "OBSCURANCE_DEPTH_WEIGHT": f"{p.depth_weight:.10g}",
-                "OBSCURANCE_TILT_WEIGHT": f"{p.tilt_weight:.10g}"}
+                "OBSCURANCE_WEIGHTS": ";".join(",".join(f"{w:.6g}" for w in level)
+                                               for level in p.weights)}
 
 
 @dataclass(frozen=True)
@@ -149,6 +154,7 @@ class HorizonMethod:
     rows: GroundRows
     halo_px: tuple[int, int]
     name: str = "horizon"
+    product: str = "obscurance"
     bytes_per_pixel: float = 24.0
 
     def halo(self) -> tuple[int, int]:

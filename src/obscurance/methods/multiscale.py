@@ -1,4 +1,4 @@
-"""Multi-scale spline obscurance: the **multiscale** method (ours, not the paper's).
+"""Multi-scale spline obscurance: the **multiscale** method (ours, the default).
 
 The paper's heuristic darkens a point by its depth L = Ψ − Φ below *one* smooth surface Ψ
 (bicubic Hermite through the least-squares planes of square pieces of one size). Fitted to the
@@ -6,40 +6,47 @@ obscurance integral (the horizon method) on real DEMs it reaches Pearson r ≈ 0
 one piece size sees one scale of relief, and a depth alone ignores that the surface at P may be
 *tilted* against Ψ, so that part of P's hemisphere looks into the smoothed terrain.
 
-This method uses several piece sizes ``s_i`` (the paper's Ψ_i for each, from
-:func:`~obscurance.methods.spline.spline_pivots` and
-:func:`~obscurance.methods.spline.spline_depth`) and two terms per size:
+This method builds the paper's Ψ_l for several piece sizes ``s_l`` (levels l = 0 … n−1,
+``base × 2^l`` pixels; by default seven sizes S/16 … 4S, with S the ground scale) and, per
+level, four terms at each pixel:
 
-* depth, relative to the piece: ``max(L_i, 0) / s_i`` (an angle-like, scale-free depth);
-* tilt: ``T_i = |∇L_i|² / (1 + |∇L_i|²)``, with ∇ in ground units (metres per metre).
-  ∇L_i = ∇Ψ_i − ∇Φ, so ``|∇L_i|`` is the tangent of the angle between P's tangent plane and
-  Ψ_i's (exactly so where Ψ_i is level); T_i is its squared sine, and the cosine-weighted share
-  of P's hemisphere below a plane tilted by θ is (1 − cos θ)/2 ≈ sin²θ / 4.
+* ``D_l = max(L_l, 0) / s_l``: the depth below Ψ_l relative to the piece (an angle's tangent);
+* ``Q_l = D_l² / (1 + D_l²)``: its squared sine — the cosine-weighted share of the hemisphere
+  below a horizon at that angle is sin², so shallow depths count quadratically;
+* ``T_l = |∇L_l|² / (1 + |∇L_l|²)``, ∇ in ground units: the squared sine of the angle between
+  P's tangent plane and Ψ_l's; counted with one weight where P lies below Ψ_l (the tilted
+  hemisphere looks into the surrounding terrain) and another where it lies above (a convex
+  break: mostly open);
+* each level's terms are multiplied by ``c_l``, the valid fraction of the pieces around P
+  (interpolated like Ψ's values): beyond the raster's edge or in a void there is nothing to
+  occlude, as the integral has it.
 
-    W = exp(−κ Σ_i max(L_i, 0) / s_i − β Σ_i T_i)
+    W = exp(−Σ_l c_l (a_l D_l + b_l Q_l + p_l T_l [L_l > 0] + m_l T_l [L_l ≤ 0]))
 
-A plane (any tilt) gives L_i = 0 and ∇L_i = 0, hence W = 1, as the integral does. Points in
-pits and valleys (L_i > 0) and on slopes steeper or gentler than the smoothed terrain darken.
+The 4n weights are fixed constants fitted to the horizon integral (its defaults) on real DEMs
+and scored leave-one-DEM-out (see the README, "Calibration"); nothing is fitted at run time.
+A plane (any tilt) gives L_l = 0 and ∇L_l = 0 at every level, hence W = 1, as the integral
+does.
 
 Decisions
 ---------
-Pieces
-    ``base × 2^i`` pixels for i = 0 … n−1 (default five sizes S/8 … 2S, with S the ground
-    scale), so every piece size divides the largest: one lattice (the largest piece) serves
-    all, and each size's pieces start at global multiples of its own size (each sub-surface is
-    the spline method's, anchored by ``lattice_origin``).
-Gradient
-    Central differences of L_i in ground units (``pixel_x``, ``pixel_y``: the ground pixel in
-    the DEM's vertical unit, constant over the raster; for a geographic DEM, at its centre
-    latitude like the piece size); one-sided where a neighbour is nodata or outside the array,
-    zero where both are.
+Pieces and lattice
+    Every size divides the largest: one lattice (the largest piece) serves all levels, and each
+    level's pieces start at global multiples of its own size, as in the spline method.
+Planes
+    A piece of size 2n is four pieces of size n: the compiled kernel sums the least-squares
+    moments once over the pixels for the smallest pieces and builds each coarser level from the
+    finer one's sums. Usability thresholds and the filling of missing pivots are the spline
+    method's (:mod:`obscurance.methods.spline`).
+Gradients
+    ∇Ψ_l from the Hermite patch analytically; ∇Φ by central differences, one-sided next to
+    nodata or the window's edge, zero where both neighbours are missing. Ground units:
+    ``pixel_x``, ``pixel_y`` are a pixel's ground size in the DEM's vertical unit (for a
+    geographic DEM, at its centre latitude, like the piece size).
 Locality
-    The halo is the largest piece's (three pieces) plus one pixel for the gradient; tiled
-    output is bit-identical to untiled.
-Defaults
-    κ and β were fitted by least squares of W against the horizon method with its defaults
-    (k = 1/S, radius 3S, 16 directions) on four real DEMs of 1 m, 30 m and 3" pixels pooled
-    (see the README, "Calibration"): κ = 0.185, β = 0.070.
+    A pixel depends on pieces within three of the largest pieces: the halo is
+    ``3 × largest piece`` (which also covers the one pixel of ∇Φ); tiled output is
+    bit-identical to untiled.
 """
 
 from __future__ import annotations
@@ -48,16 +55,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spline import SplineParams, spline_depth, spline_pivots
+from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, fit_planes,
+                     lattice_geometry, min_spread_det, min_valid_count, pad_to_lattice,
+                     valid_mask)
 
-#: Default number of piece sizes (base × 1, 2, 4, 8, 16).
+#: Default number of levels (base × 1, 2, 4, 8, 16).
 DEFAULT_LEVELS = 5
 #: Default smallest piece, relative to the ground scale S (so the largest is 2 S).
 DEFAULT_BASE_PER_SCALE = 1.0 / 8.0
-#: Default κ: weight of the relative depths max(L_i, 0) / s_i (fitted, see the module doc).
-DEFAULT_DEPTH_WEIGHT = 0.185
-#: Default β: weight of the tilt terms T_i (fitted, see the module doc).
-DEFAULT_TILT_WEIGHT = 0.070
+#: Terms per level: depth D, squared sine Q, tilt below Ψ, tilt above Ψ.
+TERMS = ("depth", "depth_sine2", "tilt_below", "tilt_above")
+#: Default weights (a_l, b_l, p_l, m_l) per level, smallest piece first: fitted to the horizon
+#: integral with its defaults on the real DEMs of the project's test data (README,
+#: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
+DEFAULT_WEIGHTS: tuple[tuple[float, float, float, float], ...] = (
+    (0.0, 4.3856, 0.1053, 0.0335),
+    (0.0615, 1.83, 0.1143, 0.0678),
+    (0.129, 1.2022, 0.0958, 0.0505),
+    (0.1797, 0.1986, 0.1327, 0.093),
+    (0.125, 1.1267, 0.0776, 0.0472),
+)
 
 
 @dataclass(frozen=True)
@@ -67,15 +84,13 @@ class MultiscaleParams:
     Attributes
     ----------
     base_x, base_y : int
-        The smallest piece in pixels (>= 2); piece i is ``base * 2**i``.
+        The smallest piece in pixels (>= 2); level l's piece is ``base * 2**l``.
     levels : int
         Number of piece sizes (>= 1).
     pixel_x, pixel_y : float
         Ground size of a pixel in the DEM's vertical unit (for slopes and relative depths).
-    depth_weight : float
-        κ (>= 0), dimensionless.
-    tilt_weight : float
-        β (>= 0), dimensionless.
+    weights : tuple of (float, float, float, float)
+        Per level, smallest first: the weights of D, Q, T below Ψ and T above Ψ (>= 0).
     """
 
     base_x: int
@@ -83,8 +98,7 @@ class MultiscaleParams:
     levels: int
     pixel_x: float
     pixel_y: float
-    depth_weight: float = DEFAULT_DEPTH_WEIGHT
-    tilt_weight: float = DEFAULT_TILT_WEIGHT
+    weights: tuple[tuple[float, float, float, float], ...] = DEFAULT_WEIGHTS
 
     def __post_init__(self) -> None:
         if self.base_x < 2 or self.base_y < 2:
@@ -95,10 +109,11 @@ class MultiscaleParams:
             value = getattr(self, name)
             if not (value > 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be positive")
-        for name in ("depth_weight", "tilt_weight"):
-            value = getattr(self, name)
-            if not (value >= 0 and np.isfinite(value)):
-                raise ValueError(f"{name} must be a finite number >= 0")
+        weights = np.asarray(self.weights, dtype=np.float64)
+        if weights.shape != (self.levels, len(TERMS)):
+            raise ValueError(f"weights must be {self.levels} x {len(TERMS)} (levels x terms)")
+        if not (np.all(np.isfinite(weights)) and np.all(weights >= 0)):
+            raise ValueError("weights must be finite numbers >= 0")
 
     def pieces(self) -> list[SplineParams]:
         """The spline sub-methods (C = 0, k unused), smallest first."""
@@ -112,9 +127,9 @@ class MultiscaleParams:
 
 
 def multiscale_halo(params: MultiscaleParams) -> tuple[int, int]:
-    """Context (x, y) in pixels: three of the largest pieces, plus one pixel for gradients."""
+    """Context (x, y) in pixels: three of the largest pieces (covers ∇Φ's one pixel too)."""
     largest = params.pieces()[-1]
-    return 3 * largest.piece_x + 1, 3 * largest.piece_y + 1
+    return 3 * largest.piece_x, 3 * largest.piece_y
 
 
 def multiscale_lattice(params: MultiscaleParams) -> tuple[int, int]:
@@ -123,68 +138,165 @@ def multiscale_lattice(params: MultiscaleParams) -> tuple[int, int]:
     return largest.piece_x, largest.piece_y
 
 
-def _gradient_norm2(depth: np.ndarray, dx: float, dy: float) -> np.ndarray:
-    """|∇depth|² by central differences (one-sided next to NaN or the edge, 0 if isolated)."""
-
-    def along(a: np.ndarray, step: float) -> np.ndarray:
-        # Differences along the last axis.
-        pad = np.full(a.shape[:-1] + (1,), np.nan)
-        prev = np.concatenate([pad, a[..., :-1]], axis=-1)
-        nxt = np.concatenate([a[..., 1:], pad], axis=-1)
-        have_prev, have_next = np.isfinite(prev), np.isfinite(nxt)
-        central = (nxt - prev) / (2.0 * step)
-        forward = (nxt - a) / step
-        backward = (a - prev) / step
-        out = np.where(have_prev & have_next, central,
-                       np.where(have_next, forward, np.where(have_prev, backward, 0.0)))
-        return np.where(np.isfinite(a), out, np.nan)
-
-    gx = along(depth, dx)
-    gy = along(depth.T, dy).T
-    return gx * gx + gy * gy
+def _crop_bounds(shape: tuple[int, int], crop: tuple[slice, slice] | None
+                 ) -> tuple[int, int, int, int]:
+    rows, cols = shape
+    crop = crop or (slice(0, rows), slice(0, cols))
+    r0, r1, _ = crop[0].indices(rows)
+    c0, c1, _ = crop[1].indices(cols)
+    return r0, r1, c0, c1
 
 
-def multiscale_terms(dem: np.ndarray, params: MultiscaleParams, valid: np.ndarray | None = None,
-                     lattice_origin: tuple[int, int] = (0, 0),
-                     crop: tuple[slice, slice] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The two sums of the method for ``dem[crop]``: ``Σ max(L_i, 0) / s_i`` and ``Σ T_i``.
+# ------------------------------------------------------------------- numpy reference
+def _hermite_with_derivatives(offsets: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
+    """Interval index, Hermite weights (h00, h01, n h10, n h11) and their d/dx per pixel."""
+    x = offsets + 0.5 - n / 2.0
+    index = np.floor(x / n).astype(np.intp)
+    t = (x - index * n) / n
+    t2, t3 = t * t, t * t * t
+    weights = (2 * t3 - 3 * t2 + 1, -2 * t3 + 3 * t2, (t3 - 2 * t2 + t) * n, (t3 - t2) * n)
+    slopes = ((6 * t2 - 6 * t) / n, (-6 * t2 + 6 * t) / n, 3 * t2 - 4 * t + 1, 3 * t2 - 2 * t)
+    return (index,) + weights + slopes
 
-    Parameters are those of :func:`multiscale_obscurance`. Returns float64 arrays, NaN where
-    there is no data. ``W = exp(-κ A - β B)``; calibration fits κ and β to them.
+
+def _phi_gradient(dem: np.ndarray, mask: np.ndarray, axis: int) -> np.ndarray:
+    """dΦ per pixel along ``axis``: central, one-sided next to nodata or the edge, else 0."""
+    z = np.where(mask, dem.astype(np.float64), np.nan)
+    pad = [(0, 0), (0, 0)]
+    pad[axis] = (1, 1)
+    zp = np.pad(z, pad, constant_values=np.nan)
+    take = (lambda a, b: zp[a:b, :]) if axis == 0 else (lambda a, b: zp[:, a:b])
+    n = z.shape[axis]
+    prev, nxt = take(0, n), take(2, n + 2)
+    have_prev, have_next = np.isfinite(prev), np.isfinite(nxt)
+    with np.errstate(invalid="ignore"):
+        out = np.where(have_prev & have_next, (nxt - prev) * 0.5,
+                       np.where(have_next, nxt - z, np.where(have_prev, z - prev, 0.0)))
+    return out
+
+
+def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
+                        valid: np.ndarray | None = None,
+                        lattice_origin: tuple[int, int] = (0, 0),
+                        crop: tuple[slice, slice] | None = None) -> np.ndarray:
+    """The method's terms per level for ``dem[crop]``, in plain numpy (the reference).
+
+    Parameters are those of :func:`multiscale_obscurance`.
+
+    Returns
+    -------
+    ndarray of float64, shape (levels, 4, rows, cols)
+        ``c_l D_l``, ``c_l Q_l``, ``c_l T_l [L_l > 0]``, ``c_l T_l [L_l <= 0]`` (see the module
+        docstring); NaN where there is no data. ``W = exp(-Σ weights * features)``; calibration
+        fits the weights to them.
     """
     dem = np.asarray(dem)
     if dem.ndim != 2:
         raise ValueError("dem must be a 2-D array")
-    rows, cols = dem.shape
-    crop = crop or (slice(0, rows), slice(0, cols))
-    r0, r1, _ = crop[0].indices(rows)
-    c0, c1, _ = crop[1].indices(cols)
-    # One more pixel around the crop, for the gradient.
-    g0, g1 = max(r0 - 1, 0), min(r1 + 1, rows)
-    h0, h1 = max(c0 - 1, 0), min(c1 + 1, cols)
-    inner = (slice(r0 - g0, r0 - g0 + (r1 - r0)), slice(c0 - h0, c0 - h0 + (c1 - c0)))
-    depth_sum = np.zeros((r1 - r0, c1 - c0))
-    tilt_sum = np.zeros((r1 - r0, c1 - c0))
-    mask = np.isfinite(dem[r0:r1, c0:c1])
-    if valid is not None:
-        mask &= valid[r0:r1, c0:c1].astype(bool, copy=False)
-    if not mask.any():
-        nan = np.full(depth_sum.shape, np.nan)
-        return nan, nan.copy()
-    for piece, size in zip(params.pieces(), params.piece_sizes()):
-        pivots = spline_pivots(dem, valid, piece, lattice_origin)
-        depth = spline_depth(dem, valid, pivots, piece, (slice(g0, g1), slice(h0, h1)))
-        depth_sum += np.maximum(depth[inner], 0.0) / size
-        grad2 = _gradient_norm2(depth, params.pixel_x, params.pixel_y)[inner]
-        tilt_sum += grad2 / (1.0 + grad2)
-    nan = np.where(mask, 0.0, np.nan)
-    return depth_sum + nan, tilt_sum + nan
+    r0, r1, c0, c1 = _crop_bounds(dem.shape, crop)
+    mask = valid_mask(dem, valid)
+    out = np.zeros((params.levels, len(TERMS), r1 - r0, c1 - c0))
+    gx_phi = _phi_gradient(dem, mask, 1)[r0:r1, c0:c1]
+    gy_phi = _phi_gradient(dem, mask, 0)[r0:r1, c0:c1]
+    phi = np.where(mask, dem, 0.0).astype(np.float64)[r0:r1, c0:c1]
+    inner = mask[r0:r1, c0:c1]
+    for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
+        z, m, top, left = pad_to_lattice(dem, mask, piece, lattice_origin)
+        value, slope_x, slope_y, usable = fit_planes(z, m, piece)
+        py, px = value.shape
+        counts = m.reshape(py, piece.piece_y, px, piece.piece_x).sum(axis=(1, 3))
+        coverage = counts / float(piece.piece_x * piece.piece_y)
+        value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable,
+                                                             piece, FILL_PASSES)
+        j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite_with_derivatives(
+            np.arange(r0, r1, dtype=np.float64) + top, piece.piece_y)
+        i, t00, t01, t10, t11, u00, u01, u10, u11 = _hermite_with_derivatives(
+            np.arange(c0, c1, dtype=np.float64) + left, piece.piece_x)
+        v = np.where(known, value, 0.0)
+        gx = np.where(known, slope_x, 0.0)
+        gy = np.where(known, slope_y, 0.0)
+        col = (slice(None), None)
+        a = s00[col] * v[j] + s01[col] * v[j + 1] + s10[col] * gy[j] + s11[col] * gy[j + 1]
+        b = s00[col] * gx[j] + s01[col] * gx[j + 1]
+        a_y = e00[col] * v[j] + e01[col] * v[j + 1] + e10[col] * gy[j] + e11[col] * gy[j + 1]
+        b_y = e00[col] * gx[j] + e01[col] * gx[j + 1]
+        cov_rows = s00[col] * coverage[j] + s01[col] * coverage[j + 1]
+        k_rows = known[j] & known[j + 1]
+        psi = t00 * a[:, i] + t01 * a[:, i + 1] + t10 * b[:, i] + t11 * b[:, i + 1]
+        psi_x = u00 * a[:, i] + u01 * a[:, i + 1] + u10 * b[:, i] + u11 * b[:, i + 1]
+        psi_y = t00 * a_y[:, i] + t01 * a_y[:, i + 1] + t10 * b_y[:, i] + t11 * b_y[:, i + 1]
+        cov = t00 * cov_rows[:, i] + t01 * cov_rows[:, i + 1]
+        defined = k_rows[:, i] & k_rows[:, i + 1] & inner
+        depth = psi - phi
+        gxl = (psi_x - gx_phi) / params.pixel_x
+        gyl = (psi_y - gy_phi) / params.pixel_y
+        g2 = gxl * gxl + gyl * gyl
+        tilt = g2 / (1.0 + g2)
+        d = np.maximum(depth, 0.0) / size
+        below = depth > 0
+        terms = (d, d * d / (1.0 + d * d), np.where(below, tilt, 0.0),
+                 np.where(below, 0.0, tilt))
+        for t, term in enumerate(terms):
+            out[level, t] = np.where(defined, cov * term, 0.0)
+    out[:, :, ~inner] = np.nan
+    return out
+
+
+def _weights_array(params: MultiscaleParams) -> np.ndarray:
+    return np.ascontiguousarray(params.weights, dtype=np.float64)
+
+
+# ------------------------------------------------------------------- compiled path
+def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParams,
+              lattice_origin: tuple[int, int], bounds: tuple[int, int, int, int]) -> np.ndarray:
+    from . import _multiscale_kernels as k
+    from .spline import kernel_mask
+
+    dem = np.ascontiguousarray(dem)
+    mask = kernel_mask(dem, valid)
+    pieces = params.pieces()
+    geometry = [lattice_geometry(dem.shape, p, lattice_origin) for p in pieces]
+    shapes = np.array([(g[2], g[3]) for g in geometry], dtype=np.int64)
+    offsets = np.zeros(len(pieces), dtype=np.int64)
+    offsets[1:] = np.cumsum(shapes[:, 0] * shapes[:, 1])[:-1]
+    total = int((shapes[:, 0] * shapes[:, 1]).sum())
+    value, slope_x, slope_y = np.empty(total), np.empty(total), np.empty(total)
+    known = np.empty(total, dtype=np.bool_)
+    coverage = np.empty(total)
+    moments = None
+    for level, (piece, (top, left, py, px)) in enumerate(zip(pieces, geometry)):
+        if level == 0:
+            moments = k.finest_moments(dem, mask, top, left, piece.piece_y, piece.piece_x,
+                                       py, px)
+        else:
+            fine = pieces[level - 1]
+            f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
+            # Fine piece index of the parent's first child: (J * 2n - top) + f_top over n.
+            moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
+                                        (f_left - left) // fine.piece_x, fine.piece_y,
+                                        fine.piece_x, py, px)
+        part = slice(offsets[level], offsets[level] + py * px)
+        k.planes(moments, float(piece.piece_x * piece.piece_y), min_valid_count(piece),
+                 min_spread_det(piece), value[part], slope_x[part], slope_y[part],
+                 known[part], coverage[part])
+        k.fill_pivots(value[part], slope_x[part], slope_y[part], known[part], py, px,
+                      piece.piece_y, piece.piece_x, FILL_PASSES)
+    r0, r1, c0, c1 = bounds
+    return k.evaluate(dem, mask, value, slope_x, slope_y, known, coverage, offsets,
+                      shapes[:, 0].copy(), shapes[:, 1].copy(),
+                      np.array([g[0] for g in geometry], dtype=np.int64),
+                      np.array([g[1] for g in geometry], dtype=np.int64),
+                      np.array([p.piece_y for p in pieces], dtype=np.int64),
+                      np.array([p.piece_x for p in pieces], dtype=np.int64),
+                      np.array(params.piece_sizes()), _weights_array(params),
+                      float(params.pixel_x), float(params.pixel_y), r0, r1, c0, c1)
 
 
 def multiscale_obscurance(dem: np.ndarray, params: MultiscaleParams,
                           valid: np.ndarray | None = None,
                           lattice_origin: tuple[int, int] = (0, 0),
-                          crop: tuple[slice, slice] | None = None) -> np.ndarray:
+                          crop: tuple[slice, slice] | None = None,
+                          engine: str = "numba") -> np.ndarray:
     """Obscurance W of a DEM array by the multiscale method.
 
     Parameters
@@ -199,12 +311,27 @@ def multiscale_obscurance(dem: np.ndarray, params: MultiscaleParams,
         :func:`~obscurance.methods.spline.spline_obscurance`).
     crop : (slice, slice), optional
         Return W only for ``dem[crop]``.
+    engine : {"numba", "numpy"}
+        The compiled kernels (default: one pass for the moments, one fused pass for every
+        level's terms) or the numpy reference (:func:`multiscale_features`); they agree to
+        rounding.
 
     Returns
     -------
     ndarray of float32
         W in (0, 1]; NaN where the DEM has no data.
     """
-    depth_sum, tilt_sum = multiscale_terms(dem, params, valid, lattice_origin, crop)
-    w = np.exp(-params.depth_weight * depth_sum - params.tilt_weight * tilt_sum)
-    return w.astype(np.float32)
+    dem = np.asarray(dem)
+    if dem.ndim != 2:
+        raise ValueError("dem must be a 2-D array")
+    bounds = _crop_bounds(dem.shape, crop)
+    r0, r1, c0, c1 = bounds
+    if not valid_mask(dem, valid).any():
+        return np.full((r1 - r0, c1 - c0), np.nan, dtype=np.float32)
+    if engine == "numba":
+        return _compiled(dem, valid, params, lattice_origin, bounds)
+    if engine != "numpy":
+        raise ValueError(f"unknown engine {engine!r}")
+    features = multiscale_features(dem, params, valid, lattice_origin, crop)
+    exponent = np.einsum("lt,lt...->...", _weights_array(params), features)
+    return np.exp(-exponent).astype(np.float32)

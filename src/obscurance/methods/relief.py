@@ -265,6 +265,7 @@ class ReliefMethod:
     rows: GroundRows
     dx_m_min: float
     name: str = "relief"
+    product: str = "relief"
 
     @property
     def bytes_per_pixel(self) -> float:

@@ -92,7 +92,7 @@ def spline_lattice(params: SplineParams) -> tuple[int, int]:
     return params.piece_x, params.piece_y
 
 
-def _valid_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
+def valid_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
     mask = np.isfinite(dem)
     if valid is not None:
         if valid.shape != dem.shape:
@@ -101,7 +101,7 @@ def _valid_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
     return mask
 
 
-def _kernel_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
+def kernel_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
     """The mask the compiled kernels take: ``valid`` as is (they skip non-finite heights
     themselves), or where ``dem`` is finite."""
     if valid is None:
@@ -111,7 +111,7 @@ def _kernel_mask(dem: np.ndarray, valid: np.ndarray | None) -> np.ndarray:
     return np.ascontiguousarray(valid, dtype=bool)
 
 
-def _lattice_geometry(shape: tuple[int, int], params: SplineParams,
+def lattice_geometry(shape: tuple[int, int], params: SplineParams,
                       lattice_origin: tuple[int, int]) -> tuple[int, int, int, int]:
     """Padding (top, left) that puts dem[0, 0] on the lattice, with one ring of pieces around,
     and the padded lattice's size in pieces (py, px)."""
@@ -124,11 +124,11 @@ def _lattice_geometry(shape: tuple[int, int], params: SplineParams,
     return top, left, (top + rows + bottom) // ny, (left + cols + right) // nx
 
 
-def _pad_to_lattice(dem: np.ndarray, mask: np.ndarray, params: SplineParams,
+def pad_to_lattice(dem: np.ndarray, mask: np.ndarray, params: SplineParams,
                     lattice_origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Pad with nodata to whole pieces plus one ring of pieces; return offsets of dem[0, 0]."""
     rows, cols = dem.shape
-    top, left, py, px = _lattice_geometry(dem.shape, params, lattice_origin)
+    top, left, py, px = lattice_geometry(dem.shape, params, lattice_origin)
     z = np.zeros((py * params.piece_y, px * params.piece_x), dtype=np.float64)
     m = np.zeros(z.shape, dtype=bool)
     inner = (slice(top, top + rows), slice(left, left + cols))
@@ -194,7 +194,7 @@ def fit_planes(z: np.ndarray, m: np.ndarray, params: SplineParams
         czx = sxz / n - mu_x * z_mean
         czy = syz / n - mu_y * z_mean
         det = cxx * cyy - cxy * cxy
-        usable = (s1 >= _min_count(params)) & (det >= _min_det(params))
+        usable = (s1 >= min_valid_count(params)) & (det >= min_spread_det(params))
         safe_det = np.where(usable, det, 1.0)
         slope_x = np.where(usable, (czx * cyy - czy * cxy) / safe_det, 0.0)
         slope_y = np.where(usable, (cxx * czy - cxy * czx) / safe_det, 0.0)
@@ -306,11 +306,11 @@ class Pivots:
     left: int
 
 
-def _min_count(params: SplineParams) -> float:
+def min_valid_count(params: SplineParams) -> float:
     return max(3.0, float(np.ceil(MIN_VALID_FRACTION * params.piece_x * params.piece_y)))
 
 
-def _min_det(params: SplineParams) -> float:
+def min_spread_det(params: SplineParams) -> float:
     nx, ny = params.piece_x, params.piece_y
     return MIN_SPREAD_FRACTION * ((nx * nx - 1) / 12.0) * ((ny * ny - 1) / 12.0)
 
@@ -338,13 +338,13 @@ def spline_pivots(dem: np.ndarray, valid: np.ndarray | None, params: SplineParam
     if engine == "numba":
         from ._spline_kernels import fit_pieces
 
-        top, left, py, px = _lattice_geometry(dem.shape, params, lattice_origin)
+        top, left, py, px = lattice_geometry(dem.shape, params, lattice_origin)
         value, slope_x, slope_y, usable = fit_pieces(
-            np.ascontiguousarray(dem), _kernel_mask(dem, valid), top, left, params.piece_y,
-            params.piece_x, py, px, _min_count(params), _min_det(params))
+            np.ascontiguousarray(dem), kernel_mask(dem, valid), top, left, params.piece_y,
+            params.piece_x, py, px, min_valid_count(params), min_spread_det(params))
     elif engine == "numpy":
-        mask = _valid_mask(dem, valid)
-        z, m, top, left = _pad_to_lattice(dem, mask, params, lattice_origin)
+        mask = valid_mask(dem, valid)
+        z, m, top, left = pad_to_lattice(dem, mask, params, lattice_origin)
         value, slope_x, slope_y, usable = fit_planes(z, m, params)
     else:
         raise ValueError(f"unknown engine {engine!r}")
@@ -379,7 +379,7 @@ def evaluate_obscurance(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivot
     if engine == "numba":
         from ._spline_kernels import evaluate
 
-        return evaluate(np.ascontiguousarray(dem), _kernel_mask(dem, valid), pivots.value,
+        return evaluate(np.ascontiguousarray(dem), kernel_mask(dem, valid), pivots.value,
                         pivots.slope_x, pivots.slope_y, pivots.known, -pivots.top,
                         -pivots.left, params.piece_y, params.piece_x, r0, r1, c0, c1,
                         float(params.offset), float(params.decay))
@@ -403,7 +403,7 @@ def spline_depth(dem: np.ndarray, valid: np.ndarray | None, pivots: Pivots,
     r0, r1, _ = crop[0].indices(rows)
     c0, c1, _ = crop[1].indices(cols)
     phi = np.asarray(dem[r0:r1, c0:c1], dtype=np.float64)
-    mask = _valid_mask(dem[r0:r1, c0:c1], None if valid is None else valid[r0:r1, c0:c1])
+    mask = valid_mask(dem[r0:r1, c0:c1], None if valid is None else valid[r0:r1, c0:c1])
     psi, defined = hermite_surface(pivots.value, pivots.slope_x, pivots.slope_y, pivots.known,
                                    np.arange(r0, r1) - pivots.top,
                                    np.arange(c0, c1) - pivots.left, params)
@@ -443,7 +443,7 @@ def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray |
     dem = np.asarray(dem)
     if dem.ndim != 2:
         raise ValueError("dem must be a 2-D array")
-    if not _valid_mask(dem, valid).any():
+    if not valid_mask(dem, valid).any():
         rows, cols = dem.shape
         crop = crop or (slice(0, rows), slice(0, cols))
         return np.full(dem[crop].shape, np.nan, dtype=np.float32)

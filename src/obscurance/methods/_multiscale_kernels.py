@@ -1,0 +1,374 @@
+"""Compiled (numba) kernels of the multiscale method: moments, planes, pivots, one fused pass.
+
+* :func:`finest_moments` — one pass over the read window: the nine least-squares moment sums
+  of every piece of the smallest size;
+* :func:`coarser_moments` — a piece of size 2n is four pieces of size n: each coarser level's
+  sums come from the finer level's (shifted to the parent's centre), never from the pixels;
+* :func:`planes` — each piece's plane (value, slopes at its centre), whether it is usable and
+  its valid fraction, from its sums (the same formulas and thresholds as the spline method);
+* :func:`fill_pivots` — missing pivots filled from their usable 8-neighbours (two rounds);
+* :func:`evaluate` — for each output pixel and every level: Ψ and its gradient by the
+  bicubic Hermite patch, the depth and tilt terms, their weighted sum, and W = exp(−sum).
+
+All levels' pivot grids are stored one after another in flat arrays; ``offsets[l]`` is where
+level ``l`` starts and ``(py[l], px[l])`` its shape. Every value is computed by the same
+operations in the same order whatever the window, so tiled output is bit-identical. Serial
+and free of the GIL: the pipeline runs windows on worker threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Moment sums per piece: count, Σu, Σv, Σu², Σv², Σuv, Σz, Σzu, Σzv (u, v from the centre).
+N_MOMENTS = 9
+
+
+@njit(cache=True, nogil=True)
+def finest_moments(dem, valid, top, left, ny, nx, py, px):
+    """Moment sums (py, px, 9) of the pieces of ``ny`` x ``nx`` px of a padded lattice.
+
+    Piece ``(j, i)`` covers array rows ``[j*ny - top, (j+1)*ny - top)`` and columns
+    ``[i*nx - left, (i+1)*nx - left)``; u, v are pixel-centre offsets from the piece's centre.
+    """
+    rows, cols = dem.shape
+    m = np.zeros((py, px, N_MOMENTS))
+    half_x = nx / 2.0
+    half_y = ny / 2.0
+    for r in range(rows):
+        j = (r + top) // ny
+        v = (r + top - j * ny) + 0.5 - half_y
+        for c in range(cols):
+            if not valid[r, c]:
+                continue
+            z = np.float64(dem[r, c])
+            if not math.isfinite(z):
+                continue
+            i = (c + left) // nx
+            u = (c + left - i * nx) + 0.5 - half_x
+            s = m[j, i]
+            s[0] += 1.0
+            s[1] += u
+            s[2] += v
+            s[3] += u * u
+            s[4] += v * v
+            s[5] += u * v
+            s[6] += z
+            s[7] += z * u
+            s[8] += z * v
+    return m
+
+
+@njit(cache=True, nogil=True)
+def coarser_moments(fine, shift_y, shift_x, ny_fine, nx_fine, py, px):
+    """Sums of the pieces twice the size: parent ``(J, I)`` holds fine pieces ``(2J + a +
+    shift_y, 2I + b + shift_x)`` for a, b in {0, 1}; fine pieces outside the grid are empty.
+
+    The children's moments are moved to the parent's centre: a child's centre is
+    ``(a - 0.5) * ny_fine`` rows and ``(b - 0.5) * nx_fine`` columns from it.
+    """
+    fy, fx = fine.shape[0], fine.shape[1]
+    m = np.zeros((py, px, N_MOMENTS))
+    for jj in range(py):
+        for ii in range(px):
+            s = m[jj, ii]
+            for a in range(2):
+                j = 2 * jj + a + shift_y
+                if j < 0 or j >= fy:
+                    continue
+                dv = (a - 0.5) * ny_fine
+                for b in range(2):
+                    i = 2 * ii + b + shift_x
+                    if i < 0 or i >= fx:
+                        continue
+                    du = (b - 0.5) * nx_fine
+                    c = fine[j, i]
+                    n = c[0]
+                    if n == 0.0:
+                        continue
+                    s[0] += n
+                    s[1] += c[1] + du * n
+                    s[2] += c[2] + dv * n
+                    s[3] += c[3] + 2.0 * du * c[1] + du * du * n
+                    s[4] += c[4] + 2.0 * dv * c[2] + dv * dv * n
+                    s[5] += c[5] + du * c[2] + dv * c[1] + du * dv * n
+                    s[6] += c[6]
+                    s[7] += c[7] + du * c[6]
+                    s[8] += c[8] + dv * c[6]
+    return m
+
+
+@njit(cache=True, nogil=True)
+def planes(m, area, min_count, min_det, value, slope_x, slope_y, usable, coverage):
+    """Each piece's least-squares plane from its sums (as the spline method fits it).
+
+    Writes value (at the centre), slope_x, slope_y (z per pixel), usable and coverage (the
+    valid fraction of the piece's ``area`` pixels) into the given flat arrays, row-major.
+    """
+    py, px = m.shape[0], m.shape[1]
+    for j in range(py):
+        for i in range(px):
+            k = j * px + i
+            s = m[j, i]
+            s1 = s[0]
+            coverage[k] = s1 / area
+            value[k] = 0.0
+            slope_x[k] = 0.0
+            slope_y[k] = 0.0
+            usable[k] = False
+            if s1 < min_count:
+                continue
+            mu_x = s[1] / s1
+            mu_y = s[2] / s1
+            z_mean = s[6] / s1
+            cxx = s[3] / s1 - mu_x * mu_x
+            cyy = s[4] / s1 - mu_y * mu_y
+            cxy = s[5] / s1 - mu_x * mu_y
+            det = cxx * cyy - cxy * cxy
+            if det < min_det:
+                continue
+            czx = s[7] / s1 - mu_x * z_mean
+            czy = s[8] / s1 - mu_y * z_mean
+            gx = (czx * cyy - czy * cxy) / det
+            gy = (cxx * czy - cxy * czx) / det
+            value[k] = z_mean - gx * mu_x - gy * mu_y
+            slope_x[k] = gx
+            slope_y[k] = gy
+            usable[k] = True
+
+
+@njit(cache=True, nogil=True)
+def fill_pivots(value, slope_x, slope_y, known, py, px, ny, nx, passes):
+    """Fill missing pivots (in place) from their known 8-neighbours' planes, ``passes`` times.
+
+    Each round uses the pivots known before it: the mean of the neighbours' planes
+    extrapolated to the pivot's centre, and the mean of their slopes.
+    """
+    fill_v = np.zeros(py * px)
+    fill_x = np.zeros(py * px)
+    fill_y = np.zeros(py * px)
+    fill = np.zeros(py * px, dtype=np.bool_)
+    for _ in range(passes):
+        any_new = False
+        for j in range(py):
+            for i in range(px):
+                k = j * px + i
+                fill[k] = False
+                if known[k]:
+                    continue
+                acc_v = 0.0
+                acc_x = 0.0
+                acc_y = 0.0
+                count = 0.0
+                for dj in range(-1, 2):
+                    jj = j + dj
+                    if jj < 0 or jj >= py:
+                        continue
+                    for di in range(-1, 2):
+                        ii = i + di
+                        if (dj == 0 and di == 0) or ii < 0 or ii >= px:
+                            continue
+                        q = jj * px + ii
+                        if not known[q]:
+                            continue
+                        acc_v += value[q] - slope_x[q] * (di * nx) - slope_y[q] * (dj * ny)
+                        acc_x += slope_x[q]
+                        acc_y += slope_y[q]
+                        count += 1.0
+                if count > 0.0:
+                    fill[k] = True
+                    fill_v[k] = acc_v / count
+                    fill_x[k] = acc_x / count
+                    fill_y[k] = acc_y / count
+                    any_new = True
+        if not any_new:
+            break
+        for k in range(py * px):
+            if fill[k]:
+                value[k] = fill_v[k]
+                slope_x[k] = fill_x[k]
+                slope_y[k] = fill_y[k]
+                known[k] = True
+
+
+@njit(cache=True, nogil=True)
+def _hermite(x, n):
+    """Interval, the four Hermite weights and their derivatives (per pixel) at ``x``."""
+    xx = x + 0.5 - n / 2.0
+    index = int(math.floor(xx / n))
+    t = (xx - index * n) / n
+    t2 = t * t
+    t3 = t2 * t
+    h00 = 2 * t3 - 3 * t2 + 1
+    h01 = -2 * t3 + 3 * t2
+    h10 = (t3 - 2 * t2 + t) * n
+    h11 = (t3 - t2) * n
+    d00 = (6 * t2 - 6 * t) / n
+    d01 = (-6 * t2 + 6 * t) / n
+    d10 = 3 * t2 - 4 * t + 1
+    d11 = 3 * t2 - 2 * t
+    return index, h00, h01, h10, h11, d00, d01, d10, d11
+
+
+@njit(cache=True, nogil=True)
+def _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok):
+    """Row ``r``, columns c0:c1: Φ, its slopes per pixel (central differences, one-sided next
+    to nodata or the array's edge, 0 where both neighbours are missing) and validity."""
+    rows, cols = dem.shape
+    for c in range(c0, c1):
+        q = c - c0
+        z = np.float64(dem[r, c])
+        good = valid[r, c] and math.isfinite(z)
+        ok[q] = good
+        phi[q] = z if good else 0.0
+        phi_x[q] = 0.0
+        phi_y[q] = 0.0
+        if not good:
+            continue
+        left = c > 0 and valid[r, c - 1] and math.isfinite(dem[r, c - 1])
+        right = c + 1 < cols and valid[r, c + 1] and math.isfinite(dem[r, c + 1])
+        if left and right:
+            phi_x[q] = (np.float64(dem[r, c + 1]) - np.float64(dem[r, c - 1])) * 0.5
+        elif right:
+            phi_x[q] = np.float64(dem[r, c + 1]) - z
+        elif left:
+            phi_x[q] = z - np.float64(dem[r, c - 1])
+        up = r > 0 and valid[r - 1, c] and math.isfinite(dem[r - 1, c])
+        down = r + 1 < rows and valid[r + 1, c] and math.isfinite(dem[r + 1, c])
+        if up and down:
+            phi_y[q] = (np.float64(dem[r + 1, c]) - np.float64(dem[r - 1, c])) * 0.5
+        elif down:
+            phi_y[q] = np.float64(dem[r + 1, c]) - z
+        elif up:
+            phi_y[q] = z - np.float64(dem[r - 1, c])
+
+
+@njit(cache=True, nogil=True)
+def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
+             tops, lefts, nys, nxs, sizes, weights, pixel_x, pixel_y, r0, r1, c0, c1):
+    """W = exp(−Σ_l c_l (w_d D + w_q Q + w_p T [L>0] + w_m T [L<=0])) for rows r0:r1 and
+    columns c0:c1 of ``dem`` (float32, NaN where there is no data).
+
+    Per level l: L = Ψ_l − Φ (z units), D = max(L, 0) / sizes[l], Q = D² / (1 + D²),
+    T = |∇L|² / (1 + |∇L|²) with ∇ in ground units (``pixel_x``, ``pixel_y``: a pixel's ground
+    size in z units), c_l the piece's valid fraction interpolated like Ψ's values;
+    ``weights[l]`` = (w_d, w_q, w_p, w_m). Where a level's Ψ is undefined its terms are 0.
+    """
+    levels = offsets.shape[0]
+    n_cols = c1 - c0
+    out = np.empty((r1 - r0, n_cols), dtype=np.float32)
+    # Per level and output column: the pivot interval and the Hermite weights along x.
+    col_index = np.empty((levels, n_cols), dtype=np.int64)
+    col_w = np.empty((levels, 8, n_cols))
+    first = np.empty(levels, dtype=np.int64)
+    last = np.empty(levels, dtype=np.int64)
+    max_px = 0
+    for lv in range(levels):
+        max_px = max(max_px, px[lv])
+        for q in range(n_cols):
+            i, a, b, c, d, e, f, g, h = _hermite(np.float64(c0 + q + lefts[lv]), nxs[lv])
+            col_index[lv, q] = i
+            col_w[lv, 0, q] = a
+            col_w[lv, 1, q] = b
+            col_w[lv, 2, q] = c
+            col_w[lv, 3, q] = d
+            col_w[lv, 4, q] = e
+            col_w[lv, 5, q] = f
+            col_w[lv, 6, q] = g
+            col_w[lv, 7, q] = h
+        first[lv] = col_index[lv, 0] if n_cols else 0
+        last[lv] = col_index[lv, n_cols - 1] + 1 if n_cols else -1
+    # Per row, along the pivot columns a level needs: Ψ, ∂Ψ/∂x, ∂Ψ/∂y (as value and slope
+    # parts), the coverage, and 1 where both pivots are known (else all 0).
+    a_v = np.zeros(max_px)
+    a_x = np.zeros(max_px)
+    a_yv = np.zeros(max_px)
+    a_yx = np.zeros(max_px)
+    a_c = np.zeros(max_px)
+    a_k = np.zeros(max_px)
+    phi = np.empty(n_cols)
+    phi_x = np.empty(n_cols)
+    phi_y = np.empty(n_cols)
+    ok = np.empty(n_cols, dtype=np.bool_)
+    exponent = np.empty(n_cols)
+    inv_px = 1.0 / pixel_x
+    inv_py = 1.0 / pixel_y
+    for r in range(r0, r1):
+        _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok)
+        exponent[:] = 0.0
+        for lv in range(levels):
+            j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite(np.float64(r + tops[lv]),
+                                                                  nys[lv])
+            base = offsets[lv]
+            n = px[lv]
+            for i in range(first[lv], last[lv] + 1):
+                k0 = base + j * n + i
+                k1 = k0 + n
+                if known[k0] and known[k1]:
+                    a_k[i] = 1.0
+                    a_v[i] = (s00 * value[k0] + s01 * value[k1]
+                              + s10 * slope_y[k0] + s11 * slope_y[k1])
+                    a_x[i] = s00 * slope_x[k0] + s01 * slope_x[k1]
+                    a_yv[i] = (e00 * value[k0] + e01 * value[k1]
+                               + e10 * slope_y[k0] + e11 * slope_y[k1])
+                    a_yx[i] = e00 * slope_x[k0] + e01 * slope_x[k1]
+                    a_c[i] = s00 * coverage[k0] + s01 * coverage[k1]
+                else:
+                    a_k[i] = 0.0
+                    a_v[i] = 0.0
+                    a_x[i] = 0.0
+                    a_yv[i] = 0.0
+                    a_yx[i] = 0.0
+                    a_c[i] = 0.0
+            w_d = weights[lv, 0]
+            w_q = weights[lv, 1]
+            w_p = weights[lv, 2]
+            w_m = weights[lv, 3]
+            inv_size = 1.0 / sizes[lv]
+            # Columns come in runs that share one pivot interval: its values are constants
+            # of the run, and the run's loop is contiguous.
+            qa = 0
+            while qa < n_cols:
+                i = col_index[lv, qa]
+                qb = qa + 1
+                while qb < n_cols and col_index[lv, qb] == i:
+                    qb += 1
+                v0, v1, x0, x1 = a_v[i], a_v[i + 1], a_x[i], a_x[i + 1]
+                yv0, yv1, yx0, yx1 = a_yv[i], a_yv[i + 1], a_yx[i], a_yx[i + 1]
+                c0_, c1_ = a_c[i], a_c[i + 1]
+                both = a_k[i] * a_k[i + 1]
+                if both == 0.0:
+                    qa = qb
+                    continue
+                for q in range(qa, qb):
+                    t00 = col_w[lv, 0, q]
+                    t01 = col_w[lv, 1, q]
+                    t10 = col_w[lv, 2, q]
+                    t11 = col_w[lv, 3, q]
+                    psi = t00 * v0 + t01 * v1 + t10 * x0 + t11 * x1
+                    psi_x = (col_w[lv, 4, q] * v0 + col_w[lv, 5, q] * v1
+                             + col_w[lv, 6, q] * x0 + col_w[lv, 7, q] * x1)
+                    psi_y = t00 * yv0 + t01 * yv1 + t10 * yx0 + t11 * yx1
+                    weight = t00 * c0_ + t01 * c1_
+                    depth = psi - phi[q]
+                    gx = (psi_x - phi_x[q]) * inv_px
+                    gy = (psi_y - phi_y[q]) * inv_py
+                    g2 = gx * gx + gy * gy
+                    # One division for both squared sines: g2/(1+g2) and d2/(1+d2).
+                    d = max(depth, 0.0) * inv_size
+                    d2 = d * d
+                    one_g = 1.0 + g2
+                    one_d = 1.0 + d2
+                    inv = 1.0 / (one_g * one_d)
+                    tilt = g2 * one_d * inv
+                    sine2 = d2 * one_g * inv
+                    below = w_d * d + w_q * sine2 + w_p * tilt
+                    above = w_m * tilt
+                    exponent[q] += weight * (below if depth > 0.0 else above)
+                qa = qb
+        for q in range(n_cols):
+            out[r - r0, q] = math.exp(-exponent[q]) if ok[q] else np.nan
+    return out
