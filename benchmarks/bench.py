@@ -15,12 +15,13 @@ output's size, of:
 * the I/O floor: reading the DEM and writing a byte output with the same options through our
   own reader, windows, workers and writer, with no computation: writing a constant, and
   writing the real output's values (copied from a memory-mapped array);
-* ``obscurance run`` with defaults (byte, DEFLATE), with ``--jobs 1``, with gdaldem's
-  compression (``--co PREDICTOR=1 --co ZLEVEL=6``) and with ``--engine processes``.
+* ``obscurance run`` with defaults (the multiscale method, byte, DEFLATE), with ``--method
+  spline``, with ``--jobs 1``, with gdaldem's compression (``--co PREDICTOR=1 --co ZLEVEL=6``)
+  and with ``--engine processes``.
 
 It also times the pipeline alone (in-process ``run()``, no start-up) with one and with all
 workers, in alternating pairs, with the cores it keeps busy, and the stages of one
-single-threaded pass (read, fit, interpolate, encode, write).
+single-threaded pass (read, compute, encode, write) of the default and the spline method.
 Results are printed as Markdown tables and written to benchmarks/results.md.
 """
 
@@ -127,29 +128,28 @@ def pipeline_scaling(src: Path, jobs: int, repeat: int) -> dict[str, float]:
             "speedup": statistics.median(ratios), "cores": statistics.median(cores)}
 
 
-def stage_times(src: Path) -> dict[str, float]:
+def stage_times(src: Path, method_name: str) -> dict[str, float]:
     """One single-threaded pass over the windows of a ``--jobs 1`` run, timing each stage."""
     import numpy as np
 
     from obscurance.api import WriteOptions, plan_file
     from obscurance.encoding import encode_with_statistics
     from obscurance.io import AtomicGeoTIFF, DemReader
-    from obscurance.methods import spline
     from obscurance.params import MethodOptions
     from obscurance.pipeline import (WindowTask, cache_budget, shared_block_cache, stripe_width,
                                      task_windows)
     from obscurance.tiling import crop_slices, global_origin, output_windows
 
     out = WORK / "stages.tif"
-    plan, _ = plan_file(str(src), str(out), MethodOptions(), WriteOptions(jobs=1, overwrite=True))
+    plan, _ = plan_file(str(src), str(out), MethodOptions(method=method_name),
+                        WriteOptions(jobs=1, overwrite=True))
     method = plan.method
-    params = method.params
     origin = global_origin(plan.dem.transform)
     block = plan.resolved_block_size()
     tasks = [WindowTask(0, w) for w in output_windows(plan.dem.width, plan.dem.height, block,
                                                       stripe_width(plan.dem, block))]
     cache = shared_block_cache(plan.dem, method, tasks, cache_budget(plan.memory_limit))
-    t = dict.fromkeys(["read", "fit", "interpolate", "encode", "write"], 0.0)
+    t = dict.fromkeys(["read", "compute", "encode", "write"], 0.0)
     with DemReader(plan.dem, cache) as reader, AtomicGeoTIFF(plan.output, plan.dem) as writer:
         for task in tasks:
             c0 = time.perf_counter()
@@ -157,16 +157,14 @@ def stage_times(src: Path) -> dict[str, float]:
             dem, valid = reader.read(source)
             c1 = time.perf_counter()
             lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
-            pivots = spline.spline_pivots(dem, valid, params, lattice_origin)
+            w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
             c2 = time.perf_counter()
-            w = spline.evaluate_obscurance(dem, valid, pivots, params, crop_slices(target, source))
+            values, stats = encode_with_statistics(w, plan.output.dtype, method.product)
             c3 = time.perf_counter()
-            values, stats = encode_with_statistics(w, plan.output.dtype)
-            c4 = time.perf_counter()
             writer.write(task.window, np.ascontiguousarray(values), stats)
-            c5 = time.perf_counter()
-            for key, a, b in [("read", c0, c1), ("fit", c1, c2), ("interpolate", c2, c3),
-                              ("encode", c3, c4), ("write", c4, c5)]:
+            c4 = time.perf_counter()
+            for key, a, b in [("read", c0, c1), ("compute", c1, c2), ("encode", c2, c3),
+                              ("write", c3, c4)]:
                 t[key] += b - a
     return t
 
@@ -214,8 +212,10 @@ def main() -> None:
             (f"I/O floor, the real output's bytes (--jobs {cores})",
              floor + [str(cores), str(values)]),
             ("I/O floor, the real output's bytes (--jobs 1)", floor + ["1", str(values)]),
-            (f"obscurance run (default, --jobs {cores})",
+            (f"obscurance run (default: multiscale, --jobs {cores})",
              obscurance + [str(src), str(out), "--overwrite", "-q"]),
+            (f"obscurance run --method spline (--jobs {cores})",
+             obscurance + [str(src), str(out), "--overwrite", "-q", "--method", "spline"]),
             ("obscurance run --jobs 1",
              obscurance + [str(src), str(out), "--overwrite", "-q", "--jobs", "1"]),
             ("obscurance run, gdaldem's compression (--co PREDICTOR=1 --co ZLEVEL=6)",
@@ -235,7 +235,8 @@ def main() -> None:
               f"{scaling['many']:.2f} s, speed-up {scaling['speedup']:.2f}x, "
               f"{scaling['cores']:.2f} cores busy", flush=True)
         if not args.no_stages:
-            stage_rows.append((size, stage_times(src)))
+            for method_name in ("multiscale", "spline"):
+                stage_rows.append((f"{size}², {method_name}", stage_times(src, method_name)))
 
     lines = ["| DEM | command | median wall (s) | Mpixel/s | peak RSS, tree (MB) | "
              "peak PSS, tree (MB) | output (MB) | runs (s) |",
@@ -253,13 +254,23 @@ def main() -> None:
         keys = list(stage_rows[0][1])
         lines += ["", "| DEM | " + " | ".join(keys) + " | total | total per Mpixel |",
                   "|---|" + "---:|" * (len(keys) + 2)]
-        for size, t in stage_rows:
+        for label, t in stage_rows:
             total = sum(t.values())
-            lines.append(f"| {size}² | " + " | ".join(f"{v:.2f}" for v in t.values())
+            size = int(label.split("²")[0])
+            lines.append(f"| {label} | " + " | ".join(f"{v:.2f}" for v in t.values())
                          + f" | {total:.2f} | {total / (size * size / 1e6) * 1000:.1f} ms |")
         lines.append("")
         lines.append("Per-stage seconds of one single-threaded pass over the windows of a "
                      "--jobs 1 run.")
+    by_case = {(size, name): wall for size, name, wall, *_ in rows}
+    lines += ["", "| DEM | default (multiscale) / spline | default / gdaldem hillshade |",
+              "|---|---:|---:|"]
+    for size in sorted({r[0] for r in rows}):
+        default = by_case.get((size, f"obscurance run (default: multiscale, --jobs {cores})"))
+        spline = by_case.get((size, f"obscurance run --method spline (--jobs {cores})"))
+        hill = by_case.get((size, "gdaldem hillshade"))
+        lines.append(f"| {size}² | {default / spline:.2f}x | "
+                     + (f"{default / hill:.2f}x |" if hill else "n/a |"))
     text = "\n".join(lines)
     print(text)
     (HERE / "results.md").write_text(text + "\n")

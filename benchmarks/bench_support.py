@@ -65,6 +65,7 @@ class IOFloorMethod:
 
     values: str | None = None
     name: str = "io-floor"
+    product: str = "obscurance"
     bytes_per_pixel: float = 8.0
 
     def halo(self) -> tuple[int, int]:

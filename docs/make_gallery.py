@@ -5,15 +5,17 @@ comparison panel, ``gdaldem``. Run from the repository root::
 
     PYTHONPATH=src python docs/make_gallery.py
 
-For every sample DEM it writes one figure (one row of panels, captioned with :data:`CAPTION`):
-the DEM (coloured), the obscurance W of ``--method spline`` and of ``--method horizon`` (both
-with their defaults), the relief shading (``obscurance relief --shadows`` with the default
-lights and weights) and ``gdaldem hillshade`` (with the DEM's vertical / horizontal unit ratio
-as ``-z``, ``-s 111120`` for geographic DEMs) for comparison.
+For every sample DEM (and the real DEMs of ``../shared/dems`` when present: 1 m lidar, 30 m
+in feet, SRTM 3") it writes one figure (one row of panels, captioned with :data:`CAPTION`):
+the DEM (coloured), the byte output of ``obscurance run`` with its defaults (the multiscale
+method), of ``--method spline`` and of ``--method horizon`` (their defaults), the relief
+shading (``obscurance relief --shadows`` with the default lights and weights) and ``gdaldem
+hillshade`` (with the DEM's vertical / horizontal unit ratio as ``-z``, ``-s 111120`` for
+geographic DEMs) for comparison.
 
-Grey panels are stretched linearly to their own 2-98 % percentiles (values beyond are clipped),
-not to min/max: a few extreme pixels (pits, peaks, cast shadows) would otherwise wash the rest
-out. The caption on the figure says so.
+Every grey panel is shown as QGIS shows the file by default: stretched linearly to its 2-98 %
+percentiles (values beyond are clipped; for our outputs, the display range recorded in the
+band's metadata, which ``--qml`` and ``--preview`` use too). The caption on the figure says so.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import rasterio  # noqa: E402
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file  # noqa: E402
 from obscurance.api import relief_file  # noqa: E402
+from obscurance.io import display_range  # noqa: E402
 from obscurance.params import ReliefOptions  # noqa: E402
 from obscurance.units import METRES_PER_UNIT, normalise_unit  # noqa: E402
 
@@ -43,14 +46,21 @@ SAMPLES = {
     "synthetic_feet": ROOT / "sample_dems" / "synthetic_feet.tif",
     "synthetic_voids": ROOT / "sample_dems" / "synthetic_voids.tif",
 }
+SHARED = ROOT.parent / "shared" / "dems"
+if SHARED.is_dir():
+    SAMPLES.update({
+        "lidar_slo_ptuj": SHARED / "slo_ptuj_lidar1m_1000.tif",
+        "usgs30m_sf_south_ft": SHARED / "sf_south_usgs24k_ft_converted.tif",
+        "srtm_N44W072": SHARED / "N44W072.hgt",
+    })
 OUT = ROOT / "docs" / "img"
 #: Percentiles the grey panels are stretched to.
 STRETCH = (2.0, 98.0)
 #: Colour of nodata pixels (voids), so that they differ from W = 1.
 NODATA_COLOUR = "#f3c9c9"
 #: The line under every figure.
-CAPTION = ("grey panels: linear stretch to each panel's 2-98 % percentiles; "
-           "W and relief with obscurance's defaults (relief --shadows); nodata in pink")
+CAPTION = ("byte outputs as QGIS shows them (2-98 % stretch); "
+           "every method with its defaults (relief --shadows); nodata in pink")
 
 
 def _read(path: Path) -> np.ndarray:
@@ -58,17 +68,27 @@ def _read(path: Path) -> np.ndarray:
         return src.read(1, masked=True).astype(float).filled(np.nan)
 
 
+def _shown(path: Path) -> np.ndarray:
+    """A byte output stretched to its recorded display range, as QGIS shows it (0..1)."""
+    with rasterio.open(path) as src:
+        low, high = display_range(src.tags(1))
+        data = src.read(1, masked=True).astype(float).filled(np.nan)
+    return np.clip((data - low) / (high - low), 0.0, 1.0)
+
+
 def panels(dem: Path, work: Path) -> list[tuple[str, np.ndarray, str]]:
     """(title, array, colour map) for one DEM."""
-    write = WriteOptions(dtype="float32", jobs=1)
+    write = WriteOptions(jobs=1)
     result = [("DEM", _read(dem), "terrain")]
-    for method in ("spline", "horizon"):
-        out = work / f"w_{method}.tif"
-        obscurance_file(str(dem), str(out), MethodOptions(method=method), write)
-        result.append((f"W (--method {method})", _read(out), "gray"))
+    for title, method in (("obscurance run (default)", MethodOptions()),
+                          ("--method spline", MethodOptions(method="spline")),
+                          ("--method horizon", MethodOptions(method="horizon"))):
+        out = work / f"w_{method.method}.tif"
+        obscurance_file(str(dem), str(out), method, write)
+        result.append((title, _shown(out), "shown"))
     out = work / "relief.tif"
     relief_file(str(dem), str(out), relief=ReliefOptions(shadows=True), write=write)
-    result.append(("relief (--shadows)", _read(out), "gray"))
+    result.append(("relief --shadows", _shown(out), "shown"))
     gdaldem = shutil.which("gdaldem")
     if gdaldem:
         out = work / "hillshade.tif"
@@ -98,6 +118,8 @@ def render(name: str, dem: Path) -> Path:
     for ax, (title, data, cmap) in zip(np.atleast_1d(axes), items):
         if cmap == "terrain":
             vmin = vmax = None
+        elif cmap == "shown":
+            cmap, vmin, vmax = "gray", 0.0, 1.0
         else:
             vmin, vmax = np.nanpercentile(data, STRETCH)
         colours = matplotlib.colormaps[cmap].copy()

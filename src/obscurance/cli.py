@@ -106,10 +106,10 @@ def method_options(function):
                           "spline pieces S/2]"),
         click.option("--offset", metavar="LENGTH",
                      help="spline: the paper's C, e.g. -2m; a bare number is in the DEM's "
-                          "vertical unit. [default: -0.00428 x piece]"),
+                          "vertical unit. [default: -0.00503 x piece]"),
         click.option("--decay", metavar="RATE",
                      help="spline and horizon: the paper's k, e.g. 0.05/m or 0.015/ft; a bare "
-                          "number is per DEM vertical unit. [default: spline 0.91 / piece; "
+                          "number is per DEM vertical unit. [default: spline 0.887 / piece; "
                           "horizon 1 / S]"),
         click.option("--directions", type=click.IntRange(min=1), metavar="N",
                      help="horizon: azimuths. [default: 16]"),

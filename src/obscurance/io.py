@@ -894,14 +894,22 @@ def qml_style(minimum: float, maximum: float, blend_mode: int = QGIS_BLEND_MULTI
 """
 
 
+def display_range(statistics: dict[str, str]) -> tuple[float, float]:
+    """The stretch a viewer should use: the 2–98 % cut of the written values (QGIS's default),
+    else their minimum and maximum, else [0, 1]."""
+    for low_key, high_key in (("OBSCURANCE_DISPLAY_MIN", "OBSCURANCE_DISPLAY_MAX"),
+                              ("STATISTICS_MINIMUM", "STATISTICS_MAXIMUM")):
+        if low_key in statistics and high_key in statistics:
+            low, high = float(statistics[low_key]), float(statistics[high_key])
+            if high > low:
+                return low, high
+    return 0.0, 1.0
+
+
 def write_qml(output: str, statistics: dict[str, str], overwrite: bool) -> str:
     """Write the QGIS style ``OUTPUT.qml`` beside ``output`` atomically; returns its path."""
     path = sidecar_path(output, ".qml")
-    if statistics:
-        low = float(statistics["STATISTICS_MINIMUM"])
-        high = float(statistics["STATISTICS_MAXIMUM"])
-    else:
-        low, high = 0.0, 1.0
+    low, high = display_range(statistics)
     _atomic_write_bytes(path, qml_style(low, high).encode("utf-8"), overwrite)
     return path
 
@@ -923,12 +931,12 @@ def write_preview(raster: str, png: str, overwrite: bool, max_size: int = 1024) 
             scale = max(1.0, max(src.width, src.height) / max_size)
             shape = (max(1, round(src.height / scale)), max(1, round(src.width / scale)))
             data = src.read(1, out_shape=shape, resampling=Resampling.average, masked=True)
-            if src.dtypes[0] == "uint8":
-                values = np.ma.filled(data.astype(np.uint8), 0)
-            else:
-                v = np.clip(np.ma.filled(data.astype(np.float64), np.nan), 0.0, 1.0)
-                values = np.where(np.isnan(v), 0, np.rint(np.nan_to_num(v) * 254) + 1)
-                values = values.astype(np.uint8)
+            # The tone a user sees in QGIS: the band's display range (2-98 %) stretched.
+            low, high = display_range(src.tags(1))
+            v = np.ma.filled(data.astype(np.float64), np.nan)
+            t = np.clip((v - low) / (high - low), 0.0, 1.0)
+            values = np.where(np.isnan(v), 0, np.rint(np.nan_to_num(t) * 254) + 1)
+            values = values.astype(np.uint8)
             profile = {"driver": "PNG", "width": shape[1], "height": shape[0], "count": 1,
                        "dtype": "uint8", "nodata": 0}
             with warnings.catch_warnings():  # a quick-look PNG is not georeferenced

@@ -42,8 +42,8 @@ DEFAULT_PIECE_PX = 32
 #: (README, "Calibration": the best pooled fit, scored leave-one-DEM-out): pieces of S / 2,
 #: C = SPLINE_OFFSET_PER_PIECE × piece, k = SPLINE_DECAY_PIECES / piece (on the ground).
 SPLINE_PIECE_PER_SCALE = 0.5
-SPLINE_OFFSET_PER_PIECE = -0.00428
-SPLINE_DECAY_PIECES = 0.91
+SPLINE_OFFSET_PER_PIECE = -0.00503
+SPLINE_DECAY_PIECES = 0.887
 
 VERTICAL_UNITS = ("m", "cm", "km", "ft", "us-ft")
 PIECE_UNITS = ("px", "m", "km", "ft", "us-ft", "deg")

@@ -69,11 +69,11 @@ TERMS = ("depth", "depth_sine2", "tilt_below", "tilt_above")
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
 DEFAULT_WEIGHTS: tuple[tuple[float, float, float, float], ...] = (
-    (0.0, 4.3856, 0.1053, 0.0335),
-    (0.0615, 1.83, 0.1143, 0.0678),
-    (0.129, 1.2022, 0.0958, 0.0505),
-    (0.1797, 0.1986, 0.1327, 0.093),
-    (0.125, 1.1267, 0.0776, 0.0472),
+    (0.06009, 3.379, 0.08812, 0.04726),
+    (0.01112, 2.534, 0.1501, 0.08787),
+    (0.08287, 0.5827, 0.07472, 0.03133),
+    (0.2132, 0.003084, 0.1364, 0.09097),
+    (0.1704, 0.8011, 0.06788, 0.045),
 )
 
 
