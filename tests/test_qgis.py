@@ -361,8 +361,8 @@ def test_toolbox_loads_the_output_with_its_style(provider_run):
     assert layer["renderer"] == "singlebandgray" and layer["multiply"]
     with rasterio.open(work / "loaded.tif") as out:
         stats = out.tags(1)
-    assert layer["minimum"] == float(stats["STATISTICS_MINIMUM"])
-    assert layer["maximum"] == float(stats["STATISTICS_MAXIMUM"])
+    assert layer["minimum"] == float(stats["OBSCURANCE_DISPLAY_MIN"])
+    assert layer["maximum"] == float(stats["OBSCURANCE_DISPLAY_MAX"])
     temporary = provider_run["result"]["loaded"]["temporary"]
     (layer,) = temporary["layers"]
     assert temporary["errors"] == [] and layer["name"] == "Relief shading"
@@ -374,8 +374,8 @@ def test_toolbox_loads_the_output_with_its_style(provider_run):
     lows, highs = [], []
     for tile in (work / "loaded_batch").glob("*.tif"):
         with rasterio.open(tile) as t:
-            lows.append(float(t.tags(1)["STATISTICS_MINIMUM"]))
-            highs.append(float(t.tags(1)["STATISTICS_MAXIMUM"]))
+            lows.append(float(t.tags(1)["OBSCURANCE_DISPLAY_MIN"]))
+            highs.append(float(t.tags(1)["OBSCURANCE_DISPLAY_MAX"]))
     assert (mosaic["minimum"], mosaic["maximum"]) == (min(lows), max(highs))
 
 
@@ -427,7 +427,12 @@ def test_qgis_loads_and_renders_the_outputs(tmp_path, dem_path):
         assert seen["style_loaded"], seen["style_message"]
         assert seen["renderer"] == "singlebandgray" and seen["multiply"]
         low, high = seen["stretch"]
-        assert (low, high) == pytest.approx((stats["minimum"], stats["maximum"]), rel=1e-9)
+        # the style stretches to the display range: the 2-98 % cut of the data
+        assert (low, high) == pytest.approx((float(tags["OBSCURANCE_DISPLAY_MIN"]),
+                                             float(tags["OBSCURANCE_DISPLAY_MAX"])), rel=1e-9)
+        cut = np.percentile(data[valid], [2, 98])
+        assert low == pytest.approx(cut[0], abs=0.002 if out.dtypes[0] == "float32" else 1)
+        assert high == pytest.approx(cut[1], abs=0.002 if out.dtypes[0] == "float32" else 1)
         # the rendering: grey = the min/max stretch of the value, voids show the background
         assert seen["rendered"] and seen["rendered_size"] == seen["size"]
         with rasterio.open(spec["png"]) as png:

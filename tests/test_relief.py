@@ -247,11 +247,20 @@ def test_qml_and_preview(tmp_path, dem_path):
     _, profile = read(out)
     stats = profile["band_tags"]
     ce = renderer.find("contrastEnhancement")
-    assert float(ce.find("minValue").text) == float(stats["STATISTICS_MINIMUM"])
-    assert float(ce.find("maxValue").text) == float(stats["STATISTICS_MAXIMUM"])
+    data, _ = read(out)
+    valid = data[data > 0]
+    cut = np.percentile(valid, [2, 98])
+    # the style and the preview stretch to the display range: the 2-98 % cut of the data
+    assert float(ce.find("minValue").text) == float(stats["OBSCURANCE_DISPLAY_MIN"])
+    assert float(ce.find("maxValue").text) == float(stats["OBSCURANCE_DISPLAY_MAX"])
+    assert float(stats["OBSCURANCE_DISPLAY_MIN"]) == pytest.approx(cut[0], abs=1)
+    assert float(stats["OBSCURANCE_DISPLAY_MAX"]) == pytest.approx(cut[1], abs=1)
     with rasterio.open(png) as p:  # noqa: SIM117 - a PNG has no georeferencing
         assert p.driver == "PNG" and p.dtypes[0] == "uint8"
         assert p.width / p.height == pytest.approx(profile["width"] / profile["height"], rel=0.02)
+        shown = p.read(1)
+    shown = shown[shown > 0]
+    assert 0.005 < np.mean(shown == 1) < 0.05 and 0.005 < np.mean(shown == 255) < 0.05
     # existing side files are refused without --overwrite, before any work
     again = invoke("relief", dem_path, tmp_path / "other.tif", "--preview", png, "-j", "1")
     assert again.exit_code == 1 and "exists" in again.output

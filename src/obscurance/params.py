@@ -1,23 +1,15 @@
 """Resolving the user's parameters (text with units) into a method in pixels and z units.
 
-Defaults (documented in the README):
+Defaults (documented in the README) derive from one ground scale S: 32 pixels' worth of
+ground, square on the ground (for a geographic DEM the ground size of a pixel is taken at the
+raster's centre latitude, see :mod:`obscurance.units`), clamped to the raster for tiny rasters.
 
-* piece size: 32 pixels' worth of ground, square on the ground (for a geographic DEM the
-  ground size of a pixel is taken at the raster's centre latitude, see :mod:`obscurance.units`);
-  clamped to the raster for tiny rasters;
-* offset C: 0 (a plane gives W = 1 exactly, as true obscurance does);
-* decay k: ``DEFAULT_DECAY_PIECES / piece size on the ground`` per metre, i.e. a depth of one
-  fortieth of a piece below Ψ gives W = 1/e.
-
-The horizon method shares the ground scale S (the piece size on the ground):
-
-* radius: ``DEFAULT_RADIUS_PIECES`` × S;
-* decay k (per metre of 3-D distance): ``DEFAULT_HORIZON_DECAY_PIECES / S``;
-* 16 directions.
-
-The multiscale method (ours) takes S from ``--piece-size`` too: pieces
-``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8, 16 (S/8 … 2S) and the fitted weights κ, β of
-:mod:`obscurance.methods.multiscale`.
+* method: ``multiscale`` (:mod:`obscurance.methods.multiscale`): pieces
+  ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8, 16 (S/8 … 2S) and its fitted weights;
+* spline: pieces ``SPLINE_PIECE_PER_SCALE`` × S, C = ``SPLINE_OFFSET_PER_PIECE`` × piece and
+  k = ``SPLINE_DECAY_PIECES`` / piece (its own calibration against the integral);
+* horizon: radius ``DEFAULT_RADIUS_PIECES`` × S, k = ``DEFAULT_HORIZON_DECAY_PIECES`` / S per
+  metre of 3-D distance, 16 directions.
 """
 
 from __future__ import annotations

@@ -87,9 +87,10 @@ class MultiscaleMethod:
     params: MultiscaleParams
     name: str = "multiscale"
     product: str = "obscurance"
-    #: dem (float32), mask, output; moment sums (9 float64 per smallest piece of >= 4 px)
-    #: and every level's pivots (about a third more): 48 bytes per read pixel at most.
-    bytes_per_pixel: float = 48.0
+    #: dem (float32) and mask 5 B, the smallest pieces' moment sums (9 float64 per piece of
+    #: >= 4 x 4 px) 4.5 B, every level's pivots and coverage 9 B (measured 18.4 B per read
+    #: pixel on a 1408² window with 4 px pieces), the output 4 B per kept pixel.
+    bytes_per_pixel: float = 24.0
 
     def halo(self) -> tuple[int, int]:
         return multiscale_halo(self.params)
