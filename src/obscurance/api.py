@@ -13,8 +13,10 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from .io import (OutputSpec, check_output_path, creation_options, describe_dem,
-                 elevation_range, sidecar_path, write_preview, write_qml)
+from .geotiff import OutputSpec, creation_options
+from .outputpaths import check_output_path
+from .reading import describe_dem, elevation_range
+from .sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
 from .errors import OutputError
 from .pipeline import (DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, check_engine,

@@ -34,15 +34,18 @@ from rasterio.crs import CRS
 
 from .api import DTYPES, WriteOptions, default_jobs
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
-from .io import (DemInfo, MosaicInfo, OutputSpec, check_output_path, creation_options,
-                 describe_dem, elevation_range, ensure_output_folder, expand_inputs,
-                 sidecar_path, write_qml, write_vrt)
+from .batch_inputs import ensure_output_folder, expand_inputs
+from .geotiff import OutputSpec, creation_options
+from .outputpaths import check_output_path
+from .reading import DemInfo, MosaicInfo, describe_dem, elevation_range
+from .sideoutputs import sidecar_path, write_qml
+from .vrt import write_vrt
 from .methods import Method
 from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
                      resolve_z_unit)
-from .pipeline import (OutputWriters, ProgressCallback, WindowTask, _terminate_as_interrupt,
-                       cache_budget, check_engine, compute_tasks, resolve_block_size,
-                       with_version)
+from .pipeline import (OutputWriters, ProgressCallback, WindowTask, cache_budget, check_engine,
+                       compute_tasks, resolve_block_size, with_version)
+from .signals import terminate_as_interrupt
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
 
@@ -378,7 +381,7 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
         results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
                                 plan.options.scheduler, plan.engine,
                                 cache_budget(plan.memory_limit))
-        with _terminate_as_interrupt() as signals, writers:
+        with terminate_as_interrupt() as signals, writers:
             try:
                 for done, result in enumerate(results, start=1):
                     signals.check()

@@ -1,0 +1,429 @@
+"""Where windows are computed: in-process, on worker threads, in worker processes, on dask.
+
+Parallelism follows rio-mucho: workers receive the input's description and the method once,
+open the input once each, compute whole output windows and return ``(key, window, array)``;
+the calling thread is the only writer. :func:`compute_with` is the one worker function, run
+in-process (``jobs=1``), by worker threads (the default engine: the compiled kernels and GDAL
+release the GIL, so threads compute in parallel without copying results, and the process is
+loaded once), by worker processes (``engine="processes"``, :func:`_init_worker`) or by dask.
+
+In-process and on threads, the readers share a :class:`~obscurance.blockcache.BlockCache`
+planned from the task list, so the input blocks under overlapping halos are decoded once.
+
+* :class:`WindowTask` names one output window: which output (``key``), the window in that
+  output's grid, and where that grid sits in the reader's grid (``offset``).
+* :func:`compute_tasks` computes tasks in-process, on worker threads, in a process pool, or
+  on a dask cluster, yielding :class:`WindowResult` in completion order.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+import threading
+from collections.abc import Callable, Hashable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from itertools import islice
+from typing import Any, NamedTuple
+
+import numpy as np
+from rasterio.errors import RasterioError
+from rasterio.windows import Window
+
+from ._allocator import limit_malloc_arenas
+from .blockcache import BlockCache, cache_unit
+from .encoding import BandStatistics, encode_with_statistics
+from .errors import ObscuranceError
+from .methods import Method
+from .reading import DemInfo, open_reader
+from .signals import deferred_interrupts
+from .tiling import crop_slices, global_origin, read_window
+
+#: Local parallel engines: worker threads of this process (the default: the kernels and GDAL
+#: release the GIL, results need no copying and the process is loaded once) or worker
+#: processes (for a method that holds the GIL).
+ENGINES = ("threads", "processes")
+#: Bound of the decoded input blocks shared by worker threads, at most a quarter of the
+#: memory limit (with 512-pixel blocks and :data:`STRIPE_WIDTH`: each block decoded 1.0-1.25
+#: times; at least three units are kept).
+DEFAULT_CACHE_BYTES = 32 * 1024 * 1024
+
+
+def check_engine(engine: str) -> str:
+    """``engine`` if it is one of :data:`ENGINES`."""
+    if engine not in ENGINES:
+        raise ObscuranceError(f"unknown engine {engine!r} (one of {', '.join(ENGINES)})")
+    return engine
+
+
+@dataclass(frozen=True)
+class WindowTask:
+    """One output window to compute.
+
+    Attributes
+    ----------
+    key : hashable
+        Which output the window belongs to.
+    window : Window
+        The window in the output's pixel grid.
+    offset : (int, int)
+        (row, column) of the output's pixel (0, 0) in the reader's pixel grid.
+    """
+
+    key: Hashable
+    window: Window
+    offset: tuple[int, int] = (0, 0)
+
+
+class WindowResult(NamedTuple):
+    """A computed window: encoded ``values`` and their statistics, or ``error`` (a one-line
+    message) if it failed."""
+
+    key: Hashable
+    window: Window
+    values: np.ndarray | None
+    error: str | None = None
+    statistics: BandStatistics | None = None
+
+
+# ---------------------------------------------------------------- worker side
+_worker_state: dict[str, object] = {}
+
+#: Modules the forkserver imports once, so that every worker forked from it shares them.
+FORKSERVER_PRELOAD = ["obscurance.engines", "obscurance.methods._spline_kernels",
+                      "obscurance._encoding_kernels", "obscurance._nodata_kernels"]
+#: Seconds the parent and the workers wait for each other at start-up.
+STARTUP_TIMEOUT = 120.0
+#: Encoded results one pool task may hold before returning them (bounds worker memory).
+TASK_RESULT_BYTES = 16 * 1024 * 1024
+
+
+def _init_worker(source: Any, method: Method, dtype: str, ready: Any = None,
+                 cache: BlockCache | None = None) -> None:
+    """Open the input (a DemInfo or a MosaicInfo) once for this process and keep the method.
+
+    ``ready`` is a barrier the parent waits on until every worker is up; ``cache`` the
+    reader's :class:`BlockCache` (in-process runs).
+    """
+    if multiprocessing.parent_process() is not None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+        _single_threaded_kernels()
+    old = _worker_state.get("reader")
+    if old is not None:
+        old.close()
+    _worker_state.update(reader=open_reader(source, cache), method=method, dtype=dtype)
+    if ready is not None:
+        try:
+            ready.wait(timeout=STARTUP_TIMEOUT)
+        except threading.BrokenBarrierError:
+            pass
+
+
+def _single_threaded_kernels() -> None:
+    """Worker processes are the parallelism: numba's own threads would oversubscribe."""
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except (ImportError, ValueError):  # pragma: no cover
+        pass
+
+
+def _close_worker() -> None:
+    reader = _worker_state.pop("reader", None)
+    if reader is not None:
+        reader.close()
+    _worker_state.clear()
+
+
+def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> WindowResult:
+    """Read ``task``'s window with the method's halo from ``reader``, compute W, crop, encode.
+
+    Errors a user can cause (unreadable data, a window too large for the memory there is) are
+    returned as the result's ``error``.
+    """
+    window = task.window
+    target, source = task_windows(reader.info.transform, method, task)
+    origin = global_origin(reader.info.transform)
+    try:
+        dem, valid = reader.read(source)
+        lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
+        w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
+        values, statistics = encode_with_statistics(w, dtype)
+    except (ObscuranceError, RasterioError) as exc:
+        return WindowResult(task.key, window, None, str(exc).splitlines()[0])
+    except MemoryError:
+        return WindowResult(task.key, window, None, f"out of memory computing a window of "
+                            f"{int(source.width)} x {int(source.height)} px (lower "
+                            f"--memory-limit, --block-size or --jobs)")
+    return WindowResult(task.key, window, values, statistics=statistics)
+
+
+def task_windows(transform: Any, method: Method, task: WindowTask) -> tuple[Window, Window]:
+    """``task``'s window in the reader's grid, and the window to read for it (with the
+    method's halo, snapped to its lattice)."""
+    window = task.window
+    row, col = task.offset
+    target = Window(int(window.col_off) + col, int(window.row_off) + row,
+                    int(window.width), int(window.height))
+    return target, read_window(target, method.halo(), method.lattice(),
+                               global_origin(transform))
+
+
+_CACHED_BYTES_PER_PIXEL = 5  # float32 heights and a bool mask
+#: How far the decoded-block cache may grow beyond its budget to hold a row of strips.
+STRIP_CACHE_FACTOR = 4
+
+
+def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
+                       max_bytes: int) -> BlockCache:
+    """A cache of decoded blocks for the reads of ``tasks``, in order: of one DEM band, or of
+    the tiles of a mosaic (keyed by tile index).
+
+    At most ``max_bytes``, but at least three units, and for a stripped input the rows one row
+    of windows reads across the whole width, up to :data:`STRIP_CACHE_FACTOR` × ``max_bytes``
+    (a wider stripped input decodes parts of its strips more than once: tile it for speed).
+    """
+    rasters = ([(0, source)] if isinstance(source, DemInfo)
+               else list(enumerate(source.tiles)))
+    units = {key: cache_unit(info.block_shape, info.width, info.height) for key, info in rasters}
+    reads = [task_windows(source.transform, method, task)[1] for task in tasks]
+    tallest = max((int(w.height) for w in reads), default=0)
+    budget = max_bytes
+    for key, info in rasters:
+        rows, cols = units[key]
+        budget = max(budget, 3 * rows * cols * _CACHED_BYTES_PER_PIXEL)
+        if cols >= info.width:
+            # Strips: a row of windows reads the same rows of the whole width; holding them
+            # (and the next units down) decodes each strip once.
+            strips = (tallest + 2 * rows) * info.width * _CACHED_BYTES_PER_PIXEL
+            budget = max(budget, min(strips, STRIP_CACHE_FACTOR * max_bytes))
+    cache = BlockCache(budget)
+    for key, info in rasters:
+        cache.add_raster(key, units[key], info.width, info.height)
+    if isinstance(source, DemInfo):
+        cache.plan([(0, window)] for window in reads)
+    else:
+        cache.plan([(index, part) for index, _, part in source.tile_parts(window)]
+                   for window in reads)
+    return cache
+
+
+def compute_task(task: WindowTask) -> WindowResult:
+    """:func:`compute_with` on this process's reader and method (see :func:`_init_worker`)."""
+    return compute_with(_worker_state["reader"], _worker_state["method"],  # type: ignore[arg-type]
+                        _worker_state["dtype"], task)  # type: ignore[arg-type]
+
+
+def compute_run(tasks: list[WindowTask]) -> list[WindowResult]:
+    """:func:`compute_task` for consecutive windows along one band, in order.
+
+    Neighbouring windows share the input blocks of their halos; computed by one process in a
+    row, those blocks come from its GDAL block cache instead of being decompressed again.
+    """
+    return [compute_task(task) for task in tasks]
+
+
+def group_runs(tasks: list[WindowTask], dtype: str) -> list[list[WindowTask]]:
+    """Group tasks into runs of consecutive windows of one output along one band, each run's
+    results bounded by :data:`TASK_RESULT_BYTES`."""
+    itemsize = np.dtype(dtype).itemsize
+    runs: list[list[WindowTask]] = []
+    size = 0
+    for task in tasks:
+        nbytes = int(task.window.width) * int(task.window.height) * itemsize
+        last = runs[-1][-1] if runs else None
+        if (last is not None and last.key == task.key
+                and last.window.row_off == task.window.row_off
+                and size + nbytes <= TASK_RESULT_BYTES):
+            runs[-1].append(task)
+            size += nbytes
+        else:
+            runs.append([task])
+            size = nbytes
+    return runs
+
+
+_dask_local = threading.local()
+
+
+def compute_task_dask(source: Any, method: Method, dtype: str, task: WindowTask) -> WindowResult:
+    """The dask task: open the input (once per worker thread and source) and compute ``task``.
+
+    ``source`` carries only paths and descriptions, so any worker that sees the same files
+    (shared file system, /vsis3/, ...) can run it.
+    """
+    readers: dict = getattr(_dask_local, "readers", None) or {}
+    _dask_local.readers = readers
+    token = getattr(source, "token", None) or repr(source)
+    reader = readers.get(token)
+    if reader is None:
+        for old in readers.values():
+            old.close()
+        readers.clear()
+        reader = readers[token] = open_reader(source)
+    return compute_with(reader, method, dtype, task)
+
+
+# ---------------------------------------------------------------- parent side
+def _results_in_process(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                        cache_bytes: int) -> Iterator[WindowResult]:
+    _init_worker(source, method, dtype, cache=shared_block_cache(source, method, tasks,
+                                                                 cache_bytes))
+    try:
+        for task in tasks:
+            yield compute_task(task)
+    finally:
+        _close_worker()
+
+
+def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                     jobs: int) -> Iterator[WindowResult]:
+    from multiprocessing import forkserver
+
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(FORKSERVER_PRELOAD)
+    forkserver.ensure_running()
+    ready = context.Barrier(jobs + 1)
+    runs = group_runs(tasks, dtype)
+    pool = None
+    try:
+        # An interruption while workers are being started would leave a half-started worker
+        # to die noisily: it is held back until every worker is up, then raised.
+        with deferred_interrupts():
+            pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context,
+                                       initializer=_init_worker,
+                                       initargs=(source, method, dtype, ready))
+            for _ in range(jobs):  # starts every worker
+                pool.submit(int)
+            try:
+                ready.wait(timeout=STARTUP_TIMEOUT)
+            except threading.BrokenBarrierError:
+                pass
+        for finished in _bounded(runs, lambda run: pool.submit(compute_run, run), 2 * jobs,
+                                 lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
+            yield from finished
+    except BrokenProcessPool:
+        raise ObscuranceError("a worker process died (out of memory, or the input became "
+                              "unreadable)") from None
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        del ready
+
+
+def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                        jobs: int, cache_bytes: int) -> Iterator[WindowResult]:
+    """Worker threads, each with its own reader; the kernels and GDAL release the GIL.
+
+    The readers share one :class:`BlockCache` of at most ``cache_bytes``.
+    """
+    limit_malloc_arenas()
+    local = threading.local()
+    readers: list = []
+    lock = threading.Lock()
+    cache = shared_block_cache(source, method, tasks, cache_bytes)
+
+    def work(run: list[WindowTask]) -> list[WindowResult]:
+        reader = getattr(local, "reader", None)
+        if reader is None:
+            reader = local.reader = open_reader(source, cache)
+            with lock:
+                readers.append(reader)
+        return [compute_with(reader, method, dtype, task) for task in run]
+
+    runs = [[task] for task in tasks]  # no transfer cost: one window per task balances best
+    pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="obscurance")
+    try:
+        for finished in _bounded(runs, lambda run: pool.submit(work, run), 2 * jobs,
+                                 lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
+            yield from finished
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for reader in readers:
+            reader.close()
+
+
+def _bounded(tasks: Iterable, submit: Callable, in_flight: int,
+             wait_some: Callable) -> Iterator:
+    """Submit tasks in order keeping at most ``in_flight`` pending; yield results as done."""
+    pending: set = set()
+    queue = iter(tasks)
+    for task in queue:
+        pending.add(submit(task))
+        if len(pending) >= in_flight:
+            break
+    while pending:
+        done, pending = wait_some(pending)
+        for future in done:
+            yield future.result()
+            nxt = next(queue, None)
+            if nxt is not None:
+                pending.add(submit(nxt))
+
+
+def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                     scheduler: str) -> Iterator[WindowResult]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ObscuranceError("--scheduler needs dask.distributed: "
+                              "pip install 'obscurance[dask]'") from None
+    try:
+        # connection timeout: dask's distributed.comm.timeouts.connect (30 s by default)
+        client = Client(scheduler, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ObscuranceError(f"cannot connect to the dask scheduler {scheduler}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+    try:
+        threads = sum(client.nthreads().values()) or 1
+        [shared] = client.scatter([source], broadcast=True)
+
+        def submit(task: WindowTask):
+            return client.submit(compute_task_dask, shared, method, dtype, task, pure=False)
+
+        queue = iter(tasks)
+        completed = as_completed([submit(task) for task in islice(queue, 2 * threads)],
+                                 loop=client.loop)
+        for future in completed:
+            result = future.result()
+            nxt = next(queue, None)
+            if nxt is not None:
+                completed.add(submit(nxt))
+            yield result
+    finally:
+        client.close()
+
+
+def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
+                  jobs: int = 1, scheduler: str | None = None, engine: str = "threads",
+                  cache_bytes: int = DEFAULT_CACHE_BYTES) -> Iterator[WindowResult]:
+    """Compute ``tasks`` with ``method`` on ``source``, yielding results as they complete.
+
+    Parameters
+    ----------
+    source : DemInfo or MosaicInfo
+        What to read (see :func:`obscurance.io.open_reader`).
+    method : Method
+    dtype : str
+        Output encoding, see :func:`encode`.
+    tasks : list of WindowTask
+        Submitted in this order, at most a few per worker in flight.
+    jobs : int
+        Local workers (1: in this process).
+    engine : {"threads", "processes"}
+        What local workers are.
+    cache_bytes : int
+        Bound of the decoded blocks the threads share (see :class:`BlockCache`).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler: run the tasks on its workers instead.
+    """
+    if scheduler:
+        return _results_on_dask(source, method, dtype, tasks, scheduler)
+    if jobs <= 1:
+        return _results_in_process(source, method, dtype, tasks, cache_bytes)
+    if engine == "threads":
+        return _results_in_threads(source, method, dtype, tasks, jobs, cache_bytes)
+    return _results_in_pool(source, method, dtype, tasks, jobs)

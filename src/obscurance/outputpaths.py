@@ -1,0 +1,43 @@
+"""Output paths: the checks before writing, and the temporary files written beside an output
+before it is renamed into place."""
+
+from __future__ import annotations
+
+import os
+import uuid
+
+from .errors import OutputError
+
+#: Suffix of every temporary file beside an output (hidden: its name starts with a dot).
+PARTIAL_SUFFIX = ".partial"
+
+
+def temporary_path(path: str) -> str:
+    """A hidden, unique temporary name beside ``path``: ``.NAME.XXXXXXXX.partial``.
+
+    Being in the same folder, it is renamed onto ``path`` atomically (same file system).
+    """
+    folder, name = os.path.split(os.path.abspath(path))
+    return os.path.join(folder, f".{name}.{uuid.uuid4().hex[:8]}{PARTIAL_SUFFIX}")
+
+
+def remove_quietly(*paths: str) -> None:
+    """Delete ``paths`` that exist; errors are ignored (cleanup after a failure)."""
+    for path in paths:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+
+
+def check_output_path(path: str, overwrite: bool) -> None:
+    """Refuse an existing output without ``overwrite`` and a missing output folder."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise OutputError(f"{path}: output folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise OutputError(f"{path}: is a folder")
+    if os.path.exists(path) and not overwrite:
+        raise OutputError(f"{path}: exists (use --overwrite to replace it)")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{path}: output folder {folder} is not writable")

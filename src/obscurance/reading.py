@@ -1,0 +1,444 @@
+"""Reading DEMs: the only module that opens input rasters.
+
+* :func:`describe_dem` reads what the rest of the package needs to know about an input.
+* :class:`DemReader` reads windows (with halos reaching beyond the raster) as float32 plus a
+  validity mask.
+* :class:`MosaicReader` reads windows of a virtual mosaic of adjacent tiles
+  (:class:`MosaicInfo`) the same way, straight from the tiles, without copying them.
+* :func:`elevation_range` is a decimated read of the valid heights' range.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import uuid
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import rasterio
+from rasterio.enums import MaskFlags
+from rasterio.errors import RasterioError, RasterioIOError
+from rasterio.windows import Window
+
+from .blockcache import BlockCache
+from .errors import InputError
+
+#: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
+GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8, "GDAL_NUM_THREADS": "ALL_CPUS",
+                            "GDAL_PAM_ENABLED": "NO"}
+#: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
+#: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
+READER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_NUM_THREADS": "1"}
+
+
+@dataclass(frozen=True)
+class DemInfo:
+    """What we know about one band of an input DEM.
+
+    Attributes
+    ----------
+    path : str
+    band : int
+    width, height : int
+    dtype : str
+    crs_wkt : str
+    transform : affine.Affine
+    nodata : float or None
+        The effective nodata value (the ``--nodata`` override or the band's).
+    uses_mask_band : bool
+        True when validity comes from a mask band / alpha rather than a value.
+    z_unit_from_file : str or None
+        The band's unit string as stored (``ft``, ``metre``, ...), or None.
+    area_or_point : str or None
+    tags : dict
+    scale, offset : float
+        The band's scale and offset: heights are ``raw * scale + offset`` (GDAL's convention).
+    block_shape : (int, int)
+        The band's (rows, cols) block: GDAL decodes whole blocks.
+    """
+
+    path: str
+    band: int
+    width: int
+    height: int
+    dtype: str
+    crs_wkt: str
+    transform: Any
+    nodata: float | None
+    uses_mask_band: bool
+    z_unit_from_file: str | None
+    area_or_point: str | None
+    tags: dict[str, str] = field(default_factory=dict)
+    scale: float = 1.0
+    offset: float = 0.0
+    block_shape: tuple[int, int] = (0, 0)
+
+def is_local(path: str) -> bool:
+    return not (path.startswith("/vsi") or "://" in path)
+
+
+def open_dataset(path: str):
+    """Open ``path`` with rasterio; a missing, unreadable or non-raster file is an
+    :class:`InputError` naming it."""
+    if is_local(path) and not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    if is_local(path) and os.path.isdir(path):
+        raise InputError(f"{path}: is a folder, not a raster")
+    try:
+        return rasterio.open(path)
+    except RasterioIOError as exc:
+        message = str(exc).splitlines()[0] if str(exc) else "unreadable"
+        if is_local(path) and not os.access(path, os.R_OK):
+            raise InputError(f"{path}: permission denied") from None
+        raise InputError(f"{path}: not a raster GDAL can read ({message})") from None
+    except RasterioError as exc:  # pragma: no cover - other GDAL failures
+        raise InputError(f"{path}: {exc}") from None
+
+def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemInfo:
+    """Open ``path`` and describe one band, checking it can be processed.
+
+    Parameters
+    ----------
+    path : str
+        Any GDAL-readable raster (GeoTIFF, .hgt, VRT, /vsi paths).
+    band : int
+        1-based band index.
+    nodata : float, optional
+        Overrides the band's nodata value.
+
+    Returns
+    -------
+    DemInfo
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, no CRS, rotated or sheared geotransform, band out of range.
+    """
+    with rasterio.Env(**GDAL_ENV), open_dataset(path) as src:
+        if not 1 <= band <= src.count:
+            raise InputError(f"{path}: band {band} out of range (the file has {src.count})")
+        if src.crs is None:
+            raise InputError(f"{path}: has no CRS (assign one, e.g. gdal_edit.py -a_srs EPSG:...)")
+        t = src.transform
+        if t.b != 0 or t.d != 0:
+            raise InputError(f"{path}: rotated or sheared geotransforms are not supported "
+                             "(warp it north-up first, e.g. gdalwarp)")
+        if t.a == 0 or t.e == 0 or t.is_identity:
+            raise InputError(f"{path}: has no geotransform")
+        if np.dtype(src.dtypes[band - 1]).kind == "c":
+            raise InputError(f"{path}: complex-valued bands are not elevations")
+        flags = src.mask_flag_enums[band - 1]
+        own_nodata = src.nodatavals[band - 1]
+        effective = nodata if nodata is not None else own_nodata
+        uses_mask = (nodata is None and own_nodata is None
+                     and MaskFlags.all_valid not in flags
+                     and (MaskFlags.per_dataset in flags or MaskFlags.alpha in flags))
+        unit = src.units[band - 1] if src.units else None
+        return DemInfo(
+            path=path, band=band, width=src.width, height=src.height,
+            dtype=src.dtypes[band - 1], crs_wkt=src.crs.to_wkt(), transform=t,
+            nodata=None if effective is None else float(effective), uses_mask_band=uses_mask,
+            z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
+            tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
+            offset=float(src.offsets[band - 1] or 0.0),
+            block_shape=tuple(int(n) for n in src.block_shapes[band - 1]),
+        )
+
+
+class DemReader:
+    """Reads windows of one DEM band as float32 with a validity mask.
+
+    Opened once per worker; windows may extend beyond the raster (halos), where the result is
+    NaN / invalid. Worker threads of one process may share a :class:`BlockCache` so that the
+    blocks under overlapping halos are decoded once.
+    """
+
+    def __init__(self, info: DemInfo, cache: BlockCache | None = None, cache_key: Any = 0):
+        self.info = info
+        self._cache = cache
+        self._cache_key = cache_key
+        # The GDAL environment is entered around each call, not held: a MosaicReader keeps
+        # many readers and closes them in any order, and rasterio environments must nest.
+        with rasterio.Env(**READER_ENV):
+            self._src = open_dataset(info.path)
+
+    def close(self) -> None:
+        """Close the dataset."""
+        with rasterio.Env(**READER_ENV):
+            self._src.close()
+
+    def __enter__(self) -> DemReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` (may reach outside the raster).
+
+        Returns
+        -------
+        dem : ndarray of float32, shape (window.height, window.width)
+            NaN where there is no data.
+        valid : ndarray of bool
+        """
+        info = self.info
+        rows, cols = int(window.height), int(window.width)
+        try:
+            inner = window.intersection(Window(0, 0, info.width, info.height))
+        except rasterio.errors.WindowError:
+            inner = None
+        if inner is None or inner.width <= 0 or inner.height <= 0:
+            return no_data_window(rows, cols)
+        if self._cache is not None:
+            values, ok = self._cache.read(self._cache_key, inner, self._decode)
+        else:
+            values, ok = self._decode(inner)
+        if inner == window:  # inside the raster: no copy into a padded array
+            return values, ok
+        dem, valid = no_data_window(rows, cols)
+        r0 = int(inner.row_off - window.row_off)
+        c0 = int(inner.col_off - window.col_off)
+        target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
+        dem[target] = values
+        valid[target] = ok
+        return dem, valid
+
+    def _decode(self, inner: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``inner`` (inside the raster): float32 heights, NaN where not valid."""
+        info = self.info
+        with rasterio.Env(**READER_ENV):
+            data = self._src.read(info.band, window=inner)
+            masks = (self._src.read_masks(info.band, window=inner)
+                     if info.uses_mask_band else None)
+        if (data.dtype == np.float32 and masks is None and info.scale == 1.0
+                and info.offset == 0.0 and data.flags.c_contiguous):
+            from ._nodata_kernels import mask_nodata
+
+            ok = np.empty(data.shape, dtype=bool)
+            has_nodata = (info.nodata is not None and not np.isnan(info.nodata)
+                          and abs(info.nodata) <= float(np.finfo(np.float32).max))
+            mask_nodata(data, has_nodata, np.float32(info.nodata if has_nodata else 0.0), ok)
+            return data, ok
+        ok = _valid_values(data, masks, info.nodata)
+        if info.scale != 1.0 or info.offset != 0.0:
+            values = (data * np.float64(info.scale) + np.float64(info.offset)).astype(np.float32)
+        else:
+            values = data if data.dtype == np.float32 else data.astype(np.float32)
+        np.copyto(values, np.float32(np.nan), where=~ok)
+        return values, ok
+
+
+def no_data_window(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """A window with no data: NaN heights, all invalid."""
+    return np.full((rows, cols), np.nan, dtype=np.float32), np.zeros((rows, cols), dtype=bool)
+
+
+def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | None) -> np.ndarray:
+    """Where ``data`` holds elevations: the mask band, else not nodata, and finite."""
+    if masks is not None:
+        ok = masks > 0
+    elif nodata is None or np.isnan(nodata):
+        ok = None
+    elif data.dtype.kind in "iu":
+        limits = np.iinfo(data.dtype)
+        inside = limits.min <= nodata <= limits.max and float(nodata).is_integer()
+        ok = data != int(nodata) if inside else None
+    else:
+        ok = data != np.asarray(nodata).astype(data.dtype)
+    if data.dtype.kind == "f":
+        finite = np.isfinite(data)
+        ok = finite if ok is None else np.logical_and(ok, finite, out=ok)
+    return np.ones(data.shape, dtype=bool) if ok is None else ok
+
+
+@dataclass(frozen=True)
+class MosaicInfo:
+    """A virtual mosaic of tiles that share CRS, pixel size and grid alignment.
+
+    Attributes
+    ----------
+    tiles : tuple of DemInfo
+        The tiles, in priority order: where tiles overlap the first valid value wins.
+    offsets : tuple of (int, int)
+        (row, column) of each tile's pixel (0, 0) in the mosaic's grid.
+    scales : tuple of float
+        Factor converting each tile's values to the mosaic's vertical unit.
+    info : DemInfo
+        The mosaic as one raster (grid, CRS, float32, common vertical unit); its ``path`` is
+        only a label.
+    token : str
+        Identifies this mosaic in per-process reader caches.
+    """
+
+    tiles: tuple[DemInfo, ...]
+    offsets: tuple[tuple[int, int], ...]
+    scales: tuple[float, ...]
+    info: DemInfo
+    token: str = field(default_factory=lambda: uuid.uuid4().hex, compare=False)
+
+    @property
+    def transform(self):
+        """The mosaic's geotransform."""
+        return self.info.transform
+
+    def tile_window(self, index: int) -> Window:
+        """Tile ``index``'s extent as a window of the mosaic."""
+        tile = self.tiles[index]
+        row, col = self.offsets[index]
+        return Window(col, row, tile.width, tile.height)
+
+    @functools.cached_property
+    def _extents(self) -> np.ndarray:
+        """(row0, col0, row1, col1) of every tile in the mosaic's grid (for :meth:`tile_parts`;
+        a mosaic may have thousands of tiles)."""
+        return np.array([(r, c, r + t.height, c + t.width)
+                         for (r, c), t in zip(self.offsets, self.tiles)],
+                        dtype=np.int64).reshape(-1, 4)
+
+    def tile_parts(self, window: Window) -> list[tuple[int, Window, Window]]:
+        """The tiles ``window`` (of the mosaic) touches, in priority order: (index, the part
+        in the mosaic's grid, the same part in the tile's grid)."""
+        r0, c0 = int(window.row_off), int(window.col_off)
+        r1, c1 = r0 + int(window.height), c0 + int(window.width)
+        e = self._extents
+        hits = np.flatnonzero((e[:, 0] < r1) & (e[:, 2] > r0) & (e[:, 1] < c1) & (e[:, 3] > c0))
+        parts = []
+        for index in hits.tolist():
+            tr0, tc0, tr1, tc1 = (int(v) for v in e[index])
+            top, left = max(r0, tr0), max(c0, tc0)
+            inner = Window(left, top, min(c1, tc1) - left, min(r1, tr1) - top)
+            parts.append((index, inner, Window(left - tc0, top - tr0, inner.width, inner.height)))
+        return parts
+
+
+class MosaicReader:
+    """Reads windows of a :class:`MosaicInfo` as float32 with a validity mask.
+
+    The interface of :class:`DemReader` in the mosaic's pixel grid: each tile intersecting a
+    window is read straight from its file (honouring its own nodata), scaled to the common
+    vertical unit, and the first tile with a valid value wins. Gaps and the outside are NaN /
+    invalid. Tiles are opened at first use and kept open (at most ``max_open`` at once).
+    Worker threads may share a :class:`BlockCache` whose rasters are the tile indices.
+    """
+
+    def __init__(self, mosaic: MosaicInfo, max_open: int = 64,
+                 cache: BlockCache | None = None):
+        self.mosaic = mosaic
+        self.info = mosaic.info
+        self._max_open = max_open
+        self._cache = cache
+        self._readers: OrderedDict[int, DemReader] = OrderedDict()
+
+    def _reader(self, index: int) -> DemReader:
+        reader = self._readers.get(index)
+        if reader is not None:
+            self._readers.move_to_end(index)
+            return reader
+        while len(self._readers) >= self._max_open:
+            self._readers.popitem(last=False)[1].close()
+        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._cache, index)
+        return reader
+
+    def close(self) -> None:
+        """Close every open tile."""
+        while self._readers:
+            self._readers.popitem()[1].close()
+
+    def __enter__(self) -> MosaicReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` of the mosaic (may reach outside it).
+
+        Returns
+        -------
+        dem : ndarray of float32, shape (window.height, window.width)
+            In the mosaic's vertical unit; NaN where there is no data.
+        valid : ndarray of bool
+
+        Raises
+        ------
+        InputError
+            A tile cannot be read; the message names it.
+        """
+        rows, cols = int(window.height), int(window.width)
+        parts = self.mosaic.tile_parts(window)
+        dem = valid = None
+        for index, inner, tile_window in parts:
+            try:
+                values, ok = self._reader(index).read(tile_window)
+            except RasterioError as exc:
+                message = str(exc).splitlines()[0] if str(exc) else "read failed"
+                raise InputError(f"{self.mosaic.tiles[index].path}: {message}") from None
+            scale = self.mosaic.scales[index]
+            if scale != 1.0:
+                values = (values.astype(np.float64) * scale).astype(np.float32)
+            if len(parts) == 1 and inner == window:  # one tile covers the window
+                return values, ok
+            if dem is None:
+                dem, valid = no_data_window(rows, cols)
+            r0 = int(inner.row_off - window.row_off)
+            c0 = int(inner.col_off - window.col_off)
+            target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
+            take = ok & ~valid[target]  # the first tile with a valid value wins
+            np.copyto(dem[target], values, where=take)
+            valid[target] |= take
+        if dem is None:
+            return no_data_window(rows, cols)
+        return dem, valid
+
+
+def open_reader(source: DemInfo | MosaicInfo, cache: BlockCache | None = None
+                ) -> DemReader | MosaicReader:
+    """A reader for one DEM band or a mosaic of tiles (sharing ``cache``, if given)."""
+    if isinstance(source, MosaicInfo):
+        return MosaicReader(source, cache=cache)
+    return DemReader(source, cache)
+
+
+def _elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
+    """(min, max) of the valid elevations of ``info``'s band read at ``shape``; None if none."""
+    with rasterio.Env(**GDAL_ENV), open_dataset(info.path) as src:
+        data = src.read(info.band, out_shape=shape).astype(np.float64)
+        ok = np.isfinite(data)
+        if info.uses_mask_band:
+            ok &= src.read_masks(info.band, out_shape=shape) > 0
+        elif info.nodata is not None and not np.isnan(info.nodata):
+            ok &= data != info.nodata
+    if not ok.any():
+        return None
+    return float(data[ok].min()), float(data[ok].max())
+
+
+def elevation_range(source: DemInfo | MosaicInfo, max_size: int = 1024) -> float | None:
+    """Range (max - min) of the valid elevations, from a decimated read; None if all nodata.
+
+    For a :class:`MosaicInfo` the range is over all its tiles, in the mosaic's vertical unit,
+    each tile read with the decimation the whole mosaic would get (so a mosaic of at most
+    ``max_size`` px a side gives exactly what the merged raster gives). Computed once per
+    batch, it is the same for every tile.
+    """
+    info = source.info if isinstance(source, MosaicInfo) else source
+    scale = max(1.0, max(info.width, info.height) / max_size)
+    if not isinstance(source, MosaicInfo):
+        shape = (max(1, round(info.height / scale)), max(1, round(info.width / scale)))
+        bounds = _elevation_bounds(info, shape)
+        return None if bounds is None else bounds[1] - bounds[0]
+    low, high = math.inf, -math.inf
+    for tile, factor in zip(source.tiles, source.scales):
+        shape = (max(1, round(tile.height / scale)), max(1, round(tile.width / scale)))
+        bounds = _elevation_bounds(tile, shape)
+        if bounds is None:
+            continue
+        values = (bounds[0] * factor, bounds[1] * factor)
+        low, high = min(low, *values), max(high, *values)
+    return None if low > high else float(high - low)
