@@ -13,12 +13,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from .geotiff import OutputSpec, creation_options
-from .outputpaths import check_output_path
+from .geotiff import OutputSpec, check_creation_options, creation_options
+from .outputpaths import check_not_input, check_output_path, same_file
 from .reading import describe_dem, elevation_range
 from .sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
-from .errors import OutputError
+from .errors import OutputError, ParameterError
 from .pipeline import (DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, check_engine,
                        run)
 
@@ -98,18 +98,22 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     ObscuranceError
         For any bad input, parameter or output.
     """
+    dtype = check_dtype(write.dtype)
+    check_output_extension(output_path, write)
     check_output_path(output_path, write.overwrite)
-    check_extra_outputs(output_path, write)
+    check_not_input(output_path, [input_path])
+    check_extra_outputs(output_path, write, [input_path])
     info = describe_dem(input_path, band=write.band, nodata=write.nodata)
     resolution = resolve(method, info)
     if relief is not None:
         resolution = resolve_relief(relief, resolution, info,
                                     elevation_range(info) if relief.shadows else None)
-    dtype = DTYPES[write.dtype]
     jobs = write.jobs or default_jobs()
+    options = creation_options(write.creation_options, dtype, jobs)
+    check_creation_options(options, dtype)
     spec = OutputSpec(
         path=output_path, dtype=dtype,
-        creation_options=creation_options(write.creation_options, dtype, jobs),
+        creation_options=options,
         overwrite=write.overwrite, description="obscurance" if relief is None else "relief",
         tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path)},
         overviews=write.overviews, cog=write.cog,
@@ -182,17 +186,54 @@ def run_planned(plan: RunPlan, write: WriteOptions, progress: ProgressCallback |
     return summary, write_extra_outputs(summary, write)
 
 
-def check_extra_outputs(output_path: str, write: WriteOptions) -> None:
-    """Refuse existing (without overwrite) or impossible QML / preview paths up front."""
+def check_dtype(dtype: str) -> str:
+    """The numpy dtype of an output ``dtype`` (``byte``, ``uint8`` or ``float32``).
+
+    Raises
+    ------
+    ParameterError
+    """
+    if dtype not in DTYPES:
+        raise ParameterError(f"--dtype {dtype!r}: use one of byte, float32")
+    return DTYPES[dtype]
+
+
+#: File name extensions of a GeoTIFF output (none at all is accepted too, as GDAL does).
+GEOTIFF_EXTENSIONS = (".tif", ".tiff")
+
+
+def check_output_extension(output_path: str, write: WriteOptions) -> None:
+    """Refuse an OUTPUT whose extension is not GeoTIFF's and a preview that is not ``.png``.
+
+    Raises
+    ------
+    ParameterError
+    """
+    ext = os.path.splitext(output_path)[1].lower()
+    if ext and ext not in GEOTIFF_EXTENSIONS:
+        hint = (f" (for a PNG quick-look add --preview {output_path})" if ext == ".png"
+                else " (convert afterwards with gdal_translate for other formats)")
+        raise ParameterError(f"OUTPUT {output_path}: outputs are GeoTIFFs; name it "
+                             f"{os.path.splitext(output_path)[0]}.tif{hint}")
+    if write.preview and os.path.splitext(write.preview)[1].lower() != ".png":
+        raise ParameterError(f"--preview {write.preview}: the preview is a PNG; name it .png")
+
+
+def check_extra_outputs(output_path: str, write: WriteOptions,
+                        inputs: list[str] | tuple[str, ...] = ()) -> None:
+    """Refuse existing (without overwrite) or impossible QML / preview paths up front, and
+    any that would replace an input."""
     if write.qml:
         qml = sidecar_path(output_path, ".qml")
-        if os.path.abspath(qml) == os.path.abspath(output_path):
+        if same_file(qml, output_path):
             raise OutputError(f"{output_path}: the QML style would replace the output")
         check_output_path(qml, write.overwrite)
+        check_not_input(qml, inputs, "QML style")
     if write.preview:
-        if os.path.abspath(write.preview) == os.path.abspath(output_path):
+        if same_file(write.preview, output_path):
             raise OutputError(f"{write.preview}: the preview would replace the output")
         check_output_path(write.preview, write.overwrite)
+        check_not_input(write.preview, inputs, "preview")
 
 
 def write_extra_outputs(summary: RunSummary, write: WriteOptions) -> list[str]:

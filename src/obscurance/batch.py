@@ -32,11 +32,11 @@ from dataclasses import dataclass, field, replace
 
 from rasterio.crs import CRS
 
-from .api import DTYPES, WriteOptions, default_jobs
+from .api import WriteOptions, check_dtype, default_jobs
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .batch_inputs import ensure_output_folder, expand_inputs
-from .geotiff import OutputSpec, creation_options
-from .outputpaths import check_output_path
+from .geotiff import OutputSpec, check_creation_options, creation_options
+from .outputpaths import check_not_input, check_output_path
 from .reading import DemInfo, MosaicInfo, describe_dem, elevation_range
 from .sideoutputs import sidecar_path, write_qml
 from .vrt import write_vrt
@@ -44,7 +44,7 @@ from .methods import Method
 from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
                      resolve_z_unit)
 from .pipeline import (OutputWriters, ProgressCallback, WindowTask, cache_budget, check_engine,
-                       compute_tasks, resolve_block_size, with_version)
+                       compute_tasks, plan_windows, with_version)
 from .signals import terminate_as_interrupt
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
@@ -168,6 +168,7 @@ def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
     by_name: dict[str, str] = {}
     paths = []
     sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
+    inodes = {_inode(p) for p in inputs if not p.startswith("/vsi")} - {None}
     for path in inputs:
         stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
         name = f"{stem}{suffix}.tif"
@@ -178,12 +179,21 @@ def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
         if other is not None:
             raise OutputError(f"{other} and {path} would both be written to {out} "
                               "(rename one, or run them in separate batches)")
-        if os.path.realpath(out) in sources:
+        if os.path.realpath(out) in sources or (_inode(out) or False) in inodes:
             raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
                               "or --suffix)")
         by_name[name.lower()] = path
         paths.append(out)
     return paths
+
+
+def _inode(path: str) -> tuple[int, int] | None:
+    """(device, inode) of an existing file (hard links share it), else None."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
 
 
 def build_mosaic(tiles: list[DemInfo], z_unit: str | None = None
@@ -307,11 +317,10 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         # The mosaic's grid and elevation range: every tile gets the same method.
         z_range = elevation_range(mosaic) if relief.shadows else None
         resolution = resolve_relief(relief, resolution, mosaic.info, z_range)
-    if write.dtype not in DTYPES:
-        raise ParameterError(f"unknown dtype {write.dtype!r}")
-    dtype = DTYPES[write.dtype]
+    dtype = check_dtype(write.dtype)
     jobs = write.jobs or default_jobs()
     co = creation_options(write.creation_options, dtype, jobs)
+    check_creation_options(co, dtype)
     ensure_output_folder(options.out_dir)
     specs = []
     todo = []
@@ -330,11 +339,16 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
             check_output_path(sidecar_path(out, ".qml"), write.overwrite)
         todo.append(index)
     if options.vrt:
+        if os.path.splitext(options.vrt)[1].lower() != ".vrt":
+            raise ParameterError(f"--vrt {options.vrt}: the mosaic is a GDAL VRT; name it .vrt")
+        check_not_input(options.vrt, paths, "VRT")
         vrt_folder = os.path.dirname(os.path.abspath(options.vrt))
         if not os.path.isdir(vrt_folder):
             raise OutputError(f"{options.vrt}: folder {vrt_folder} does not exist")
-    block = resolve_block_size(write.block_size, specs[0], resolution.method,
-                               write.memory_limit, jobs)
+    block, workers = plan_windows(write.block_size, specs[0], resolution.method,
+                                  write.memory_limit, jobs, mosaic.info.width,
+                                  mosaic.info.height)
+    jobs = min(jobs, workers)
     plan = BatchPlan(mosaic=mosaic, method=resolution.method, outputs=tuple(specs),
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),

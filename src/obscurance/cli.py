@@ -1,7 +1,10 @@
-"""The command line: ``obscurance run`` (also ``rio obscurance``). Parse, validate, call.
+"""The command line: ``obscurance run`` (also ``rio obscurance``), ``relief``, ``batch`` and
+``calibrate``. Parse, validate, call.
 
 Errors a user can cause are :class:`~obscurance.errors.ObscuranceError`; they are shown as
-one line (``Error: ...``) with exit status 1; usage errors exit with 2, as click does.
+one line (``Error: ...``): a bad option value (:class:`~obscurance.errors.ParameterError`) is
+a usage error, exit status 2, as click's own; other failures exit with 1. SIGINT and SIGTERM
+stop any command at once, leaving no output or temporary file, with exit status 130 / 143.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 import atexit
 import functools
 import gc
+import math
 import os
 import re
 import sys
@@ -18,15 +22,23 @@ import click
 from . import __version__
 from .api import WriteOptions, default_jobs, plan_file, run_planned
 from .batch import BatchOptions, plan_batch, run_batch
-from .errors import ObscuranceError
-from .params import MethodOptions, ReliefOptions
+from .errors import ObscuranceError, ParameterError
+from .params import PIECE_UNITS, VERTICAL_UNITS, MethodOptions, ReliefOptions
+from .pipeline import MIN_MEMORY_LIMIT
+from .signals import exit_status, terminate_as_interrupt
+from .units import parse_length, parse_rate
 
-_SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]?i?b?)?\s*$", re.I)
+_SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?(?:e\+?\d+)?)\s*([kmgt]?i?b?)?\s*$", re.I)
 _SIZE_FACTORS = {"": 2 ** 20, "k": 2 ** 10, "m": 2 ** 20, "g": 2 ** 30, "t": 2 ** 40}
+#: Largest --memory-limit taken literally (1 PiB: beyond, nothing changes).
+MAX_MEMORY_LIMIT = 2 ** 50
+#: Most --directions (beyond, the horizon method's cost grows for no visible gain).
+MAX_DIRECTIONS = 1024
 
 
 class MemoryParam(click.ParamType):
-    """A memory size: ``512MB``, ``2G``; a bare number is MiB."""
+    """A memory size: ``512MB``, ``2G``; a bare number is MiB. At least
+    :data:`~obscurance.pipeline.MIN_MEMORY_LIMIT`."""
 
     name = "SIZE"
 
@@ -37,7 +49,67 @@ class MemoryParam(click.ParamType):
         if not match:
             self.fail(f"{value!r} is not a memory size (try 512MB or 2GB)", param, ctx)
         unit = (match.group(2) or "").lower()[:1]
-        return int(float(match.group(1)) * _SIZE_FACTORS[unit])
+        size = float(match.group(1)) * _SIZE_FACTORS[unit]
+        if not size >= MIN_MEMORY_LIMIT:
+            self.fail(f"{value!r} is too little to work in (at least "
+                      f"{MIN_MEMORY_LIMIT // 2 ** 20}MB)", param, ctx)
+        return int(min(size, MAX_MEMORY_LIMIT))
+
+
+class LengthParam(click.ParamType):
+    """A length with an optional unit (``500m``, ``32px``): checked here, resolved later."""
+
+    name = "LENGTH"
+
+    def __init__(self, units: tuple[str, ...], positive: bool = True):
+        self.units = units
+        self.positive = positive
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        if value is None:
+            return None
+        try:
+            q = parse_length(str(value), self.units)
+        except ParameterError as exc:
+            self.fail(str(exc), param, ctx)
+        if self.positive and not q.value > 0:
+            self.fail(f"{value!r}: must be positive", param, ctx)
+        return str(value)
+
+
+class RateParam(click.ParamType):
+    """A rate per length (``0.05/m``): checked here, resolved later."""
+
+    name = "RATE"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        if value is None:
+            return None
+        try:
+            q = parse_rate(str(value), VERTICAL_UNITS)
+        except ParameterError as exc:
+            self.fail(str(exc), param, ctx)
+        if q.value < 0:
+            self.fail(f"{value!r}: must not be negative", param, ctx)
+        return str(value)
+
+
+class WeightParam(click.ParamType):
+    """A finite, non-negative number."""
+
+    name = "WEIGHT"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        if isinstance(value, float):
+            number = value
+        else:
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                self.fail(f"{value!r} is not a number", param, ctx)
+        if not (math.isfinite(number) and number >= 0):
+            self.fail(f"{value!r}: must be a finite, non-negative number", param, ctx)
+        return number
 
 
 class CreationOption(click.ParamType):
@@ -99,20 +171,23 @@ def method_options(function):
                      help="spline: the paper's O(N) heuristic; horizon: the obscurance "
                           "integral itself, by horizon marching; multiscale: splines of "
                           "pieces S/8 .. 2S, depth and tilt terms (fitted to horizon)."),
-        click.option("--piece-size", metavar="LENGTH",
+        click.option("--piece-size", type=LengthParam(PIECE_UNITS), metavar="LENGTH",
                      help="Edge of the square pieces: 32px, 500m, 1600ft, 0.01deg; a bare "
                           "number is pixels. [default: 32 px of ground]"),
-        click.option("--offset", metavar="LENGTH",
+        click.option("--offset", type=LengthParam(VERTICAL_UNITS, positive=False),
+                     metavar="LENGTH",
                      help="The paper's C, e.g. -2m; a bare number is in the DEM's vertical "
                           "unit. [default: 0]"),
-        click.option("--decay", metavar="RATE",
+        click.option("--decay", type=RateParam(), metavar="RATE",
                      help="The paper's k, e.g. 0.05/m or 0.015/ft; a bare number is per DEM "
                           "vertical unit. [default: spline 40 / piece size; horizon "
                           "1 / piece size]"),
-        click.option("--directions", type=click.IntRange(min=1), metavar="N",
+        click.option("--directions", type=click.IntRange(1, MAX_DIRECTIONS), metavar="N",
                      help="horizon: azimuths. [default: 16]"),
-        click.option("--radius", metavar="LENGTH",
-                     help="horizon: search radius, e.g. 100m; a bare number is pixels. "
+        click.option("--radius", type=LengthParam(("px", "m", "km", "ft", "us-ft")),
+                     metavar="LENGTH",
+                     help="horizon: search radius, e.g. 100m; a bare number is pixels; "
+                          "beyond the raster's diagonal it is the diagonal. "
                           "[default: 3 x piece size]"),
         click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
                      help="Vertical unit of the DEM, overriding the file's. [default: the "
@@ -211,21 +286,30 @@ def relief_options(function):
         click.option("--multidirectional", is_flag=True,
                      help="gdaldem's -multidirectional: azimuths 225, 270, 315, 360 weighted "
                           "per pixel by aspect (altitude/intensity from --light)."),
-        click.option("--ambient", type=float, metavar="WEIGHT",
+        click.option("--ambient", type=WeightParam(), metavar="WEIGHT",
                      help="Weight of the obscurance W, the paper's (I_A + I'_S) k_A. "
                           "[default: 0.45]"),
-        click.option("--diffuse", type=float, metavar="WEIGHT",
+        click.option("--diffuse", type=WeightParam(), metavar="WEIGHT",
                      help="Weight of the direct light, the paper's k_D. [default: 0.55]"),
         click.option("--shadows", is_flag=True,
                      help="Cast shadows: a light counts only where no terrain blocks it."),
-        click.option("--shadow-length", metavar="LENGTH",
+        click.option("--shadow-length",
+                     type=LengthParam(("px", "m", "km", "ft", "us-ft", "deg")),
+                     metavar="LENGTH",
                      help="How far to look for blocking terrain: 2km, 500m, 100px; a bare "
-                          "number is map units. [default: relief / tan(altitude), at most "
-                          "1024 px]"),
+                          "number is map units; beyond the raster's diagonal it is the "
+                          "diagonal. [default: relief / tan(altitude), at most 1024 px]"),
     ]
     for option in reversed(options):
         function = option(function)
     return function
+
+
+def _click_error(exc: ObscuranceError) -> click.ClickException:
+    """A bad option value is a usage error (exit status 2); anything else fails (1)."""
+    if isinstance(exc, ParameterError):
+        return click.UsageError(str(exc), click.get_current_context(silent=True))
+    return click.ClickException(str(exc))
 
 
 def _echo(message: str) -> None:
@@ -283,7 +367,7 @@ def _run_file(input_path: str, output_path: str, method_opts: MethodOptions,
                   f"job(s), output {write.dtype}")
         summary, extras = run_planned(plan, write, _progress_bar(quiet, label))
     except ObscuranceError as exc:
-        raise click.ClickException(str(exc)) from None
+        raise _click_error(exc) from None
     if not quiet:
         stats = summary.statistics
         extra = (f"; values {stats['STATISTICS_MINIMUM']}..{stats['STATISTICS_MAXIMUM']}, "
@@ -328,7 +412,7 @@ def relief_command(input_path: str, output_path: str, method_opts: MethodOptions
                    "exists.")
 @click.option("--scheduler", metavar="ADDRESS",
               help="Compute on this dask.distributed scheduler (e.g. tcp://host:8786) instead "
-                   "of local processes; its workers must see the same input paths.")
+                   "of local workers (--jobs); its workers must see the same input paths.")
 @method_options
 @relief_options
 @io_options
@@ -369,7 +453,7 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
         progress = _progress_bar(quiet, product)
         summary = run_batch(plan, progress)
     except ObscuranceError as exc:
-        raise click.ClickException(str(exc)) from None
+        raise _click_error(exc) from None
     failed = summary.failed
     if not quiet:
         for tile in summary.tiles:
@@ -400,7 +484,28 @@ def _settle_garbage_collector() -> None:
     atexit.register(gc.freeze)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """The command group; SIGINT and SIGTERM end any command at once (see :meth:`invoke`)."""
+
+    def invoke(self, ctx: click.Context):  # noqa: ANN201 - click's signature
+        with terminate_as_interrupt():
+            try:
+                return super().invoke(ctx)
+            except KeyboardInterrupt as exc:  # Interrupted: cleanup has run on the way here
+                status = exit_status(exc)
+        name = "SIGTERM" if status == 143 else "SIGINT" if status == 130 else "a signal"
+        click.echo(f"Interrupted ({name}): nothing written", err=True)
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        # Worker threads may still be inside a long compiled kernel; their results are not
+        # wanted, and waiting for them would hold the exit back: end the process now.
+        os._exit(status)
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="obscurance")
 def main() -> None:
     """Obscurance relief shading for DEMs (A. V. Smal, "Illumination model for landscapes")."""
@@ -417,9 +522,12 @@ main.add_command(relief_command)
               help="Sample windows per DEM.")
 @click.option("--window", "window_px", type=click.IntRange(min=32), default=384,
               show_default=True, help="Sample window edge in pixels.")
-@click.option("--directions", type=click.IntRange(min=1), help="Horizon reference: azimuths.")
-@click.option("--radius", metavar="LENGTH", help="Horizon reference: search radius.")
-@click.option("--decay", metavar="RATE", help="Horizon reference: k per metre (or per z unit).")
+@click.option("--directions", type=click.IntRange(1, MAX_DIRECTIONS),
+              help="Horizon reference: azimuths.")
+@click.option("--radius", type=LengthParam(("px", "m", "km", "ft", "us-ft")), metavar="LENGTH",
+              help="Horizon reference: search radius.")
+@click.option("--decay", type=RateParam(), metavar="RATE",
+              help="Horizon reference: k per metre (or per z unit).")
 @click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
               help="Vertical unit of the DEMs, overriding the files'.")
 @click.option("--band", type=click.IntRange(min=1), default=1, show_default=True)
@@ -459,7 +567,7 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
                       + ", ".join(f"{name} r = {v['pearson_r']:.3f} MAE = "
                                   f"{v['mean_abs_error']:.4f}" for name, v in r.methods.items()))
     except ObscuranceError as exc:
-        raise click.ClickException(str(exc)) from None
+        raise _click_error(exc) from None
     if as_json:
         import json
 

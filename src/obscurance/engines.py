@@ -38,8 +38,8 @@ from .encoding import BandStatistics, encode_with_statistics
 from .errors import ObscuranceError
 from .methods import Method
 from .reading import DemInfo, open_reader
-from .signals import deferred_interrupts
-from .tiling import crop_slices, global_origin, read_window
+from .signals import deferred_interrupts, in_main_thread, interrupted
+from .tiling import clamped_read_window, crop_slices, global_origin, read_window
 
 #: Local parallel engines: worker threads of this process (the default: the kernels and GDAL
 #: release the GIL, results need no copying and the process is loaded once) or worker
@@ -145,7 +145,7 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
     returned as the result's ``error``.
     """
     window = task.window
-    target, source = task_windows(reader.info.transform, method, task)
+    target, source = task_windows(reader.info, method, task)
     origin = global_origin(reader.info.transform)
     try:
         dem, valid = reader.read(source)
@@ -161,15 +161,23 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
     return WindowResult(task.key, window, values, statistics=statistics)
 
 
-def task_windows(transform: Any, method: Method, task: WindowTask) -> tuple[Window, Window]:
+def task_windows(grid: Any, method: Method, task: WindowTask) -> tuple[Window, Window]:
     """``task``'s window in the reader's grid, and the window to read for it (with the
-    method's halo, snapped to its lattice)."""
+    method's halo, never larger than the raster, snapped to its lattice).
+
+    ``grid`` is the reader's :class:`DemInfo` (for a mosaic, the mosaic's); a bare transform
+    is accepted too (the halo is then not clamped).
+    """
     window = task.window
     row, col = task.offset
     target = Window(int(window.col_off) + col, int(window.row_off) + row,
                     int(window.width), int(window.height))
-    return target, read_window(target, method.halo(), method.lattice(),
-                               global_origin(transform))
+    transform = getattr(grid, "transform", grid)
+    origin = global_origin(transform)
+    if not hasattr(grid, "width"):
+        return target, read_window(target, method.halo(), method.lattice(), origin)
+    return target, clamped_read_window(target, method.halo(), method.lattice(), origin,
+                                       grid.width, grid.height)
 
 
 _CACHED_BYTES_PER_PIXEL = 5  # float32 heights and a bool mask
@@ -189,7 +197,8 @@ def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
     rasters = ([(0, source)] if isinstance(source, DemInfo)
                else list(enumerate(source.tiles)))
     units = {key: cache_unit(info.block_shape, info.width, info.height) for key, info in rasters}
-    reads = [task_windows(source.transform, method, task)[1] for task in tasks]
+    grid = source if isinstance(source, DemInfo) else source.info
+    reads = [task_windows(grid, method, task)[1] for task in tasks]
     tallest = max((int(w.height) for w in reads), default=0)
     budget = max_bytes
     for key, info in rasters:
@@ -310,7 +319,10 @@ def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[Window
                               "unreadable)") from None
     finally:
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            if interrupted():  # do not wait for the kernels running: stop the workers
+                for process in list(getattr(pool, "_processes", {}).values()):
+                    process.terminate()
+            pool.shutdown(wait=not interrupted(), cancel_futures=True)
         del ready
 
 
@@ -341,9 +353,13 @@ def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[Win
                                  lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
             yield from finished
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        for reader in readers:
-            reader.close()
+        # Interrupted, the kernels still running are abandoned (the process is ending): a
+        # long kernel must not hold Ctrl-C back.
+        abandon = interrupted()
+        pool.shutdown(wait=not abandon, cancel_futures=True)
+        if not abandon:
+            for reader in readers:
+                reader.close()
 
 
 def _bounded(tasks: Iterable, submit: Callable, in_flight: int,
@@ -422,8 +438,10 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
     """
     if scheduler:
         return _results_on_dask(source, method, dtype, tasks, scheduler)
-    if jobs <= 1:
+    if jobs <= 1 and not in_main_thread():
         return _results_in_process(source, method, dtype, tasks, cache_bytes)
+    if jobs <= 1:  # one worker thread: the main thread stays free to handle signals
+        return _results_in_threads(source, method, dtype, tasks, 1, cache_bytes)
     if engine == "threads":
         return _results_in_threads(source, method, dtype, tasks, jobs, cache_bytes)
     return _results_in_pool(source, method, dtype, tasks, jobs)

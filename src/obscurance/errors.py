@@ -21,3 +21,7 @@ class ParameterError(ObscuranceError):
 
 class OutputError(ObscuranceError):
     """The output cannot be written (exists without overwrite, folder missing, ...)."""
+
+
+class BandError(InputError, ParameterError):
+    """``--band`` names a band the input does not have (a bad option value for this input)."""

@@ -8,20 +8,24 @@ the user's.
 
 from __future__ import annotations
 
+import logging
 import os
+import uuid
 from dataclasses import dataclass
 
 import numpy as np
 import rasterio
+import rasterio.shutil
+import rasterio.transform
 from rasterio.enums import ColorInterp
 from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
 from .encoding import NODATA, BandStatistics
-from .errors import OutputError
+from .errors import OutputError, ParameterError
 from .reading import GDAL_ENV, DemInfo
 from .sideoutputs import build_overviews, convert_to_cog
-from .outputpaths import check_output_path, temporary_path
+from .outputpaths import OVERWRITE_HINT, check_output_path, remove_quietly, temporary_path
 
 #: Our GeoTIFF creation options, under the user's ``--co``.
 DEFAULT_CREATION_OPTIONS: dict[str, str] = {
@@ -33,6 +37,8 @@ DEFAULT_CREATION_OPTIONS: dict[str, str] = {
 #: byte shading 4x faster than level 6 and smaller than gdaldem's default (level 6, no
 #: predictor); see the README's Performance section.
 DEFAULT_DEFLATE_LEVEL = "1"
+#: Most compression threads asked of GDAL, whatever ``--jobs`` says.
+MAX_GDAL_THREADS = 256
 
 
 def creation_options(user: dict[str, str], dtype: str, threads: int | None = None
@@ -41,11 +47,64 @@ def creation_options(user: dict[str, str], dtype: str, threads: int | None = Non
     compression threads or all cores) under the user's."""
     options = dict(DEFAULT_CREATION_OPTIONS)
     options["PREDICTOR"] = "3" if dtype == "float32" else "2"
-    options["NUM_THREADS"] = str(threads) if threads else "ALL_CPUS"
+    options["NUM_THREADS"] = str(min(threads, MAX_GDAL_THREADS)) if threads else "ALL_CPUS"
     options.update({k.upper(): str(v) for k, v in user.items()})
     if options.get("COMPRESS", "").upper() == "DEFLATE" and "ZLEVEL" not in options:
         options["ZLEVEL"] = DEFAULT_DEFLATE_LEVEL
     return options
+
+
+class _GdalWarnings(logging.Handler):
+    """Collects the warnings GDAL reports (through rasterio's logger) while installed."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+def check_creation_options(options: dict[str, str], dtype: str) -> None:
+    """Refuse creation options GDAL's GTiff driver rejects or warns about (it would otherwise
+    ignore them, e.g. ``COMPRESS=FOO`` silently writes an uncompressed file).
+
+    A 16 × 16 dataset is written in memory with ``options``; any warning or error is an error.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``--co`` and GDAL's message.
+    """
+    logger = logging.getLogger("rasterio._env")
+    handler = _GdalWarnings()
+    logger.addHandler(handler)
+    path = f"/vsimem/obscurance-co-check-{uuid.uuid4().hex}.tif"
+    profile = {**options, "driver": "GTiff", "count": 1, "dtype": dtype, "width": 16,
+               "height": 16, "crs": "EPSG:3857",
+               "transform": rasterio.transform.from_origin(0, 16, 1, 1)}
+    failure = None
+    try:
+        with rasterio.Env(**GDAL_ENV):
+            with rasterio.open(path, "w", **profile) as dst:
+                dst.write(np.zeros((16, 16), dtype=dtype), 1)
+    except Exception as exc:  # noqa: BLE001 - whatever GDAL raises is the user's option
+        failure = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    finally:
+        logger.removeHandler(handler)
+        try:
+            with rasterio.Env():
+                rasterio.shutil.delete(path)
+        except Exception:  # noqa: BLE001 - nothing was created
+            pass
+    messages = ([failure] if failure else []) + handler.messages
+    if messages:
+        name = os.path.basename(path)
+        text = "; ".join(dict.fromkeys(
+            m.replace(f"{name}: ", "").replace("CPLE_", "").strip().rstrip(".")
+            for m in messages))
+        raise ParameterError(f"--co: GDAL's GTiff driver does not accept these creation "
+                             f"options: {text}")
 
 
 def output_block_shape(options: dict[str, str]) -> tuple[int, int]:
@@ -125,8 +184,11 @@ class AtomicGeoTIFF:
     def write(self, window: Window, values: np.ndarray,
               statistics: BandStatistics | None = None) -> None:
         """Write one window of encoded values (with their statistics, if already known)."""
-        with rasterio.Env(**GDAL_ENV):
-            self._dst.write(values, 1, window=window)
+        try:
+            with rasterio.Env(**GDAL_ENV):
+                self._dst.write(values, 1, window=window)
+        except (RasterioError, OSError) as exc:
+            raise OutputError(f"{self.spec.path}: cannot write ({_gdal_message(exc)})") from None
         if statistics is None:
             self.statistics.add(values, self.spec.nodata)
         else:
@@ -154,6 +216,12 @@ class AtomicGeoTIFF:
                 self._dst.close()
                 if exc_type is None:
                     self._publish()
+        except (RasterioError, OSError) as error:
+            self._discard()
+            if exc_type is not None:  # already failing: that error is the one to report
+                return
+            raise OutputError(f"{self.spec.path}: cannot write ({_gdal_message(error)})"
+                              ) from None
         except BaseException:
             self._discard()
             raise
@@ -173,16 +241,20 @@ class AtomicGeoTIFF:
                 convert_to_cog(self.temp_path, cog_path, self.spec.creation_options)
                 os.replace(cog_path, self.temp_path)
             finally:
-                if os.path.exists(cog_path):
-                    os.unlink(cog_path)
+                remove_quietly(cog_path)
 
     def _discard(self) -> None:
-        try:
-            os.unlink(self.temp_path)
-        except FileNotFoundError:
-            pass
+        remove_quietly(self.temp_path, self.temp_path + ".aux.xml")
 
     def _commit(self) -> None:
+        try:
+            self._rename_into_place()
+        except OSError as exc:  # e.g. an immutable or read-only output, a full disk
+            self._discard()
+            raise OutputError(f"{self.spec.path}: cannot replace it ({exc.strerror or exc}); "
+                              "nothing was written") from None
+
+    def _rename_into_place(self) -> None:
         path = self.spec.path
         if self.spec.overwrite:
             os.replace(self.temp_path, path)
@@ -192,11 +264,24 @@ class AtomicGeoTIFF:
         except FileExistsError:
             self._discard()
             raise OutputError(f"{path}: appeared while running; result discarded "
-                              "(use --overwrite to replace it)") from None
+                              f"({OVERWRITE_HINT})") from None
         except OSError:  # file systems without hard links
             if os.path.exists(path):
                 self._discard()
-                raise OutputError(f"{path}: exists (use --overwrite to replace it)") from None
+                raise OutputError(f"{path}: exists ({OVERWRITE_HINT})") from None
             os.replace(self.temp_path, path)
             return
         self._discard()
+
+
+def _gdal_message(exc: BaseException) -> str:
+    """GDAL's first line for ``exc``, with the cause a bare rasterio error hides."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    cause = exc.__cause__ or exc.__context__
+    if cause is not None and "See previous exception" in text and str(cause):
+        text = str(cause).splitlines()[0]
+    if isinstance(exc, OSError) and exc.strerror:
+        text = exc.strerror
+    if "No space left" in text or "disk full" in text.lower():
+        return "disk full: " + text
+    return text

@@ -30,6 +30,39 @@ def remove_quietly(*paths: str) -> None:
             pass
 
 
+def _is_local(path: str) -> bool:
+    return not (path.startswith("/vsi") or "://" in path)
+
+
+def same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` name one file, however spelt: relative, ``./``, ``..``,
+    a symbolic link or a hard link to it."""
+    if not (_is_local(a) and _is_local(b)):
+        return a == b
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one does not exist (yet): compare where they lead
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_not_input(path: str, inputs: tuple[str, ...] | list[str], what: str = "output"
+                    ) -> None:
+    """Refuse to write ``path`` when it is one of ``inputs`` (``--overwrite`` or not).
+
+    Raises
+    ------
+    OutputError
+    """
+    for source in inputs:
+        if same_file(path, source):
+            raise OutputError(f"{path}: the {what} would replace the input {source}; "
+                              "choose another name")
+
+
+#: Advice for an output that exists, for command-line and Python callers alike.
+OVERWRITE_HINT = "use --overwrite, or WriteOptions(overwrite=True) in Python, to replace it"
+
+
 def check_output_path(path: str, overwrite: bool) -> None:
     """Refuse an existing output without ``overwrite`` and a missing output folder."""
     folder = os.path.dirname(os.path.abspath(path))
@@ -38,6 +71,6 @@ def check_output_path(path: str, overwrite: bool) -> None:
     if os.path.isdir(path):
         raise OutputError(f"{path}: is a folder")
     if os.path.exists(path) and not overwrite:
-        raise OutputError(f"{path}: exists (use --overwrite to replace it)")
+        raise OutputError(f"{path}: exists ({OVERWRITE_HINT})")
     if not os.access(folder, os.W_OK):
         raise OutputError(f"{path}: output folder {folder} is not writable")

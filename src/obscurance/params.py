@@ -230,6 +230,19 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
     return MultiscaleMethod(params=params), lines
 
 
+def raster_reach_m(info: DemInfo, cell: GroundCell) -> float:
+    """The raster's diagonal on the ground plus one pixel, in metres: no two pixels are further
+    apart, so a radius or shadow length beyond it gives what this one gives.
+
+    For a geographic CRS the widest row's pixel width is taken (the row nearest the equator).
+    """
+    rows = ground_rows(info.crs_wkt, info.transform, cell)
+    dx_max = float(np.max(rows.dx_at(np.array([-0.5, 0.0, max(info.height - 1, 0),
+                                                info.height - 0.5]))))
+    dx_max = max(dx_max, cell.dx_m)
+    return math.hypot(info.width * dx_max, info.height * cell.dy_m) + max(dx_max, cell.dy_m)
+
+
 def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_unit: str,
                      scale_m: float) -> tuple[HorizonMethod, list[str]]:
     """The horizon method; ``scale_m`` is the ground scale S (the default piece size)."""
@@ -249,6 +262,9 @@ def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_
             radius_m = q.value * math.sqrt(cell.dx_m * cell.dy_m)
         else:
             radius_m = q.value * METRES_PER_UNIT[q.unit]
+    reach_m = raster_reach_m(info, cell)
+    clamped = radius_m > reach_m
+    radius_m = min(radius_m, reach_m)
     if options.decay is None:
         decay_m = DEFAULT_HORIZON_DECAY_PIECES / scale_m
     else:
@@ -261,7 +277,8 @@ def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_
     params = HorizonParams(directions=directions, radius_m=radius_m, decay_per_m=decay_m,
                            z_to_m=z_m)
     lines = [f"method: horizon; {directions} directions, radius {_fmt(radius_m)} m "
-             f"({halo[0]} x {halo[1]} px)",
+             f"({halo[0]} x {halo[1]} px)"
+             + (" (clamped: one pixel past the raster's diagonal)" if clamped else ""),
              f"decay k = {_fmt(decay_m)} /m = {_fmt(decay_m * z_m)} /{z_unit}"]
     return HorizonMethod(params=params, rows=rows, halo_px=halo), lines
 
@@ -385,6 +402,9 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
     if options.shadows:
         length_m, how = _shadow_length_m(options.shadow_length, cell, lights,
                                          None if z_range is None else z_range * z_m)
+        reach_m = raster_reach_m(info, cell)
+        if length_m > reach_m:
+            length_m, how = reach_m, how + "; clamped: one pixel past the raster's diagonal"
     elif options.shadow_length is not None:
         raise ParameterError("--shadow-length needs --shadows")
     params = ReliefParams(lights=lights, multidirectional=options.multidirectional,

@@ -23,21 +23,24 @@ from . import __version__
 from .blockcache import cache_unit
 from .engines import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
                       compute_tasks, compute_with, shared_block_cache, task_windows)
-from .errors import ObscuranceError
+from .errors import ObscuranceError, ParameterError
 from .geotiff import AtomicGeoTIFF, OutputSpec, output_block_shape
 from .methods import Method
 from .reading import DemInfo
 from .signals import terminate_as_interrupt
-from .tiling import block_size_for, output_windows
+from .tiling import SMALL_BLOCKS, block_size_for, fit_windows, output_windows, window_bytes
 
-__all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "ENGINES", "OutputWriters",
+__all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "MIN_MEMORY_LIMIT", "ENGINES", "OutputWriters",
            "ProgressCallback", "RunPlan", "RunSummary", "STRIPE_WIDTH", "WindowResult",
            "WindowTask", "cache_budget", "check_engine", "compute_tasks", "compute_with",
-           "resolve_block_size", "run", "shared_block_cache", "stripe_width", "task_windows",
+           "plan_windows", "resolve_block_size", "run", "shared_block_cache", "stripe_width", "task_windows",
            "with_version"]
 
 #: Default budget for the working arrays of all windows in flight and the decoded-block cache.
 DEFAULT_MEMORY_LIMIT = 128 * 1024 * 1024
+#: The least ``memory_limit`` accepted (a quarter for the cache, windows of 16 px and more).
+MIN_MEMORY_LIMIT = 16 * 1024 * 1024
+#: Windows are visited in vertical stripes about this wide (pixels): the blocks under the
 #: halos between one row of windows and the next are then few, whatever the raster's width.
 STRIPE_WIDTH = 4096
 
@@ -77,18 +80,24 @@ class RunPlan:
 
     def resolved_block_size(self) -> int:
         """The window edge used: the user's, or the largest the memory budget allows."""
-        return resolve_block_size(self.block_size, self.output, self.method, self.memory_limit,
-                                  min(self.jobs, self.window_count_hint()))
+        return self.windows_plan()[0]
+
+    def windows_plan(self) -> tuple[int, int]:
+        """(window edge, workers) within the memory budget (see :func:`plan_windows`)."""
+        return plan_windows(self.block_size, self.output, self.method, self.memory_limit,
+                            min(self.jobs, self.window_count_hint()), self.dem.width,
+                            self.dem.height)
 
     def window_count_hint(self) -> int:
         """How many 512-pixel windows the raster has (bounds the useful parallelism)."""
         return max(1, -(-self.dem.width // 512) * -(-self.dem.height // 512))
 
     def effective_jobs(self) -> int:
-        """Worker processes actually used: no more than there are windows."""
-        block = self.resolved_block_size()
+        """Workers actually used: no more than there are windows, nor than fit in memory."""
+        block, workers = self.windows_plan()
         windows = -(-self.dem.width // block) * -(-self.dem.height // block)
-        return max(1, min(self.jobs, windows))
+        return max(1, min(self.jobs, workers, windows))
+
 
 def cache_budget(memory_limit: int) -> int:
     """The part of ``memory_limit`` for the decoded-block cache (the rest is for windows)."""
@@ -96,15 +105,65 @@ def cache_budget(memory_limit: int) -> int:
 
 
 def resolve_block_size(block_size: int | None, output: OutputSpec, method: Method,
-                       memory_limit: int, workers: int) -> int:
+                       memory_limit: int, workers: int, width: int | None = None,
+                       height: int | None = None) -> int:
     """The window edge: ``block_size`` if given, else the largest ``memory_limit`` allows
-    beside the decoded-block cache."""
-    if block_size:
-        return int(block_size)
+    beside the decoded-block cache (see :func:`plan_windows`, with the raster's size)."""
+    if width is None or height is None:
+        if block_size:
+            return int(block_size)
+        rows, cols = output_block_shape(output.creation_options)
+        return block_size_for(memory_limit - cache_budget(memory_limit),
+                              method.bytes_per_pixel, method.halo(), workers,
+                              multiple=cols if cols else 512)
+    return plan_windows(block_size, output, method, memory_limit, workers, width, height)[0]
+
+
+def plan_windows(block_size: int | None, output: OutputSpec, method: Method, memory_limit: int,
+                 workers: int, width: int, height: int) -> tuple[int, int]:
+    """The window edge and the workers whose windows fit in ``memory_limit`` beside the cache.
+
+    The halo is never larger than the raster (``width`` × ``height``: the mosaic in a batch);
+    windows shrink as halos grow, then fewer workers compute at once.
+
+    Raises
+    ------
+    ParameterError
+        When even one window of 16 px (or the user's ``block_size``) cannot fit: the message
+        says how much it needs and which option to lower.
+    """
     rows, cols = output_block_shape(output.creation_options)
-    multiple = cols if cols else 512
-    return block_size_for(memory_limit - cache_budget(memory_limit), method.bytes_per_pixel,
-                          method.halo(), workers, multiple=multiple)
+    budget = memory_limit - cache_budget(memory_limit)
+    halo, lattice = method.halo(), method.lattice()
+    user = int(block_size) if block_size else None
+    fitted = fit_windows(budget, method.bytes_per_pixel, halo, lattice, width, height,
+                         workers, multiple=cols if cols else 512, block=user)
+    if fitted is not None:
+        return fitted
+    smallest = user or SMALL_BLOCKS[-1]
+    need = window_bytes(smallest, method.bytes_per_pixel, halo, lattice, width, height)
+    hx, hy = min(halo[0], width), min(halo[1], height)
+    option = halo_option(method)
+    lower = f"lower {option}" + (" or --block-size" if user else "")
+    suggest = -(-(need + cache_budget(need * 2)) // 2 ** 20) + 1
+    raise ParameterError(
+        f"--memory-limit {memory_limit / 2 ** 20:g}MB: one window of {smallest} px with its "
+        f"halo of {hx} x {hy} px needs {need / 2 ** 20:.0f} MB; {lower}, or raise "
+        f"--memory-limit to at least {suggest}MB")
+
+
+def halo_option(method: Method) -> str:
+    """The option that sets ``method``'s halo (for messages)."""
+    params = getattr(method, "params", None)
+    if getattr(params, "shadows", False):
+        inner = getattr(method, "inner", None)
+        if inner is None or max(inner.halo()) < max(method.halo()):
+            return "--shadow-length"
+        method = inner
+    inner = getattr(method, "inner", None)
+    if inner is not None:
+        method = inner
+    return "--radius" if type(method).__name__ == "HorizonMethod" else "--piece-size"
 
 
 @dataclass
@@ -117,6 +176,7 @@ class RunSummary:
     jobs: int
     seconds: float
     statistics: dict[str, str] = field(default_factory=dict)
+
 
 class OutputWriters:
     """Writes window results into one atomic GeoTIFF per key.
@@ -198,12 +258,12 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
         On bad input or output; the output is then left as it was.
     """
     start = time.perf_counter()
-    block = plan.resolved_block_size()
+    block, workers = plan.windows_plan()
     if block < 1:
         raise ObscuranceError(f"block size must be positive, not {block}")
     windows = list(output_windows(plan.dem.width, plan.dem.height, block,
                                   stripe=stripe_width(plan.dem, block)))
-    jobs = max(1, min(plan.jobs, len(windows)))
+    jobs = max(1, min(plan.jobs, workers, len(windows)))
     spec = with_version(plan.output)
     tasks = [WindowTask(0, window) for window in windows]
     results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs, engine=plan.engine,

@@ -25,7 +25,7 @@ from rasterio.errors import RasterioError, RasterioIOError
 from rasterio.windows import Window
 
 from .blockcache import BlockCache
-from .errors import InputError
+from .errors import BandError, InputError
 
 #: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
 GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8, "GDAL_NUM_THREADS": "ALL_CPUS",
@@ -121,7 +121,8 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
     """
     with rasterio.Env(**GDAL_ENV), open_dataset(path) as src:
         if not 1 <= band <= src.count:
-            raise InputError(f"{path}: band {band} out of range (the file has {src.count})")
+            raise BandError(f"--band {band}: {path}: band {band} out of range (the file has "
+                            f"{src.count})")
         if src.crs is None:
             raise InputError(f"{path}: has no CRS (assign one, e.g. gdal_edit.py -a_srs EPSG:...)")
         t = src.transform

@@ -1,14 +1,58 @@
 """Signals: SIGINT (Ctrl-C) and SIGTERM become exceptions in the main thread, so that cleanup
-(temporary files, open outputs) runs before the process ends."""
+(temporary files, open outputs) runs before the process ends.
+
+* :class:`Interrupted` is the exception (a :class:`KeyboardInterrupt`); its
+  :attr:`~Interrupted.exit_status` is the shell's convention, 128 + the signal's number
+  (130 for SIGINT, 143 for SIGTERM).
+* :class:`terminate_as_interrupt` raises it from the signal handler;
+  :class:`deferred_interrupts` holds it back until the end of a block.
+* :func:`interrupted` tells the engines not to wait for the kernels still running (they are
+  abandoned: the process ends without their results).
+"""
 
 from __future__ import annotations
 
 import signal
 import threading
 
+_INTERRUPTED = threading.Event()
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by SIGINT or SIGTERM.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received.
+    """
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal's number: 130 for SIGINT, 143 for SIGTERM."""
+        return 128 + self.signum
+
+
+def exit_status(exc: BaseException) -> int:
+    """The exit status for an interruption (130 for a plain KeyboardInterrupt)."""
+    return getattr(exc, "exit_status", 128 + int(signal.SIGINT))
+
+
+def interrupted() -> bool:
+    """Whether SIGINT or SIGTERM arrived in this process (under one of the handlers here)."""
+    return _INTERRUPTED.is_set()
+
+
+def _record(signum: int) -> None:
+    _INTERRUPTED.set()
+
 
 class deferred_interrupts:
-    """Within the block, SIGINT and SIGTERM are recorded; on leaving, KeyboardInterrupt."""
+    """Within the block, SIGINT and SIGTERM are recorded; on leaving, :class:`Interrupted`."""
 
     def __enter__(self) -> None:
         self._received: list[int] = []
@@ -20,17 +64,18 @@ class deferred_interrupts:
                 self._previous[signum] = signal.signal(signum, self._record)
 
     def _record(self, signum, frame):  # noqa: ANN001 - signal handler signature
+        _record(signum)
         self._received.append(signum)
 
     def __exit__(self, exc_type, *exc: object) -> None:
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
         if self._received and exc_type is None:
-            raise KeyboardInterrupt
+            raise Interrupted(self._received[0])
 
 
 class terminate_as_interrupt:
-    """Within the block, SIGTERM (and SIGINT) raise KeyboardInterrupt so that cleanup runs.
+    """Within the block, SIGTERM and SIGINT raise :class:`Interrupted` so that cleanup runs.
 
     A signal that arrives while Python runs code whose exceptions are discarded (an import's
     lock callback, a finaliser) would be lost with it; it is also remembered, and
@@ -38,7 +83,7 @@ class terminate_as_interrupt:
     """
 
     def __enter__(self) -> terminate_as_interrupt:
-        self.received = False
+        self.received: int | None = None
         self._previous: dict = {}
         if in_main_thread():
             for signum in (signal.SIGINT, signal.SIGTERM):
@@ -47,13 +92,14 @@ class terminate_as_interrupt:
         return self
 
     def _raise(self, signum, frame):  # noqa: ANN001 - signal handler signature
-        self.received = True
-        raise KeyboardInterrupt
+        _record(signum)
+        self.received = signum
+        raise Interrupted(signum)
 
     def check(self) -> None:
-        """Raise KeyboardInterrupt if a signal arrived and was swallowed on the way."""
-        if self.received:
-            raise KeyboardInterrupt
+        """Raise :class:`Interrupted` if a signal arrived and was swallowed on the way."""
+        if self.received is not None:
+            raise Interrupted(self.received)
 
     def __exit__(self, *exc: object) -> None:
         for signum, handler in self._previous.items():

@@ -133,3 +133,86 @@ def mosaic_extent(offsets: list[tuple[int, int]], shapes: list[tuple[int, int]]
     row1 = max(r + h for (r, _), (h, _) in zip(offsets, shapes))
     col1 = max(c + w for (_, c), (_, w) in zip(offsets, shapes))
     return row0, col0, row1 - row0, col1 - col0
+
+
+def clamped_read_window(window: Window, halo: tuple[int, int], lattice: tuple[int, int],
+                        origin: tuple[int, int], width: int, height: int) -> Window:
+    """:func:`read_window`, with a halo never larger than the raster (``width`` × ``height``).
+
+    On an axis where the halo reaches across the whole raster, the read window is the raster
+    itself (snapped out to the lattice): everything beyond it is nodata, so a longer halo (a
+    radius or shadow length past the raster) reads, costs and gives the same. Elsewhere it is
+    exactly :func:`read_window`.
+    """
+    hx, hy = halo
+    clip_x, clip_y = hx >= width, hy >= height
+    read = read_window(window, (min(hx, width), min(hy, height)), lattice, origin)
+    if not (clip_x or clip_y):
+        return read
+    col0, row0 = int(read.col_off), int(read.row_off)
+    col1, row1 = col0 + int(read.width), row0 + int(read.height)
+    lx, ly = lattice
+    if clip_x:
+        col0 = max(col0, _snap_down(origin[1], lx) - origin[1])
+        col1 = min(col1, -_snap_down(-(width + origin[1]), lx) - origin[1])
+    if clip_y:
+        row0 = max(row0, _snap_down(origin[0], ly) - origin[0])
+        row1 = min(row1, -_snap_down(-(height + origin[0]), ly) - origin[0])
+    return Window(col0, row0, col1 - col0, row1 - row0)
+
+
+def read_extent(block: int, halo: tuple[int, int], lattice: tuple[int, int], width: int,
+                height: int) -> tuple[int, int]:
+    """(columns, rows) of the largest window :func:`clamped_read_window` reads for output
+    windows of ``block`` px."""
+    extents = []
+    for size, h, period in ((width, halo[0], lattice[0]), (height, halo[1], lattice[1])):
+        slack = 2 * max(period - 1, 0)
+        edge = min(block, size) + 2 * min(h, size) + slack
+        if h >= size:
+            edge = min(edge, size + slack)
+        extents.append(edge)
+    return extents[0], extents[1]
+
+
+#: Window edges tried below the output's block size when a window's halo does not fit.
+SMALL_BLOCKS = (384, 256, 128, 64, 32, 16)
+
+
+def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int],
+                lattice: tuple[int, int], width: int, height: int, workers: int,
+                multiple: int = 512, block: int | None = None
+                ) -> tuple[int, int] | None:
+    """The window edge and the number of workers whose working sets fit in ``memory_bytes``.
+
+    The edge is :func:`block_size_for`'s when its windows fit; else smaller edges
+    (:data:`SMALL_BLOCKS`), then fewer workers: windows shrink as halos grow. With ``block``
+    (the user's), only the workers are reduced.
+
+    Returns
+    -------
+    (block, workers), or None when even one window of the smallest edge cannot fit.
+    """
+    def fits(edge: int, count: int) -> bool:
+        cols, rows = read_extent(edge, halo, lattice, width, height)
+        return cols * rows * bytes_per_pixel * count <= memory_bytes
+
+    clamped = (min(halo[0], width), min(halo[1], height))
+    for count in range(max(workers, 1), 0, -1):
+        if block is not None:
+            candidates: tuple[int, ...] = (block,)
+        else:
+            first = block_size_for(memory_bytes, bytes_per_pixel, clamped, count, multiple)
+            smallest = 64 if count > 1 else 16
+            candidates = (first,) + tuple(b for b in SMALL_BLOCKS if smallest <= b < first)
+        for edge in candidates:
+            if fits(edge, count):
+                return edge, count
+    return None
+
+
+def window_bytes(block: int, bytes_per_pixel: float, halo: tuple[int, int],
+                 lattice: tuple[int, int], width: int, height: int) -> int:
+    """Working bytes of one window of ``block`` px (see :func:`read_extent`)."""
+    cols, rows = read_extent(block, halo, lattice, width, height)
+    return int(cols * rows * bytes_per_pixel)

@@ -126,6 +126,8 @@ def _parse(pattern: re.Pattern, text: str, allowed: tuple[str, ...], what: str) 
     if not match:
         raise ParameterError(f"cannot read {text!r} as {what}")
     value = float(match.group(1))
+    if not math.isfinite(value):
+        raise ParameterError(f"{text!r} is not a finite number")
     unit_text = match.group(2)
     if not unit_text:
         return Quantity(value, None)
