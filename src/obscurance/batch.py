@@ -30,21 +30,23 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 
+import rasterio
 from rasterio.crs import CRS
+from rasterio.errors import RasterioError
 
 from .api import WriteOptions, check_dtype, default_jobs
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .batch_inputs import ensure_output_folder, expand_inputs
 from .geotiff import OutputSpec, check_creation_options, creation_options
-from .outputpaths import check_not_input, check_output_path
-from .reading import DemInfo, MosaicInfo, describe_dem, elevation_range
+from .outputpaths import check_not_input, check_output_path, remove_quietly
+from .reading import GDAL_ENV, DemInfo, MosaicInfo, describe_dem, elevation_range
 from .sideoutputs import sidecar_path, write_qml
-from .vrt import write_vrt
+from .vrt import merged_statistics, write_vrt
 from .methods import Method
 from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
                      resolve_z_unit)
 from .pipeline import (OutputWriters, ProgressCallback, WindowTask, cache_budget, check_engine,
-                       compute_tasks, plan_windows, with_version)
+                       compute_tasks, plan_windows, task_windows, with_version)
 from .signals import terminate_as_interrupt
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
@@ -368,6 +370,108 @@ def batch_tasks(plan: BatchPlan) -> list[WindowTask]:
     return tasks
 
 
+class _Passes:
+    """What the passes of a batch wrote and failed (see :func:`_compute_in_passes`)."""
+
+    def __init__(self) -> None:
+        self.failed: dict[int, str] = {}
+        self.statistics: dict[int, dict[str, str]] = {}
+        self.max_open = 0
+
+
+def _compute_in_passes(plan: BatchPlan, tasks: list[WindowTask], counts: dict[int, int],
+                       jobs: int, progress: ProgressCallback | None) -> _Passes:
+    """Compute and write ``tasks``; a tile found unreadable becomes a gap and its neighbours
+    are computed again.
+
+    A tile that fails to read (a damaged block met part-way through) is reported failed and
+    joins ``mosaic.gaps``: from then on it is read as nodata, as if it had been absent. The
+    outputs whose windows read it (written or failed meanwhile) are computed again in another
+    pass, so that every output equals what a batch without that tile gives.
+    """
+    mosaic = plan.mosaic
+    dtype = plan.outputs[0].dtype if plan.outputs else "uint8"
+    done_total = [0, len(tasks)]
+    passes = _Passes()
+    rewrite: set[int] = set()  # outputs this run wrote and must replace
+    while tasks:
+        keys = sorted({int(task.key) for task in tasks})  # type: ignore[call-overload]
+        specs = {i: (replace(plan.outputs[i], overwrite=True) if i in rewrite
+                     else plan.outputs[i], mosaic.tiles[i], counts[i]) for i in keys}
+        writers = OutputWriters(specs)
+        bad: dict[int, str] = {}
+        results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
+                                plan.options.scheduler, plan.engine,
+                                cache_budget(plan.memory_limit))
+        with terminate_as_interrupt() as signals, writers:
+            try:
+                for result in results:
+                    signals.check()
+                    if result.bad_tile is not None:
+                        bad.setdefault(result.bad_tile, result.error or "unreadable")
+                        writers.fail(result.key, result.error or "unreadable")
+                    else:
+                        try:
+                            writers.write(result)
+                        except ObscuranceError as exc:
+                            writers.fail(result.key, str(exc))
+                    done_total[0] += 1
+                    if progress:
+                        progress(*done_total)
+                signals.check()
+            finally:
+                close = getattr(results, "close", None)
+                if close:
+                    close()
+        passes.max_open = max(passes.max_open, writers.max_open)
+        for key in keys:
+            passes.failed.pop(key, None)
+            passes.statistics.pop(key, None)
+        passes.failed.update(writers.failed)  # type: ignore[arg-type]
+        passes.statistics.update(writers.statistics)  # type: ignore[arg-type]
+        if not bad:
+            break
+        mosaic.gaps.update(bad)
+        for tile, message in bad.items():
+            passes.failed[tile] = f"unreadable, treated as a gap: {message}"
+            if tile in passes.statistics:  # written before the damage was met: withdraw it
+                remove_quietly(plan.outputs[tile].path)
+                passes.statistics.pop(tile)
+        again = _reading(plan, set(bad)) - mosaic.gaps
+        rewrite |= again & set(passes.statistics)
+        tasks = [task for task in batch_tasks(plan) if task.key in again]
+        done_total[1] += len(tasks)
+    return passes
+
+
+def _reading(plan: BatchPlan, tiles: set[int]) -> set[int]:
+    """The outputs to compute whose windows read any of ``tiles``."""
+    grid = plan.mosaic.info
+    keys = set()
+    for task in batch_tasks(plan):
+        if task.key in keys:
+            continue
+        source = task_windows(grid, plan.method, task)[1]
+        if any(index in tiles for index, _, _ in plan.mosaic.tile_parts(source)):
+            keys.add(int(task.key))  # type: ignore[call-overload]
+    return keys
+
+
+def _output_statistics(output: str, written: dict[int, dict[str, str]],
+                       index_of: dict[str, int], outcomes: list[TileOutcome]) -> dict[str, str]:
+    """An output's STATISTICS_* tags: as written by this run, else read from the file."""
+    for outcome in outcomes:
+        if outcome.output == output and outcome.input in index_of:
+            tags = written.get(index_of[outcome.input])
+            if tags is not None:
+                return tags
+    try:
+        with rasterio.Env(**GDAL_ENV), rasterio.open(output) as src:
+            return dict(src.tags(1))
+    except RasterioError:
+        return {}
+
+
 def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> BatchSummary:
     """Compute and write every tile of ``plan`` that is to do; go on past failing tiles.
 
@@ -389,27 +493,7 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
     for task in tasks:
         counts[task.key] = counts.get(task.key, 0) + 1  # type: ignore[index]
     mosaic = plan.mosaic
-    writers = OutputWriters({i: (plan.outputs[i], mosaic.tiles[i], n) for i, n in counts.items()})
-    if tasks:
-        dtype = plan.outputs[0].dtype
-        results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
-                                plan.options.scheduler, plan.engine,
-                                cache_budget(plan.memory_limit))
-        with terminate_as_interrupt() as signals, writers:
-            try:
-                for done, result in enumerate(results, start=1):
-                    signals.check()
-                    try:
-                        writers.write(result)
-                    except ObscuranceError as exc:
-                        writers.fail(result.key, str(exc))
-                    if progress:
-                        progress(done, len(tasks))
-                signals.check()
-            finally:
-                close = getattr(results, "close", None)
-                if close:
-                    close()
+    writers = _compute_in_passes(plan, tasks, counts, jobs, progress)
     if plan.qml:
         for key, statistics in writers.statistics.items():
             try:
@@ -435,7 +519,10 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
         present = [(t.output, mosaic.tile_window(index_of[t.input])) for t in outcomes
                    if t.status != "failed" and t.output and os.path.exists(t.output)]
         if present:
-            write_vrt(plan.options.vrt, mosaic.info, present, plan.outputs[0].dtype)
+            parts = [(_output_statistics(path, writers.statistics, index_of, outcomes),
+                      int(window.width) * int(window.height)) for path, window in present]
+            write_vrt(plan.options.vrt, mosaic.info, present, plan.outputs[0].dtype,
+                      merged_statistics(parts, mosaic.info.width * mosaic.info.height))
             vrt = plan.options.vrt
     summary = BatchSummary(tiles=outcomes, windows=len(tasks), jobs=jobs,
                            seconds=time.perf_counter() - start, vrt=vrt,

@@ -37,7 +37,7 @@ from .blockcache import BlockCache, cache_unit
 from .encoding import BandStatistics, encode_with_statistics
 from .errors import ObscuranceError
 from .methods import Method
-from .reading import DemInfo, open_reader
+from .reading import DemInfo, TileReadError, open_reader
 from .signals import deferred_interrupts, in_main_thread, interrupted
 from .tiling import clamped_read_window, crop_slices, global_origin, read_window
 
@@ -79,13 +79,15 @@ class WindowTask:
 
 class WindowResult(NamedTuple):
     """A computed window: encoded ``values`` and their statistics, or ``error`` (a one-line
-    message) if it failed."""
+    message) if it failed; ``bad_tile`` is the mosaic tile that could not be read, if that is
+    why."""
 
     key: Hashable
     window: Window
     values: np.ndarray | None
     error: str | None = None
     statistics: BandStatistics | None = None
+    bad_tile: int | None = None
 
 
 # ---------------------------------------------------------------- worker side
@@ -152,6 +154,8 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
         lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
         w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
         values, statistics = encode_with_statistics(w, dtype)
+    except TileReadError as exc:
+        return WindowResult(task.key, window, None, str(exc).splitlines()[0], bad_tile=exc.tile)
     except (ObscuranceError, RasterioError) as exc:
         return WindowResult(task.key, window, None, str(exc).splitlines()[0])
     except MemoryError:

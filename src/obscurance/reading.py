@@ -139,6 +139,7 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
         uses_mask = (nodata is None and own_nodata is None
                      and MaskFlags.all_valid not in flags
                      and (MaskFlags.per_dataset in flags or MaskFlags.alpha in flags))
+        check_blocks(src, path, band)
         unit = src.units[band - 1] if src.units else None
         return DemInfo(
             path=path, band=band, width=src.width, height=src.height,
@@ -149,6 +150,59 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
             offset=float(src.offsets[band - 1] or 0.0),
             block_shape=tuple(int(n) for n in src.block_shapes[band - 1]),
         )
+
+
+#: Blocks whose extent in the file is checked against its size (see :func:`check_blocks`);
+#: beyond, the last rows of blocks (where a truncated download ends) are checked.
+MAX_CHECKED_BLOCKS = 65536
+
+
+def check_blocks(src: Any, path: str, band: int) -> None:
+    """Refuse a GeoTIFF whose blocks lie past the end of its file (a truncated download: the
+    header is intact, the blocks are not), naming the first such block and its offset.
+
+    Other formats, remote files and sparse blocks are not checked here (a read error names
+    the file when it happens).
+
+    Raises
+    ------
+    InputError
+    """
+    if src.driver != "GTiff" or not is_local(path) or not os.path.isfile(path):
+        return
+    size = os.path.getsize(path)
+    rows, cols = (int(n) for n in src.block_shapes[band - 1])
+    nrows, ncols = -(-src.height // max(rows, 1)), -(-src.width // max(cols, 1))
+    first_row = max(0, nrows - MAX_CHECKED_BLOCKS // max(ncols, 1))
+    for row in range(first_row, nrows):
+        for col in range(ncols):
+            offset = src.get_tag_item(f"BLOCK_OFFSET_{col}_{row}", "TIFF", bidx=band)
+            length = src.get_tag_item(f"BLOCK_SIZE_{col}_{row}", "TIFF", bidx=band)
+            if not offset or not length:
+                continue
+            if int(offset) + int(length) > size:
+                raise InputError(
+                    f"{path}: truncated or damaged: block (row {row}, column {col}) at byte "
+                    f"offset {int(offset)} (+{int(length)} bytes) lies past the end of the "
+                    f"file ({size} bytes)")
+
+
+class TileReadError(InputError):
+    """A tile of a mosaic cannot be read; ``tile`` is its index."""
+
+    def __init__(self, tile: int, message: str):
+        super().__init__(message)
+        self.tile = tile
+
+
+def gdal_message(exc: BaseException) -> str:
+    """GDAL's own first line for ``exc`` (rasterio's "Read failed. See previous exception"
+    hides it in the cause)."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    cause = exc.__cause__ or exc.__context__
+    if cause is not None and str(cause) and ("previous exception" in text or not text):
+        text = str(cause).splitlines()[0]
+    return text
 
 
 class DemReader:
@@ -213,10 +267,16 @@ class DemReader:
     def _decode(self, inner: Window) -> tuple[np.ndarray, np.ndarray]:
         """Read ``inner`` (inside the raster): float32 heights, NaN where not valid."""
         info = self.info
-        with rasterio.Env(**READER_ENV):
-            data = self._src.read(info.band, window=inner)
-            masks = (self._src.read_masks(info.band, window=inner)
-                     if info.uses_mask_band else None)
+        try:
+            with rasterio.Env(**READER_ENV):
+                data = self._src.read(info.band, window=inner)
+                masks = (self._src.read_masks(info.band, window=inner)
+                         if info.uses_mask_band else None)
+        except RasterioError as exc:
+            r0, c0 = int(inner.row_off), int(inner.col_off)
+            raise InputError(f"{info.path}: cannot read rows {r0}..{r0 + int(inner.height) - 1}"
+                             f", columns {c0}..{c0 + int(inner.width) - 1} "
+                             f"({gdal_message(exc)})") from None
         if (data.dtype == np.float32 and masks is None and info.scale == 1.0
                 and info.offset == 0.0 and data.flags.c_contiguous):
             from ._nodata_kernels import mask_nodata
@@ -282,6 +342,8 @@ class MosaicInfo:
     scales: tuple[float, ...]
     info: DemInfo
     token: str = field(default_factory=lambda: uuid.uuid4().hex, compare=False)
+    #: Indices of tiles found unreadable during a run: read as gaps (nodata) from then on.
+    gaps: set[int] = field(default_factory=set, compare=False)
 
     @property
     def transform(self):
@@ -368,18 +430,22 @@ class MosaicReader:
 
         Raises
         ------
-        InputError
-            A tile cannot be read; the message names it.
+        TileReadError
+            A tile cannot be read; the message names it. Tiles in ``mosaic.gaps`` are not
+            read (they are nodata).
         """
         rows, cols = int(window.height), int(window.width)
         parts = self.mosaic.tile_parts(window)
         dem = valid = None
+        parts = [part for part in parts if part[0] not in self.mosaic.gaps]
         for index, inner, tile_window in parts:
             try:
                 values, ok = self._reader(index).read(tile_window)
             except RasterioError as exc:
-                message = str(exc).splitlines()[0] if str(exc) else "read failed"
-                raise InputError(f"{self.mosaic.tiles[index].path}: {message}") from None
+                raise TileReadError(index, f"{self.mosaic.tiles[index].path}: "
+                                    f"{gdal_message(exc)}") from None
+            except InputError as exc:
+                raise TileReadError(index, str(exc)) from None
             scale = self.mosaic.scales[index]
             if scale != 1.0:
                 values = (values.astype(np.float64) * scale).astype(np.float32)
@@ -407,26 +473,32 @@ def open_reader(source: DemInfo | MosaicInfo, cache: BlockCache | None = None
 
 
 def _elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
-    """(min, max) of the valid elevations of ``info``'s band read at ``shape``; None if none."""
-    with rasterio.Env(**GDAL_ENV), open_dataset(info.path) as src:
-        data = src.read(info.band, out_shape=shape).astype(np.float64)
-        ok = np.isfinite(data)
-        if info.uses_mask_band:
-            ok &= src.read_masks(info.band, out_shape=shape) > 0
-        elif info.nodata is not None and not np.isnan(info.nodata):
-            ok &= data != info.nodata
+    """(min, max) of the valid elevations of ``info``'s band read at ``shape`` (its scale and
+    offset applied, as the reader does); None if none."""
+    try:
+        with rasterio.Env(**GDAL_ENV), open_dataset(info.path) as src:
+            data = src.read(info.band, out_shape=shape)
+            masks = (src.read_masks(info.band, out_shape=shape)
+                     if info.uses_mask_band else None)
+    except RasterioError as exc:
+        raise InputError(f"{info.path}: cannot read ({gdal_message(exc)})") from None
+    ok = _valid_values(data, masks, info.nodata)
     if not ok.any():
         return None
-    return float(data[ok].min()), float(data[ok].max())
+    low, high = float(data[ok].min()), float(data[ok].max())
+    ends = (low * info.scale + info.offset, high * info.scale + info.offset)
+    return min(ends), max(ends)
 
 
 def elevation_range(source: DemInfo | MosaicInfo, max_size: int = 1024) -> float | None:
     """Range (max - min) of the valid elevations, from a decimated read; None if all nodata.
 
-    For a :class:`MosaicInfo` the range is over all its tiles, in the mosaic's vertical unit,
-    each tile read with the decimation the whole mosaic would get (so a mosaic of at most
-    ``max_size`` px a side gives exactly what the merged raster gives). Computed once per
-    batch, it is the same for every tile.
+    Heights are the band's values with its scale and offset applied. For a
+    :class:`MosaicInfo` the range is over all its tiles, in the mosaic's vertical unit, each
+    tile read with the decimation the whole mosaic would get (so a mosaic of at most
+    ``max_size`` px a side gives exactly what the merged raster gives); a tile that cannot be
+    read is left out (the run reports it, and reads it as a gap). Computed once per batch, it
+    is the same for every tile.
     """
     info = source.info if isinstance(source, MosaicInfo) else source
     scale = max(1.0, max(info.width, info.height) / max_size)
@@ -435,9 +507,14 @@ def elevation_range(source: DemInfo | MosaicInfo, max_size: int = 1024) -> float
         bounds = _elevation_bounds(info, shape)
         return None if bounds is None else bounds[1] - bounds[0]
     low, high = math.inf, -math.inf
-    for tile, factor in zip(source.tiles, source.scales):
+    for index, (tile, factor) in enumerate(zip(source.tiles, source.scales)):
+        if index in source.gaps:
+            continue
         shape = (max(1, round(tile.height / scale)), max(1, round(tile.width / scale)))
-        bounds = _elevation_bounds(tile, shape)
+        try:
+            bounds = _elevation_bounds(tile, shape)
+        except InputError:
+            continue
         if bounds is None:
             continue
         values = (bounds[0] * factor, bounds[1] * factor)

@@ -1,0 +1,418 @@
+"""Nothing a user types destroys data, exhausts the machine or ends in a traceback (issue 11).
+
+Each case runs the command line as a user does: a subprocess (``python -m obscurance``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+from rasterio.transform import from_origin
+
+from conftest import fractal_terrain, write_dem
+
+
+def obscurance(*args, timeout: float = 300, **popen) -> subprocess.CompletedProcess:
+    """Run ``python -m obscurance ARGS`` and return the finished process (text output)."""
+    return subprocess.run([sys.executable, "-m", "obscurance", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, **popen)
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess, status: int, *fragments: str):
+    """Exit ``status``, no traceback, and an ``Error:`` line containing every fragment."""
+    assert proc.returncode == status, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("Error")]
+    assert len(errors) == 1, proc.stderr
+    for fragment in fragments:
+        assert fragment in errors[0], proc.stderr
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in Path(folder).rglob("*") if ".partial" in p.name)
+
+
+def read_band(path: Path) -> np.ndarray:
+    with rasterio.open(path) as src:
+        return src.read(1)
+
+
+@pytest.fixture
+def small_dem(tmp_path: Path) -> Path:
+    """A 90 x 120 px DEM, 10 m pixels."""
+    return write_dem(tmp_path / "dem.tif", fractal_terrain(90, 120, seed=3, relief=300.0),
+                     nodata=-9999.0, units="m")
+
+
+# ---------------------------------------------------------------- data loss
+@pytest.mark.parametrize("command", ["run", "relief"])
+def test_the_input_is_never_an_output(tmp_path, small_dem, command):
+    before = digest(small_dem)
+    link = tmp_path / "link.tif"
+    link.symlink_to(small_dem)
+    hard = tmp_path / "hard.tif"
+    os.link(small_dem, hard)
+    spellings = [str(small_dem), "dem.tif", "./dem.tif", f"../{tmp_path.name}/dem.tif",
+                 str(link), str(hard)]
+    for output in spellings:
+        proc = obscurance(command, "dem.tif", output, "--overwrite", cwd=tmp_path)
+        assert_one_line_error(proc, 1, "would replace the input")
+    proc = obscurance(command, "dem.tif", "out.tif", "--overwrite", "--preview", "./dem.tif",
+                      cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert digest(small_dem) == before
+    assert not (tmp_path / "out.tif").exists()
+    assert leftovers(tmp_path) == []
+
+
+def test_a_qml_onto_an_input_is_refused(tmp_path, small_dem):
+    style_named = tmp_path / "out.qml"  # an input whose name the style would take
+    shutil.copy(small_dem, style_named)
+    before = digest(style_named)
+    proc = obscurance("run", style_named, tmp_path / "out.tif", "--qml", "--overwrite")
+    assert_one_line_error(proc, 1, "QML style would replace the input")
+    assert digest(style_named) == before
+
+
+# ---------------------------------------------------------------- bounded by the raster
+def test_radius_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem):
+    # diagonal: hypot(90, 120) = 150 px
+    outs = {}
+    for radius in ("152", "15000", "1e12m"):
+        out = tmp_path / f"h{radius}.tif"
+        proc = obscurance("run", small_dem, out, "--method", "horizon", "--radius", radius,
+                          "--directions", "8", "--dtype", "float32")
+        assert proc.returncode == 0, proc.stderr
+        outs[radius] = read_band(out)
+    assert np.array_equal(outs["152"], outs["15000"])
+    assert np.array_equal(outs["152"], outs["1e12m"])
+    assert "clamped" in proc.stderr
+
+
+def test_shadow_length_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem):
+    outs = {}
+    for length in ("152px", "100km", "1e15m"):
+        out = tmp_path / f"s{length}.tif"
+        proc = obscurance("relief", small_dem, out, "--shadows", "--shadow-length", length,
+                          "--light", "300,10", "--dtype", "float32")
+        assert proc.returncode == 0, proc.stderr
+        outs[length] = read_band(out)
+    assert np.array_equal(outs["152px"], outs["100km"])
+    assert np.array_equal(outs["152px"], outs["1e15m"])
+
+
+def test_windows_shrink_to_fit_the_memory_limit(tmp_path):
+    dem = write_dem(tmp_path / "dem.tif", fractal_terrain(700, 650, seed=4, relief=200.0))
+    reference = tmp_path / "ref.tif"
+    assert obscurance("relief", dem, reference, "--shadows", "--shadow-length", "60px",
+                      "--light", "300,20").returncode == 0
+    small = tmp_path / "small.tif"
+    proc = obscurance("relief", dem, small, "--shadows", "--shadow-length", "60px",
+                      "--light", "300,20", "--memory-limit", "24MB", "--jobs", "2")
+    assert proc.returncode == 0, proc.stderr
+    assert "windows of 64 px" in proc.stderr or "windows of 128 px" in proc.stderr, proc.stderr
+    assert np.array_equal(read_band(reference), read_band(small))
+
+
+def test_a_window_that_cannot_fit_names_what_to_lower(tmp_path):
+    dem = write_dem(tmp_path / "dem.tif", fractal_terrain(1000, 900, seed=4, relief=200.0))
+    proc = obscurance("relief", dem, tmp_path / "o.tif", "--shadows", "--shadow-length",
+                      "100km", "--memory-limit", "16MB")
+    assert_one_line_error(proc, 2, "--shadow-length", "--memory-limit")
+    proc = obscurance("run", dem, tmp_path / "o.tif", "--method", "horizon", "--radius",
+                      "50km", "--memory-limit", "16MB")
+    assert_one_line_error(proc, 2, "--radius", "--memory-limit")
+    assert not (tmp_path / "o.tif").exists()
+
+
+# ---------------------------------------------------------------- signals
+@pytest.mark.parametrize("command,sig,status", [
+    ("run", signal.SIGINT, 130), ("run", signal.SIGTERM, 143), ("relief", signal.SIGTERM, 143),
+])
+def test_a_signal_stops_a_long_kernel_within_two_seconds(tmp_path, command, sig, status):
+    dem = write_dem(tmp_path / "dem.tif", fractal_terrain(1600, 1600, seed=6))
+    out = tmp_path / "o.tif"
+    args = [sys.executable, "-m", "obscurance", command, str(dem), str(out), "--method",
+            "horizon", "--directions", "1024", "--jobs", "1"]
+    args += (["--radius", "1e9m", "--block-size", "2048"] if command == "run" else
+             ["--radius", "200", "--block-size", "512", "--memory-limit", "512MB"])
+    proc = subprocess.Popen(args, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    line = ""
+    while "windows of" not in line:  # the plan is printed: the kernel starts now
+        line = proc.stderr.readline()
+        assert line or proc.poll() is None, "exited before computing"
+    time.sleep(1.5)
+    assert proc.poll() is None, "finished before the signal: make the run longer"
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    stderr = proc.communicate(timeout=60)[1]
+    elapsed = time.monotonic() - sent
+    assert proc.returncode == status, stderr
+    assert elapsed < 2.0, f"stopped {elapsed:.2f} s after the signal"
+    assert "Traceback" not in stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dem.tif"]
+
+
+# ---------------------------------------------------------------- batch: an unreadable tile
+def _tiles(folder: Path, rows: int = 3, cols: int = 3, size: int = 100) -> list[Path]:
+    folder.mkdir()
+    z = fractal_terrain(rows * size, cols * size, seed=8, relief=150.0)
+    paths = []
+    for i in range(rows):
+        for j in range(cols):
+            t = from_origin(500000.0 + j * size * 10, 5200000.0 - i * size * 10, 10.0, 10.0)
+            paths.append(write_dem(folder / f"t{i}{j}.tif",
+                                   z[i * size:(i + 1) * size, j * size:(j + 1) * size],
+                                   transform=t, tiled=True, blockxsize=16, blockysize=16,
+                                   compress="deflate"))
+    return paths
+
+
+def _damage(path: Path, how: str) -> None:
+    data = bytearray(path.read_bytes())
+    if how == "truncate":  # a truncated download: header intact, the last blocks missing
+        path.write_bytes(bytes(data[:len(data) * 2 // 3]))
+        return
+    with rasterio.open(path) as src:  # garbage inside one block, found only when decoded
+        offset = int(src.get_tag_item("BLOCK_OFFSET_3_5", "TIFF", bidx=1))
+        size = int(src.get_tag_item("BLOCK_SIZE_3_5", "TIFF", bidx=1))
+    data[offset:offset + size] = bytes(range(256)) * (size // 256) + bytes(size % 256)
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("how", ["truncate", "corrupt"])
+def test_an_unreadable_tile_is_a_gap(tmp_path, how):
+    paths = _tiles(tmp_path / "in")
+    bad = paths[4]  # the middle tile: every other tile is its neighbour
+    _damage(bad, how)
+    proc = obscurance("batch", *paths, "-o", tmp_path / "out", "--jobs", "2",
+                      "--block-size", "64", "--method", "horizon", "--radius", "40")
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert f"failed: {bad}" in proc.stderr and ("truncated" in proc.stderr
+                                               or "cannot read" in proc.stderr), proc.stderr
+    assert "8 written, 0 skipped, 1 failed" in proc.stderr, proc.stderr
+    others = [p for p in paths if p != bad]
+    alone = obscurance("batch", *others, "-o", tmp_path / "ref", "--jobs", "1",
+                       "--method", "horizon", "--radius", "40")
+    assert alone.returncode == 0, alone.stderr
+    for path in others:
+        name = path.stem + "_obscurance.tif"
+        assert np.array_equal(read_band(tmp_path / "out" / name),
+                              read_band(tmp_path / "ref" / name)), name
+    assert not (tmp_path / "out" / (bad.stem + "_obscurance.tif")).exists()
+    assert leftovers(tmp_path) == []
+
+
+def test_a_truncated_input_names_the_file_and_block(tmp_path):
+    [path] = _tiles(tmp_path / "in", 1, 1, 200)
+    _damage(path, "truncate")
+    proc = obscurance("run", path, tmp_path / "o.tif")
+    assert_one_line_error(proc, 1, str(path), "block (row", "offset")
+
+
+# ---------------------------------------------------------------- tracebacks and exit codes
+BAD_VALUES = [
+    (["--piece-size", "1e309"], "--piece-size"), (["--offset", "1e309m"], "--offset"),
+    (["--decay", "1e309"], "--decay"), (["--decay", "abc"], "--decay"),
+    (["--decay", "-0.5"], "--decay"), (["--piece-size", "abc"], "--piece-size"),
+    (["--method", "horizon", "--radius", "1e309"], "--radius"),
+    (["--method", "horizon", "--radius", "nan"], "--radius"),
+    (["--piece-size", "inf"], "--piece-size"), (["--nodata", "abc"], "--nodata"),
+    (["--memory-limit", "0"], "--memory-limit"), (["--memory-limit", "1KB"], "--memory-limit"),
+    (["--co", "COMPRESS=FOO"], "--co"), (["--co", "ZLEVEL=99"], "--co"),
+    (["--band", "7"], "--band"), (["--directions", "100000"], "--directions"),
+    (["--dtype", "int16"], "--dtype"),
+]
+
+
+@pytest.mark.parametrize("args,option", BAD_VALUES, ids=[" ".join(a) for a, _ in BAD_VALUES])
+def test_a_bad_option_value_is_a_usage_error(tmp_path, small_dem, args, option):
+    proc = obscurance("run", small_dem, tmp_path / "o.tif", *args)
+    assert_one_line_error(proc, 2, option)
+    assert not (tmp_path / "o.tif").exists()
+
+
+@pytest.mark.parametrize("args,option", [
+    (["--ambient", "nan"], "--ambient"), (["--diffuse", "inf"], "--diffuse"),
+    (["--light", "315,1e309"], "--light"), (["--shadows", "--shadow-length", "-5m"],
+                                            "--shadow-length"),
+])
+def test_a_bad_relief_value_is_a_usage_error(tmp_path, small_dem, args, option):
+    proc = obscurance("relief", small_dem, tmp_path / "o.tif", *args)
+    assert_one_line_error(proc, 2, option)
+
+
+def test_an_output_extension_gdal_would_not_write_is_refused(tmp_path, small_dem):
+    proc = obscurance("run", small_dem, tmp_path / "out.png")
+    assert_one_line_error(proc, 2, "out.tif", "--preview")
+    proc = obscurance("run", small_dem, tmp_path / "out.tif", "--preview", tmp_path / "p.jpg")
+    assert_one_line_error(proc, 2, "--preview")
+    assert list(tmp_path.glob("out*")) == []
+
+
+def _limit_file_size(limit: int):
+    def apply() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes past the limit fail (EFBIG)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+def test_a_full_disk_is_a_one_line_error_and_keeps_the_old_output(tmp_path):
+    dem = write_dem(tmp_path / "dem.tif", fractal_terrain(800, 800, seed=2))
+    out = tmp_path / "o.tif"
+    out.write_bytes(b"the previous result")
+    proc = obscurance("run", dem, out, "--overwrite", "--dtype", "float32", "--co",
+                      "COMPRESS=NONE", preexec_fn=_limit_file_size(300_000))
+    assert_one_line_error(proc, 1, str(out))
+    assert out.read_bytes() == b"the previous result"
+    assert leftovers(tmp_path) == []
+
+
+def test_an_output_that_cannot_be_replaced_is_a_one_line_error(tmp_path, small_dem):
+    out = tmp_path / "o.tif"
+    out.write_bytes(b"immutable")
+    if subprocess.run(["chattr", "+i", str(out)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here")
+    try:
+        proc = obscurance("run", small_dem, out, "--overwrite")
+        assert_one_line_error(proc, 1, str(out), "cannot replace")
+        assert out.read_bytes() == b"immutable"
+        assert leftovers(tmp_path) == []
+    finally:
+        subprocess.run(["chattr", "-i", str(out)])
+
+
+# ---------------------------------------------------------------- API and help texts
+def test_the_api_raises_obscurance_errors(tmp_path, small_dem):
+    from obscurance import MethodOptions, WriteOptions, obscurance_file
+    from obscurance.errors import ObscuranceError
+
+    with pytest.raises(ObscuranceError, match="dtype"):
+        obscurance_file(str(small_dem), str(tmp_path / "o.tif"), MethodOptions(),
+                        WriteOptions(dtype="int16"))
+    (tmp_path / "o.tif").write_bytes(b"x")
+    with pytest.raises(ObscuranceError, match=r"WriteOptions\(overwrite=True\)"):
+        obscurance_file(str(small_dem), str(tmp_path / "o.tif"))
+
+
+def test_elevation_range_applies_the_band_scale_and_offset(tmp_path):
+    from obscurance.io import describe_dem, elevation_range
+
+    raw = np.array([[0, 100], [50, 200]], dtype=np.int16)
+    path = write_dem(tmp_path / "scaled.tif", raw)
+    with rasterio.open(path, "r+") as dst:
+        dst.scales, dst.offsets = (0.5,), (1000.0,)
+    assert elevation_range(describe_dem(str(path))) == pytest.approx(100.0)
+
+
+def test_batch_vrt_carries_band_statistics(tmp_path):
+    paths = _tiles(tmp_path / "in", 1, 2, 60)
+    vrt = tmp_path / "out" / "tiles.vrt"
+    proc = obscurance("batch", *paths, "-o", tmp_path / "out", "--vrt", vrt)
+    assert proc.returncode == 0, proc.stderr
+    with rasterio.open(vrt) as src:
+        tags = src.tags(1)
+        data = src.read(1, masked=True)
+    assert float(tags["STATISTICS_MINIMUM"]) == data.min()
+    assert float(tags["STATISTICS_MAXIMUM"]) == data.max()
+    assert float(tags["STATISTICS_MEAN"]) == pytest.approx(float(data.mean()), rel=1e-6)
+
+
+def test_batch_help_says_what_scheduler_replaces():
+    proc = obscurance("batch", "--help")
+    assert "instead of local workers" in " ".join(proc.stdout.split())
+    assert "local processes" not in proc.stdout
+
+
+# ---------------------------------------------------------------- property: any value
+_NUMBERS = ["0", "-0", "1", "-1", "1e-300", "1e-30", "0.5", "2", "7", "31", "1e3", "1e6",
+            "1e12", "1e308", "1e309", "-1e309", "inf", "-inf", "nan", "abc", "", "1e", "0x10"]
+
+
+def _number(rng: np.random.Generator) -> str:
+    if rng.random() < 0.6:
+        return str(rng.choice(_NUMBERS))
+    value = 10 ** rng.uniform(-8, 14) * rng.choice([1, 1, 1, -1])
+    return f"{value:.6g}"
+
+
+def _option_values(rng: np.random.Generator) -> dict[str, callable]:
+    unit = lambda *units: str(rng.choice(units))  # noqa: E731
+    return {
+        "--piece-size": lambda: _number(rng) + unit("", "px", "m", "km", "ft"),
+        "--offset": lambda: _number(rng) + unit("", "m", "ft"),
+        "--decay": lambda: _number(rng) + unit("", "/m", "/ft"),
+        "--radius": lambda: _number(rng) + unit("", "px", "m", "km"),
+        "--directions": lambda: str(int(rng.choice([0, 1, 3, 16, 1024, 1025, 10 ** 12]))),
+        "--nodata": lambda: _number(rng),
+        "--block-size": lambda: str(int(rng.choice([1, 15, 16, 17, 100, 10 ** 6, 10 ** 15]))),
+        "--memory-limit": lambda: _number(rng) + unit("", "KB", "MB", "GB", "TB"),
+        "--jobs": lambda: str(int(rng.choice([0, 1, 2, 7, 10 ** 9]))),
+        "--band": lambda: str(int(rng.choice([0, 1, 2, 10 ** 12]))),
+    }
+
+
+def _relief_values(rng: np.random.Generator) -> dict[str, callable]:
+    return {
+        "--ambient": lambda: _number(rng), "--diffuse": lambda: _number(rng),
+        "--light": lambda: ",".join(_number(rng) for _ in range(int(rng.integers(1, 4)))),
+        "--shadow-length": lambda: _number(rng) + str(rng.choice(["", "px", "m", "km"])),
+    }
+
+
+def test_any_value_of_any_numeric_option_is_a_clean_error_or_a_valid_output(tmp_path):
+    """Random and extreme values (seeded): exit 0 with a valid raster, or exit 1/2 with one
+    ``Error:`` line; never a traceback."""
+    from click.testing import CliRunner
+
+    from obscurance.cli import main
+
+    dem = write_dem(tmp_path / "dem.tif", fractal_terrain(30, 41, seed=9, relief=80.0),
+                    nodata=-9999.0)
+    rng = np.random.default_rng(20261215)
+    runner = CliRunner()
+    outcomes = {0: 0, 1: 0, 2: 0}
+    for trial in range(160):
+        relief = trial % 3 == 2
+        values = _option_values(rng)
+        if relief:
+            values.update(_relief_values(rng))
+        names = rng.choice(sorted(values), size=int(rng.integers(1, 4)), replace=False)
+        args = ["relief" if relief else "run", str(dem), str(tmp_path / "o.tif"), "-q",
+                "--overwrite", "--method", str(rng.choice(["spline", "horizon", "multiscale"]))]
+        if relief and rng.random() < 0.7:
+            args.append("--shadows")
+        for name in names:
+            args += [name, values[name]()]
+        result = runner.invoke(main, args)
+        assert result.exit_code in outcomes, (args, result.output, result.exception)
+        if result.exception is not None and not isinstance(result.exception, SystemExit):
+            raise AssertionError(f"{args}: {result.exception!r}") from result.exception
+        assert "Traceback" not in result.output, (args, result.output)
+        if result.exit_code == 0:
+            with rasterio.open(tmp_path / "o.tif") as src:
+                data = src.read(1)
+                assert src.width == 41 and src.height == 30
+                assert data.dtype == np.uint8 and data.max() <= 255
+        else:
+            errors = [line for line in result.output.splitlines() if line.startswith("Error")]
+            assert len(errors) == 1, (args, result.output)
+        outcomes[result.exit_code] += 1
+    assert outcomes[0] > 10 and outcomes[2] > 10, outcomes
