@@ -416,3 +416,33 @@ def test_any_value_of_any_numeric_option_is_a_clean_error_or_a_valid_output(tmp_
             assert len(errors) == 1, (args, result.output)
         outcomes[result.exit_code] += 1
     assert outcomes[0] > 10 and outcomes[2] > 10, outcomes
+
+
+def test_the_windows_chosen_fit_the_budget_and_read_no_more_than_the_raster():
+    """For any halo, the windows fit the budget, and a halo past the raster reads the raster."""
+    from rasterio.windows import Window
+
+    from obscurance.tiling import clamped_read_window, fit_windows, window_bytes
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        width, height = (int(v) for v in rng.integers(1, 5000, size=2))
+        halo = tuple(int(v) for v in rng.choice([0, 3, 40, 700, 10 ** 6, 10 ** 12], size=2))
+        lattice = tuple(int(v) for v in rng.choice([1, 1, 8, 32], size=2))
+        budget, workers = int(rng.choice([8, 64, 512, 4096])) * 2 ** 20, int(rng.integers(1, 9))
+        fitted = fit_windows(budget, 24.0, halo, lattice, width, height, workers)
+        if fitted is None:
+            assert window_bytes(16, 24.0, halo, lattice, width, height) > budget
+            continue
+        block, count = fitted
+        assert 1 <= count <= workers and block >= 16
+        assert window_bytes(block, 24.0, halo, lattice, width, height) * count <= budget
+        origin = (int(rng.integers(-10 ** 6, 10 ** 6)), int(rng.integers(-10 ** 6, 10 ** 6)))
+        window = Window(0, 0, min(block, width), min(block, height))
+        read = clamped_read_window(window, halo, lattice, origin, width, height)
+        if halo[0] >= width:
+            assert read.width <= width + 2 * (lattice[0] - 1)
+        if halo[1] >= height:
+            assert read.height <= height + 2 * (lattice[1] - 1)
+        assert read.col_off <= 0 and read.row_off <= 0
+        assert (read.col_off + origin[1]) % lattice[0] == 0

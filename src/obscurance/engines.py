@@ -3,7 +3,9 @@
 Parallelism follows rio-mucho: workers receive the input's description and the method once,
 open the input once each, compute whole output windows and return ``(key, window, array)``;
 the calling thread is the only writer. :func:`compute_with` is the one worker function, run
-in-process (``jobs=1``), by worker threads (the default engine: the compiled kernels and GDAL
+by one worker thread for ``jobs=1`` (so that the main thread stays free to handle Ctrl-C and
+SIGTERM while a long kernel runs; in-process when called from another thread), by worker
+threads (the default engine: the compiled kernels and GDAL
 release the GIL, so threads compute in parallel without copying results, and the process is
 loaded once), by worker processes (``engine="processes"``, :func:`_init_worker`) or by dask.
 
@@ -432,7 +434,7 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
     tasks : list of WindowTask
         Submitted in this order, at most a few per worker in flight.
     jobs : int
-        Local workers (1: in this process).
+        Local workers (1: one worker thread, or this thread when it is not the main one).
     engine : {"threads", "processes"}
         What local workers are.
     cache_bytes : int

@@ -62,7 +62,7 @@ class RunPlan:
     block_size : int or None
         Output window edge in pixels; None derives it from ``memory_limit``.
     jobs : int
-        Workers; 1 runs in-process.
+        Workers; 1 computes on one worker thread (the main thread only writes).
     memory_limit : int
         Bytes for the working arrays of all windows in flight and the decoded-block cache
         (see :func:`cache_budget`).

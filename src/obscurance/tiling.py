@@ -181,13 +181,14 @@ SMALL_BLOCKS = (384, 256, 128, 64, 32, 16)
 
 def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int],
                 lattice: tuple[int, int], width: int, height: int, workers: int,
-                multiple: int = 512, block: int | None = None
+                multiple: int = 512, block: int | None = None, largest: int = 8192
                 ) -> tuple[int, int] | None:
     """The window edge and the number of workers whose working sets fit in ``memory_bytes``.
 
     The edge is :func:`block_size_for`'s when its windows fit; else smaller edges
     (:data:`SMALL_BLOCKS`), then fewer workers: windows shrink as halos grow. With ``block``
-    (the user's), only the workers are reduced.
+    (the user's), only the workers are reduced. When the halo reaches across the raster on
+    both axes, one window covering the raster is taken if it fits.
 
     Returns
     -------
@@ -198,6 +199,12 @@ def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int]
         return cols * rows * bytes_per_pixel * count <= memory_bytes
 
     clamped = (min(halo[0], width), min(halo[1], height))
+    if block is None and halo[0] >= width and halo[1] >= height:
+        # Every window reads the whole raster: one window covering it costs no more memory
+        # than a small one and computes nothing twice (the kernels are parallel inside).
+        whole = -(-max(width, height) // multiple) * multiple
+        if whole <= largest and fits(whole, 1):
+            return whole, 1
     for count in range(max(workers, 1), 0, -1):
         if block is not None:
             candidates: tuple[int, ...] = (block,)
