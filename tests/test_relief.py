@@ -272,7 +272,7 @@ def test_preview_downsamples_large_outputs(tmp_path):
 ])
 def test_relief_parameter_errors_are_one_line(tmp_path, dem_path, args, fragment):
     result = invoke("relief", dem_path, tmp_path / "o.tif", *args)
-    assert result.exit_code == 1
+    assert result.exit_code == 2  # a bad option value is a usage error
     assert "Traceback" not in result.output
     assert result.output.strip().splitlines()[-1].startswith("Error")
     assert fragment in result.output
