@@ -36,7 +36,7 @@ from rasterio.errors import RasterioError
 
 from .api import WriteOptions, check_dtype, default_jobs
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
-from .batch_inputs import ensure_output_folder, expand_inputs
+from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
 from .geotiff import OutputSpec, check_creation_options, creation_options
 from .outputpaths import check_not_input, check_output_path, remove_quietly
 from .reading import GDAL_ENV, DemInfo, MosaicInfo, describe_dem, elevation_range
@@ -153,49 +153,6 @@ class BatchSummary:
     def failed(self) -> list[TileOutcome]:
         """The tiles that failed."""
         return [t for t in self.tiles if t.status == "failed"]
-
-
-def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
-    """Output path of each input: ``out_dir/NAME{suffix}.tif``.
-
-    Raises
-    ------
-    OutputError
-        A suffix that would leave ``out_dir``, two inputs with one output name (compared
-        case-insensitively, for case-insensitive file systems), an output that is an input.
-    """
-    if os.sep in suffix or "/" in suffix or (os.altsep and os.altsep in suffix):
-        raise OutputError(f"--suffix {suffix!r}: must not contain a path separator")
-    folder = os.path.realpath(out_dir)
-    by_name: dict[str, str] = {}
-    paths = []
-    sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
-    inodes = {_inode(p) for p in inputs if not p.startswith("/vsi")} - {None}
-    for path in inputs:
-        stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
-        name = f"{stem}{suffix}.tif"
-        out = os.path.join(out_dir, name)
-        if name in ("", ".", "..") or os.path.dirname(os.path.realpath(out)) != folder:
-            raise OutputError(f"{path}: its output {out} would be outside {out_dir}")
-        other = by_name.get(name.lower())
-        if other is not None:
-            raise OutputError(f"{other} and {path} would both be written to {out} "
-                              "(rename one, or run them in separate batches)")
-        if os.path.realpath(out) in sources or (_inode(out) or False) in inodes:
-            raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
-                              "or --suffix)")
-        by_name[name.lower()] = path
-        paths.append(out)
-    return paths
-
-
-def _inode(path: str) -> tuple[int, int] | None:
-    """(device, inode) of an existing file (hard links share it), else None."""
-    try:
-        st = os.stat(path)
-    except OSError:
-        return None
-    return st.st_dev, st.st_ino
 
 
 def build_mosaic(tiles: list[DemInfo], z_unit: str | None = None

@@ -1,4 +1,5 @@
-"""Batch inputs and the output folder: which files a batch's INPUTS name."""
+"""Batch inputs and outputs: which files a batch's INPUTS name, the output folder, and the
+outputs' names (never an input)."""
 
 from __future__ import annotations
 
@@ -95,3 +96,46 @@ def ensure_output_folder(folder: str) -> None:
         raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
     if not os.access(folder, os.W_OK):
         raise OutputError(f"{folder}: output folder is not writable")
+
+
+def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
+    """Output path of each input: ``out_dir/NAME{suffix}.tif``.
+
+    Raises
+    ------
+    OutputError
+        A suffix that would leave ``out_dir``, two inputs with one output name (compared
+        case-insensitively, for case-insensitive file systems), an output that is an input.
+    """
+    if os.sep in suffix or "/" in suffix or (os.altsep and os.altsep in suffix):
+        raise OutputError(f"--suffix {suffix!r}: must not contain a path separator")
+    folder = os.path.realpath(out_dir)
+    by_name: dict[str, str] = {}
+    paths = []
+    sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
+    inodes = {_inode(p) for p in inputs if not p.startswith("/vsi")} - {None}
+    for path in inputs:
+        stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
+        name = f"{stem}{suffix}.tif"
+        out = os.path.join(out_dir, name)
+        if name in ("", ".", "..") or os.path.dirname(os.path.realpath(out)) != folder:
+            raise OutputError(f"{path}: its output {out} would be outside {out_dir}")
+        other = by_name.get(name.lower())
+        if other is not None:
+            raise OutputError(f"{other} and {path} would both be written to {out} "
+                              "(rename one, or run them in separate batches)")
+        if os.path.realpath(out) in sources or (_inode(out) or False) in inodes:
+            raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
+                              "or --suffix)")
+        by_name[name.lower()] = path
+        paths.append(out)
+    return paths
+
+
+def _inode(path: str) -> tuple[int, int] | None:
+    """(device, inode) of an existing file (hard links share it), else None."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino

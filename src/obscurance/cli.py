@@ -12,7 +12,6 @@ from __future__ import annotations
 import atexit
 import functools
 import gc
-import math
 import os
 import re
 import sys
@@ -23,10 +22,10 @@ from . import __version__
 from .api import WriteOptions, default_jobs, plan_file, run_planned
 from .batch import BatchOptions, plan_batch, run_batch
 from .errors import ObscuranceError, ParameterError
+from .clitypes import LengthParam, RateParam, WeightParam
 from .params import PIECE_UNITS, VERTICAL_UNITS, MethodOptions, ReliefOptions
 from .pipeline import MIN_MEMORY_LIMIT
 from .signals import exit_status, terminate_as_interrupt
-from .units import parse_length, parse_rate
 
 _SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?(?:e\+?\d+)?)\s*([kmgt]?i?b?)?\s*$", re.I)
 _SIZE_FACTORS = {"": 2 ** 20, "k": 2 ** 10, "m": 2 ** 20, "g": 2 ** 30, "t": 2 ** 40}
@@ -54,62 +53,6 @@ class MemoryParam(click.ParamType):
             self.fail(f"{value!r} is too little to work in (at least "
                       f"{MIN_MEMORY_LIMIT // 2 ** 20}MB)", param, ctx)
         return int(min(size, MAX_MEMORY_LIMIT))
-
-
-class LengthParam(click.ParamType):
-    """A length with an optional unit (``500m``, ``32px``): checked here, resolved later."""
-
-    name = "LENGTH"
-
-    def __init__(self, units: tuple[str, ...], positive: bool = True):
-        self.units = units
-        self.positive = positive
-
-    def convert(self, value, param, ctx):  # noqa: ANN001
-        if value is None:
-            return None
-        try:
-            q = parse_length(str(value), self.units)
-        except ParameterError as exc:
-            self.fail(str(exc), param, ctx)
-        if self.positive and not q.value > 0:
-            self.fail(f"{value!r}: must be positive", param, ctx)
-        return str(value)
-
-
-class RateParam(click.ParamType):
-    """A rate per length (``0.05/m``): checked here, resolved later."""
-
-    name = "RATE"
-
-    def convert(self, value, param, ctx):  # noqa: ANN001
-        if value is None:
-            return None
-        try:
-            q = parse_rate(str(value), VERTICAL_UNITS)
-        except ParameterError as exc:
-            self.fail(str(exc), param, ctx)
-        if q.value < 0:
-            self.fail(f"{value!r}: must not be negative", param, ctx)
-        return str(value)
-
-
-class WeightParam(click.ParamType):
-    """A finite, non-negative number."""
-
-    name = "WEIGHT"
-
-    def convert(self, value, param, ctx):  # noqa: ANN001
-        if isinstance(value, float):
-            number = value
-        else:
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                self.fail(f"{value!r} is not a number", param, ctx)
-        if not (math.isfinite(number) and number >= 0):
-            self.fail(f"{value!r}: must be a finite, non-negative number", param, ctx)
-        return number
 
 
 class CreationOption(click.ParamType):
