@@ -12,6 +12,7 @@ from __future__ import annotations
 import atexit
 import functools
 import gc
+import logging
 import os
 import re
 import sys
@@ -453,6 +454,9 @@ class _Commands(click.Group):
 def main() -> None:
     """Obscurance relief shading for DEMs (A. V. Smal, "Illumination model for landscapes")."""
     _settle_garbage_collector()
+    # GDAL's messages reach Python's logging; unhandled, they would be printed beside our
+    # one-line error (e.g. "_tiffWriteProc: No space left on device." for a full disk).
+    logging.getLogger("rasterio").addHandler(logging.NullHandler())
 
 
 main.add_command(run_command)

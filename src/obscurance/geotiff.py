@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import uuid
 from dataclasses import dataclass
 
@@ -37,6 +38,8 @@ DEFAULT_CREATION_OPTIONS: dict[str, str] = {
 #: byte shading 4x faster than level 6 and smaller than gdaldem's default (level 6, no
 #: predictor); see the README's Performance section.
 DEFAULT_DEFLATE_LEVEL = "1"
+#: Free space below which a failed write is reported as a full disk.
+LOW_DISK_BYTES = 16 * 1024 * 1024
 #: Most compression threads asked of GDAL, whatever ``--jobs`` says.
 MAX_GDAL_THREADS = 256
 
@@ -188,7 +191,7 @@ class AtomicGeoTIFF:
             with rasterio.Env(**GDAL_ENV):
                 self._dst.write(values, 1, window=window)
         except (RasterioError, OSError) as exc:
-            raise OutputError(f"{self.spec.path}: cannot write ({_gdal_message(exc)})") from None
+            raise OutputError(f"{self.spec.path}: cannot write ({self._why(exc)})") from None
         if statistics is None:
             self.statistics.add(values, self.spec.nodata)
         else:
@@ -220,8 +223,7 @@ class AtomicGeoTIFF:
             self._discard()
             if exc_type is not None:  # already failing: that error is the one to report
                 return
-            raise OutputError(f"{self.spec.path}: cannot write ({_gdal_message(error)})"
-                              ) from None
+            raise OutputError(f"{self.spec.path}: cannot write ({self._why(error)})") from None
         except BaseException:
             self._discard()
             raise
@@ -242,6 +244,17 @@ class AtomicGeoTIFF:
                 os.replace(cog_path, self.temp_path)
             finally:
                 remove_quietly(cog_path)
+
+    def _why(self, exc: BaseException) -> str:
+        """GDAL's reason, and whether the disk is full (libtiff only says "write error")."""
+        text = _gdal_message(exc)
+        try:
+            free = shutil.disk_usage(os.path.dirname(self.temp_path)).free
+        except OSError:
+            return text
+        if free < LOW_DISK_BYTES and not text.startswith("disk full"):
+            return f"disk full: {free // 1024} KB free; {text}"
+        return text
 
     def _discard(self) -> None:
         remove_quietly(self.temp_path, self.temp_path + ".aux.xml")
