@@ -438,7 +438,7 @@ class _Commands(click.Group):
             except KeyboardInterrupt as exc:  # Interrupted: cleanup has run on the way here
                 status = exit_status(exc)
         name = "SIGTERM" if status == 143 else "SIGINT" if status == 130 else "a signal"
-        click.echo(f"Interrupted ({name}): nothing written", err=True)
+        click.echo(f"Interrupted ({name}): no partial output left", err=True)
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
