@@ -15,6 +15,7 @@ per tile of a mosaic):
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
@@ -144,7 +145,12 @@ def plan_windows(block_size: int | None, output: OutputSpec, method: Method, mem
     need = window_bytes(smallest, method.bytes_per_pixel, halo, lattice, width, height)
     hx, hy = min(halo[0], width), min(halo[1], height)
     option = halo_option(method)
-    lower = f"lower {option}" + (" or --block-size" if user else "")
+    # the halo one window of the smallest edge could have: (edge + 2 h)^2 * bytes <= budget
+    reach = int((math.sqrt(max(budget, 0) / method.bytes_per_pixel) - smallest) // 2)
+    per_halo = {"--radius": (1, ""), "--shadow-length": (1, "px"), "--piece-size": (3, "px")}
+    pieces, unit = per_halo[option]
+    hint = f" (to about {reach // pieces}{unit})" if reach // pieces >= 2 else ""
+    lower = f"lower {option}{hint}" + (" or --block-size" if user else "")
     suggest = -(-(need + cache_budget(need * 2)) // 2 ** 20) + 1
     raise ParameterError(
         f"--memory-limit {memory_limit / 2 ** 20:g}MB: one window of {smallest} px with its "
