@@ -107,7 +107,8 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     resolution = resolve(method, info)
     if relief is not None:
         resolution = resolve_relief(relief, resolution, info,
-                                    elevation_range(info) if relief.shadows else None)
+                                    elevation_range(info) if relief.shadows and relief.shadow_length is None
+                                    else None)
     jobs = write.jobs or default_jobs()
     options = creation_options(write.creation_options, dtype, jobs)
     check_creation_options(options, dtype)

@@ -274,7 +274,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     resolution = replace(resolution, z_unit_source=z_source, report=report)
     if relief is not None:
         # The mosaic's grid and elevation range: every tile gets the same method.
-        z_range = elevation_range(mosaic) if relief.shadows else None
+        z_range = (elevation_range(mosaic) if relief.shadows and relief.shadow_length is None
+                   else None)
         resolution = resolve_relief(relief, resolution, mosaic.info, z_range)
     dtype = check_dtype(write.dtype)
     jobs = write.jobs or default_jobs()

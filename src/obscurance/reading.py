@@ -27,8 +27,9 @@ from rasterio.windows import Window
 from .blockcache import BlockCache
 from .errors import BandError, InputError
 
-#: GDAL settings for every dataset we open: a bounded block cache, threaded (de)compression.
-GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8, "GDAL_NUM_THREADS": "ALL_CPUS",
+#: GDAL settings for every dataset we open: a bounded block cache (8 MiB: rasterio passes an
+#: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression.
+GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8 * 2 ** 20, "GDAL_NUM_THREADS": "ALL_CPUS",
                             "GDAL_PAM_ENABLED": "NO"}
 #: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
 #: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
