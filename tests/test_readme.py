@@ -25,6 +25,8 @@ def _workdir(tmp_path: Path) -> Path:
 @pytest.mark.parametrize("index", [i for i, (lang, _) in enumerate(BLOCKS) if lang == "python"])
 def test_python_blocks_run(tmp_path, index):
     code = BLOCKS[index][1]
+    if re.search(r"^import processing", code, flags=re.M):
+        pytest.skip("a QGIS Python console snippet: QGIS runs the provider in tests/test_qgis.py")
     proc = subprocess.run([sys.executable, "-c", code], cwd=_workdir(tmp_path),
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
