@@ -206,7 +206,7 @@ def test_name_collisions_and_escapes_refused(tmp_path):
     result = batch([a / "x.tif", b / "x.tif"], tmp_path / "out", *FAST)
     assert result.exit_code == 1 and "would both be written to" in result.output
     result = batch([a / "x.tif"], tmp_path / "out", "--suffix", "/../../evil", *FAST)
-    assert result.exit_code == 1 and "path separator" in result.output
+    assert result.exit_code == 2 and "path separator" in result.output  # a bad option value
     result = batch([a / "x.tif"], a, "--suffix", "", *FAST)
     assert result.exit_code == 1 and "is an input" in result.output
     with pytest.raises(OutputError, match="would both"):

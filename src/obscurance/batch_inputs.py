@@ -7,7 +7,7 @@ import glob
 import os
 from collections.abc import Callable, Iterable
 
-from .errors import InputError, OutputError
+from .errors import InputError, OutputError, ParameterError
 from .reading import is_local
 
 #: Extensions a folder given as batch input is searched for (case-insensitive).
@@ -108,7 +108,7 @@ def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
         case-insensitively, for case-insensitive file systems), an output that is an input.
     """
     if os.sep in suffix or "/" in suffix or (os.altsep and os.altsep in suffix):
-        raise OutputError(f"--suffix {suffix!r}: must not contain a path separator")
+        raise ParameterError(f"--suffix {suffix!r}: must not contain a path separator")
     folder = os.path.realpath(out_dir)
     by_name: dict[str, str] = {}
     paths = []
