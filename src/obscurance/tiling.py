@@ -185,9 +185,10 @@ def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int]
                 ) -> tuple[int, int] | None:
     """The window edge and the number of workers whose working sets fit in ``memory_bytes``.
 
-    The edge is :func:`block_size_for`'s when its windows fit; else smaller edges
-    (:data:`SMALL_BLOCKS`), then fewer workers: windows shrink as halos grow. With ``block``
-    (the user's), only the workers are reduced. When the halo reaches across the raster on
+    The edge is :func:`block_size_for`'s when its windows fit; else, among smaller edges
+    (:data:`SMALL_BLOCKS`) and fewer workers, the pair computing most output per unit of
+    work: windows shrink as halos grow. With ``block`` (the user's), only the workers are
+    reduced. When the halo reaches across the raster on
     both axes, one window covering the raster is taken if it fits.
 
     Returns
@@ -205,17 +206,30 @@ def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int]
         whole = -(-max(width, height) // multiple) * multiple
         if whole <= largest and fits(whole, 1):
             return whole, 1
+    if block is not None:
+        for count in range(max(workers, 1), 0, -1):
+            if fits(block, count):
+                return block, count
+        return None
+    first = block_size_for(memory_bytes, bytes_per_pixel, clamped, max(workers, 1), multiple)
+    if fits(first, max(workers, 1)):
+        return first, max(workers, 1)
+    # Smaller windows or fewer workers: the pair that computes most output per unit of work
+    # (workers x the share of each read window that is output), larger windows on ties.
+    best: tuple[float, int, int] | None = None
     for count in range(max(workers, 1), 0, -1):
-        if block is not None:
-            candidates: tuple[int, ...] = (block,)
-        else:
-            first = block_size_for(memory_bytes, bytes_per_pixel, clamped, count, multiple)
-            smallest = 64 if count > 1 else 16
-            candidates = (first,) + tuple(b for b in SMALL_BLOCKS if smallest <= b < first)
-        for edge in candidates:
-            if fits(edge, count):
-                return edge, count
-    return None
+        edge_first = block_size_for(memory_bytes, bytes_per_pixel, clamped, count, multiple)
+        smallest = 64 if count > 1 else 16
+        for edge in (edge_first,) + tuple(b for b in SMALL_BLOCKS if smallest <= b < edge_first):
+            if not fits(edge, count):
+                continue
+            cols, rows = read_extent(edge, halo, lattice, width, height)
+            share = min(edge, width) * min(edge, height) / (cols * rows)
+            score = (count * share, edge, count)
+            if best is None or score > best:
+                best = score
+            break  # the largest edge that fits for this count
+    return None if best is None else (best[1], best[2])
 
 
 def window_bytes(block: int, bytes_per_pixel: float, halo: tuple[int, int],
