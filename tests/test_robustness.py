@@ -446,3 +446,52 @@ def test_the_windows_chosen_fit_the_budget_and_read_no_more_than_the_raster():
             assert read.height <= height + 2 * (lattice[1] - 1)
         assert read.col_off <= 0 and read.row_off <= 0
         assert (read.col_off + origin[1]) % lattice[0] == 0
+
+
+@pytest.mark.parametrize("args", [
+    ["run"], ["run", "--method", "multiscale"], ["run", "--piece-size", "40px"],
+    ["run", "--method", "horizon", "--radius", "45", "--directions", "8"],
+    ["relief", "--shadows", "--shadow-length", "1km", "--light", "300,15"],
+], ids=lambda a: " ".join(a))
+def test_a_halo_clamped_to_the_raster_gives_what_the_full_halo_gives(tmp_path, args):
+    """On a raster smaller than the halo, the CLI's output (windows of 16 px and one window)
+    equals the method computed on the whole raster padded with nodata by its full halo."""
+    from obscurance.api import WriteOptions, plan_file
+    from obscurance.io import DemReader
+    from obscurance.params import MethodOptions, ReliefOptions
+    from obscurance.tiling import crop_slices, global_origin, read_window
+    from rasterio.windows import Window
+
+    dem = write_dem(tmp_path / "t.tif", fractal_terrain(30, 41, seed=2, relief=60.0),
+                    nodata=-9999.0)
+    outs = []
+    for extra in ([], ["--block-size", "16"]):
+        out = tmp_path / f"o{len(extra)}.tif"
+        proc = obscurance(args[0], dem, out, "--dtype", "float32", *args[1:], *extra)
+        assert proc.returncode == 0, proc.stderr
+        outs.append(read_band(out))
+    method_opts = {"--method": "method", "--piece-size": "piece_size", "--radius": "radius",
+                   "--directions": "directions"}
+    relief_opts = {"--shadow-length": "shadow_length", "--light": "lights"}
+    given = dict(zip(args[1::2], args[2::2])) if args[0] == "run" else {}
+    if args[0] == "relief":
+        given = dict(zip(args[2::2], args[3::2]))
+    method = MethodOptions(**{method_opts[k]: (int(v) if k == "--directions" else v)
+                              for k, v in given.items() if k in method_opts})
+    relief = None
+    if args[0] == "relief":
+        relief = ReliefOptions(shadows=True, **{relief_opts[k]: ((v,) if k == "--light" else v)
+                                                 for k, v in given.items() if k in relief_opts})
+    plan, _ = plan_file(str(dem), str(tmp_path / "unused.tif"), method, WriteOptions(), relief)
+    m = plan.method
+    assert max(m.halo()) >= 30  # the halo reaches past the raster
+    whole = Window(0, 0, 41, 30)
+    source = read_window(whole, m.halo(), m.lattice(), global_origin(plan.dem.transform))
+    with DemReader(plan.dem) as reader:
+        z, valid = reader.read(source)
+    origin = global_origin(plan.dem.transform)
+    lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
+    w = m.compute(z, valid, source, lattice_origin, crop_slices(whole, source))
+    expected = np.where(np.isnan(w), -9999.0, w).astype(np.float32)
+    for out in outs:
+        np.testing.assert_array_equal(out, expected)
