@@ -30,20 +30,25 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 
+import rasterio
 from rasterio.crs import CRS
+from rasterio.errors import RasterioError
 
+from .api import WriteOptions, check_dtype, default_jobs
 from .encoding import byte_encoding_tags
-from .api import DTYPES, WriteOptions, default_jobs
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
-from .io import (DemInfo, MosaicInfo, OutputSpec, check_output_path, creation_options,
-                 describe_dem, elevation_range, ensure_output_folder, expand_inputs,
-                 sidecar_path, write_qml, write_vrt)
+from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
+from .geotiff import OutputSpec, check_creation_options, creation_options
+from .outputpaths import check_not_input, check_output_path, remove_quietly
+from .reading import GDAL_ENV, DemInfo, MosaicInfo, describe_dem, elevation_range
+from .sideoutputs import sidecar_path, write_qml
+from .vrt import merged_statistics, write_vrt
 from .methods import Method
 from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
                      resolve_z_unit)
-from .pipeline import (OutputWriters, ProgressCallback, WindowTask, _terminate_as_interrupt,
-                       cache_budget, check_engine, compute_tasks, resolve_block_size,
-                       with_version)
+from .pipeline import (OutputWriters, ProgressCallback, WindowTask, cache_budget, check_engine,
+                       compute_tasks, plan_windows, task_windows, with_version)
+from .signals import terminate_as_interrupt
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
 
@@ -149,39 +154,6 @@ class BatchSummary:
     def failed(self) -> list[TileOutcome]:
         """The tiles that failed."""
         return [t for t in self.tiles if t.status == "failed"]
-
-
-def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
-    """Output path of each input: ``out_dir/NAME{suffix}.tif``.
-
-    Raises
-    ------
-    OutputError
-        A suffix that would leave ``out_dir``, two inputs with one output name (compared
-        case-insensitively, for case-insensitive file systems), an output that is an input.
-    """
-    if os.sep in suffix or "/" in suffix or (os.altsep and os.altsep in suffix):
-        raise OutputError(f"--suffix {suffix!r}: must not contain a path separator")
-    folder = os.path.realpath(out_dir)
-    by_name: dict[str, str] = {}
-    paths = []
-    sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
-    for path in inputs:
-        stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
-        name = f"{stem}{suffix}.tif"
-        out = os.path.join(out_dir, name)
-        if name in ("", ".", "..") or os.path.dirname(os.path.realpath(out)) != folder:
-            raise OutputError(f"{path}: its output {out} would be outside {out_dir}")
-        other = by_name.get(name.lower())
-        if other is not None:
-            raise OutputError(f"{other} and {path} would both be written to {out} "
-                              "(rename one, or run them in separate batches)")
-        if os.path.realpath(out) in sources:
-            raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
-                              "or --suffix)")
-        by_name[name.lower()] = path
-        paths.append(out)
-    return paths
 
 
 def build_mosaic(tiles: list[DemInfo], z_unit: str | None = None
@@ -303,13 +275,13 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     resolution = replace(resolution, z_unit_source=z_source, report=report)
     if relief is not None:
         # The mosaic's grid and elevation range: every tile gets the same method.
-        z_range = elevation_range(mosaic) if relief.shadows else None
+        z_range = (elevation_range(mosaic) if relief.shadows and relief.shadow_length is None
+                   else None)
         resolution = resolve_relief(relief, resolution, mosaic.info, z_range)
-    if write.dtype not in DTYPES:
-        raise ParameterError(f"unknown dtype {write.dtype!r}")
-    dtype = DTYPES[write.dtype]
+    dtype = check_dtype(write.dtype)
     jobs = write.jobs or default_jobs()
     co = creation_options(write.creation_options, dtype, jobs)
+    check_creation_options(co, dtype)
     ensure_output_folder(options.out_dir)
     specs = []
     todo = []
@@ -329,11 +301,16 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
             check_output_path(sidecar_path(out, ".qml"), write.overwrite)
         todo.append(index)
     if options.vrt:
+        if os.path.splitext(options.vrt)[1].lower() != ".vrt":
+            raise ParameterError(f"--vrt {options.vrt}: the mosaic is a GDAL VRT; name it .vrt")
+        check_not_input(options.vrt, paths, "VRT")
         vrt_folder = os.path.dirname(os.path.abspath(options.vrt))
         if not os.path.isdir(vrt_folder):
             raise OutputError(f"{options.vrt}: folder {vrt_folder} does not exist")
-    block = resolve_block_size(write.block_size, specs[0], resolution.method,
-                               write.memory_limit, jobs)
+    block, workers = plan_windows(write.block_size, specs[0], resolution.method,
+                                  write.memory_limit, jobs, mosaic.info.width,
+                                  mosaic.info.height)
+    jobs = min(jobs, workers)
     plan = BatchPlan(mosaic=mosaic, method=resolution.method, outputs=tuple(specs),
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),
@@ -351,6 +328,108 @@ def batch_tasks(plan: BatchPlan) -> list[WindowTask]:
         tasks.extend(WindowTask(index, window, offset)
                      for window in output_windows(tile.width, tile.height, plan.block_size))
     return tasks
+
+
+class _Passes:
+    """What the passes of a batch wrote and failed (see :func:`_compute_in_passes`)."""
+
+    def __init__(self) -> None:
+        self.failed: dict[int, str] = {}
+        self.statistics: dict[int, dict[str, str]] = {}
+        self.max_open = 0
+
+
+def _compute_in_passes(plan: BatchPlan, tasks: list[WindowTask], counts: dict[int, int],
+                       jobs: int, progress: ProgressCallback | None) -> _Passes:
+    """Compute and write ``tasks``; a tile found unreadable becomes a gap and its neighbours
+    are computed again.
+
+    A tile that fails to read (a damaged block met part-way through) is reported failed and
+    joins ``mosaic.gaps``: from then on it is read as nodata, as if it had been absent. The
+    outputs whose windows read it (written or failed meanwhile) are computed again in another
+    pass, so that every output equals what a batch without that tile gives.
+    """
+    mosaic = plan.mosaic
+    dtype = plan.outputs[0].dtype if plan.outputs else "uint8"
+    done_total = [0, len(tasks)]
+    passes = _Passes()
+    rewrite: set[int] = set()  # outputs this run wrote and must replace
+    while tasks:
+        keys = sorted({int(task.key) for task in tasks})  # type: ignore[call-overload]
+        specs = {i: (replace(plan.outputs[i], overwrite=True) if i in rewrite
+                     else plan.outputs[i], mosaic.tiles[i], counts[i]) for i in keys}
+        writers = OutputWriters(specs)
+        bad: dict[int, str] = {}
+        results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
+                                plan.options.scheduler, plan.engine,
+                                cache_budget(plan.memory_limit))
+        with terminate_as_interrupt() as signals, writers:
+            try:
+                for result in results:
+                    signals.check()
+                    if result.bad_tile is not None:
+                        bad.setdefault(result.bad_tile, result.error or "unreadable")
+                        writers.fail(result.key, result.error or "unreadable")
+                    else:
+                        try:
+                            writers.write(result)
+                        except ObscuranceError as exc:
+                            writers.fail(result.key, str(exc))
+                    done_total[0] += 1
+                    if progress:
+                        progress(*done_total)
+                signals.check()
+            finally:
+                close = getattr(results, "close", None)
+                if close:
+                    close()
+        passes.max_open = max(passes.max_open, writers.max_open)
+        for key in keys:
+            passes.failed.pop(key, None)
+            passes.statistics.pop(key, None)
+        passes.failed.update(writers.failed)  # type: ignore[arg-type]
+        passes.statistics.update(writers.statistics)  # type: ignore[arg-type]
+        if not bad:
+            break
+        mosaic.gaps.update(bad)
+        for tile, message in bad.items():
+            passes.failed[tile] = f"unreadable, treated as a gap: {message}"
+            if tile in passes.statistics:  # written before the damage was met: withdraw it
+                remove_quietly(plan.outputs[tile].path)
+                passes.statistics.pop(tile)
+        again = _reading(plan, set(bad)) - mosaic.gaps
+        rewrite |= again & set(passes.statistics)
+        tasks = [task for task in batch_tasks(plan) if task.key in again]
+        done_total[1] += len(tasks)
+    return passes
+
+
+def _reading(plan: BatchPlan, tiles: set[int]) -> set[int]:
+    """The outputs to compute whose windows read any of ``tiles``."""
+    grid = plan.mosaic.info
+    keys = set()
+    for task in batch_tasks(plan):
+        if task.key in keys:
+            continue
+        source = task_windows(grid, plan.method, task)[1]
+        if any(index in tiles for index, _, _ in plan.mosaic.tile_parts(source)):
+            keys.add(int(task.key))  # type: ignore[call-overload]
+    return keys
+
+
+def _output_statistics(output: str, written: dict[int, dict[str, str]],
+                       index_of: dict[str, int], outcomes: list[TileOutcome]) -> dict[str, str]:
+    """An output's STATISTICS_* tags: as written by this run, else read from the file."""
+    for outcome in outcomes:
+        if outcome.output == output and outcome.input in index_of:
+            tags = written.get(index_of[outcome.input])
+            if tags is not None:
+                return tags
+    try:
+        with rasterio.Env(**GDAL_ENV), rasterio.open(output) as src:
+            return dict(src.tags(1))
+    except RasterioError:
+        return {}
 
 
 def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> BatchSummary:
@@ -374,27 +453,7 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
     for task in tasks:
         counts[task.key] = counts.get(task.key, 0) + 1  # type: ignore[index]
     mosaic = plan.mosaic
-    writers = OutputWriters({i: (plan.outputs[i], mosaic.tiles[i], n) for i, n in counts.items()})
-    if tasks:
-        dtype = plan.outputs[0].dtype
-        results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
-                                plan.options.scheduler, plan.engine,
-                                cache_budget(plan.memory_limit))
-        with _terminate_as_interrupt() as signals, writers:
-            try:
-                for done, result in enumerate(results, start=1):
-                    signals.check()
-                    try:
-                        writers.write(result)
-                    except ObscuranceError as exc:
-                        writers.fail(result.key, str(exc))
-                    if progress:
-                        progress(done, len(tasks))
-                signals.check()
-            finally:
-                close = getattr(results, "close", None)
-                if close:
-                    close()
+    writers = _compute_in_passes(plan, tasks, counts, jobs, progress)
     if plan.qml:
         for key, statistics in writers.statistics.items():
             try:
@@ -420,7 +479,10 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
         present = [(t.output, mosaic.tile_window(index_of[t.input])) for t in outcomes
                    if t.status != "failed" and t.output and os.path.exists(t.output)]
         if present:
-            write_vrt(plan.options.vrt, mosaic.info, present, plan.outputs[0].dtype)
+            parts = [(_output_statistics(path, writers.statistics, index_of, outcomes),
+                      int(window.width) * int(window.height)) for path, window in present]
+            write_vrt(plan.options.vrt, mosaic.info, present, plan.outputs[0].dtype,
+                      merged_statistics(parts, mosaic.info.width * mosaic.info.height))
             vrt = plan.options.vrt
     summary = BatchSummary(tiles=outcomes, windows=len(tasks), jobs=jobs,
                            seconds=time.perf_counter() - start, vrt=vrt,

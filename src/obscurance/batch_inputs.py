@@ -1,0 +1,141 @@
+"""Batch inputs and outputs: which files a batch's INPUTS name, the output folder, and the
+outputs' names (never an input)."""
+
+from __future__ import annotations
+
+import glob
+import os
+from collections.abc import Callable, Iterable
+
+from .errors import InputError, OutputError, ParameterError
+from .reading import is_local
+
+#: Extensions a folder given as batch input is searched for (case-insensitive).
+RASTER_EXTENSIONS = (".tif", ".tiff", ".hgt", ".vrt", ".asc", ".img", ".bil", ".flt", ".dem",
+                     ".jp2")
+
+
+def expand_inputs(items: Iterable[str],
+                  exclude: Callable[[str], bool] = lambda path: False) -> list[str]:
+    """The input paths that files, globs, folders and ``@list`` files name, in order.
+
+    Parameters
+    ----------
+    items : iterable of str
+        A path (kept as given, even if missing: it fails later like any unreadable input);
+        a glob (``*.tif``, sorted); a folder (its files with a :data:`RASTER_EXTENSIONS`
+        extension, sorted, not recursive); ``@FILE``: one item per line (blank lines and ``#``
+        comments ignored, relative paths relative to FILE's folder).
+    exclude : callable
+        Drops files found through globs and folders (e.g. earlier outputs of the batch).
+
+    Returns
+    -------
+    list of str
+        Without duplicates (the first occurrence is kept).
+
+    Raises
+    ------
+    InputError
+        An unreadable list file, a glob matching nothing, a folder without rasters.
+    """
+    found: list[str] = []
+    for item in items:
+        if item.startswith("@"):
+            list_path = item[1:]
+            try:
+                with open(list_path, encoding="utf-8") as handle:
+                    lines = [line.strip() for line in handle]
+            except OSError as exc:
+                raise InputError(f"{item}: cannot read the list ({exc.strerror})") from None
+            base = os.path.dirname(list_path)
+            entries = [line if os.path.isabs(line) or not is_local(line)
+                       else os.path.join(base, line)
+                       for line in lines if line and not line.startswith("#")]
+            found.extend(expand_inputs(entries, exclude))
+        elif any(ch in item for ch in "*?[") and is_local(item):
+            matches = sorted(glob.glob(item))
+            if not matches:
+                raise InputError(f"{item}: matches no file")
+            for match in matches:
+                if os.path.isdir(match):
+                    found.extend(_folder_rasters(match, exclude))
+                elif not exclude(match):
+                    found.append(match)
+        elif is_local(item) and os.path.isdir(item):
+            rasters = _folder_rasters(item, exclude)
+            if not rasters:
+                raise InputError(f"{item}: no rasters ({', '.join(RASTER_EXTENSIONS)}) in folder")
+            found.extend(rasters)
+        else:
+            found.append(item)
+    seen: set[str] = set()
+    unique = []
+    for path in found:
+        ident = os.path.realpath(path) if is_local(path) else path
+        if ident not in seen:
+            seen.add(ident)
+            unique.append(path)
+    return unique
+
+
+def _folder_rasters(folder: str, exclude: Callable[[str], bool]) -> list[str]:
+    names = sorted(name for name in os.listdir(folder)
+                   if name.lower().endswith(RASTER_EXTENSIONS) and not name.startswith("."))
+    paths = [os.path.join(folder, name) for name in names]
+    return [path for path in paths if os.path.isfile(path) and not exclude(path)]
+
+
+def ensure_output_folder(folder: str) -> None:
+    """Create ``folder`` (and its parents) if missing; refuse a file or an unwritable folder."""
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputError(f"{folder}: is not a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the output folder ({exc.strerror})") from None
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{folder}: output folder is not writable")
+
+
+def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
+    """Output path of each input: ``out_dir/NAME{suffix}.tif``.
+
+    Raises
+    ------
+    OutputError
+        A suffix that would leave ``out_dir``, two inputs with one output name (compared
+        case-insensitively, for case-insensitive file systems), an output that is an input.
+    """
+    if os.sep in suffix or "/" in suffix or (os.altsep and os.altsep in suffix):
+        raise ParameterError(f"--suffix {suffix!r}: must not contain a path separator")
+    folder = os.path.realpath(out_dir)
+    by_name: dict[str, str] = {}
+    paths = []
+    sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
+    inodes = {_inode(p) for p in inputs if not p.startswith("/vsi")} - {None}
+    for path in inputs:
+        stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
+        name = f"{stem}{suffix}.tif"
+        out = os.path.join(out_dir, name)
+        if name in ("", ".", "..") or os.path.dirname(os.path.realpath(out)) != folder:
+            raise OutputError(f"{path}: its output {out} would be outside {out_dir}")
+        other = by_name.get(name.lower())
+        if other is not None:
+            raise OutputError(f"{other} and {path} would both be written to {out} "
+                              "(rename one, or run them in separate batches)")
+        if os.path.realpath(out) in sources or (_inode(out) or False) in inodes:
+            raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
+                              "or --suffix)")
+        by_name[name.lower()] = path
+        paths.append(out)
+    return paths
+
+
+def _inode(path: str) -> tuple[int, int] | None:
+    """(device, inode) of an existing file (hard links share it), else None."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
