@@ -1,4 +1,5 @@
-"""Compiled (numba) kernel of the relief's cast shadows; see :func:`..relief.cast_shadows`.
+"""Compiled (numba) kernels of the relief: cast shadows (the sweep and the brute-force march)
+and the fused direct light; see :mod:`..relief`.
 
 Kept apart so that importing the package (the writer process, the CLI) does not load numba.
 """
@@ -58,3 +59,176 @@ def shadow_kernel(z, dx_m, dy_m, sin_az, cos_az, tan_alt, max_len, zmax, lit):  
                 if zt > h:
                     lit[r, c] = False
                     break
+
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_height(z, r, f, c):  # pragma: no cover - compiled
+    """Height of a sweep line at window column ``c``, ``f`` of a pixel above window row ``r``.
+
+    ``z[r - 1, c] f + z[r, c] (1 - f)``; one of them nodata (NaN) or outside the window: the
+    other; both: -inf (never blocks the light).
+    """
+    rows = z.shape[0]
+    za = z[r, c] if 0 <= r < rows else np.nan
+    if f == 0.0:
+        return za if za == za else -np.inf
+    zb = z[r - 1, c] if 0 <= r - 1 < rows else np.nan
+    if za != za:
+        return zb if zb == zb else -np.inf
+    if zb != zb:
+        return za
+    return za + f * (zb - za)
+
+
+@numba.njit(cache=True, nogil=True)
+def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
+                        lit):  # pragma: no cover - compiled
+    """Cast shadows by sweeps along the light, for the columns-dominant case.
+
+    Sweep line ``j`` is the line ``row = j + q * col`` in global pixel coordinates
+    (``origin_r``, ``origin_c``: the global row and column of ``z[0, 0]``), written
+    ``row = j - K(col) - f(col)`` with ``K = floor(-q col)`` and ``f = -q col - K`` in [0, 1),
+    so that every window computes the same numbers. One column step towards the light
+    (column ``+sc``) is one ground step, over which the light's ray rises by ``drop``. On each
+    line the heights ``h`` of its samples (one per column, linear across the two pixels the
+    line passes between) give for every column ``c``
+    ``M(c) = max_{k=1..n} h(c + sc k) - k drop``: a sliding-window maximum (monotone deque)
+    of ``g = h - u drop``, ``u = sc * global column``, plus ``u(c) drop``. Pixel ``(r, c)``
+    lies between lines ``j = row + K(c)`` (``f`` below it) and ``j + 1``; it is in shadow when
+    ``(1 - f) M_j(c) + f M_{j+1}(c)`` rises above its height, and then ``lit[r - r0, c - c0]``
+    is cleared (it is never set).
+    """
+    rows, cols = z.shape
+    if r1 <= r0 or c1 <= c0:
+        return
+    # columns a line is sampled on: the crop and n columns towards the light
+    if sc > 0:
+        s_lo = c0
+        s_hi = min(cols, c1 + n)
+    else:
+        s_lo = max(0, c0 - n)
+        s_hi = c1
+    width = s_hi - s_lo
+    kk = np.empty(width, np.int64)
+    ff = np.empty(width)
+    for i in range(width):
+        x = -q * (s_lo + i + origin_c)
+        k = math.floor(x)
+        kk[i] = k
+        ff[i] = x - k
+    k_lo = kk[c0 - s_lo]
+    k_hi = kk[c0 - s_lo]
+    for c in range(c0, c1):
+        k_lo = min(k_lo, kk[c - s_lo])
+        k_hi = max(k_hi, kk[c - s_lo])
+    j_lo = r0 + origin_r + k_lo
+    j_hi = r1 - 1 + origin_r + k_hi + 1
+    g = np.empty(width)
+    m_prev = np.empty(c1 - c0)
+    m_cur = np.empty(c1 - c0)
+    dq = np.empty(width + 1, np.int64)  # monotone deque of sample indices (max of g)
+    for j in range(j_lo, j_hi + 1):
+        for i in range(width):
+            c = s_lo + i
+            g[i] = (_line_height(z, j - kk[i] - origin_r, ff[i], c)
+                    - drop * (sc * (c + origin_c)))
+        # sliding-window maximum, walking away from the light
+        head = 0
+        tail = 0
+        for step in range(width):
+            i = width - 1 - step if sc > 0 else step
+            c = s_lo + i
+            # the window of column c holds the samples c + sc, ..., c + sc n
+            while head < tail and abs(dq[head] - i) > n:
+                head += 1
+            if c0 <= c < c1:
+                if head < tail:
+                    m_cur[c - c0] = g[dq[head]] + drop * (sc * (c + origin_c))
+                else:
+                    m_cur[c - c0] = -np.inf
+            while head < tail and g[dq[tail - 1]] <= g[i]:
+                tail -= 1
+            dq[tail] = i
+            tail += 1
+        if j > j_lo:
+            # the pixels between lines j - 1 and j: one per column
+            for c in range(c0, c1):
+                i = c - s_lo
+                r = j - 1 - kk[i] - origin_r
+                if r < r0 or r >= r1:
+                    continue
+                zp = z[r, c]
+                if zp != zp:
+                    continue
+                f = ff[i]
+                ma = m_prev[c - c0]
+                mb = m_cur[c - c0]
+                if f == 0.0 or mb == -np.inf:
+                    t = ma
+                elif ma == -np.inf:
+                    t = mb
+                else:
+                    t = ma + f * (mb - ma)
+                if t > zp:
+                    lit[r - r0, c - c0] = False
+        m_prev, m_cur = m_cur, m_prev
+
+
+@numba.njit(cache=True, nogil=True)
+def relief_kernel(z, dx_m, dy_m, r0, r1, c0, c1, sin_az, cos_az, sin_alt, cos_alt, intensity,
+                  multi_towards, lit, use_lit, w, ambient, diffuse, out):  # pragma: no cover
+    """``clip(ambient W + diffuse I_S, 0, 1)`` for the crop ``[r0, r1) x [c0, c1)`` of ``z``.
+
+    The same formulas as :func:`..relief.relief_shading` (Horn's gradient with missing
+    neighbours taking the centre's value, Lambert per light, gdaldem's multidirectional
+    weights when ``multi_towards`` holds each light's direction angle, cast shadows from
+    ``lit[light]`` when ``use_lit``), in one pass and only where the result is kept.
+    ``w`` is W on the crop (ignored when ``ambient == 0``); NaN where ``z`` or W is NaN.
+    """
+    rows, cols = z.shape
+    nl = sin_az.shape[0]
+    multi = multi_towards.shape[0] == nl
+    for r in range(r0, r1):
+        inv8x = 1.0 / (8.0 * dx_m[r])
+        inv8y = 1.0 / (8.0 * dy_m)
+        for c in range(c0, c1):
+            e = z[r, c]
+            wv = w[r - r0, c - c0] if ambient != 0.0 else 0.0
+            if e != e or wv != wv:
+                out[r - r0, c - c0] = np.nan
+                continue
+            a = z[r - 1, c - 1] if r > 0 and c > 0 else e
+            b = z[r - 1, c] if r > 0 else e
+            cc = z[r - 1, c + 1] if r > 0 and c + 1 < cols else e
+            d = z[r, c - 1] if c > 0 else e
+            f = z[r, c + 1] if c + 1 < cols else e
+            g = z[r + 1, c - 1] if r + 1 < rows and c > 0 else e
+            h = z[r + 1, c] if r + 1 < rows else e
+            i = z[r + 1, c + 1] if r + 1 < rows and c + 1 < cols else e
+            a = a if a == a else e
+            b = b if b == b else e
+            cc = cc if cc == cc else e
+            d = d if d == d else e
+            f = f if f == f else e
+            g = g if g == g else e
+            h = h if h == h else e
+            i = i if i == i else e
+            de = ((cc + 2.0 * f + i) - (a + 2.0 * d + g)) * inv8x
+            dn = ((a + 2.0 * b + cc) - (g + 2.0 * h + i)) * inv8y
+            norm = 1.0 / math.sqrt(1.0 + de * de + dn * dn)
+            aspect = math.atan2(-dn, -de) if multi else 0.0
+            total = 0.0
+            for k in range(nl):
+                if use_lit and not lit[k, r - r0, c - c0]:
+                    continue
+                ci = (sin_alt[k] - cos_alt[k] * (de * sin_az[k] + dn * cos_az[k])) * norm
+                if ci <= 0.0:
+                    continue
+                term = ci * intensity[k]
+                if multi:
+                    cw = math.cos(aspect - multi_towards[k])
+                    term = term * (0.5 * cw * cw)
+                total += term
+            v = diffuse * total + ambient * wv
+            out[r - r0, c - c0] = min(max(v, 0.0), 1.0)

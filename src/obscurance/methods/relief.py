@@ -29,11 +29,25 @@ Conventions (those of ``gdaldem hillshade``)
   315 and 360 at one altitude, weighted per pixel by ``cos^2`` of the angle between the light's
   azimuth and the aspect (weights summing to 1).
 
-Cast shadows (:func:`cast_shadows`) march from each pixel towards the light, one pixel step
-along the major axis at a time with linear interpolation across the minor axis, for at most
-``max_length_m`` of ground; a pixel is in shadow when the terrain rises above the ray. The
-result at a pixel depends only on the DEM within ``max_length_m`` of it, which is what makes
-windowed runs seamless.
+Cast shadows (:func:`cast_shadows`) take one sweep per light, in constant work per pixel
+whatever the shadow length. The raster is cut into parallel sweep lines along the light's
+azimuth, one pixel apart across the major axis (the axis along which the light's direction
+changes most per ground metre), anchored to the global pixel grid. Along a line, one sample
+per pixel step (linear between the two pixels the line passes between), the light's ray
+rises by ``tan(altitude)`` times the ground step; a running maximum of the terrain lowered by
+that rise over the last ``max_length_m`` of ground (a sliding-window maximum) is the height
+the terrain reaches above the ray. A pixel lies between two sweep lines and takes their
+running maxima interpolated linearly at its position across them, so shadow edges are
+neither jagged nor striped at any azimuth; it is in shadow when that height is above its
+own. The result at a pixel depends only on the DEM within ``max_length_m`` of it (plus a
+pixel), which is what makes windowed runs seamless. For a geographic raster the sweep uses
+one pixel width for the whole raster (its reference latitude's): the shadow direction and
+length are then off by the relative change of the pixel width, e.g. about 1 % across a 1°
+tile at 45°N. :func:`cast_shadows_march` is the brute-force ray march kept as the reference.
+
+Only the kept pixels are computed: :class:`ReliefMethod` asks the W method for the crop, and
+the gradient, the Lambert terms and the shadows of the crop come from one compiled pass each
+(:mod:`._relief_kernels`), the window around it being context only.
 """
 
 from __future__ import annotations
@@ -169,20 +183,77 @@ def multidirectional_weights(dz_de: np.ndarray, dz_dn: np.ndarray
     return weights
 
 
-def cast_shadows(z: np.ndarray, dx_m: np.ndarray, dy_m: float, light: Light,
-                 max_length_m: float) -> np.ndarray:
+def cast_shadows(z: np.ndarray, dx_m: np.ndarray | float, dy_m: float, light: Light,
+                 max_length_m: float, crop: tuple[slice, slice] | None = None,
+                 origin: tuple[int, int] = (0, 0), dx_ref_m: float | None = None) -> np.ndarray:
     """Whether ``light`` is visible from each pixel (True = lit; NaN pixels are True).
+
+    One sweep per light along its azimuth, constant work per pixel whatever the shadow
+    length (see the module docstring and :func:`._relief_kernels.shadow_sweep_kernel`).
 
     Parameters
     ----------
     z : ndarray (rows, cols)
         Elevations in metres, NaN = nodata (never blocks).
-    dx_m : ndarray (rows,)
-        East-west pixel size in metres per row.
+    dx_m : float or ndarray (rows,)
+        East-west pixel size in metres per row; the sweep uses one pixel width,
+        ``dx_ref_m`` (default: the mean of ``dx_m``).
     dy_m : float
     light : Light
     max_length_m : float
         Ground distance searched towards the light.
+    crop : (slice, slice), optional
+        The part of ``z`` whose shadows are wanted (default: all of it); the rest is context.
+    origin : (int, int)
+        Global (row, column) of ``z[0, 0]``: the sweep lines are anchored to the global grid,
+        so windows of one raster agree bit for bit.
+    dx_ref_m : float, optional
+        The pixel width of the sweep (pass one value for all windows of a raster).
+
+    Returns
+    -------
+    ndarray of bool, the shape of ``z[crop]``.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    rows, cols = z.shape
+    (r0, r1, _), (c0, c1, _) = ((crop[0].indices(rows), crop[1].indices(cols)) if crop
+                                else ((0, rows, 1), (0, cols, 1)))
+    lit = np.ones((max(r1 - r0, 0), max(c1 - c0, 0)), dtype=np.bool_)
+    if lit.size == 0 or max_length_m <= 0:
+        return lit
+    dx = float(np.mean(dx_m)) if dx_ref_m is None else float(dx_ref_m)
+    az, alt = math.radians(light.azimuth), math.radians(light.altitude)
+    sin_az, cos_az = math.sin(az), math.cos(az)
+    sin_az = 0.0 if abs(sin_az) < 1e-12 else sin_az
+    cos_az = 0.0 if abs(cos_az) < 1e-12 else cos_az
+    tan_alt = math.tan(alt)
+    from ._relief_kernels import shadow_sweep_kernel
+
+    if abs(sin_az) * dy_m >= abs(cos_az) * dx:  # one column per step towards the light
+        step_m = dx / abs(sin_az)
+        q = -dx * cos_az / (dy_m * sin_az)
+        sc = 1 if sin_az > 0 else -1
+        n = int(max_length_m / step_m + 1e-9)
+        shadow_sweep_kernel(np.ascontiguousarray(z), origin[0], origin[1], q, sc,
+                            step_m * tan_alt, n, r0, r1, c0, c1, lit)
+    else:  # one row per step: the same sweep on the transposed raster
+        step_m = dy_m / abs(cos_az)
+        q = -dy_m * sin_az / (dx * cos_az)
+        sc = 1 if cos_az < 0 else -1
+        n = int(max_length_m / step_m + 1e-9)
+        lit_t = np.ascontiguousarray(lit.T)
+        shadow_sweep_kernel(np.ascontiguousarray(z.T), origin[1], origin[0], q, sc,
+                            step_m * tan_alt, n, c0, c1, r0, r1, lit_t)
+        lit = np.ascontiguousarray(lit_t.T)
+    return lit
+
+
+def cast_shadows_march(z: np.ndarray, dx_m: np.ndarray, dy_m: float, light: Light,
+                       max_length_m: float) -> np.ndarray:
+    """The brute-force reference of :func:`cast_shadows`: a ray march from every pixel.
+
+    One pixel step along the major axis at a time, linear interpolation across the minor
+    axis, for at most ``max_length_m`` of ground; O(shadow length) per pixel.
     """
     z = np.ascontiguousarray(z, dtype=np.float64)
     lit = np.ones(z.shape, dtype=np.bool_)
@@ -195,7 +266,7 @@ def cast_shadows(z: np.ndarray, dx_m: np.ndarray, dy_m: float, light: Light,
     from ._relief_kernels import shadow_kernel
 
     shadow_kernel(z, dx, float(dy_m), math.sin(az), math.cos(az), math.tan(alt),
-                   float(max_length_m), float(np.nanmax(z)), lit)
+                  float(max_length_m), float(np.nanmax(z)), lit)
     return lit
 
 
@@ -268,7 +339,10 @@ class ReliefMethod:
 
     @property
     def bytes_per_pixel(self) -> float:
-        return float(getattr(self.inner, "bytes_per_pixel", 96.0)) + 120.0
+        # the elevations in metres (float64), a transposed copy for a light sweeping rows,
+        # one byte of shadow per light, the float32 result
+        lights = len(self.params.effective_lights()) if self.params.shadows else 0
+        return float(getattr(self.inner, "bytes_per_pixel", 96.0)) + 20.0 + lights
 
     def halo(self) -> tuple[int, int]:
         hx, hy = self.inner.halo()
@@ -281,17 +355,40 @@ class ReliefMethod:
     def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
                 lattice_origin: tuple[int, int],
                 crop: tuple[slice, slice] | None = None) -> np.ndarray:
-        # The direct term needs the halo (gradients, shadows), so shading is computed on the
-        # whole read window and cropped at the end.
-        if self.params.ambient:
-            w = self.inner.compute(dem, valid, window, lattice_origin)
+        """The shading of ``dem[crop]``; the rest of the window is context (gradients,
+        shadows), and only the kept pixels are computed."""
+        from ._relief_kernels import relief_kernel
+
+        rows, cols = dem.shape
+        if crop is None:
+            crop = (slice(0, rows), slice(0, cols))
+        (r0, r1, _), (c0, c1, _) = crop[0].indices(rows), crop[1].indices(cols)
+        p = self.params
+        if p.ambient:
+            w = np.asarray(self.inner.compute(dem, valid, window, lattice_origin, crop))
         else:
-            w = np.where(valid, np.float32(1.0), np.float32(np.nan))
-        dem = np.where(valid, dem, np.nan)
-        rows = int(window.row_off) + np.arange(int(window.height))
-        out = relief_shading(w, dem, self.rows.dx_at(rows), self.rows.dy_m, self.params)
-        out[~valid | ~np.isfinite(w)] = np.nan
-        return out if crop is None else out[crop]
+            w = np.empty((0, 0), np.float32)
+        z_m = np.asarray(dem, dtype=np.float64) * p.z_to_m
+        z_m[~valid] = np.nan
+        dx = self.rows.dx_at(int(window.row_off) + np.arange(rows))
+        lights = p.effective_lights()
+        use_lit = bool(p.shadows and p.shadow_length_m > 0)
+        lit = np.ones((len(lights), 0, 0), np.bool_)
+        if use_lit:
+            lit = np.stack([cast_shadows(z_m, dx, self.rows.dy_m, light, p.shadow_length_m,
+                                         crop=crop, origin=lattice_origin,
+                                         dx_ref_m=self.rows.dx_m) for light in lights])
+        az = np.radians([x.azimuth for x in lights])
+        alt = np.radians([x.altitude for x in lights])
+        towards = (np.radians(90.0 - np.array([x.azimuth for x in lights]))
+                   if p.multidirectional else np.empty(0))
+        out = np.empty((max(r1 - r0, 0), max(c1 - c0, 0)), np.float32)
+        relief_kernel(z_m, np.ascontiguousarray(dx, dtype=np.float64), float(self.rows.dy_m),
+                      r0, r1, c0, c1, np.sin(az), np.cos(az), np.sin(alt), np.cos(alt),
+                      np.array([x.intensity for x in lights], np.float64), towards, lit,
+                      use_lit, w, float(p.ambient), float(p.diffuse),
+                      out)
+        return out
 
     def metadata(self) -> dict[str, str]:
         p = self.params
