@@ -803,7 +803,14 @@ def convert_to_cog(source: str, target: str, options: dict[str, str]) -> None:
 
 def _elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
     """(min, max) of the valid elevations of ``info``'s band read at ``shape``; None if none."""
-    with rasterio.Env(**GDAL_ENV), _open(info.path) as src:
+    with _open(info.path) as probe:
+        block_rows = probe.block_shapes[info.band - 1][0]
+        row_bytes = probe.width * min(block_rows, probe.height) * np.dtype(probe.dtypes[0]).itemsize
+    # A decimated read visits the blocks row by row: GDAL's block cache must hold a row of
+    # blocks, or every output row decodes its blocks again (41 s instead of 0.4 s at 4096²).
+    # In bytes (a value this large is bytes however GDAL or rasterio reads it).
+    cache_bytes = min(512 * 2 ** 20, max(32 * 2 ** 20, 2 * row_bytes + 8 * 2 ** 20))
+    with rasterio.Env(**{**GDAL_ENV, "GDAL_CACHEMAX": cache_bytes}), _open(info.path) as src:
         data = src.read(info.band, out_shape=shape).astype(np.float64)
         ok = np.isfinite(data)
         if info.uses_mask_band:
