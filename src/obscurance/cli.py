@@ -77,7 +77,8 @@ def _collect(function, names: tuple[str, ...], into: str, factory):
     return wrapper
 
 
-_METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius")
+_METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius",
+                  "horizon_algorithm")
 _RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length")
 _WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "engine",
                  "memory_limit",
@@ -114,6 +115,10 @@ def method_options(function):
         click.option("--radius", metavar="LENGTH",
                      help="horizon: search radius, e.g. 100m; a bare number is pixels. "
                           "[default: 3 x piece size]"),
+        click.option("--horizon-algorithm", type=click.Choice(["pyramid", "exact"]),
+                     help="horizon: pyramid = exact near each pixel, a maximum-height pyramid "
+                          "beyond (cost logarithmic in the radius); exact = one sample per "
+                          "pixel of radius (the reference). [default: pyramid]"),
         click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
                      help="Vertical unit of the DEM, overriding the file's. [default: the "
                           "band's unit or the CRS's vertical axis, else m]"),

@@ -68,6 +68,8 @@ class MethodOptions:
         Horizon method: azimuths.
     radius : str, optional
         Horizon method: search radius, e.g. ``100m``; a bare number is pixels.
+    horizon_algorithm : str, optional
+        Horizon method: ``pyramid`` (default) or ``exact``.
     """
 
     method: str = "spline"
@@ -77,6 +79,7 @@ class MethodOptions:
     z_unit: str | None = None
     directions: int | None = None
     radius: str | None = None
+    horizon_algorithm: str | None = None
 
 
 @dataclass(frozen=True)
@@ -177,6 +180,8 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
     report = [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
               f"vertical unit: {z_unit} ({z_source})"]
+    if options.horizon_algorithm is not None and options.method != "horizon":
+        raise ParameterError("--horizon-algorithm is the horizon method's (--method horizon)")
     if options.method == "horizon":
         method, lines = _resolve_horizon(options, info, cell, z_unit, piece_m)
     elif options.method == "multiscale":
@@ -255,13 +260,16 @@ def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_
         decay_m = _decay(options.decay, z_unit) / z_m
     if options.offset is not None:
         raise ParameterError("--offset is the spline method's C; the horizon method has none")
+    algorithm = options.horizon_algorithm or "pyramid"
+    if algorithm not in ("pyramid", "exact"):
+        raise ParameterError(f"--horizon-algorithm {algorithm}: use pyramid or exact")
     rows = ground_rows(info.crs_wkt, info.transform, cell)
     dx_min = float(np.min(rows.dx_at(np.array([0, max(info.height - 1, 0)]))))
-    halo = horizon_halo_px(radius_m, dx_min, cell.dy_m)
+    halo = horizon_halo_px(radius_m, dx_min, cell.dy_m, algorithm)
     params = HorizonParams(directions=directions, radius_m=radius_m, decay_per_m=decay_m,
-                           z_to_m=z_m)
-    lines = [f"method: horizon; {directions} directions, radius {_fmt(radius_m)} m "
-             f"({halo[0]} x {halo[1]} px)",
+                           z_to_m=z_m, algorithm=algorithm)
+    lines = [f"method: horizon ({algorithm}); {directions} directions, radius "
+             f"{_fmt(radius_m)} m (halo {halo[0]} x {halo[1]} px)",
              f"decay k = {_fmt(decay_m)} /m = {_fmt(decay_m * z_m)} /{z_unit}"]
     return HorizonMethod(params=params, rows=rows, halo_px=halo), lines
 

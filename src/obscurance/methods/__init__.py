@@ -121,12 +121,17 @@ class HorizonParams:
         k of ρ(L) = 1 − exp(−k L), L the 3-D distance to the terrain, per metre.
     z_to_m : float
         Metres per DEM vertical unit.
+    algorithm : str
+        ``pyramid`` (exact near each pixel, a maximum-height pyramid far away; the default)
+        or ``exact`` (one sample per pixel of radius: the reference), see
+        :mod:`obscurance.methods.horizon`.
     """
 
     directions: int
     radius_m: float
     decay_per_m: float
     z_to_m: float
+    algorithm: str = "pyramid"
 
     def __post_init__(self) -> None:
         if self.directions < 1:
@@ -135,6 +140,8 @@ class HorizonParams:
             raise ValueError("the radius must be positive")
         if not (self.decay_per_m >= 0 and np.isfinite(self.decay_per_m)):
             raise ValueError("decay must be a finite number >= 0")
+        if self.algorithm not in ("pyramid", "exact"):
+            raise ValueError("the horizon algorithm is pyramid or exact")
 
 
 @dataclass(frozen=True)
@@ -142,14 +149,17 @@ class HorizonMethod:
     """The obscurance integral by horizon marching (:mod:`obscurance.methods.horizon`).
 
     ``rows`` gives each raster row's ground pixel width (geographic rasters narrow towards the
-    poles); ``halo_px`` covers the radius for the narrowest pixel of the raster.
+    poles); ``halo_px`` covers the radius (and the pyramid's farthest cells) for the narrowest
+    pixel of the raster. Only the kept pixels (``crop``) are computed.
     """
 
     params: HorizonParams
     rows: GroundRows
     halo_px: tuple[int, int]
     name: str = "horizon"
-    bytes_per_pixel: float = 24.0
+    #: the DEM as read (float32) and its float64 copy, the pyramid (a third of the pixels,
+    #: height and position: 24 bytes), the float32 result.
+    bytes_per_pixel: float = 28.0
 
     def halo(self) -> tuple[int, int]:
         return self.halo_px
@@ -164,13 +174,14 @@ class HorizonMethod:
 
         p = self.params
         dx = self.rows.dx_at(int(window.row_off) + np.arange(dem.shape[0]))
-        w = horizon_obscurance(dem, valid, dx, self.rows.dy_m, p.z_to_m, p.radius_m,
-                               p.directions, p.decay_per_m)
-        return w if crop is None else w[crop]
+        return horizon_obscurance(dem, valid, dx, self.rows.dy_m, p.z_to_m, p.radius_m,
+                                  p.directions, p.decay_per_m, crop=crop,
+                                  origin=lattice_origin, algorithm=p.algorithm)
 
     def metadata(self) -> dict[str, str]:
         p = self.params
         return {"OBSCURANCE_METHOD": "horizon",
                 "OBSCURANCE_DIRECTIONS": str(p.directions),
                 "OBSCURANCE_RADIUS_M": f"{p.radius_m:.10g}",
-                "OBSCURANCE_DECAY_PER_M": f"{p.decay_per_m:.10g}"}
+                "OBSCURANCE_DECAY_PER_M": f"{p.decay_per_m:.10g}",
+                "OBSCURANCE_HORIZON_ALGORITHM": p.algorithm}

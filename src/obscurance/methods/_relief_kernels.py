@@ -129,15 +129,28 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
     m_cur = np.empty(c1 - c0)
     dq = np.empty(width + 1, np.int64)  # monotone deque of sample indices (max of g)
     for j in range(j_lo, j_hi + 1):
-        for i in range(width):
+        # the samples where the line is within a row of the window (elsewhere -inf): a
+        # column range, with two columns to spare
+        if q == 0.0:
+            y = j - origin_r
+            i_lo, i_hi = (0, width) if -2 <= y <= rows + 1 else (0, 0)
+        else:
+            ca = (origin_r - 2 - j) / q - origin_c - s_lo
+            cb = (origin_r + rows + 1 - j) / q - origin_c - s_lo
+            i_lo = max(0, int(math.floor(min(ca, cb))) - 2)
+            i_hi = min(width, int(math.ceil(max(ca, cb))) + 3)
+        for i in range(i_lo, i_hi):
             c = s_lo + i
             g[i] = (_line_height(z, j - kk[i] - origin_r, ff[i], c)
                     - drop * (sc * (c + origin_c)))
+        for c in range(c0, c1):  # columns the line does not reach
+            if c - s_lo < i_lo or c - s_lo >= i_hi:
+                m_cur[c - c0] = -np.inf
         # sliding-window maximum, walking away from the light
         head = 0
         tail = 0
-        for step in range(width):
-            i = width - 1 - step if sc > 0 else step
+        for step in range(max(i_hi - i_lo, 0)):
+            i = i_hi - 1 - step if sc > 0 else i_lo + step
             c = s_lo + i
             # the window of column c holds the samples c + sc, ..., c + sc n
             while head < tail and abs(dq[head] - i) > n:

@@ -1,0 +1,425 @@
+"""Compiled (numba) kernels of the horizon integral: ray tables, the max-height pyramid and
+the row kernel; see :mod:`.horizon` for what they compute.
+
+Serial and free of the GIL (``nogil=True``): :func:`.horizon.horizon_obscurance` runs rows on
+threads, and the pipeline's worker threads run windows. Every pixel is computed from its own
+data in a fixed order, so the result depends neither on the threads nor on the window.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ._horizon_bands import SUB, TAN_SUB, flush, split_band, tangent_weights
+
+try:  # LLVM cttz; tiny pure fallback if numba ever moves it
+    from numba.cpython.unsafe.numbers import trailing_zeros as _ctz
+except ImportError:  # pragma: no cover
+    @nb.njit(cache=True, error_model="numpy", inline="always")
+    def _ctz(x):
+        n = 0
+        while (x & np.uint64(1)) == np.uint64(0):
+            x >>= np.uint64(1)
+            n += 1
+        return n
+
+_U0 = np.uint64(0)
+_U1 = np.uint64(1)
+_SNAP = 1e-9  # sample offsets this close to a whole pixel are snapped to it
+_REC_CAP = 8192  # horizon records buffered before their bands are evaluated
+MAX_LEVEL = 24
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def sample_steps(nsteps, near, coarse):
+    """Dominant-axis offsets (in ray steps) of the samples of a ray of ``nsteps`` steps, and
+    the pyramid level of each: every step up to ``near`` (level 0: the DEM itself), then in
+    octave ``o = 1, 2, ...`` (from ``near 2**(o-1)`` to ``near 2**o`` steps) one sample every
+    ``2**l`` steps on level ``l = o + coarse``: ``near / 2**(1 + coarse)`` per octave.
+    ``near <= 0``: every step (the exact march)."""
+    if near <= 0 or nsteps <= near:
+        m = np.arange(1, nsteps + 1)
+        return m, np.zeros(nsteps, np.int64)
+    count = near
+    octave = 1
+    while octave + coarse <= MAX_LEVEL:
+        start = near << (octave - 1)
+        lev = octave + coarse
+        if start + (1 << lev) > nsteps:
+            break
+        count += min(near >> (1 + coarse), (nsteps - start) >> lev)
+        octave += 1
+    m = np.empty(count, np.int64)
+    lv = np.zeros(count, np.int64)
+    for k in range(near):
+        m[k] = k + 1
+    k = near
+    octave = 1
+    while k < count:
+        start = near << (octave - 1)
+        lev = octave + coarse
+        for i in range(1, (near >> (1 + coarse)) + 1):
+            off = start + (i << lev)
+            if k >= count or off > nsteps:
+                break
+            m[k] = off
+            lv[k] = lev
+            k += 1
+        octave += 1
+    return m, lv
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def row_tables(dxr, dy, radius, sin_a, cos_a, near, coarse):
+    """Per-direction ray samples for a row with column spacing ``dxr``.
+
+    Sample ``k`` (0-based) of direction ``a`` lies at ground distance ``dist[a, k]`` on the
+    ray, ``lv[a, k]`` its level. Level 0: its height is
+    ``z[r + i0, c + j0] * (1 - wt) + z[r + i1, c + j1] * wt``; level ``l > 0``: the bilinear
+    interpolation of the level-``l`` pyramid at the offset ``(fr, fc)`` pixels from P.
+    """
+    nd = sin_a.shape[0]
+    kmax = sample_steps(int(math.floor(radius / min(dxr, dy))), near, coarse)[0].shape[0] + 1
+    nk = np.zeros(nd, np.int64)
+    lv = np.zeros((nd, kmax), np.int64)
+    i0 = np.zeros((nd, kmax), np.int64)
+    j0 = np.zeros((nd, kmax), np.int64)
+    i1 = np.zeros((nd, kmax), np.int64)
+    j1 = np.zeros((nd, kmax), np.int64)
+    wt = np.zeros((nd, kmax), np.float64)
+    fro = np.zeros((nd, kmax), np.float64)
+    fco = np.zeros((nd, kmax), np.float64)
+    dist = np.ones((nd, kmax), np.float64)
+    for a in range(nd):
+        sa = sin_a[a]
+        ca = cos_a[a]
+        if abs(sa) * dy >= abs(ca) * dxr:  # dominant axis: columns
+            step = dxr / abs(sa)
+        else:
+            step = dy / abs(ca)
+        steps, levels = sample_steps(int(math.floor(radius / step)), near, coarse)
+        n = min(steps.shape[0], kmax)
+        nk[a] = n
+        for k in range(n):
+            dk = steps[k] * step
+            fc = dk * sa / dxr  # column offset (east +)
+            fr = -dk * ca / dy  # row offset (north -)
+            rc = math.floor(fc + 0.5)
+            rr = math.floor(fr + 0.5)
+            if abs(fc - rc) < _SNAP:
+                fc = rc
+            if abs(fr - rr) < _SNAP:
+                fr = rr
+            lv[a, k] = levels[k]
+            fro[a, k] = fr
+            fco[a, k] = fc
+            dist[a, k] = dk
+            c0 = math.floor(fc)
+            r0 = math.floor(fr)
+            wc = fc - c0
+            wr = fr - r0
+            i0[a, k] = r0
+            j0[a, k] = c0
+            i1[a, k] = r0
+            j1[a, k] = c0
+            if wc > 0.0:  # the dominant-axis fraction is 0 (snapped)
+                j1[a, k] = c0 + 1
+                wt[a, k] = wc
+            elif wr > 0.0:
+                i1[a, k] = r0 + 1
+                wt[a, k] = wr
+    return nk, lv, i0, j0, i1, j1, wt, fro, fco, dist
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def build_pyramid(z, origin_r, origin_c, levels):
+    """Maximum-height pyramid of ``z`` (nodata = -inf) on the global grid, with the position
+    of each maximum.
+
+    Cell ``(I, J)`` of level ``l`` holds the highest of the pixels with global row in
+    ``[I 2**l, (I + 1) 2**l)`` and column in ``[J 2**l, (J + 1) 2**l)`` that ``z`` holds
+    (``origin_r``, ``origin_c``: the global row and column of ``z[0, 0]``), and that pixel's
+    global row and column (the first one in a fixed order among equals). Level ``l`` is stored
+    row-major at ``off[l]`` in flat arrays, its cell ``(I, J)`` at local
+    ``(I - r0[l], J - c0[l])``, ``nr[l] x nc[l]`` cells. Level 0 is ``z`` itself (not stored).
+    """
+    rows, cols = z.shape
+    off = np.zeros(levels + 2, np.int64)
+    r0 = np.zeros(levels + 1, np.int64)
+    c0 = np.zeros(levels + 1, np.int64)
+    nr = np.zeros(levels + 1, np.int64)
+    nc = np.zeros(levels + 1, np.int64)
+    r0[0] = origin_r
+    c0[0] = origin_c
+    nr[0] = rows
+    nc[0] = cols
+    for lev in range(1, levels + 1):
+        r0[lev] = (origin_r >> lev) if rows else 0
+        c0[lev] = (origin_c >> lev) if cols else 0
+        nr[lev] = ((origin_r + rows - 1) >> lev) - r0[lev] + 1 if rows else 0
+        nc[lev] = ((origin_c + cols - 1) >> lev) - c0[lev] + 1 if cols else 0
+        off[lev + 1] = off[lev] + nr[lev] * nc[lev]
+    pyr = np.full(off[levels + 1], -np.inf)
+    arg_r = np.zeros(off[levels + 1], np.int64)
+    arg_c = np.zeros(off[levels + 1], np.int64)
+    for lev in range(1, levels + 1):
+        for i in range(nr[lev]):
+            for j in range(nc[lev]):
+                m = -np.inf
+                mr = 0
+                mc = 0
+                for di in range(2):
+                    ci = 2 * (i + r0[lev]) + di - r0[lev - 1]
+                    if ci < 0 or ci >= nr[lev - 1]:
+                        continue
+                    for dj in range(2):
+                        cj = 2 * (j + c0[lev]) + dj - c0[lev - 1]
+                        if cj < 0 or cj >= nc[lev - 1]:
+                            continue
+                        if lev == 1:
+                            v = z[ci, cj]
+                            vr = ci + origin_r
+                            vc = cj + origin_c
+                        else:
+                            q = off[lev - 1] + ci * nc[lev - 1] + cj
+                            v = pyr[q]
+                            vr = arg_r[q]
+                            vc = arg_c[q]
+                        if v > m:
+                            m = v
+                            mr = vr
+                            mc = vc
+                q = off[lev] + i * nc[lev] + j
+                pyr[q] = m
+                arg_r[q] = mr
+                arg_c[q] = mc
+    return pyr, arg_r, arg_c, off, r0, c0, nr, nc
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _gradient(z, r, c, dxr, dy):
+    """Gradient ``(dz/deast, dz/dnorth)`` at a valid pixel, z units per metre."""
+    rows, cols = z.shape
+    ninf = -np.inf
+    zc = z[r, c]
+    zl = z[r, c - 1] if c > 0 else ninf
+    zr = z[r, c + 1] if c + 1 < cols else ninf
+    zu = z[r - 1, c] if r > 0 else ninf
+    zd = z[r + 1, c] if r + 1 < rows else ninf
+    gx = 0.0
+    gy = 0.0
+    if zl > ninf and zr > ninf:
+        gx = (zr - zl) / (2.0 * dxr)
+    elif zr > ninf:
+        gx = (zr - zc) / dxr
+    elif zl > ninf:
+        gx = (zc - zl) / dxr
+    if zu > ninf and zd > ninf:
+        gy = (zu - zd) / (2.0 * dy)
+    elif zu > ninf:
+        gy = (zu - zc) / dy
+    elif zd > ninf:
+        gy = (zc - zd) / dy
+    return gx, gy
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse, pyramid, origin_r,
+                 origin_c, r0, r1, r_first, r_step, c0, c1, out):
+    """W of the rows ``r_first, r_first + r_step, ... < r1`` and the columns ``[c0, c1)`` of
+    ``z`` (``zscale`` metres per unit, nodata = -inf) into ``out[r - r0, c - c0]``.
+
+    ``near``: exact samples (0 = all of them, the reference march), ``coarse``: see
+    :func:`sample_steps`; ``pyramid``: the output of :func:`build_pyramid` for the far
+    samples.
+    """
+    rows, cols = z.shape
+    nd = sin_a.shape[0]
+    ninf = -np.inf
+    pyr, arg_r, arg_c, poff, pr0, pc0, pnr, pnc = pyramid
+    paired = nd % 2 == 0  # directions a and a + nd/2 have exactly opposite (sin, cos)
+    ncol = c1 - c0
+    if ncol <= 0:
+        return
+    kcap = sample_steps(int(math.floor(radius / min(dx_m.min(), dy))), near, coarse)[0].shape[0] + 1
+    nwords = (kcap + 63) // 64
+    maxpieces = kcap + int(math.ceil(math.pi / SUB)) + 1  # bands of one pixel, one azimuth
+    cap = max(_REC_CAP, 2 * maxpieces)
+    # scratch, reused by the rows (results do not depend on it); row k + 1 of tbuf holds the
+    # elevation tangents of sample k (single precision), row 0 stands for P (tangent 0)
+    tbuf = np.zeros((kcap + 1, ncol), np.float32)
+    bits = np.empty((nwords, ncol), np.uint64)  # bit k: sample k raised the horizon
+    bmax = np.empty(ncol, np.float32)  # running maximum elevation tangent
+    gx = np.empty(ncol)
+    gy = np.empty(ncol)
+    zp = np.empty(ncol)
+    dsum = np.empty(ncol)
+    tsum = np.empty(ncol)
+    dacc = np.empty(ncol)  # deficit of the current direction
+    sv = np.empty(ncol)  # tangent-plane elevation tangent, this azimuth
+    hbuf = np.empty(ncol)  # far samples: height, row and column offsets of the cell maxima
+    ebuf = np.empty(ncol)
+    cbuf = np.empty(ncol)
+    seg_c = np.empty(cap, np.int64)  # buffered bands: pixel of each segment
+    seg_end = np.empty(cap, np.int64)  # and its end; per band t0, t1 - t0, s, ...
+    rb0 = np.empty(cap, np.float32)
+    rdt = np.empty(cap, np.float32)
+    rs = np.empty(cap, np.float32)
+    rp = np.empty(cap, np.float32)
+    rd = np.empty(cap, np.float32)
+    rdp = np.empty(cap, np.float32)
+    dbuf = np.empty(cap, np.float32)
+    for r in range(r_first, r1, r_step):
+        dxr = dx_m[r]
+        nk, lv, i0, j0, i1, j1, wt, fro, fco, dist = row_tables(dxr, dy, radius, sin_a, cos_a,
+                                                                near, coarse)
+        distp = np.zeros((nd, dist.shape[1] + 1))  # distp[a, k + 1] = dist[a, k]
+        distp[:, 1:] = dist
+        for i in range(ncol):
+            c = c0 + i
+            dsum[i] = 0.0
+            tsum[i] = 0.0
+            if z[r, c] > ninf:
+                zp[i] = z[r, c]
+                gxc, gyc = _gradient(z, r, c, dxr, dy)
+                gx[i] = gxc * zscale
+                gy[i] = gyc * zscale
+            else:
+                zp[i] = np.inf  # no sample ever rises above an invalid P
+                gx[i] = 0.0
+                gy[i] = 0.0
+        for a in range(nd):
+            sa = sin_a[a]
+            ca = cos_a[a]
+            for i in range(ncol):
+                sv[i] = gx[i] * sa + gy[i] * ca
+                bmax[i] = np.float32(sv[i]) if zp[i] < np.inf else np.float32(np.inf)
+                dacc[i] = 0.0
+            tangent_weights(ncol, sv, paired, a < nd // 2, tsum)
+            bits[:, :] = _U0
+            # 1) all pixels of the row together, sample by sample (vectorised loops):
+            #    elevation tangent of the ray at sample k, running maximum, bit k where it
+            #    rose. Pixels whose ray has left the array drop out (the range only shrinks).
+            lo = 0
+            hi = ncol
+            for k in range(nk[a]):
+                iv = zscale / dist[a, k]
+                sh = np.uint64(k & 63)
+                lev = lv[a, k]
+                tk_s = tbuf[k + 1]
+                if lev == 0:
+                    ia = r + i0[a, k]
+                    ib = r + i1[a, k]
+                    if min(ia, ib) < 0 or max(ia, ib) >= rows:
+                        break  # the ray leaves the array; later samples are further out
+                    ja = j0[a, k]
+                    jb = j1[a, k]
+                    lo = max(lo, -min(ja, jb) - c0)
+                    hi = min(hi, cols - max(ja, jb) - c0)
+                    if hi <= lo:
+                        break
+                    w = wt[a, k]
+                    za_row = z[ia, c0 + lo + ja:c0 + hi + ja]
+                    zb_row = z[ib, c0 + lo + jb:c0 + hi + jb]
+                    zp_s = zp[lo:hi]
+                    t_s = tk_s[lo:hi]
+                    for i in range(hi - lo):
+                        za = za_row[i]
+                        t_s[i] = ((za + w * (zb_row[i] - za)) - zp_s[i]) * iv
+                else:
+                    # the highest pixel of the level-lev cell the ray passes through here,
+                    # at its own distance from P
+                    gr = origin_r + r
+                    iy = (int(math.floor(gr + fro[a, k] + 0.5)) >> lev) - pr0[lev]
+                    if iy < 0 or iy >= pnr[lev]:
+                        break
+                    ax = origin_c + c0 + fco[a, k] + 0.5
+                    ncl = pnc[lev]
+                    n0 = int(math.floor(ax))
+                    while lo < hi and ((n0 + lo) >> lev) - pc0[lev] < 0:
+                        lo += 1
+                    while hi > lo and ((n0 + hi - 1) >> lev) - pc0[lev] >= ncl:
+                        hi -= 1
+                    if hi <= lo:
+                        break
+                    # spread the cells over their columns (runs of 2**lev), then one
+                    # vectorised loop for the tangents
+                    base = poff[lev] + iy * ncl - pc0[lev]
+                    n0 = int(math.floor(ax))
+                    i = lo
+                    while i < hi:
+                        cell = (n0 + i) >> lev
+                        q = base + cell
+                        h = pyr[q]
+                        er = (arg_r[q] - gr) * dy
+                        mc = float(arg_c[q])
+                        end = min(hi, ((cell + 1) << lev) - n0)
+                        while i < end:
+                            hbuf[i] = h
+                            ebuf[i] = er
+                            cbuf[i] = mc
+                            i += 1
+                    gcp = float(origin_c + c0)
+                    for i in range(lo, hi):
+                        ec = (cbuf[i] - (gcp + i)) * dxr
+                        er = ebuf[i]
+                        tk_s[i] = (hbuf[i] - zp[i]) * (zscale / math.sqrt(er * er + ec * ec))
+                bm_s = bmax[lo:hi]
+                bw_s = bits[k >> 6, lo:hi]
+                t_s = tk_s[lo:hi]
+                for i in range(hi - lo):
+                    t = t_s[i]
+                    b = bm_s[i]
+                    rec = t > b  # false for nodata (nan / -inf)
+                    bm_s[i] = t if rec else b
+                    bw_s[i] |= (_U1 if rec else _U0) << sh
+            # 2) per pixel: the bands of rays between successive horizon records; narrow
+            #    ones are buffered and evaluated in batches
+            n = 0
+            nseg = 0
+            for i in range(ncol):
+                if not zp[i] < np.inf:
+                    continue
+                if n + maxpieces > cap:
+                    flush(n, nseg, seg_c, seg_end, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
+                    n = 0
+                    nseg = 0
+                n_start = n
+                s = sv[i]
+                bm = float(np.float32(s))  # as in pass 1
+                for wi in range(nwords):
+                    m = bits[wi, i]
+                    while m != _U0:
+                        k = wi * 64 + int(_ctz(m))
+                        m &= m - _U1
+                        t = float(tbuf[k + 1, i])
+                        tprev = tbuf[k, i] if k > 0 else np.float32(0.0)
+                        den = 1.0 + bm * t
+                        if den > 0.0 and t - bm < TAN_SUB * den:  # narrow band
+                            rb0[n] = bm
+                            rdt[n] = t - bm
+                            rs[n] = s
+                            rp[n] = tprev
+                            rd[n] = distp[a, k + 1]
+                            rdp[n] = distp[a, k]
+                            n += 1
+                        else:
+                            n = split_band(n, bm, t, s, tprev, distp[a, k + 1], distp[a, k],
+                                           rb0, rdt, rs, rp, rd, rdp)
+                        bm = t
+                if n > n_start:
+                    seg_c[nseg] = i
+                    seg_end[nseg] = n
+                    nseg += 1
+            flush(n, nseg, seg_c, seg_end, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
+            for i in range(ncol):
+                dsum[i] += dacc[i]
+        for i in range(ncol):
+            if zp[i] < np.inf:
+                wv = 1.0 - dsum[i] / tsum[i]
+                out[r - r0, i] = wv if wv > 0.0 else 0.0  # (dsum >= 0; <= tsum up to rounding)
+            else:
+                out[r - r0, i] = np.nan
