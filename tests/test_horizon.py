@@ -15,12 +15,17 @@ SHARED_DEMS = Path(__file__).resolve().parents[2] / "shared" / "dems"
 SLO = SHARED_DEMS / "slo_ptuj_lidar1m_1000.tif"
 
 
-def run(dem, valid=None, dx=1.0, dy=1.0, z_to_m=1.0, radius=10.0, directions=16, decay=0.05):
+def run(dem, valid=None, dx=1.0, dy=1.0, z_to_m=1.0, radius=10.0, directions=16, decay=0.05,
+        algorithm="pyramid"):
     dem = np.asarray(dem)
     if valid is None:
         valid = np.ones(dem.shape, bool)
     dx_m = np.broadcast_to(np.asarray(dx, dtype=np.float64), (dem.shape[0],)).copy()
-    return horizon_obscurance(dem, valid, dx_m, dy, z_to_m, radius, directions, decay)
+    return horizon_obscurance(dem, valid, dx_m, dy, z_to_m, radius, directions, decay,
+                              algorithm=algorithm)
+
+
+ALGORITHMS = pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
 
 
 def smooth_terrain(rows, cols, seed=0, n_bumps=25, dtype=np.float32):
@@ -132,22 +137,25 @@ def pit_closed_form(R, D, k):
     return 1.0 - 2.0 * (expn(3, k * R) - cb * cb * expn(3, k * R / cb))
 
 
+@ALGORITHMS
 @pytest.mark.parametrize("k", [0.0, 0.01, 0.05, 0.2])
-def test_cylindrical_pit_centre(k):
-    """The pixelated rim lies between R - 1/2 and R + 1 from the centre."""
+def test_cylindrical_pit_centre(k, algorithm):
+    """The pixelated rim lies between R - 1/2 and R + 1 from the centre (beyond the
+    pyramid's exact samples: its far cells hold the rim's nearest pixel)."""
     R, D = 40, 40
     dem, c = pit(R, D)
-    W = float(run(dem, radius=1.5 * R, directions=32, decay=k)[c, c])
+    W = float(run(dem, radius=1.5 * R, directions=32, decay=k, algorithm=algorithm)[c, c])
     lo, hi = sorted((pit_closed_form(R - 0.5, D, k), pit_closed_form(R + 1.0, D, k)))
     assert lo - 1e-4 <= W <= hi + 1e-4
     assert W == pytest.approx(pit_closed_form(R, D, k), abs=0.015)
 
 
-def test_cylindrical_pit_converges_with_size():
+@ALGORITHMS
+def test_cylindrical_pit_converges_with_size(algorithm):
     errs = []
     for R in (10, 20, 80):
         dem, c = pit(R, R * 0.6)
-        W = run(dem, radius=1.5 * R, directions=32, decay=0.5 / R)
+        W = run(dem, radius=1.5 * R, directions=32, decay=0.5 / R, algorithm=algorithm)
         errs.append(abs(float(W[c, c]) - pit_closed_form(R, 0.6 * R, 0.5 / R)))
     assert errs[2] < errs[1] < errs[0]
     assert errs[2] < 0.003
@@ -182,17 +190,18 @@ def test_monotone_in_decay():
         prev = W
 
 
-def test_monotone_in_radius_and_stable_beyond_pit():
+@ALGORITHMS
+def test_monotone_in_radius_and_stable_beyond_pit(algorithm):
     z = smooth_terrain(60, 60, seed=2)
     prev = None
     for r in (2.0, 5.0, 10.0, 20.0):
-        W = run(z, radius=r, decay=0.02)
+        W = run(z, radius=r, decay=0.02, algorithm=algorithm)
         if prev is not None:
             assert np.all(W <= prev)  # more terrain can only obscure more
         prev = W
     dem, c = pit(15, 10, margin=40)
-    w1 = run(dem, radius=20.0, directions=16)[c, c]
-    w2 = run(dem, radius=50.0, directions=16)[c, c]
+    w1 = run(dem, radius=20.0, directions=16, algorithm=algorithm)[c, c]
+    w2 = run(dem, radius=50.0, directions=16, algorithm=algorithm)[c, c]
     assert w1 == w2  # nothing beyond the rim rises above it
 
 
@@ -304,9 +313,14 @@ def test_int_dem_and_z_scale():
 
 
 def test_halo():
-    assert horizon_halo_px(100.0, 1.0, 1.0) == (101, 101)
-    assert horizon_halo_px(10.0, 0.3, 2.0) == (35, 6)
+    assert horizon_halo_px(100.0, 1.0, 1.0, "exact") == (101, 101)
+    assert horizon_halo_px(10.0, 0.3, 2.0, "exact") == (35, 6)
     assert horizon_halo_px(0.0, 1.0, 1.0) == (1, 1)
+    # the pyramid reads up to two cells of its top level (16 px at 100 px) beyond
+    assert horizon_halo_px(100.0, 1.0, 1.0) == (133, 133)
+    assert horizon_halo_px(10.0, 1.0, 1.0) == (11, 11)  # within the exact samples
+    with pytest.raises(ValueError):
+        horizon_halo_px(10.0, 1.0, 1.0, "fast")
     with pytest.raises(ValueError):
         horizon_halo_px(10.0, 0.0, 1.0)
 

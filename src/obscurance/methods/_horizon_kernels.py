@@ -134,16 +134,30 @@ def row_tables(dxr, dy, radius, sin_a, cos_a, near, coarse):
     return nk, lv, i0, j0, i1, j1, wt, fro, fco, dist
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _better(e, r, c, br, bc):
+    """Whether pixel (r, c) is more extreme than (br, bc) in direction ``e``: 0 leftmost,
+    1 rightmost, 2 topmost, 3 bottommost (ties: the smaller other coordinate)."""
+    if e == 0:
+        return c < bc or (c == bc and r < br)
+    if e == 1:
+        return c > bc or (c == bc and r < br)
+    if e == 2:
+        return r < br or (r == br and c < bc)
+    return r > br or (r == br and c < bc)
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def build_pyramid(z, origin_r, origin_c, levels):
-    """Maximum-height pyramid of ``z`` (nodata = -inf) on the global grid, with the position
-    of each maximum.
+    """Maximum-height pyramid of ``z`` (nodata = -inf) on the global grid, with where the
+    maximum is.
 
-    Cell ``(I, J)`` of level ``l`` holds the highest of the pixels with global row in
-    ``[I 2**l, (I + 1) 2**l)`` and column in ``[J 2**l, (J + 1) 2**l)`` that ``z`` holds
-    (``origin_r``, ``origin_c``: the global row and column of ``z[0, 0]``), and that pixel's
-    global row and column (the first one in a fixed order among equals). Level ``l`` is stored
-    row-major at ``off[l]`` in flat arrays, its cell ``(I, J)`` at local
+    Cell ``(I, J)`` of level ``l`` holds the highest height among the pixels with global row
+    in ``[I 2**l, (I + 1) 2**l)`` and column in ``[J 2**l, (J + 1) 2**l)`` that ``z`` holds
+    (``origin_r``, ``origin_c``: the global row and column of ``z[0, 0]``), and the global
+    row and column of four pixels of that height: the leftmost, rightmost, topmost and
+    bottommost (a plateau's edge nearest to a pixel looking at the cell from either side).
+    Level ``l`` is stored row-major at ``off[l]`` in flat arrays, its cell ``(I, J)`` at local
     ``(I - r0[l], J - c0[l])``, ``nr[l] x nc[l]`` cells. Level 0 is ``z`` itself (not stored).
     """
     rows, cols = z.shape
@@ -162,15 +176,15 @@ def build_pyramid(z, origin_r, origin_c, levels):
         nr[lev] = ((origin_r + rows - 1) >> lev) - r0[lev] + 1 if rows else 0
         nc[lev] = ((origin_c + cols - 1) >> lev) - c0[lev] + 1 if cols else 0
         off[lev + 1] = off[lev] + nr[lev] * nc[lev]
-    pyr = np.full(off[levels + 1], -np.inf)
-    arg_r = np.zeros(off[levels + 1], np.int64)
-    arg_c = np.zeros(off[levels + 1], np.int64)
+    ncell = off[levels + 1]
+    pyr = np.full(ncell, -np.inf)
+    arg_r = np.zeros((4, ncell), np.int64)
+    arg_c = np.zeros((4, ncell), np.int64)
     for lev in range(1, levels + 1):
         for i in range(nr[lev]):
             for j in range(nc[lev]):
+                q = off[lev] + i * nc[lev] + j
                 m = -np.inf
-                mr = 0
-                mc = 0
                 for di in range(2):
                     ci = 2 * (i + r0[lev]) + di - r0[lev - 1]
                     if ci < 0 or ci >= nr[lev - 1]:
@@ -179,23 +193,18 @@ def build_pyramid(z, origin_r, origin_c, levels):
                         cj = 2 * (j + c0[lev]) + dj - c0[lev - 1]
                         if cj < 0 or cj >= nc[lev - 1]:
                             continue
-                        if lev == 1:
-                            v = z[ci, cj]
-                            vr = ci + origin_r
-                            vc = cj + origin_c
-                        else:
-                            q = off[lev - 1] + ci * nc[lev - 1] + cj
-                            v = pyr[q]
-                            vr = arg_r[q]
-                            vc = arg_c[q]
-                        if v > m:
-                            m = v
-                            mr = vr
-                            mc = vc
-                q = off[lev] + i * nc[lev] + j
+                        qc = off[lev - 1] + ci * nc[lev - 1] + cj
+                        v = z[ci, cj] if lev == 1 else pyr[qc]
+                        if v < m:
+                            continue
+                        for e in range(4):
+                            vr = ci + origin_r if lev == 1 else arg_r[e, qc]
+                            vc = cj + origin_c if lev == 1 else arg_c[e, qc]
+                            if v > m or _better(e, vr, vc, arg_r[e, q], arg_c[e, q]):
+                                arg_r[e, q] = vr
+                                arg_c[e, q] = vc
+                        m = v
                 pyr[q] = m
-                arg_r[q] = mr
-                arg_c[q] = mc
     return pyr, arg_r, arg_c, off, r0, c0, nr, nc
 
 
@@ -263,6 +272,8 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     hbuf = np.empty(ncol)  # far samples: height, row and column offsets of the cell maxima
     ebuf = np.empty(ncol)
     cbuf = np.empty(ncol)
+    ebuf2 = np.empty(ncol)
+    cbuf2 = np.empty(ncol)
     seg_c = np.empty(cap, np.int64)  # buffered bands: pixel of each segment
     seg_end = np.empty(cap, np.int64)  # and its end; per band t0, t1 - t0, s, ...
     rb0 = np.empty(cap, np.float32)
@@ -294,6 +305,10 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
         for a in range(nd):
             sa = sin_a[a]
             ca = cos_a[a]
+            # the far cells' maximum nearest to P: the extreme facing P along the major axis
+            # and the one facing P along the minor axis (the nearer of the two counts)
+            face_c = 0 if sa > 0 else 1
+            face_r = 3 if ca > 0 else 2
             for i in range(ncol):
                 sv[i] = gx[i] * sa + gy[i] * ca
                 bmax[i] = np.float32(sv[i]) if zp[i] < np.inf else np.float32(np.inf)
@@ -354,19 +369,30 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         cell = (n0 + i) >> lev
                         q = base + cell
                         h = pyr[q]
-                        er = (arg_r[q] - gr) * dy
-                        mc = float(arg_c[q])
+                        er = (arg_r[face_c, q] - gr) * dy
+                        mc = float(arg_c[face_c, q])
+                        er2 = (arg_r[face_r, q] - gr) * dy
+                        mc2 = float(arg_c[face_r, q])
                         end = min(hi, ((cell + 1) << lev) - n0)
                         while i < end:
                             hbuf[i] = h
                             ebuf[i] = er
                             cbuf[i] = mc
+                            ebuf2[i] = er2
+                            cbuf2[i] = mc2
                             i += 1
                     gcp = float(origin_c + c0)
                     for i in range(lo, hi):
                         ec = (cbuf[i] - (gcp + i)) * dxr
                         er = ebuf[i]
-                        tk_s[i] = (hbuf[i] - zp[i]) * (zscale / math.sqrt(er * er + ec * ec))
+                        ec2 = (cbuf2[i] - (gcp + i)) * dxr
+                        er2 = ebuf2[i]
+                        da = er * er + ec * ec
+                        db = er2 * er2 + ec2 * ec2
+                        dh = hbuf[i] - zp[i]
+                        # the larger tangent: the nearer point above P, the farther below
+                        d2 = min(da, db) if dh >= 0.0 else max(da, db)
+                        tk_s[i] = dh * (zscale / math.sqrt(d2))
                 bm_s = bmax[lo:hi]
                 bw_s = bits[k >> 6, lo:hi]
                 t_s = tk_s[lo:hi]

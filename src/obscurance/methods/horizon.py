@@ -127,7 +127,7 @@ ALGORITHMS = ("pyramid", "exact")
 #: Exact samples before the pyramid takes over.
 DEFAULT_NEAR_PX = 16
 #: Far samples per octave of distance (a power of two, at most half of ``near_px``).
-DEFAULT_PER_OCTAVE = 8
+DEFAULT_PER_OCTAVE = 4
 
 
 def _near(algorithm: str, near_px: int) -> int:
