@@ -11,6 +11,10 @@ with their defaults), the relief shading (``obscurance relief --shadows`` with t
 lights and weights) and ``gdaldem hillshade`` (with the DEM's vertical / horizontal unit ratio
 as ``-z``, ``-s 111120`` for geographic DEMs) for comparison.
 
+With the real DEMs of ``../shared/dems`` present it also writes ``relief_low_sun.png``:
+``obscurance relief`` at a low sun (azimuth 315, altitude 12) without and with ``--shadows``,
+on 1 m lidar and on an SRTM tile (``--low-sun`` renders only that figure).
+
 Grey panels are stretched linearly to their own 2-98 % percentiles (values beyond are clipped),
 not to min/max: a few extreme pixels (pits, peaks, cast shadows) would otherwise wash the rest
 out. The caption on the figure says so.
@@ -18,6 +22,7 @@ out. The caption on the figure says so.
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -119,9 +124,56 @@ def render(name: str, dem: Path) -> Path:
     return path
 
 
+#: The real DEMs of ../shared/dems (or $OBSCURANCE_SHARED_DEMS) for the low-sun shadow figure.
+SHARED = Path(os.environ.get("OBSCURANCE_SHARED_DEMS", ROOT.parent / "shared" / "dems"))
+LOW_SUN = {"slo_ptuj (1 m lidar)": SHARED / "slo_ptuj_lidar1m_1000.tif",
+           "N44W072 (SRTM 3\")": SHARED / "N44W072.hgt"}
+LOW_SUN_LIGHT = "315,12"
+
+
+def render_low_sun() -> Path | None:
+    """``relief`` at a low sun without and with ``--shadows``, on lidar and SRTM."""
+    dems = {name: path for name, path in LOW_SUN.items() if path.exists()}
+    if not dems:
+        return None
+    write = WriteOptions(dtype="float32", jobs=1)
+    fig, axes = plt.subplots(len(dems), 2, figsize=(8.0, 4.2 * len(dems)), squeeze=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        for row, (name, dem) in enumerate(dems.items()):
+            for col, shadows in enumerate((False, True)):
+                out = Path(tmp) / f"{row}_{col}.tif"
+                relief_file(str(dem), str(out), relief=ReliefOptions(
+                    lights=(LOW_SUN_LIGHT,), shadows=shadows), write=write)
+                data = _read(out)
+                colours = matplotlib.colormaps["gray"].copy()
+                colours.set_bad(NODATA_COLOUR)
+                axes[row, col].imshow(data, cmap=colours, interpolation="lanczos",
+                                      vmin=0.0, vmax=1.0)
+                flag = " --shadows" if shadows else ""
+                axes[row, col].set_title(f"{name}: relief --light {LOW_SUN_LIGHT}{flag}",
+                                         fontsize=8)
+                axes[row, col].set_axis_off()
+    fig.tight_layout(pad=0.3, rect=(0, 0.03, 1, 1))
+    fig.text(0.5, 0.01, "relief shading I in [0, 1], no stretch; default ambient/diffuse and "
+             "shadow length", ha="center", va="bottom", fontsize=8)
+    path = OUT / "relief_low_sun.png"
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    from PIL import Image
+
+    with Image.open(path) as image:
+        small = image.convert("RGB").quantize(colors=128)
+    small.save(path, optimize=True)
+    return path
+
+
 def main() -> int:
-    for name, dem in SAMPLES.items():
+    only_low_sun = "--low-sun" in sys.argv[1:]
+    for name, dem in ({} if only_low_sun else SAMPLES).items():
         path = render(name, dem)
+        print(f"{path.relative_to(ROOT)}: {path.stat().st_size // 1024} KB")
+    path = render_low_sun()
+    if path is not None:
         print(f"{path.relative_to(ROOT)}: {path.stat().st_size // 1024} KB")
     return 0
 

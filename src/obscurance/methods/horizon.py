@@ -71,33 +71,34 @@ Discretisation
 Far field: a pyramid of maximum heights (``algorithm="pyramid"``, the default)
 ----------------------------------------------------------------------------
 The exact march above costs one sample per pixel of radius. The default keeps it for the
-first ``near`` samples (16 pixels) and beyond takes ``near / 2`` samples per octave of
-distance: at level ``l`` (from ``near 2**(l-1)`` to ``near 2**l`` pixels) the samples are
-``2**l`` pixels apart and each one is the bilinear interpolation, at the ray's position, of
-the level-``l`` pyramid of *maximum* heights (cell ``(I, J)``: the highest pixel with global
-row in ``[I 2**l, (I+1) 2**l)`` and column likewise; cells anchored to the raster's global
-pixel grid so that windows agree). A ray therefore costs ``near + (near/2) log2(R / near)``
-samples instead of ``R``: 36 instead of 96 at the default radius (3 x 32 px), 61 instead of
-800 at 800 px.
+first ``near_px`` samples (16) and beyond takes ``per_octave`` samples (4) per octave of
+distance: in octave ``o`` (from ``16 * 2**(o-1)`` to ``16 * 2**o`` steps) one sample every
+``2**l`` steps, ``l = o + 1``, from level ``l`` of a pyramid of *maximum* heights. Cell
+``(I, J)`` of level ``l`` holds the highest height among the pixels with global row in
+``[I 2**l, (I+1) 2**l)`` and column likewise (cells anchored to the raster's global pixel
+grid, so that windows agree), and the positions of the leftmost, rightmost, topmost and
+bottommost pixels of that height. A far sample is the cell the ray passes through there;
+its tangent is that of the cell's highest pixel at its own distance from P (of the two
+extremes facing P along the two axes, the nearer for a point above P, the farther below),
+and its distance along the ray is the sample's. A ray therefore costs
+``16 + 4 log2(R / 16)`` samples instead of ``R``: 26 instead of 96 at the default radius,
+38 instead of 800 at 800 px.
 
-What is computed: the same records and bands as the exact march, on the profile made of
-the exact samples near P and, farther out, of the maximum heights of cells about as wide as
-the sample spacing (``2 / near`` of the distance, 1/8 by default). What it approximates:
+What is computed: the exact march's records and bands on a profile made of the exact
+samples near P and, farther out, of the highest terrain of cells an eighth to a quarter of
+the distance wide. What it approximates:
 
-* the horizon angle: the terrain within about half a cell of the ray counts as on the ray,
-  so a far peak beside the ray raises the horizon (by at most its height above the ray's
-  profile, divided by the distance); the far tangent is also read up to a relative
-  ``1 / near`` of position along the ray;
+* the horizon angle of far terrain: a far peak up to a cell beside the ray counts as on the
+  ray, which raises the horizon a little (W biased low by 1e-4 to 1e-3 on real DEMs);
 * the decay term: the distance ``L`` to the first hit of each band of elevations is taken on
-  the straight segment between two successive samples (as in the exact march); far away
-  the samples are ``2**l`` pixels apart, so ``L`` is known to a relative ``2 / near``; the
-  deficit of a band hit at ``L`` is ``exp(-k L)``, so the error of a far band is at most its
-  weight times ``k |dL| exp(-k L) <= (2 / near) / e`` and, with the default decay (one piece
-  size), negligible beyond a few piece sizes, where ``exp(-k L)`` is small.
+  the straight segment between two successive samples, as in the exact march, but far away
+  the samples are a cell apart, so ``L`` is known to an eighth to a quarter of the
+  distance; a band hit at ``L`` has the deficit ``exp(-k L)``, so with the default decay
+  (one over the piece size) the far bands weigh little.
 
-Measured against the exact march on the real DEMs (README): mean ``|dW|`` about 1e-3 and
-r > 0.999 at the default radius and at 10 times it. ``algorithm="exact"`` is the exact
-march (the reference of the tests).
+Measured against the exact march on the real DEMs (README, ``tests/test_horizon_pyramid.py``):
+mean ``|dW|`` 1.6e-4 to 1.1e-3 and r >= 0.998 at the default radius and at 10 times it.
+``algorithm="exact"`` is the exact march, the reference.
 
 Implementation: for each row and azimuth, all pixels of the row advance together one
 sample at a time (vectorised loops: interpolation, running maximum, one bit per sample
