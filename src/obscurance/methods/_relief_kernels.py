@@ -165,8 +165,9 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
             dq[tail] = i
             tail += 1
         if j > j_lo:
-            # the pixels between lines j - 1 and j: one per column
-            for c in range(c0, c1):
+            # the pixels between lines j - 1 and j: one per column, where line j is within a
+            # row of the window (elsewhere the pixel is outside the window)
+            for c in range(max(c0, s_lo + i_lo), min(c1, s_lo + i_hi)):
                 i = c - s_lo
                 r = j - 1 - kk[i] - origin_r
                 if r < r0 or r >= r1:
