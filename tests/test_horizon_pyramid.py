@@ -4,7 +4,6 @@ bit-identical windows through the arrays, the file pipeline and `batch`."""
 from __future__ import annotations
 
 import math
-import shutil
 
 import numpy as np
 import pytest
