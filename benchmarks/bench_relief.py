@@ -2,7 +2,7 @@
 
 One command (from the repository root, with the package installed)::
 
-    python benchmarks/bench_relief.py [--size 4096] [--repeat 3] [--method spline]
+    python benchmarks/bench_relief.py [--size 4096] [--repeat 3] [--method multiscale]
 
 On the benchmark's synthetic fractal DEM (``benchmarks/bench_support.make_fractal_dem``,
 10 m pixels, 100..1600 m), whole commands timed in alternating rounds (the machine's speed
@@ -41,7 +41,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--size", type=int, default=4096)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--method", default="spline")
+    parser.add_argument("--method", default="multiscale")
     args = parser.parse_args()
     WORK.mkdir(exist_ok=True)
     src = make_fractal_dem(WORK / f"dem_{args.size}.tif", args.size)

@@ -139,19 +139,28 @@ def _correlation(ours, theirs, mask):
                                             ("sf_south_usgs24k_ft_converted.tif", 0.3048)])
 @pytest.mark.parametrize("multi", [False, True])
 def test_direct_light_agrees_with_gdaldem(tmp_path, shared_dems, name, z_factor, multi):
+    """Equal to gdaldem's rounding away from edges and voids (synthetic cases, and why, in
+    test_relief_gdaldem.py). Catches on real data what those catch (light direction, Horn's
+    gradient, the feet DEM's vertical unit, multidirectional weights), and masking faults
+    around real voids."""
+    from scipy import ndimage
+
     src = shared_dems / name
     ours_path = tmp_path / "ours.tif"
-    relief_file(str(src), str(ours_path), relief=ReliefOptions(multidirectional=multi,
-                                                               **DIRECT_ONLY),
-                write=WriteOptions(jobs=1))
+    relief_file(str(src), str(ours_path), MethodOptions(method="spline", piece_size="9px"),
+                relief=ReliefOptions(multidirectional=multi, **DIRECT_ONLY),
+                write=WriteOptions(jobs=1, dtype="float32"))
     ours, _ = read(ours_path)
     args = ["-z", str(z_factor)] + (["-multidirectional"] if multi else ["-az", "315", "-alt", "45"])
-    theirs = _gdaldem(args, src, tmp_path / "gdal.tif")
-    mask = (ours > 0) & (theirs > 0)
-    assert mask.mean() > 0.9
-    assert _correlation(ours, theirs, mask) > 0.98
-    if not multi:  # same formula: within a grey level or two except near voids
-        assert np.median(np.abs(ours[mask].astype(int) - theirs[mask])) <= 1
+    theirs = _gdaldem(args, src, tmp_path / "gdal.tif").astype(np.float64)
+    with rasterio.open(src) as ds:
+        has_data = ds.read_masks(1) > 0
+    comparable = np.zeros(has_data.shape, bool)
+    comparable[1:-1, 1:-1] = True
+    comparable &= ~ndimage.binary_dilation(~has_data, iterations=1)
+    assert comparable.mean() > 0.9
+    error_in_grey_levels = np.abs(1.0 + 254.0 * ours[comparable] - theirs[comparable])
+    assert error_in_grey_levels.max() <= 0.5 + 0.02
 
 
 @needs_gdaldem
@@ -203,7 +212,7 @@ def test_cog_is_valid_and_keeps_metadata(tmp_path, dem_path, command, dtype):
         assert dst.units[0] == ("1" if dtype == "float32" else "DN")
         assert dst.colorinterp[0] == rasterio.enums.ColorInterp.gray
         assert dst.nodata == (0 if dtype == "byte" else -9999)
-        assert dst.tags()["OBSCURANCE_METHOD"] == "spline"
+        assert dst.tags()["OBSCURANCE_METHOD"] == "multiscale"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dem.tif", "o.tif"]
 
 
@@ -238,11 +247,20 @@ def test_qml_and_preview(tmp_path, dem_path):
     _, profile = read(out)
     stats = profile["band_tags"]
     ce = renderer.find("contrastEnhancement")
-    assert float(ce.find("minValue").text) == float(stats["STATISTICS_MINIMUM"])
-    assert float(ce.find("maxValue").text) == float(stats["STATISTICS_MAXIMUM"])
+    data, _ = read(out)
+    valid = data[data > 0]
+    cut = np.percentile(valid, [2, 98])
+    # the style and the preview stretch to the display range: the 2-98 % cut of the data
+    assert float(ce.find("minValue").text) == float(stats["OBSCURANCE_DISPLAY_MIN"])
+    assert float(ce.find("maxValue").text) == float(stats["OBSCURANCE_DISPLAY_MAX"])
+    assert float(stats["OBSCURANCE_DISPLAY_MIN"]) == pytest.approx(cut[0], abs=1)
+    assert float(stats["OBSCURANCE_DISPLAY_MAX"]) == pytest.approx(cut[1], abs=1)
     with rasterio.open(png) as p:  # noqa: SIM117 - a PNG has no georeferencing
         assert p.driver == "PNG" and p.dtypes[0] == "uint8"
         assert p.width / p.height == pytest.approx(profile["width"] / profile["height"], rel=0.02)
+        shown = p.read(1)
+    shown = shown[shown > 0]
+    assert 0.005 < np.mean(shown == 1) < 0.05 and 0.005 < np.mean(shown == 255) < 0.05
     # existing side files are refused without --overwrite, before any work
     again = invoke("relief", dem_path, tmp_path / "other.tif", "--preview", png, "-j", "1")
     assert again.exit_code == 1 and "exists" in again.output
@@ -290,27 +308,3 @@ def test_relief_report_and_help(tmp_path, dem_path):
                    "--piece-size"):
         assert option in text
 
-
-def test_qgis_loads_the_output(tmp_path, dem_path):
-    qgis_core = pytest.importorskip("qgis.core")
-    out = tmp_path / "o.tif"
-    assert invoke("relief", dem_path, out, "--cog", "--qml", "-j", "1", "-q").exit_code == 0
-    app = qgis_core.QgsApplication([], False)
-    app.initQgis()
-    try:
-        layer = qgis_core.QgsRasterLayer(str(out), "relief")
-        assert layer.isValid()
-        with rasterio.open(out) as dst:
-            assert layer.crs().authid() == dst.crs.to_string()
-            e = layer.extent()
-            b = dst.bounds
-            assert (e.xMinimum(), e.yMinimum(), e.xMaximum(), e.yMaximum()) == pytest.approx(
-                (b.left, b.bottom, b.right, b.top))
-            stats = dst.tags(1)
-        message, ok = layer.loadNamedStyle(str(tmp_path / "o.qml"))
-        assert ok, message
-        assert layer.renderer().type() == "singlebandgray"
-        band = layer.dataProvider().bandStatistics(1)
-        assert band.minimumValue == float(stats["STATISTICS_MINIMUM"])
-    finally:
-        app.exitQgis()

@@ -1,23 +1,15 @@
 """Resolving the user's parameters (text with units) into a method in pixels and z units.
 
-Defaults (documented in the README):
+Defaults (documented in the README) derive from one ground scale S: 32 pixels' worth of
+ground, square on the ground (for a geographic DEM the ground size of a pixel is taken at the
+raster's centre latitude, see :mod:`obscurance.units`), clamped to the raster for tiny rasters.
 
-* piece size: 32 pixels' worth of ground, square on the ground (for a geographic DEM the
-  ground size of a pixel is taken at the raster's centre latitude, see :mod:`obscurance.units`);
-  clamped to the raster for tiny rasters;
-* offset C: 0 (a plane gives W = 1 exactly, as true obscurance does);
-* decay k: ``DEFAULT_DECAY_PIECES / piece size on the ground`` per metre, i.e. a depth of one
-  fortieth of a piece below Ψ gives W = 1/e.
-
-The horizon method shares the ground scale S (the piece size on the ground):
-
-* radius: ``DEFAULT_RADIUS_PIECES`` × S;
-* decay k (per metre of 3-D distance): ``DEFAULT_HORIZON_DECAY_PIECES / S``;
-* 16 directions.
-
-The multiscale method (ours) takes S from ``--piece-size`` too: pieces
-``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8, 16 (S/8 … 2S) and the fitted weights κ, β of
-:mod:`obscurance.methods.multiscale`.
+* method: ``multiscale`` (:mod:`obscurance.methods.multiscale`): pieces
+  ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8, 16 (S/8 … 2S) and its fitted weights;
+* spline: pieces ``SPLINE_PIECE_PER_SCALE`` × S, C = ``SPLINE_OFFSET_PER_PIECE`` × piece and
+  k = ``SPLINE_DECAY_PIECES`` / piece (its own calibration against the integral);
+* horizon: radius ``DEFAULT_RADIUS_PIECES`` × S, k = ``DEFAULT_HORIZON_DECAY_PIECES`` / S per
+  metre of 3-D distance, 16 directions.
 """
 
 from __future__ import annotations
@@ -36,9 +28,14 @@ from .units import (METRES_PER_UNIT, GroundCell, ground_cell, ground_rows, lengt
                     normalise_unit, parse_length, parse_rate, rate_to_unit,
                     vertical_unit_from_crs)
 
+#: The ground scale S: 32 pixels' worth of ground.
 DEFAULT_PIECE_PX = 32
-DEFAULT_DECAY_PIECES = 40.0
-DEFAULT_OFFSET_M = 0.0
+#: The spline method's defaults, from its own calibration against the horizon integral
+#: (README, "Calibration": the best pooled fit, scored leave-one-DEM-out): pieces of S / 2,
+#: C = SPLINE_OFFSET_PER_PIECE × piece, k = SPLINE_DECAY_PIECES / piece (on the ground).
+SPLINE_PIECE_PER_SCALE = 0.5
+SPLINE_OFFSET_PER_PIECE = -0.00503
+SPLINE_DECAY_PIECES = 0.887
 
 VERTICAL_UNITS = ("m", "cm", "km", "ft", "us-ft")
 PIECE_UNITS = ("px", "m", "km", "ft", "us-ft", "deg")
@@ -72,7 +69,7 @@ class MethodOptions:
         Horizon method: ``pyramid`` (default) or ``exact``.
     """
 
-    method: str = "spline"
+    method: str = "multiscale"
     piece_size: str | None = None
     offset: str | None = None
     decay: str | None = None
@@ -176,6 +173,9 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     z_unit, z_source = resolve_z_unit(info, options.z_unit)
     cell = ground_cell(info.crs_wkt, info.transform, info.width, info.height)
     nx, ny = _piece_pixels(options.piece_size, cell, info)
+    if options.method == "spline" and options.piece_size is None:
+        nx = max(2, round(nx * SPLINE_PIECE_PER_SCALE))
+        ny = max(2, round(ny * SPLINE_PIECE_PER_SCALE))
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
     where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
     report = [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
@@ -197,11 +197,11 @@ def _resolve_spline(options: MethodOptions, cell: GroundCell, z_unit: str, nx: i
     """The paper's method: pieces of ``nx`` x ``ny`` px, C and k in the DEM's vertical unit."""
     z_m = METRES_PER_UNIT[z_unit]
     if options.offset is None:
-        offset = DEFAULT_OFFSET_M / z_m
+        offset = SPLINE_OFFSET_PER_PIECE * piece_m / z_m
     else:
         q = parse_length(options.offset, VERTICAL_UNITS)
         offset = q.value if q.unit is None else length_to_unit(q, z_unit)
-    decay = DEFAULT_DECAY_PIECES / piece_m * z_m if options.decay is None else _decay(
+    decay = SPLINE_DECAY_PIECES / piece_m * z_m if options.decay is None else _decay(
         options.decay, z_unit)
     params = SplineParams(piece_x=nx, piece_y=ny, offset=offset, decay=decay)
     lines = [
@@ -220,8 +220,10 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
 
     for name, value in (("--offset", options.offset), ("--decay", options.decay)):
         if value is not None:
-            raise ParameterError(f"{name} is the spline method's; the multiscale method's "
-                                 "weights are fitted constants (set the scale with --piece-size)")
+            raise ParameterError(f"{name} applies to --method spline (and --decay to horizon); "
+                                 "the default multiscale method's weights are fitted constants "
+                                 "(add --method spline for the paper's C and k, or set the "
+                                 "scale with --piece-size)")
     z_m = METRES_PER_UNIT[z_unit]
     base_x = max(2, round(nx * DEFAULT_BASE_PER_SCALE))
     base_y = max(2, round(ny * DEFAULT_BASE_PER_SCALE))
@@ -231,7 +233,8 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
     lines = [f"method: multiscale; pieces {', '.join(f'{p.piece_x}x{p.piece_y}' for p in pieces)}"
              f" px ({_fmt(pieces[0].piece_x * cell.dx_m)} .. "
              f"{_fmt(pieces[-1].piece_x * cell.dx_m)} m)",
-             f"depth weight {params.depth_weight:g}, tilt weight {params.tilt_weight:g}"]
+             f"{params.levels} levels x 4 fitted weights (depth, depth sine², tilt below, "
+             "tilt above)"]
     return MultiscaleMethod(params=params), lines
 
 
