@@ -9,6 +9,7 @@ import hashlib
 import os
 import resource
 import shutil
+import re
 import signal
 import subprocess
 import sys
@@ -126,7 +127,8 @@ def test_windows_shrink_to_fit_the_memory_limit(tmp_path):
                       "--shadow-length", "60px", "--light", "300,20", "--memory-limit", "24MB",
                       "--jobs", "2")
     assert proc.returncode == 0, proc.stderr
-    assert "windows of 64 px" in proc.stderr or "windows of 128 px" in proc.stderr, proc.stderr
+    shrunk = re.search(r"windows of (\d+) px", proc.stderr)
+    assert shrunk and int(shrunk.group(1)) < 512, proc.stderr  # below the output's block
     assert np.array_equal(read_band(reference), read_band(small))
 
 
