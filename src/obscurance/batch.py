@@ -35,6 +35,7 @@ from rasterio.crs import CRS
 from rasterio.errors import RasterioError
 
 from .api import WriteOptions, check_dtype, default_jobs
+from .encoding import byte_encoding_tags
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
 from .geotiff import OutputSpec, check_creation_options, creation_options
@@ -289,7 +290,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
             path=out, dtype=dtype, creation_options=co, overwrite=write.overwrite,
             description="obscurance" if relief is None else "relief",
             tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(tile.path),
-                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles))},
+                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles)),
+                  **(byte_encoding_tags(resolution.method.product) if dtype == "uint8" else {})},
             overviews=write.overviews, cog=write.cog))
         specs.append(spec)
         if os.path.exists(out) and not write.overwrite:

@@ -20,15 +20,15 @@ from .outputpaths import check_output_path, temporary_path
 from .reading import (GDAL_ENV, READER_ENV, DemInfo, DemReader, MosaicInfo, MosaicReader,
                       describe_dem, elevation_range, open_reader)
 from .sideoutputs import (OVERVIEW_MIN_SIZE, QGIS_BLEND_MULTIPLY, build_overviews,
-                          convert_to_cog, overview_factors, qml_style, sidecar_path,
-                          write_preview, write_qml)
+                          convert_to_cog, display_range, overview_factors, qml_style,
+                          sidecar_path, write_preview, write_qml)
 from .vrt import write_vrt
 
 __all__ = [
     "AtomicGeoTIFF", "DEFAULT_CREATION_OPTIONS", "DEFAULT_DEFLATE_LEVEL", "DemInfo", "DemReader",
     "GDAL_ENV", "MosaicInfo", "MosaicReader", "OVERVIEW_MIN_SIZE", "OutputSpec",
     "QGIS_BLEND_MULTIPLY", "RASTER_EXTENSIONS", "READER_ENV", "build_overviews",
-    "check_output_path", "convert_to_cog", "creation_options", "describe_dem",
+    "check_output_path", "convert_to_cog", "creation_options", "describe_dem", "display_range",
     "elevation_range", "ensure_output_folder", "expand_inputs", "open_reader",
     "output_block_shape", "overview_factors", "qml_style", "sidecar_path", "temporary_path",
     "write_preview", "write_qml", "write_vrt",
