@@ -120,10 +120,11 @@ def test_windows_shrink_to_fit_the_memory_limit(tmp_path):
     dem = write_dem(tmp_path / "dem.tif", fractal_terrain(700, 650, seed=4, relief=200.0))
     reference = tmp_path / "ref.tif"
     assert obscurance("relief", dem, reference, "--shadows", "--shadow-length", "60px",
-                      "--light", "300,20").returncode == 0
+                      "--light", "300,20", "--method", "spline").returncode == 0
     small = tmp_path / "small.tif"
     proc = obscurance("relief", dem, small, "--shadows", "--shadow-length", "60px",
-                      "--light", "300,20", "--memory-limit", "24MB", "--jobs", "2")
+                      "--light", "300,20", "--memory-limit", "24MB", "--jobs", "2",
+                      "--method", "spline")
     assert proc.returncode == 0, proc.stderr
     assert "windows of 64 px" in proc.stderr or "windows of 128 px" in proc.stderr, proc.stderr
     assert np.array_equal(read_band(reference), read_band(small))

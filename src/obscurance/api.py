@@ -4,7 +4,7 @@ Example
 -------
 >>> from obscurance import MethodOptions, WriteOptions, obscurance_file
 >>> summary = obscurance_file("dem.tif", "obscurance.tif",
-...                           MethodOptions(piece_size="500m", decay="0.05/m"),
+...                           MethodOptions(method="spline", piece_size="500m", decay="0.05/m"),
 ...                           WriteOptions(dtype="float32", jobs=2))   # doctest: +SKIP
 """
 
