@@ -215,7 +215,8 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
 
     for name, value in (("--offset", options.offset), ("--decay", options.decay)):
         if value is not None:
-            raise ParameterError(f"{name} applies to --method spline (and --decay to horizon); "
+            also = " and horizon" if name == "--decay" else ""
+            raise ParameterError(f"{name} applies to --method spline{also}; "
                                  "the default multiscale method's weights are fitted constants "
                                  "(add --method spline for the paper's C and k, or set the "
                                  "scale with --piece-size)")
