@@ -476,8 +476,15 @@ def open_reader(source: DemInfo | MosaicInfo, cache: BlockCache | None = None
 def _elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
     """(min, max) of the valid elevations of ``info``'s band read at ``shape`` (its scale and
     offset applied, as the reader does); None if none."""
+    # A decimated read visits the blocks row by row: GDAL's block cache must hold a row of
+    # blocks, or every output row decodes its blocks again (22 s instead of 0.1 s at 4096²
+    # with 512² DEFLATE blocks and the 8 MiB cache of GDAL_ENV).
+    block_rows = min(info.block_shape[0] or info.height, info.height)
+    row_bytes = info.width * block_rows * np.dtype(info.dtype).itemsize
+    cache_bytes = min(512 * 2 ** 20, max(32 * 2 ** 20, 2 * row_bytes + 8 * 2 ** 20))
     try:
-        with rasterio.Env(**GDAL_ENV), open_dataset(info.path) as src:
+        with rasterio.Env(**{**GDAL_ENV, "GDAL_CACHEMAX": cache_bytes}), \
+                open_dataset(info.path) as src:
             data = src.read(info.band, out_shape=shape)
             masks = (src.read_masks(info.band, out_shape=shape)
                      if info.uses_mask_band else None)

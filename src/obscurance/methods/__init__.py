@@ -87,9 +87,10 @@ class MultiscaleMethod:
     params: MultiscaleParams
     name: str = "multiscale"
     product: str = "obscurance"
-    #: dem (float32) and mask 5 B, the smallest pieces' moment sums (9 float64 per piece of
-    #: >= 4 x 4 px) 4.5 B, every level's pivots and coverage, the output (4 B per kept
-    #: pixel): measured 19.5 B per read pixel on a 1408² window with 4 px pieces.
+    #: dem (float32) and mask 5 B, the second level's moment sums (9 float64 per 8 x 8 px;
+    #: the smallest pieces' are summed a row at a time), every level's pivots and coverage,
+    #: the output (4 B per kept pixel): at most 20 B per read pixel with 4 px pieces
+    #: (19.5 B measured on a 1408² window while the smallest pieces' sums were all held).
     bytes_per_pixel: float = 20.0
 
     def halo(self) -> tuple[int, int]:

@@ -35,8 +35,8 @@ Pieces and lattice
     level's pieces start at global multiples of its own size, as in the spline method.
 Planes
     A piece of size 2n is four pieces of size n: the compiled kernel sums the least-squares
-    moments once over the pixels for the smallest pieces and builds each coarser level from the
-    finer one's sums. Usability thresholds and the filling of missing pivots are the spline
+    moments once over the pixels for the smallest pieces (a row of them at a time, handing
+    their sums on to their parents) and builds each coarser level from the finer one's sums. Usability thresholds and the filling of missing pivots are the spline
     method's (:mod:`obscurance.methods.spline`).
 Gradients
     ∇Ψ_l from the Hermite patch analytically; ∇Φ by central differences, one-sided next to
@@ -265,20 +265,29 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
     coverage = np.empty(total)
     moments = None
     for level, (piece, (top, left, py, px)) in enumerate(zip(pieces, geometry)):
-        if level == 0:
-            moments = k.finest_moments(dem, mask, top, left, piece.piece_y, piece.piece_x,
-                                       py, px)
-        else:
-            fine = pieces[level - 1]
-            f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
-            # Fine piece index of the parent's first child: (J * 2n - top) + f_top over n.
-            moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
-                                        (f_left - left) // fine.piece_x, fine.piece_y,
-                                        fine.piece_x, py, px)
         part = slice(offsets[level], offsets[level] + py * px)
-        k.planes(moments, float(piece.piece_x * piece.piece_y), min_valid_count(piece),
-                 min_spread_det(piece), value[part], slope_x[part], slope_y[part],
-                 known[part], coverage[part])
+        if level == 0 or moments is None:
+            # The smallest pieces: planes straight from the pixels, and their parents' sums.
+            if len(pieces) > 1:
+                p_top, p_left, p_py, p_px = geometry[1]
+                shift = ((top - p_top) // piece.piece_y, (left - p_left) // piece.piece_x)
+            else:
+                shift, p_py, p_px = (0, 0), 0, 0
+            moments = k.finest_level(dem, mask, top, left, piece.piece_y, piece.piece_x, py, px,
+                                     min_valid_count(piece), min_spread_det(piece),
+                                     value[part], slope_x[part], slope_y[part], known[part],
+                                     coverage[part], shift[0], shift[1], p_py, p_px)
+        else:
+            if level > 1:
+                fine = pieces[level - 1]
+                f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
+                # Fine piece index of the parent's first child: (J * 2n - top) + f_top over n.
+                moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
+                                            (f_left - left) // fine.piece_x, fine.piece_y,
+                                            fine.piece_x, py, px)
+            k.planes(moments, float(piece.piece_x * piece.piece_y), min_valid_count(piece),
+                     min_spread_det(piece), value[part], slope_x[part], slope_y[part],
+                     known[part], coverage[part])
         k.fill_pivots(value[part], slope_x[part], slope_y[part], known[part], py, px,
                       piece.piece_y, piece.piece_x, FILL_PASSES)
     r0, r1, c0, c1 = bounds
