@@ -1,5 +1,6 @@
 """The command line: ``obscurance run`` (also ``rio obscurance``), ``relief``, ``batch`` and
-``calibrate``. Parse, validate, call.
+``calibrate`` (``qgis-plugin`` is registered from :mod:`obscurance.cli_qgis`). Parse,
+validate, call.
 
 Errors a user can cause are :class:`~obscurance.errors.ObscuranceError`; they are shown as
 one line (``Error: ...``): a bad option value (:class:`~obscurance.errors.ParameterError`) is
