@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ._spline_kernels import hermite_interval, plane_from_sums
+
 #: Moment sums per piece: count, Σu, Σv, Σu², Σv², Σuv, Σz, Σzu, Σzv (u, v from the centre).
 N_MOMENTS = 9
 
@@ -156,29 +158,12 @@ def planes(m, area, min_count, min_det, value, slope_x, slope_y, usable, coverag
             s = m[j, i]
             s1 = s[0]
             coverage[k] = s1 / area
-            value[k] = 0.0
-            slope_x[k] = 0.0
-            slope_y[k] = 0.0
-            usable[k] = False
-            if s1 < min_count:
-                continue
-            mu_x = s[1] / s1
-            mu_y = s[2] / s1
-            z_mean = s[6] / s1
-            cxx = s[3] / s1 - mu_x * mu_x
-            cyy = s[4] / s1 - mu_y * mu_y
-            cxy = s[5] / s1 - mu_x * mu_y
-            det = cxx * cyy - cxy * cxy
-            if det < min_det:
-                continue
-            czx = s[7] / s1 - mu_x * z_mean
-            czy = s[8] / s1 - mu_y * z_mean
-            gx = (czx * cyy - czy * cxy) / det
-            gy = (cxx * czy - cxy * czx) / det
-            value[k] = z_mean - gx * mu_x - gy * mu_y
+            ok, level, gx, gy = plane_from_sums(s1, s[1], s[2], s[3], s[4], s[5], s[6], s[7],
+                                                s[8], min_count, min_det)
+            value[k] = level
             slope_x[k] = gx
             slope_y[k] = gy
-            usable[k] = True
+            usable[k] = ok
 
 
 @njit(cache=True, nogil=True)
@@ -238,9 +223,7 @@ def fill_pivots(value, slope_x, slope_y, known, py, px, ny, nx, passes):
 @njit(cache=True, nogil=True)
 def _hermite(x, n):
     """Interval, the four Hermite weights and their derivatives (per pixel) at ``x``."""
-    xx = x + 0.5 - n / 2.0
-    index = int(math.floor(xx / n))
-    t = (xx - index * n) / n
+    index, t = hermite_interval(x, n)
     t2 = t * t
     t3 = t2 * t
     h00 = 2 * t3 - 3 * t2 + 1

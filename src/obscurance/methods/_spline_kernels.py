@@ -67,34 +67,54 @@ def fit_pieces(dem, valid, top, left, ny, nx, py, px, min_count, min_det):
                     sz += z
                     sxz += z * u
                     syz += z * v
-            if s1 < min_count:
-                continue
-            mu_x = sx / s1
-            mu_y = sy / s1
-            z_mean = sz / s1
-            cxx = sxx / s1 - mu_x * mu_x
-            cyy = syy / s1 - mu_y * mu_y
-            cxy = sxy / s1 - mu_x * mu_y
-            det = cxx * cyy - cxy * cxy
-            if det < min_det:
-                continue
-            czx = sxz / s1 - mu_x * z_mean
-            czy = syz / s1 - mu_y * z_mean
-            gx = (czx * cyy - czy * cxy) / det
-            gy = (cxx * czy - cxy * czx) / det
-            value[j, i] = z_mean - gx * mu_x - gy * mu_y
-            slope_x[j, i] = gx
-            slope_y[j, i] = gy
-            usable[j, i] = True
+            ok, level, gx, gy = plane_from_sums(s1, sx, sy, sxx, syy, sxy, sz, sxz, syz,
+                                                min_count, min_det)
+            if ok:
+                value[j, i] = level
+                slope_x[j, i] = gx
+                slope_y[j, i] = gy
+                usable[j, i] = True
     return value, slope_x, slope_y, usable
+
+
+@njit(cache=True, nogil=True)
+def hermite_interval(x, n):
+    """The pivot interval holding pixel-centre coordinate ``x`` (pivots at ``i*n + n/2``) and
+    the position ``t`` in [0, 1) within it."""
+    xx = x + 0.5 - n / 2.0
+    index = int(math.floor(xx / n))
+    return index, (xx - index * n) / n
+
+
+@njit(cache=True, nogil=True)
+def plane_from_sums(s1, sx, sy, sxx, syy, sxy, sz, sxz, syz, min_count, min_det):
+    """The least-squares plane of a piece from its moment sums (u, v from the piece's centre).
+
+    Returns (usable, value at the centre, slope x, slope y); not usable with fewer than
+    ``min_count`` pixels or a covariance determinant of their positions below ``min_det``.
+    """
+    if s1 < min_count:
+        return False, 0.0, 0.0, 0.0
+    mu_x = sx / s1
+    mu_y = sy / s1
+    z_mean = sz / s1
+    cxx = sxx / s1 - mu_x * mu_x
+    cyy = syy / s1 - mu_y * mu_y
+    cxy = sxy / s1 - mu_x * mu_y
+    det = cxx * cyy - cxy * cxy
+    if det < min_det:
+        return False, 0.0, 0.0, 0.0
+    czx = sxz / s1 - mu_x * z_mean
+    czy = syz / s1 - mu_y * z_mean
+    gx = (czx * cyy - czy * cxy) / det
+    gy = (cxx * czy - cxy * czx) / det
+    return True, z_mean - gx * mu_x - gy * mu_y, gx, gy
 
 
 @njit(cache=True, nogil=True)
 def _hermite(x, n):
     """Interval index and the four Hermite weights at pixel-centre coordinate ``x``."""
-    xx = x + 0.5 - n / 2.0
-    index = int(math.floor(xx / n))
-    t = (xx - index * n) / n
+    index, t = hermite_interval(x, n)
     t2 = t * t
     t3 = t2 * t
     return (index, 2 * t3 - 3 * t2 + 1, -2 * t3 + 3 * t2, (t3 - 2 * t2 + t) * n,
