@@ -16,8 +16,8 @@ output's size, of:
   own reader, windows, workers and writer, with no computation: writing a constant, and
   writing the real output's values (copied from a memory-mapped array);
 * ``obscurance run`` with defaults (the multiscale method, byte, DEFLATE), with ``--method
-  spline``, with ``--jobs 1``, with gdaldem's compression (``--co PREDICTOR=1 --co ZLEVEL=6``)
-  and with ``--engine processes``.
+  spline``, with ``--jobs 1`` and with gdaldem's compression (``--co PREDICTOR=1 --co
+  ZLEVEL=6``).
 
 It also times the pipeline alone (in-process ``run()``, no start-up) with one and with all
 workers, in alternating pairs, with the cores it keeps busy, and the stages of one
@@ -221,8 +221,6 @@ def main() -> None:
             ("obscurance run, gdaldem's compression (--co PREDICTOR=1 --co ZLEVEL=6)",
              obscurance + [str(src), str(out), "--overwrite", "-q", "--co", "PREDICTOR=1",
                            "--co", "ZLEVEL=6"]),
-            (f"obscurance run --engine processes (--jobs {cores})",
-             obscurance + [str(src), str(out), "--overwrite", "-q", "--engine", "processes"]),
         ]
         for name, cmd in cases:
             wall, rss, pss, walls, nbytes = median_run(cmd, args.repeat, env, cleanup=out)

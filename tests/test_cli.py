@@ -145,15 +145,14 @@ def test_help_and_version(tmp_path, dem_path):
     assert read(out)[1]["tags"]["OBSCURANCE_VERSION"] == installed
 
 
-@pytest.mark.parametrize("engine", ["threads", "processes"])
 @pytest.mark.parametrize("delay", [0.0, 0.3])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupted_run_leaves_no_output(tmp_path, sig, delay, engine):
+def test_interrupted_run_leaves_no_output(tmp_path, sig, delay):
     src = write_dem(tmp_path / "big.tif", fractal_terrain(1500, 1500, seed=5))
     out = tmp_path / "o.tif"
     out.write_bytes(b"old result")
     cmd = [sys.executable, "-m", "obscurance", "run", str(src), str(out), "--overwrite",
-           "--block-size", "32", "--jobs", "2", "--engine", engine, "-q"]
+           "--block-size", "32", "--jobs", "2", "-q"]
     # A shell without job control starts background children with SIGINT ignored; a user's
     # terminal does not.
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True,
@@ -170,3 +169,14 @@ def test_interrupted_run_leaves_no_output(tmp_path, sig, delay, engine):
     assert "Traceback" not in stderr, stderr
     assert out.read_bytes() == b"old result"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.tif", "o.tif"]
+
+
+def test_retired_processes_engine_still_runs_and_says_so(tmp_path, dem_path):
+    """Scripts that name ``--engine processes`` keep working: worker threads run instead,
+    with the same output, and the run says so once."""
+    threads, processes = tmp_path / "t.tif", tmp_path / "p.tif"
+    assert invoke("run", dem_path, threads, "-j", "2", "-q").exit_code == 0
+    result = invoke("run", dem_path, processes, "-j", "2", "-q", "--engine", "processes")
+    assert result.exit_code == 0, result.output
+    assert result.output.count("--engine processes is retired") == 1
+    assert np.array_equal(read(threads)[0], read(processes)[0])

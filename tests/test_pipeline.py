@@ -27,7 +27,7 @@ def test_block_size_and_jobs_do_not_change_output(tmp_path, dem_path, dtype):
     reference, _ = read(run_to(tmp_path, dem_path, "ref.tif", dtype=dtype, jobs=1))
     for block, jobs, engine in [(64, 1, "threads"), (100, 2, "threads"), (37, 3, "threads"),
                                 (203, 1, "threads"), (1000, 2, "threads"),
-                                (37, 2, "processes"), (100, 3, "processes")]:
+                                (100, 3, "processes")]:
         got, _ = read(run_to(tmp_path, dem_path, f"b{block}j{jobs}{engine}.tif", dtype=dtype,
                              block_size=block, jobs=jobs, engine=engine))
         assert np.array_equal(got, reference), (block, jobs, engine)

@@ -51,10 +51,9 @@ class WriteOptions:
         Processing window edge in pixels; default from ``memory_limit``.
     jobs : int, optional
         Workers (and GDAL compression threads); default all cores. 1 runs on one core.
-    engine : {"threads", "processes"}
-        What the workers are: threads of this process (default: the kernels and GDAL release
-        the GIL, nothing is copied between workers) or processes (for methods that hold the
-        GIL).
+    engine : {"threads"}
+        What the workers are: threads of this process (the kernels and GDAL release the GIL,
+        nothing is copied between workers); ``"processes"``, retired, runs threads.
     memory_limit : int
         Bytes for the working arrays of all windows in flight.
     band : int

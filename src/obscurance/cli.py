@@ -102,6 +102,14 @@ _WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs",
                  "band", "nodata", "cog", "overviews", "qml", "preview")
 
 
+def _retired_engine_note(ctx: click.Context, param: click.Parameter, value: str) -> str:
+    """Say once that a retired engine runs threads (scripts that name it keep working)."""
+    if value == "processes":
+        click.echo("obscurance: --engine processes is retired: worker threads run instead "
+                   "(as fast or faster, half the memory)", err=True)
+    return value
+
+
 def _write_options(creation_options: tuple = (), jobs: int | None = None, **kwargs) -> WriteOptions:
     return WriteOptions(creation_options=dict(creation_options), jobs=jobs or default_jobs(),
                         **kwargs)
@@ -171,8 +179,9 @@ def io_options(function):
                      help="Workers, and GDAL compression threads; 1 uses one core. "
                           "[default: all cores]"),
         click.option("--engine", type=click.Choice(["threads", "processes"]), default="threads",
-                     show_default=True,
-                     help="Workers are threads of one process, or processes."),
+                     show_default=True, callback=_retired_engine_note,
+                     help="Workers are threads of one process (the kernels release the GIL); "
+                          "'processes' is retired and runs threads."),
         click.option("--co", "creation_options", type=CreationOption(), multiple=True,
                      help="GDAL creation option over our defaults (TILED=YES, 512x512 blocks, "
                           "COMPRESS=DEFLATE, ZLEVEL=1, PREDICTOR, BIGTIFF=IF_SAFER, "

@@ -1,31 +1,27 @@
-"""Where windows are computed: in-process, on worker threads, in worker processes, on dask.
+"""Where windows are computed: in-process, on worker threads, or on dask.
 
 Parallelism follows rio-mucho: workers receive the input's description and the method once,
 open the input once each, compute whole output windows and return ``(key, window, array)``;
 the calling thread is the only writer. :func:`compute_with` is the one worker function, run
 by one worker thread for ``jobs=1`` (so that the main thread stays free to handle Ctrl-C and
-SIGTERM while a long kernel runs; in-process when called from another thread), by worker
-threads (the default engine: the compiled kernels and GDAL
-release the GIL, so threads compute in parallel without copying results, and the process is
-loaded once), by worker processes (``engine="processes"``, :func:`_init_worker`) or by dask.
+SIGTERM while a long kernel runs; in-process when called from another thread), by ``jobs``
+worker threads (the compiled kernels and GDAL release the GIL, so threads compute in
+parallel without copying results, and the process is loaded once) or by dask.
 
-In-process and on threads, the readers share a :class:`~obscurance.blockcache.BlockCache`
-planned from the task list, so the input blocks under overlapping halos are decoded once.
+The readers share a :class:`~obscurance.blockcache.BlockCache` planned from the task list, so
+the input blocks under overlapping halos are decoded once.
 
 * :class:`WindowTask` names one output window: which output (``key``), the window in that
   output's grid, and where that grid sits in the reader's grid (``offset``).
-* :func:`compute_tasks` computes tasks in-process, on worker threads, in a process pool, or
-  on a dask cluster, yielding :class:`WindowResult` in completion order.
+* :func:`compute_tasks` computes tasks in-process, on worker threads, or on a dask cluster,
+  yielding :class:`WindowResult` in completion order.
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import signal
 import threading
 from collections.abc import Callable, Hashable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from itertools import islice
 from typing import Any, NamedTuple
@@ -40,13 +36,15 @@ from .encoding import BandStatistics, encode_with_statistics
 from .errors import ObscuranceError
 from .methods import Method
 from .reading import DemInfo, TileReadError, open_reader
-from .signals import deferred_interrupts, in_main_thread, interrupted
+from .signals import in_main_thread, interrupted
 from .tiling import clamped_read_window, crop_slices, global_origin, read_window
 
-#: Local parallel engines: worker threads of this process (the default: the kernels and GDAL
-#: release the GIL, results need no copying and the process is loaded once) or worker
-#: processes (for a method that holds the GIL).
-ENGINES = ("threads", "processes")
+#: Local parallel engines: worker threads of this process (the kernels and GDAL release the
+#: GIL, results need no copying and the process is loaded once).
+ENGINES = ("threads",)
+#: Engines that were removed and what now runs instead: worker processes were slower than
+#: threads (3.1 s against 2.1 s at 8192²) with twice the memory, and no method holds the GIL.
+RETIRED_ENGINES = {"processes": "threads"}
 #: Bound of the decoded input blocks shared by worker threads, at most a quarter of the
 #: memory limit (with 512-pixel blocks and :data:`STRIPE_WIDTH`: each block decoded 1.0-1.25
 #: times; at least three units are kept).
@@ -54,7 +52,9 @@ DEFAULT_CACHE_BYTES = 32 * 1024 * 1024
 
 
 def check_engine(engine: str) -> str:
-    """``engine`` if it is one of :data:`ENGINES`."""
+    """``engine`` if it is one of :data:`ENGINES`; a retired engine's replacement (see
+    :data:`RETIRED_ENGINES`), so that scripts naming it keep working."""
+    engine = RETIRED_ENGINES.get(engine, engine)
     if engine not in ENGINES:
         raise ObscuranceError(f"unknown engine {engine!r} (one of {', '.join(ENGINES)})")
     return engine
@@ -93,55 +93,6 @@ class WindowResult(NamedTuple):
 
 
 # ---------------------------------------------------------------- worker side
-_worker_state: dict[str, object] = {}
-
-#: Modules the forkserver imports once, so that every worker forked from it shares them.
-FORKSERVER_PRELOAD = ["obscurance.engines", "obscurance.methods._spline_kernels",
-                      "obscurance._encoding_kernels", "obscurance._nodata_kernels"]
-#: Seconds the parent and the workers wait for each other at start-up.
-STARTUP_TIMEOUT = 120.0
-#: Encoded results one pool task may hold before returning them (bounds worker memory).
-TASK_RESULT_BYTES = 16 * 1024 * 1024
-
-
-def _init_worker(source: Any, method: Method, dtype: str, ready: Any = None,
-                 cache: BlockCache | None = None) -> None:
-    """Open the input (a DemInfo or a MosaicInfo) once for this process and keep the method.
-
-    ``ready`` is a barrier the parent waits on until every worker is up; ``cache`` the
-    reader's :class:`BlockCache` (in-process runs).
-    """
-    if multiprocessing.parent_process() is not None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-        _single_threaded_kernels()
-    old = _worker_state.get("reader")
-    if old is not None:
-        old.close()
-    _worker_state.update(reader=open_reader(source, cache), method=method, dtype=dtype)
-    if ready is not None:
-        try:
-            ready.wait(timeout=STARTUP_TIMEOUT)
-        except threading.BrokenBarrierError:
-            pass
-
-
-def _single_threaded_kernels() -> None:
-    """Worker processes are the parallelism: numba's own threads would oversubscribe."""
-    try:
-        import numba
-
-        numba.set_num_threads(1)
-    except (ImportError, ValueError):  # pragma: no cover
-        pass
-
-
-def _close_worker() -> None:
-    reader = _worker_state.pop("reader", None)
-    if reader is not None:
-        reader.close()
-    _worker_state.clear()
-
-
 def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> WindowResult:
     """Read ``task``'s window with the method's halo from ``reader``, compute W, crop, encode.
 
@@ -226,41 +177,6 @@ def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
     return cache
 
 
-def compute_task(task: WindowTask) -> WindowResult:
-    """:func:`compute_with` on this process's reader and method (see :func:`_init_worker`)."""
-    return compute_with(_worker_state["reader"], _worker_state["method"],  # type: ignore[arg-type]
-                        _worker_state["dtype"], task)  # type: ignore[arg-type]
-
-
-def compute_run(tasks: list[WindowTask]) -> list[WindowResult]:
-    """:func:`compute_task` for consecutive windows along one band, in order.
-
-    Neighbouring windows share the input blocks of their halos; computed by one process in a
-    row, those blocks come from its GDAL block cache instead of being decompressed again.
-    """
-    return [compute_task(task) for task in tasks]
-
-
-def group_runs(tasks: list[WindowTask], dtype: str) -> list[list[WindowTask]]:
-    """Group tasks into runs of consecutive windows of one output along one band, each run's
-    results bounded by :data:`TASK_RESULT_BYTES`."""
-    itemsize = np.dtype(dtype).itemsize
-    runs: list[list[WindowTask]] = []
-    size = 0
-    for task in tasks:
-        nbytes = int(task.window.width) * int(task.window.height) * itemsize
-        last = runs[-1][-1] if runs else None
-        if (last is not None and last.key == task.key
-                and last.window.row_off == task.window.row_off
-                and size + nbytes <= TASK_RESULT_BYTES):
-            runs[-1].append(task)
-            size += nbytes
-        else:
-            runs.append([task])
-            size = nbytes
-    return runs
-
-
 _dask_local = threading.local()
 
 
@@ -285,51 +201,12 @@ def compute_task_dask(source: Any, method: Method, dtype: str, task: WindowTask)
 # ---------------------------------------------------------------- parent side
 def _results_in_process(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
                         cache_bytes: int) -> Iterator[WindowResult]:
-    _init_worker(source, method, dtype, cache=shared_block_cache(source, method, tasks,
-                                                                 cache_bytes))
+    reader = open_reader(source, shared_block_cache(source, method, tasks, cache_bytes))
     try:
         for task in tasks:
-            yield compute_task(task)
+            yield compute_with(reader, method, dtype, task)
     finally:
-        _close_worker()
-
-
-def _results_in_pool(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
-                     jobs: int) -> Iterator[WindowResult]:
-    from multiprocessing import forkserver
-
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(FORKSERVER_PRELOAD)
-    forkserver.ensure_running()
-    ready = context.Barrier(jobs + 1)
-    runs = group_runs(tasks, dtype)
-    pool = None
-    try:
-        # An interruption while workers are being started would leave a half-started worker
-        # to die noisily: it is held back until every worker is up, then raised.
-        with deferred_interrupts():
-            pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context,
-                                       initializer=_init_worker,
-                                       initargs=(source, method, dtype, ready))
-            for _ in range(jobs):  # starts every worker
-                pool.submit(int)
-            try:
-                ready.wait(timeout=STARTUP_TIMEOUT)
-            except threading.BrokenBarrierError:
-                pass
-        for finished in _bounded(runs, lambda run: pool.submit(compute_run, run), 2 * jobs,
-                                 lambda pending: wait(pending, return_when=FIRST_COMPLETED)):
-            yield from finished
-    except BrokenProcessPool:
-        raise ObscuranceError("a worker process died (out of memory, or the input became "
-                              "unreadable)") from None
-    finally:
-        if pool is not None:
-            if interrupted():  # do not wait for the kernels running: stop the workers
-                for process in list(getattr(pool, "_processes", {}).values()):
-                    process.terminate()
-            pool.shutdown(wait=not interrupted(), cancel_futures=True)
-        del ready
+        reader.close()
 
 
 def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
@@ -435,8 +312,8 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
         Submitted in this order, at most a few per worker in flight.
     jobs : int
         Local workers (1: one worker thread, or this thread when it is not the main one).
-    engine : {"threads", "processes"}
-        What local workers are.
+    engine : {"threads"}
+        What local workers are (see :func:`check_engine`).
     cache_bytes : int
         Bound of the decoded blocks the threads share (see :class:`BlockCache`).
     scheduler : str, optional
@@ -448,6 +325,4 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
         return _results_in_process(source, method, dtype, tasks, cache_bytes)
     if jobs <= 1:  # one worker thread: the main thread stays free to handle signals
         return _results_in_threads(source, method, dtype, tasks, 1, cache_bytes)
-    if engine == "threads":
-        return _results_in_threads(source, method, dtype, tasks, jobs, cache_bytes)
-    return _results_in_pool(source, method, dtype, tasks, jobs)
+    return _results_in_threads(source, method, dtype, tasks, jobs, cache_bytes)

@@ -67,7 +67,7 @@ class RunPlan:
     memory_limit : int
         Bytes for the working arrays of all windows in flight and the decoded-block cache
         (see :func:`cache_budget`).
-    engine : {"threads", "processes"}
+    engine : {"threads"}
         What the workers are (see :data:`ENGINES`).
     """
 

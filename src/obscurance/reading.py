@@ -312,7 +312,8 @@ def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | No
         inside = limits.min <= nodata <= limits.max and float(nodata).is_integer()
         ok = data != int(nodata) if inside else None
     else:
-        ok = data != np.asarray(nodata).astype(data.dtype)
+        with np.errstate(over="ignore"):  # beyond float32: inf, which finite excludes anyway
+            ok = data != np.asarray(nodata).astype(data.dtype)
     if data.dtype.kind == "f":
         finite = np.isfinite(data)
         ok = finite if ok is None else np.logical_and(ok, finite, out=ok)

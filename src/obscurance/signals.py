@@ -4,8 +4,7 @@
 * :class:`Interrupted` is the exception (a :class:`KeyboardInterrupt`); its
   :attr:`~Interrupted.exit_status` is the shell's convention, 128 + the signal's number
   (130 for SIGINT, 143 for SIGTERM).
-* :class:`terminate_as_interrupt` raises it from the signal handler;
-  :class:`deferred_interrupts` holds it back until the end of a block.
+* :class:`terminate_as_interrupt` raises it from the signal handler.
 * :func:`interrupted` tells the engines not to wait for the kernels still running (they are
   abandoned: the process ends without their results).
 """
@@ -49,29 +48,6 @@ def interrupted() -> bool:
 
 def _record(signum: int) -> None:
     _INTERRUPTED.set()
-
-
-class deferred_interrupts:
-    """Within the block, SIGINT and SIGTERM are recorded; on leaving, :class:`Interrupted`."""
-
-    def __enter__(self) -> None:
-        self._received: list[int] = []
-        self._previous: dict = {}
-        if not in_main_thread():
-            return
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            if signal.getsignal(signum) is not signal.SIG_IGN:
-                self._previous[signum] = signal.signal(signum, self._record)
-
-    def _record(self, signum, frame):  # noqa: ANN001 - signal handler signature
-        _record(signum)
-        self._received.append(signum)
-
-    def __exit__(self, exc_type, *exc: object) -> None:
-        for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
-        if self._received and exc_type is None:
-            raise Interrupted(self._received[0])
 
 
 class terminate_as_interrupt:
