@@ -161,13 +161,15 @@ class AtomicGeoTIFF:
     """A GeoTIFF written to a hidden temporary file beside its path and renamed when complete.
 
     Use as a context manager; leaving it with an exception (Ctrl-C included) deletes the
-    temporary file and leaves any existing output untouched.
+    temporary file and leaves any existing output untouched. ``temp_path`` (default: a new
+    :func:`temporary_path`) lets the caller know the name before the file exists, so that an
+    interruption while it is being created can still remove it.
     """
 
-    def __init__(self, spec: OutputSpec, like: DemInfo):
+    def __init__(self, spec: OutputSpec, like: DemInfo, temp_path: str | None = None):
         check_output_path(spec.path, spec.overwrite)
         self.spec = spec
-        self.temp_path = temporary_path(spec.path)
+        self.temp_path = temp_path or temporary_path(spec.path)
         self.statistics = BandStatistics()
         profile = {
             "driver": "GTiff", "count": 1, "dtype": spec.dtype,
@@ -181,7 +183,11 @@ class AtomicGeoTIFF:
             with rasterio.Env(**GDAL_ENV):
                 self._dst = rasterio.open(self.temp_path, "w", **profile)
         except RasterioError as exc:
+            self._discard()
             raise OutputError(f"{spec.path}: cannot create ({exc})") from None
+        except BaseException:  # interrupted while GDAL created the file
+            self._discard()
+            raise
         self._like = like
 
     def write(self, window: Window, values: np.ndarray,

@@ -26,6 +26,7 @@ from .engines import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, ch
                       compute_tasks, compute_with, shared_block_cache, task_windows)
 from .errors import ObscuranceError, ParameterError
 from .geotiff import AtomicGeoTIFF, OutputSpec, output_block_shape
+from .outputpaths import remove_quietly, temporary_path
 from .methods import Method
 from .reading import DemInfo
 from .signals import terminate_as_interrupt
@@ -204,6 +205,7 @@ class OutputWriters:
         self.failed: dict[Hashable, str] = {}
         self.statistics: dict[Hashable, dict[str, str]] = {}
         self.max_open = 0
+        self._creating: str | None = None  # the temporary file of an output being created
 
     def __enter__(self) -> OutputWriters:
         return self
@@ -219,7 +221,9 @@ class OutputWriters:
         out = self._open.get(key)
         if out is None:
             spec, like, _ = self._outputs[key]
-            out = self._open[key] = AtomicGeoTIFF(spec, like)
+            self._creating = temporary_path(spec.path)
+            out = self._open[key] = AtomicGeoTIFF(spec, like, self._creating)
+            self._creating = None
             self.max_open = max(self.max_open, len(self._open))
         try:
             out.write(result.window, result.values, result.statistics)
@@ -241,6 +245,8 @@ class OutputWriters:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         error = exc if exc is not None else ObscuranceError("incomplete")
+        if self._creating is not None:  # interrupted between creating and registering
+            remove_quietly(self._creating, self._creating + ".aux.xml")
         for key in list(self._open):
             self._open.pop(key).__exit__(type(error), error, None)
 
