@@ -270,7 +270,7 @@ def _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok):
             phi_y[q] = z - np.float64(dem[r - 1, c])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
              tops, lefts, nys, nxs, sizes, weights, pixel_x, pixel_y, r0, r1, c0, c1):
     """W = exp(−Σ_l c_l (w_d D + w_q Q + w_p T [L>0] + w_m T [L<=0])) for rows r0:r1 and
@@ -280,33 +280,28 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     T = |∇L|² / (1 + |∇L|²) with ∇ in ground units (``pixel_x``, ``pixel_y``: a pixel's ground
     size in z units), c_l the piece's valid fraction interpolated like Ψ's values;
     ``weights[l]`` = (w_d, w_q, w_p, w_m). Where a level's Ψ is undefined its terms are 0.
+
+    Along a row, each pivot interval's Hermite patch is a cubic in the position t within it:
+    its coefficients are constants of the run of columns in the interval, so the run's loop
+    is a few multiply-adds per pixel and level, free of branches and of negative indices
+    (an unsigned counter), which lets LLVM vectorise it.
     """
     levels = offsets.shape[0]
     n_cols = c1 - c0
     out = np.empty((r1 - r0, n_cols), dtype=np.float32)
-    # Per level and output column: the pivot interval and the Hermite weights along x.
+    col_t = np.empty((levels, n_cols))
     col_index = np.empty((levels, n_cols), dtype=np.int64)
-    col_w = np.empty((levels, 8, n_cols))
     first = np.empty(levels, dtype=np.int64)
     last = np.empty(levels, dtype=np.int64)
     max_px = 0
     for lv in range(levels):
         max_px = max(max_px, px[lv])
         for q in range(n_cols):
-            i, a, b, c, d, e, f, g, h = _hermite(np.float64(c0 + q + lefts[lv]), nxs[lv])
+            i, t = hermite_interval(np.float64(c0 + q + lefts[lv]), nxs[lv])
             col_index[lv, q] = i
-            col_w[lv, 0, q] = a
-            col_w[lv, 1, q] = b
-            col_w[lv, 2, q] = c
-            col_w[lv, 3, q] = d
-            col_w[lv, 4, q] = e
-            col_w[lv, 5, q] = f
-            col_w[lv, 6, q] = g
-            col_w[lv, 7, q] = h
+            col_t[lv, q] = t
         first[lv] = col_index[lv, 0] if n_cols else 0
         last[lv] = col_index[lv, n_cols - 1] + 1 if n_cols else -1
-    # Per row, along the pivot columns a level needs: Ψ, ∂Ψ/∂x, ∂Ψ/∂y (as value and slope
-    # parts), the coverage, and 1 where both pivots are known (else all 0).
     a_v = np.zeros(max_px)
     a_x = np.zeros(max_px)
     a_yv = np.zeros(max_px)
@@ -342,53 +337,56 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                     a_c[i] = s00 * coverage[k0] + s01 * coverage[k1]
                 else:
                     a_k[i] = 0.0
-                    a_v[i] = 0.0
-                    a_x[i] = 0.0
-                    a_yv[i] = 0.0
-                    a_yx[i] = 0.0
-                    a_c[i] = 0.0
             w_d = weights[lv, 0]
             w_q = weights[lv, 1]
             w_p = weights[lv, 2]
             w_m = weights[lv, 3]
             inv_size = 1.0 / sizes[lv]
-            # Columns come in runs that share one pivot interval: its values are constants
-            # of the run, and the run's loop is contiguous.
+            nx = np.float64(nxs[lv])
+            inv_n = 1.0 / nx
+            ct = col_t[lv]
             qa = 0
             while qa < n_cols:
                 i = col_index[lv, qa]
                 qb = qa + 1
                 while qb < n_cols and col_index[lv, qb] == i:
                     qb += 1
-                v0, v1, x0, x1 = a_v[i], a_v[i + 1], a_x[i], a_x[i + 1]
-                yv0, yv1, yx0, yx1 = a_yv[i], a_yv[i + 1], a_yx[i], a_yx[i + 1]
-                c0_, c1_ = a_c[i], a_c[i + 1]
-                both = a_k[i] * a_k[i + 1]
-                if both == 0.0:
+                if a_k[i] * a_k[i + 1] == 0.0:
                     qa = qb
                     continue
-                for q in range(qa, qb):
-                    t00 = col_w[lv, 0, q]
-                    t01 = col_w[lv, 1, q]
-                    t10 = col_w[lv, 2, q]
-                    t11 = col_w[lv, 3, q]
-                    psi = t00 * v0 + t01 * v1 + t10 * x0 + t11 * x1
-                    psi_x = (col_w[lv, 4, q] * v0 + col_w[lv, 5, q] * v1
-                             + col_w[lv, 6, q] * x0 + col_w[lv, 7, q] * x1)
-                    psi_y = t00 * yv0 + t01 * yv1 + t10 * yx0 + t11 * yx1
-                    weight = t00 * c0_ + t01 * c1_
+                # Ψ(t) = v0 h00 + v1 h01 + n x0 h10 + n x1 h11 as p0 + p1 t + p2 t² + p3 t³,
+                # ∂Ψ/∂x = (p1 + 2 p2 t + 3 p3 t²) / n; ∂Ψ/∂y and the coverage likewise.
+                v0, v1, x0, x1 = a_v[i], a_v[i + 1], a_x[i] * nx, a_x[i + 1] * nx
+                p1 = x0
+                p2 = 3.0 * (v1 - v0) - 2.0 * x0 - x1
+                p3 = 2.0 * (v0 - v1) + x0 + x1
+                d1 = p1 * inv_n
+                d2 = 2.0 * p2 * inv_n
+                d3 = 3.0 * p3 * inv_n
+                y0, y1, yx0, yx1 = a_yv[i], a_yv[i + 1], a_yx[i] * nx, a_yx[i + 1] * nx
+                q1 = yx0
+                q2 = 3.0 * (y1 - y0) - 2.0 * yx0 - yx1
+                q3 = 2.0 * (y0 - y1) + yx0 + yx1
+                cc0 = a_c[i]
+                cc2 = 3.0 * (a_c[i + 1] - cc0)
+                cc3 = -2.0 * (a_c[i + 1] - cc0)
+                for q in range(np.uint64(qa), np.uint64(qb)):
+                    t = ct[q]
+                    psi = v0 + t * (p1 + t * (p2 + t * p3))
+                    psi_x = d1 + t * (d2 + t * d3)
+                    psi_y = y0 + t * (q1 + t * (q2 + t * q3))
+                    weight = cc0 + t * t * (cc2 + t * cc3)
                     depth = psi - phi[q]
                     gx = (psi_x - phi_x[q]) * inv_px
                     gy = (psi_y - phi_y[q]) * inv_py
                     g2 = gx * gx + gy * gy
-                    # One division for both squared sines: g2/(1+g2) and d2/(1+d2).
                     d = max(depth, 0.0) * inv_size
-                    d2 = d * d
+                    dd = d * d
                     one_g = 1.0 + g2
-                    one_d = 1.0 + d2
+                    one_d = 1.0 + dd
                     inv = 1.0 / (one_g * one_d)
                     tilt = g2 * one_d * inv
-                    sine2 = d2 * one_g * inv
+                    sine2 = dd * one_g * inv
                     below = w_d * d + w_q * sine2 + w_p * tilt
                     above = w_m * tilt
                     exponent[q] += weight * (below if depth > 0.0 else above)
