@@ -7,7 +7,7 @@ Kept apart so that importing the package (the writer process, the CLI) does not 
 import math
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 
 @njit(cache=True, nogil=True)

@@ -1,0 +1,39 @@
+"""numba for our kernels, loaded without its BLAS probe.
+
+When numba first sets up its compilation context it imports ``numba.np.arraymath``, which
+probes for BLAS by importing ``scipy.linalg.cython_blas``, and so all of ``scipy.linalg``:
+0.2-0.4 s of every command's start-up and 13 MB of its resident memory (measured on this
+project's machine), for functions (``np.dot``, ``np.linalg``) that no kernel of ours uses.
+Every kernel module imports numba through here: the context is set up once with
+``scipy.linalg`` hidden, so the probe finds no BLAS, then ``scipy.linalg`` is importable
+again as usual (the calibration's fits use it). If numba's set-up fails that way, it is done
+again the ordinary way.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numba
+from numba import njit, prange
+from numba.core.registry import cpu_target
+
+__all__ = ["njit", "numba", "prange"]
+
+
+def _set_up_without_blas_probe() -> None:
+    hidden = "scipy.linalg"
+    if hidden in sys.modules:  # already imported: the probe costs nothing more
+        return
+    sys.modules[hidden] = None  # type: ignore[assignment]  # ``import`` raises ImportError
+    try:
+        cpu_target.target_context.refresh()
+    except Exception:  # noqa: BLE001 - numba changed: set up as usual below
+        pass
+    finally:
+        if sys.modules.get(hidden, 0) is None:
+            del sys.modules[hidden]
+    cpu_target.target_context.refresh()
+
+
+_set_up_without_blas_probe()
