@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 from rasterio.windows import Window
 
-from ..units import GroundRows
+from .horizon import HorizonMethod, HorizonParams
 from .multiscale import (MultiscaleParams, multiscale_halo, multiscale_lattice,
                          multiscale_obscurance)
 from .spline import SplineParams, spline_halo, spline_lattice, spline_obscurance
@@ -112,84 +112,3 @@ class MultiscaleMethod:
                 "OBSCURANCE_PIXEL_Z": f"{p.pixel_x:.10g}x{p.pixel_y:.10g}",
                 "OBSCURANCE_WEIGHTS": ";".join(",".join(f"{w:.6g}" for w in level)
                                                for level in p.weights)}
-
-
-@dataclass(frozen=True)
-class HorizonParams:
-    """Parameters of the horizon method, in metres.
-
-    Attributes
-    ----------
-    directions : int
-        Azimuths (>= 1).
-    radius_m : float
-        Search radius on the ground.
-    decay_per_m : float
-        k of ρ(L) = 1 − exp(−k L), L the 3-D distance to the terrain, per metre.
-    z_to_m : float
-        Metres per DEM vertical unit.
-    algorithm : str
-        ``pyramid`` (exact near each pixel, a maximum-height pyramid far away; the default)
-        or ``exact`` (one sample per pixel of radius: the reference), see
-        :mod:`obscurance.methods.horizon`.
-    """
-
-    directions: int
-    radius_m: float
-    decay_per_m: float
-    z_to_m: float
-    algorithm: str = "pyramid"
-
-    def __post_init__(self) -> None:
-        if self.directions < 1:
-            raise ValueError("at least one direction")
-        if not (self.radius_m > 0 and np.isfinite(self.radius_m)):
-            raise ValueError("the radius must be positive")
-        if not (self.decay_per_m >= 0 and np.isfinite(self.decay_per_m)):
-            raise ValueError("decay must be a finite number >= 0")
-        if self.algorithm not in ("pyramid", "exact"):
-            raise ValueError("the horizon algorithm is pyramid or exact")
-
-
-@dataclass(frozen=True)
-class HorizonMethod:
-    """The obscurance integral by horizon marching (:mod:`obscurance.methods.horizon`).
-
-    ``rows`` gives each raster row's ground pixel width (geographic rasters narrow towards the
-    poles); ``halo_px`` covers the radius (and the pyramid's farthest cells) for the narrowest
-    pixel of the raster. Only the kept pixels (``crop``) are computed.
-    """
-
-    params: HorizonParams
-    rows: GroundRows
-    halo_px: tuple[int, int]
-    name: str = "horizon"
-    product: str = "obscurance"
-    #: the DEM as read (float32) and its float64 copy, the pyramid (a third of the pixels,
-    #: height and position: 24 bytes), the float32 result.
-    bytes_per_pixel: float = 28.0
-
-    def halo(self) -> tuple[int, int]:
-        return self.halo_px
-
-    def lattice(self) -> tuple[int, int]:
-        return 1, 1
-
-    def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
-                lattice_origin: tuple[int, int],
-                crop: tuple[slice, slice] | None = None) -> np.ndarray:
-        from .horizon import horizon_obscurance
-
-        p = self.params
-        dx = self.rows.dx_at(int(window.row_off) + np.arange(dem.shape[0]))
-        return horizon_obscurance(dem, valid, dx, self.rows.dy_m, p.z_to_m, p.radius_m,
-                                  p.directions, p.decay_per_m, crop=crop,
-                                  origin=lattice_origin, algorithm=p.algorithm)
-
-    def metadata(self) -> dict[str, str]:
-        p = self.params
-        return {"OBSCURANCE_METHOD": "horizon",
-                "OBSCURANCE_DIRECTIONS": str(p.directions),
-                "OBSCURANCE_RADIUS_M": f"{p.radius_m:.10g}",
-                "OBSCURANCE_DECAY_PER_M": f"{p.decay_per_m:.10g}",
-                "OBSCURANCE_HORIZON_ALGORITHM": p.algorithm}

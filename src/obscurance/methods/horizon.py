@@ -116,11 +116,16 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
+from rasterio.windows import Window
 
-__all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "horizon_halo_px", "horizon_obscurance"]
+from ..units import GroundRows
+
+__all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "HorizonMethod", "HorizonParams",
+           "horizon_halo_px", "horizon_obscurance"]
 
 #: ``pyramid``: exact near P, maximum-height pyramid far away (the default); ``exact``: the
 #: march with one sample per pixel all the way (the reference).
@@ -309,3 +314,83 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
         with ThreadPoolExecutor(max_workers=n, thread_name_prefix="horizon") as pool:
             list(pool.map(rows_of, range(n)))
     return out
+
+
+# ---------------------------------------------------------------- the adapter for the tiler
+@dataclass(frozen=True)
+class HorizonParams:
+    """Parameters of the horizon method, in metres.
+
+    Attributes
+    ----------
+    directions : int
+        Azimuths (>= 1).
+    radius_m : float
+        Search radius on the ground.
+    decay_per_m : float
+        k of ρ(L) = 1 − exp(−k L), L the 3-D distance to the terrain, per metre.
+    z_to_m : float
+        Metres per DEM vertical unit.
+    algorithm : str
+        ``pyramid`` (exact near each pixel, a maximum-height pyramid far away; the default)
+        or ``exact`` (one sample per pixel of radius: the reference), see
+        :mod:`obscurance.methods.horizon`.
+    """
+
+    directions: int
+    radius_m: float
+    decay_per_m: float
+    z_to_m: float
+    algorithm: str = "pyramid"
+
+    def __post_init__(self) -> None:
+        if self.directions < 1:
+            raise ValueError("at least one direction")
+        if not (self.radius_m > 0 and np.isfinite(self.radius_m)):
+            raise ValueError("the radius must be positive")
+        if not (self.decay_per_m >= 0 and np.isfinite(self.decay_per_m)):
+            raise ValueError("decay must be a finite number >= 0")
+        if self.algorithm not in ("pyramid", "exact"):
+            raise ValueError("the horizon algorithm is pyramid or exact")
+
+
+@dataclass(frozen=True)
+class HorizonMethod:
+    """The obscurance integral by horizon marching (:func:`horizon_obscurance`).
+
+    ``rows`` gives each raster row's ground pixel width (geographic rasters narrow towards the
+    poles); ``halo_px`` covers the radius (and the pyramid's farthest cells) for the narrowest
+    pixel of the raster. Only the kept pixels (``crop``) are computed.
+    """
+
+    params: HorizonParams
+    rows: GroundRows
+    halo_px: tuple[int, int]
+    name: str = "horizon"
+    product: str = "obscurance"
+    #: the DEM as read (float32) and its float64 copy, the pyramid (a third of the pixels,
+    #: height and position: 24 bytes), the float32 result.
+    bytes_per_pixel: float = 28.0
+
+    def halo(self) -> tuple[int, int]:
+        return self.halo_px
+
+    def lattice(self) -> tuple[int, int]:
+        return 1, 1
+
+    def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
+                lattice_origin: tuple[int, int],
+                crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        p = self.params
+        dx = self.rows.dx_at(int(window.row_off) + np.arange(dem.shape[0]))
+        return horizon_obscurance(dem, valid, dx, self.rows.dy_m, p.z_to_m, p.radius_m,
+                                  p.directions, p.decay_per_m, crop=crop,
+                                  origin=lattice_origin, algorithm=p.algorithm)
+
+    def metadata(self) -> dict[str, str]:
+        p = self.params
+        return {"OBSCURANCE_METHOD": "horizon",
+                "OBSCURANCE_DIRECTIONS": str(p.directions),
+                "OBSCURANCE_RADIUS_M": f"{p.radius_m:.10g}",
+                "OBSCURANCE_DECAY_PER_M": f"{p.decay_per_m:.10g}",
+                "OBSCURANCE_HORIZON_ALGORITHM": p.algorithm}
