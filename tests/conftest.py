@@ -92,3 +92,35 @@ def window_like_pipeline(dem: np.ndarray, window, halo, lattice, origin):
     sub[r0 - int(src.row_off):r1 - int(src.row_off),
         c0 - int(src.col_off):c1 - int(src.col_off)] = dem[r0:r1, c0:c1]
     return sub, src, (origin[0] + int(src.row_off), origin[1] + int(src.col_off))
+
+
+# ---------------------------------------------------------------- helpers of the tests only
+def encode(w: np.ndarray, dtype: str, product: str = "obscurance") -> np.ndarray:
+    """The encoded values alone (see :func:`obscurance.encoding.encode_with_statistics`)."""
+    from obscurance.encoding import encode_with_statistics
+
+    return encode_with_statistics(w, dtype, product)[0]
+
+
+def tone_from_w(w: np.ndarray) -> np.ndarray:
+    """Obscurance-tone bytes of W in numpy: the documented mapping, independently of the
+    compiled encoder."""
+    from obscurance.encoding import TONE_FLOOR, TONE_SPAN
+
+    w = np.asarray(w, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = -np.log(np.clip(w, 0.0, 1.0))
+        t = np.minimum(np.log1p(a / TONE_FLOOR) / TONE_SPAN, 1.0)
+    dn = 255.0 - np.rint(254.0 * t)
+    return np.where(np.isnan(w), 0, dn).astype(np.uint8)
+
+
+def cache_for_raster(unit: tuple[int, int], width: int, height: int, windows, max_bytes: int):
+    """A :class:`~obscurance.blockcache.BlockCache` of one raster (key 0) with the planned
+    reads ``windows``, in order."""
+    from obscurance.blockcache import BlockCache
+
+    cache = BlockCache(max_bytes)
+    cache.add_raster(0, unit, width, height)
+    cache.plan([(0, window)] for window in windows)
+    return cache

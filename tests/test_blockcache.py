@@ -12,6 +12,8 @@ from rasterio.windows import Window
 
 from obscurance.blockcache import BlockCache, cache_unit
 
+from conftest import cache_for_raster
+
 RASTER = np.arange(50 * 70, dtype=np.float32).reshape(50, 70)
 
 
@@ -58,7 +60,7 @@ def test_reads_equal_direct_reads_and_decode_each_unit_once(jobs):
     cores. Catches: a reader decoding a unit again instead of waiting for the one in
     flight, a unit released while another thread still needs it."""
     windows = [clipped(w) for w in WINDOWS]
-    cache = BlockCache.for_raster((10, 16), 70, 50, windows, max_bytes=10**9)
+    cache = cache_for_raster((10, 16), 70, 50, windows, max_bytes=10**9)
     decode = Decoder(delay=0.02 if jobs > 1 else 0.0)
     with ThreadPoolExecutor(jobs) as pool:
         results = list(pool.map(lambda w: cache.read(0, w, decode), windows))
@@ -72,7 +74,7 @@ def test_reads_equal_direct_reads_and_decode_each_unit_once(jobs):
 def test_budget_bounds_the_cache_and_costs_only_decoding_again():
     windows = [clipped(w) for w in WINDOWS]
     unit_bytes = 10 * 16 * 5
-    cache = BlockCache.for_raster((10, 16), 70, 50, windows, max_bytes=2 * unit_bytes)
+    cache = cache_for_raster((10, 16), 70, 50, windows, max_bytes=2 * unit_bytes)
     decode = Decoder()
     peak = 0
     for window in windows:
@@ -84,7 +86,7 @@ def test_budget_bounds_the_cache_and_costs_only_decoding_again():
 
 
 def test_unplanned_reads_are_served_and_not_kept():
-    cache = BlockCache.for_raster((10, 16), 70, 50, [], max_bytes=10**9)
+    cache = cache_for_raster((10, 16), 70, 50, [], max_bytes=10**9)
     values, _ = cache.read(0, Window(5, 5, 30, 30), Decoder())
     assert np.array_equal(values, RASTER[5:35, 5:35])
     assert cache.nbytes == 0
@@ -92,7 +94,7 @@ def test_unplanned_reads_are_served_and_not_kept():
 
 def test_a_failed_decode_is_raised_and_not_cached():
     window = Window(0, 0, 10, 10)
-    cache = BlockCache.for_raster((10, 16), 70, 50, [window, window], max_bytes=10**9)
+    cache = cache_for_raster((10, 16), 70, 50, [window, window], max_bytes=10**9)
     decode = Decoder(fail_first=True)
     with pytest.raises(OSError, match="unreadable"):
         cache.read(0, window, decode)

@@ -10,8 +10,10 @@ import pytest
 import rasterio
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
-from obscurance.encoding import (TONE_CEILING, TONE_FLOOR, BandStatistics, encode,
-                                 encode_with_statistics, tone_from_w, w_from_tone)
+from obscurance.encoding import (TONE_CEILING, TONE_FLOOR, BandStatistics,
+                                 encode_with_statistics, w_from_tone)
+
+from conftest import encode, tone_from_w
 
 
 def _tone_by_hand(w: float) -> int:

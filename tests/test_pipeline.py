@@ -8,10 +8,9 @@ import rasterio
 from rasterio.transform import from_origin
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
-from obscurance.encoding import encode
 from obscurance.tiling import global_origin
 
-from conftest import read, write_dem
+from conftest import encode, read, write_dem
 
 METHOD = MethodOptions(method="spline", piece_size="9px", offset="-0.5m", decay="0.2/m")
 

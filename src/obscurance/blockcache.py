@@ -87,15 +87,6 @@ class BlockCache:
         self._bytes = 0
         self.decoded = 0  # units decoded, for tests and benchmarks
 
-    @classmethod
-    def for_raster(cls, unit: tuple[int, int], width: int, height: int,
-                   windows: Iterable[Window], max_bytes: int) -> BlockCache:
-        """A cache for one raster (key 0) and the planned reads ``windows``, in order."""
-        cache = cls(max_bytes)
-        cache.add_raster(0, unit, width, height)
-        cache.plan([(0, window)] for window in windows)
-        return cache
-
     def add_raster(self, raster: Hashable, unit: tuple[int, int], width: int,
                    height: int) -> None:
         """Describe raster ``raster``: its size and its unit (see :func:`cache_unit`)."""

@@ -54,16 +54,6 @@ def w_from_tone(dn: np.ndarray) -> np.ndarray:
     return np.where(dn == 0, np.nan, w)
 
 
-def tone_from_w(w: np.ndarray) -> np.ndarray:
-    """Obscurance-tone bytes of W (numpy; the compiled encoder does the same in one pass)."""
-    w = np.asarray(w, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = -np.log(np.clip(w, 0.0, 1.0))
-        t = np.minimum(np.log1p(a / TONE_FLOOR) / TONE_SPAN, 1.0)
-    dn = 255.0 - np.rint(254.0 * t)
-    return np.where(np.isnan(w), 0, dn).astype(np.uint8)
-
-
 def byte_encoding_tags(product: str) -> dict[str, str]:
     """Dataset metadata that documents how a byte output's DN encode the value."""
     if product == "relief":
@@ -108,7 +98,8 @@ class BandStatistics:
                 self.histogram = self.histogram + other.histogram
 
     def add(self, values: np.ndarray, nodata: float) -> None:
-        """Accumulate a window of encoded values (numpy; for values not from :func:`encode`)."""
+        """Accumulate a window of encoded values (numpy; for values not from
+        :func:`encode_with_statistics`)."""
         self.cells += values.size
         data = values[values != nodata]
         if data.size == 0:
@@ -212,8 +203,3 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
     else:
         raise ValueError(f"unknown output dtype {dtype!r}")
     return out.reshape(w.shape), stats
-
-
-def encode(w: np.ndarray, dtype: str, product: str = "obscurance") -> np.ndarray:
-    """Encode values for output; see :func:`encode_with_statistics`."""
-    return encode_with_statistics(w, dtype, product)[0]

@@ -307,7 +307,7 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
         What to read (see :func:`obscurance.io.open_reader`).
     method : Method
     dtype : str
-        Output encoding, see :func:`encode`.
+        Output encoding, see :func:`~obscurance.encoding.encode_with_statistics`.
     tasks : list of WindowTask
         Submitted in this order, at most a few per worker in flight.
     jobs : int

@@ -3,7 +3,7 @@
 The machinery is shared by ``obscurance run`` (one output) and ``obscurance batch`` (one output
 per tile of a mosaic):
 
-* :class:`RunPlan` and :func:`resolve_block_size`: the windows a memory budget allows;
+* :class:`RunPlan` and :func:`plan_windows`: the windows a memory budget allows;
   windows are visited in vertical stripes (:data:`STRIPE_WIDTH`) to keep the decoded-block
   cache small.
 * :class:`OutputWriters` writes results into one :class:`~obscurance.geotiff.AtomicGeoTIFF` per
@@ -30,12 +30,12 @@ from .outputpaths import remove_quietly, temporary_path
 from .methods import Method
 from .reading import DemInfo
 from .signals import terminate_as_interrupt
-from .tiling import SMALL_BLOCKS, block_size_for, fit_windows, output_windows, window_bytes
+from .tiling import SMALL_BLOCKS, fit_windows, output_windows, window_bytes
 
 __all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "MIN_MEMORY_LIMIT", "ENGINES", "OutputWriters",
            "ProgressCallback", "RunPlan", "RunSummary", "STRIPE_WIDTH", "WindowResult",
            "WindowTask", "cache_budget", "check_engine", "compute_tasks", "compute_with",
-           "plan_windows", "resolve_block_size", "run", "shared_block_cache", "stripe_width", "task_windows",
+           "plan_windows", "run", "shared_block_cache", "stripe_width", "task_windows",
            "with_version"]
 
 #: Default budget for the working arrays of all windows in flight and the decoded-block cache.
@@ -104,21 +104,6 @@ class RunPlan:
 def cache_budget(memory_limit: int) -> int:
     """The part of ``memory_limit`` for the decoded-block cache (the rest is for windows)."""
     return min(DEFAULT_CACHE_BYTES, memory_limit // 4)
-
-
-def resolve_block_size(block_size: int | None, output: OutputSpec, method: Method,
-                       memory_limit: int, workers: int, width: int | None = None,
-                       height: int | None = None) -> int:
-    """The window edge: ``block_size`` if given, else the largest ``memory_limit`` allows
-    beside the decoded-block cache (see :func:`plan_windows`, with the raster's size)."""
-    if width is None or height is None:
-        if block_size:
-            return int(block_size)
-        rows, cols = output_block_shape(output.creation_options)
-        return block_size_for(memory_limit - cache_budget(memory_limit),
-                              method.bytes_per_pixel, method.halo(), workers,
-                              multiple=cols if cols else 512)
-    return plan_windows(block_size, output, method, memory_limit, workers, width, height)[0]
 
 
 def plan_windows(block_size: int | None, output: OutputSpec, method: Method, memory_limit: int,
