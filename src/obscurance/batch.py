@@ -269,10 +269,9 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         raise InputError(f"none of the {len(paths)} inputs can be read "
                          f"(first: {next(iter(failed.values()))})")
     mosaic, z_unit, z_source = build_mosaic(tiles, method.z_unit)
-    resolution = resolve(replace(method, z_unit=z_unit), mosaic.info)
-    report = [f"vertical unit: {z_unit} ({z_source})" if line.startswith("vertical unit:")
-              else line for line in resolution.report]
-    resolution = replace(resolution, z_unit_source=z_source, report=report)
+    # the tiles' common unit, said as where it came from (not as if given by --z-unit)
+    resolution = replace(resolve(replace(method, z_unit=z_unit), mosaic.info),
+                         z_unit_source=z_source)
     if relief is not None:
         # The mosaic's grid and elevation range: every tile gets the same method.
         z_range = (elevation_range(mosaic) if relief.shadows and relief.shadow_length is None

@@ -15,7 +15,7 @@ raster's centre latitude, see :mod:`obscurance.units`), clamped to the raster fo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -81,13 +81,35 @@ class MethodOptions:
 
 @dataclass(frozen=True)
 class Resolution:
-    """A method resolved for one raster, with what a run report and metadata should say."""
+    """A method resolved for one raster, with what a run report and metadata should say.
+
+    Attributes
+    ----------
+    method : Method
+    z_unit : str
+        The DEM's vertical unit (``m``, ``ft`` ...).
+    z_unit_source : str
+        Where ``z_unit`` came from (``--z-unit``, the band's unit metadata ...), for the report.
+    cell : GroundCell
+        The ground size of a pixel.
+    details : tuple of str
+        The method's own report lines (and relief's), after the units.
+    """
 
     method: Method
     z_unit: str
     z_unit_source: str
     cell: GroundCell
-    report: list[str] = field(default_factory=list)
+    details: tuple[str, ...] = ()
+
+    @property
+    def report(self) -> list[str]:
+        """The report's lines, built from the fields: the ground pixel, the vertical unit and
+        where it came from, then :attr:`details`."""
+        cell = self.cell
+        where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
+        return [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
+                f"vertical unit: {self.z_unit} ({self.z_unit_source})", *self.details]
 
     def metadata(self) -> dict[str, str]:
         """Tags for the output: the method's plus units."""
@@ -177,9 +199,6 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
         nx = max(2, round(nx * SPLINE_PIECE_PER_SCALE))
         ny = max(2, round(ny * SPLINE_PIECE_PER_SCALE))
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
-    where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
-    report = [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
-              f"vertical unit: {z_unit} ({z_source})"]
     if options.horizon_algorithm is not None and options.method != "horizon":
         raise ParameterError("--horizon-algorithm is the horizon method's (--method horizon)")
     if options.method == "horizon":
@@ -189,7 +208,7 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     else:
         method, lines = _resolve_spline(options, cell, z_unit, nx, ny, piece_m)
     return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
-                      report=report + lines)
+                      details=tuple(lines))
 
 
 def _resolve_spline(options: MethodOptions, cell: GroundCell, z_unit: str, nx: int, ny: int,
@@ -424,7 +443,7 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
                           shadow_length_m=length_m, z_to_m=z_m)
     method = ReliefMethod(inner=resolution.method, params=params, rows=rows, dx_m_min=dx_m_min)
     shown = params.effective_lights()
-    report = list(resolution.report) + [
+    details = list(resolution.details) + [
         "relief: I = ambient * W + diffuse * sum(intensity * max(0, n.l))"
         f"; ambient {ambient:g}, diffuse {diffuse:g}",
         "lights (azimuth, altitude, intensity): "
@@ -432,10 +451,9 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
         + "; ".join(f"{x.azimuth:g},{x.altitude:g},{x.intensity:g}" for x in shown),
     ]
     if cell.geographic:
-        report.append(f"gradient: dx per row, {_fmt(float(dx_rows.max()))}.."
+        details.append(f"gradient: dx per row, {_fmt(float(dx_rows.max()))}.."
                       f"{_fmt(float(dx_rows.min()))} m")
     if options.shadows:
         hx, hy = method.halo()
-        report.append(f"cast shadows: up to {_fmt(length_m)} m ({how}); halo {hx} x {hy} px")
-    return Resolution(method=method, z_unit=resolution.z_unit,
-                      z_unit_source=resolution.z_unit_source, cell=cell, report=report)
+        details.append(f"cast shadows: up to {_fmt(length_m)} m ({how}); halo {hx} x {hy} px")
+    return replace(resolution, method=method, details=tuple(details))
