@@ -13,25 +13,18 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from .encoding import byte_encoding_tags
-from .geotiff import OutputSpec, check_creation_options, creation_options
 from .outputpaths import check_not_input, check_output_path, same_file
-from .reading import describe_dem, elevation_range
+from .planning import DTYPES, check_dtype, default_jobs, plan_outputs, resolve_product
+from .reading import describe_dem
 from .sideoutputs import sidecar_path, write_preview, write_qml
-from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
+from .params import MethodOptions, ReliefOptions, Resolution
 from .errors import OutputError, ParameterError
 from .pipeline import (DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, check_engine,
                        run)
 
-DTYPES = {"byte": "uint8", "uint8": "uint8", "float32": "float32"}
-
-
-def default_jobs() -> int:
-    """All the cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+__all__ = ["DTYPES", "GEOTIFF_EXTENSIONS", "WriteOptions", "check_dtype", "check_extra_outputs",
+           "check_output_extension", "default_jobs", "obscurance_file", "plan_file",
+           "relief_file", "run_planned", "write_extra_outputs"]
 
 
 @dataclass(frozen=True)
@@ -98,30 +91,16 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     ObscuranceError
         For any bad input, parameter or output.
     """
-    dtype = check_dtype(write.dtype)
+    outputs = plan_outputs(write)
     check_output_extension(output_path, write)
     check_output_path(output_path, write.overwrite)
     check_not_input(output_path, [input_path])
     check_extra_outputs(output_path, write, [input_path])
     info = describe_dem(input_path, band=write.band, nodata=write.nodata)
-    resolution = resolve(method, info)
-    if relief is not None:
-        resolution = resolve_relief(relief, resolution, info,
-                                    elevation_range(info) if relief.shadows and relief.shadow_length is None
-                                    else None)
-    jobs = write.jobs or default_jobs()
-    options = creation_options(write.creation_options, dtype, jobs)
-    check_creation_options(options, dtype)
-    spec = OutputSpec(
-        path=output_path, dtype=dtype,
-        creation_options=options,
-        overwrite=write.overwrite, description="obscurance" if relief is None else "relief",
-        tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path),
-              **(byte_encoding_tags(resolution.method.product) if dtype == "uint8" else {})},
-        overviews=write.overviews, cog=write.cog,
-    )
+    resolution = resolve_product(method, relief, info)
+    spec = outputs.spec(output_path, resolution, input_path)
     plan = RunPlan(dem=info, method=resolution.method, output=spec,
-                   block_size=write.block_size, jobs=jobs, memory_limit=write.memory_limit,
+                   block_size=write.block_size, jobs=outputs.jobs, memory_limit=write.memory_limit,
                    engine=check_engine(write.engine))
     return plan, resolution
 
@@ -186,18 +165,6 @@ def run_planned(plan: RunPlan, write: WriteOptions, progress: ProgressCallback |
     """
     summary = run(plan, progress)
     return summary, write_extra_outputs(summary, write)
-
-
-def check_dtype(dtype: str) -> str:
-    """The numpy dtype of an output ``dtype`` (``byte``, ``uint8`` or ``float32``).
-
-    Raises
-    ------
-    ParameterError
-    """
-    if dtype not in DTYPES:
-        raise ParameterError(f"--dtype {dtype!r}: use one of byte, float32")
-    return DTYPES[dtype]
 
 
 #: File name extensions of a GeoTIFF output (none at all is accepted too, as GDAL does).

@@ -34,20 +34,19 @@ import rasterio
 from rasterio.crs import CRS
 from rasterio.errors import RasterioError
 
-from .api import WriteOptions, check_dtype, default_jobs
-from .encoding import byte_encoding_tags
+from .api import WriteOptions
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
-from .geotiff import OutputSpec, check_creation_options, creation_options
+from .geotiff import OutputSpec
 from .outputpaths import check_not_input, check_output_path, remove_quietly
-from .reading import GDAL_ENV, DemInfo, MosaicInfo, describe_dem, elevation_range
+from .planning import plan_outputs, resolve_product
+from .reading import GDAL_ENV, DemInfo, MosaicInfo, describe_dem
 from .sideoutputs import sidecar_path, write_qml
 from .vrt import merged_statistics, write_vrt
 from .methods import Method
-from .params import (MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief,
-                     resolve_z_unit)
+from .params import MethodOptions, ReliefOptions, Resolution, resolve_z_unit
 from .pipeline import (OutputWriters, ProgressCallback, WindowTask, cache_budget, check_engine,
-                       compute_tasks, plan_windows, task_windows, with_version)
+                       compute_tasks, plan_windows, task_windows)
 from .signals import terminate_as_interrupt
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
@@ -245,6 +244,7 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     if write.preview:
         raise ParameterError("a preview PNG is for one output; batch writes one per tile "
                              "(use --vrt and gdal_translate for a quick-look of all)")
+    outputs = plan_outputs(write)
     out_real = os.path.realpath(options.out_dir)
 
     def earlier_output(path: str) -> bool:
@@ -269,30 +269,16 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         raise InputError(f"none of the {len(paths)} inputs can be read "
                          f"(first: {next(iter(failed.values()))})")
     mosaic, z_unit, z_source = build_mosaic(tiles, method.z_unit)
-    # the tiles' common unit, said as where it came from (not as if given by --z-unit)
-    resolution = replace(resolve(replace(method, z_unit=z_unit), mosaic.info),
-                         z_unit_source=z_source)
-    if relief is not None:
-        # The mosaic's grid and elevation range: every tile gets the same method.
-        z_range = (elevation_range(mosaic) if relief.shadows and relief.shadow_length is None
-                   else None)
-        resolution = resolve_relief(relief, resolution, mosaic.info, z_range)
-    dtype = check_dtype(write.dtype)
-    jobs = write.jobs or default_jobs()
-    co = creation_options(write.creation_options, dtype, jobs)
-    check_creation_options(co, dtype)
+    # The mosaic's grid and elevation range: every tile gets the same method. The tiles'
+    # common unit is reported as where it came from (not as if given by --z-unit).
+    resolution = replace(resolve_product(replace(method, z_unit=z_unit), relief, mosaic.info,
+                                         mosaic), z_unit_source=z_source)
     ensure_output_folder(options.out_dir)
     specs = []
     todo = []
     for index, (tile, out) in enumerate(zip(tiles, tile_outputs)):
-        spec = with_version(OutputSpec(
-            path=out, dtype=dtype, creation_options=co, overwrite=write.overwrite,
-            description="obscurance" if relief is None else "relief",
-            tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(tile.path),
-                  "OBSCURANCE_MOSAIC_TILES": str(len(tiles)),
-                  **(byte_encoding_tags(resolution.method.product) if dtype == "uint8" else {})},
-            overviews=write.overviews, cog=write.cog))
-        specs.append(spec)
+        specs.append(outputs.spec(out, resolution, tile.path,
+                                  {"OBSCURANCE_MOSAIC_TILES": str(len(tiles))}))
         if os.path.exists(out) and not write.overwrite:
             continue
         check_output_path(out, write.overwrite)
@@ -307,9 +293,9 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         if not os.path.isdir(vrt_folder):
             raise OutputError(f"{options.vrt}: folder {vrt_folder} does not exist")
     block, workers = plan_windows(write.block_size, specs[0], resolution.method,
-                                  write.memory_limit, jobs, mosaic.info.width,
+                                  write.memory_limit, outputs.jobs, mosaic.info.width,
                                   mosaic.info.height)
-    jobs = min(jobs, workers)
+    jobs = min(outputs.jobs, workers)
     plan = BatchPlan(mosaic=mosaic, method=resolution.method, outputs=tuple(specs),
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),

@@ -21,7 +21,7 @@ import sys
 import click
 
 from . import __version__
-from .api import WriteOptions, default_jobs, plan_file, run_planned
+from .api import WriteOptions, plan_file, run_planned
 from .batch import BatchOptions, plan_batch, run_batch
 from .errors import ObscuranceError, ParameterError
 from .clitypes import LengthParam, RateParam, WeightParam
@@ -110,9 +110,9 @@ def _retired_engine_note(ctx: click.Context, param: click.Parameter, value: str)
     return value
 
 
-def _write_options(creation_options: tuple = (), jobs: int | None = None, **kwargs) -> WriteOptions:
-    return WriteOptions(creation_options=dict(creation_options), jobs=jobs or default_jobs(),
-                        **kwargs)
+def _write_options(creation_options: tuple = (), **kwargs) -> WriteOptions:
+    """The I/O options as :class:`WriteOptions` (``--jobs`` unset: the plan's default)."""
+    return WriteOptions(creation_options=dict(creation_options), **kwargs)
 
 
 def method_options(function):

@@ -14,13 +14,11 @@ per tile of a mosaic):
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 
-from . import __version__
 from .blockcache import cache_unit
 from .engines import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
                       compute_tasks, compute_with, shared_block_cache, task_windows)
@@ -35,8 +33,7 @@ from .tiling import SMALL_BLOCKS, fit_windows, output_windows, window_bytes
 __all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "MIN_MEMORY_LIMIT", "ENGINES", "OutputWriters",
            "ProgressCallback", "RunPlan", "RunSummary", "STRIPE_WIDTH", "WindowResult",
            "WindowTask", "cache_budget", "check_engine", "compute_tasks", "compute_with",
-           "plan_windows", "run", "shared_block_cache", "stripe_width", "task_windows",
-           "with_version"]
+           "plan_windows", "run", "shared_block_cache", "stripe_width", "task_windows"]
 
 #: Default budget for the working arrays of all windows in flight and the decoded-block cache.
 DEFAULT_MEMORY_LIMIT = 128 * 1024 * 1024
@@ -261,7 +258,7 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     windows = list(output_windows(plan.dem.width, plan.dem.height, block,
                                   stripe=stripe_width(plan.dem, block)))
     jobs = max(1, min(plan.jobs, workers, len(windows)))
-    spec = with_version(plan.output)
+    spec = plan.output
     tasks = [WindowTask(0, window) for window in windows]
     results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs, engine=plan.engine,
                             cache_bytes=cache_budget(plan.memory_limit))
@@ -291,7 +288,3 @@ def stripe_width(dem: DemInfo, block: int) -> int | None:
         return None
     return -(-STRIPE_WIDTH // block) * block
 
-
-def with_version(spec: OutputSpec) -> OutputSpec:
-    """``spec`` with the package version in its tags."""
-    return dataclasses.replace(spec, tags={**spec.tags, "OBSCURANCE_VERSION": __version__})

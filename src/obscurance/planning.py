@@ -1,0 +1,130 @@
+"""What ``run`` and ``batch`` plan alike: the product's method and how every output is written.
+
+* :func:`resolve_product` resolves the W method for a raster (one DEM, or a batch's mosaic)
+  and, for relief shading, wraps it in the relief method (the default shadow length from the
+  heights of that DEM or of the whole mosaic).
+* :func:`plan_outputs` checks the output encoding and the GDAL creation options and fills in
+  the job default, once for all outputs; its :class:`OutputPlan` makes each output's
+  :class:`~obscurance.geotiff.OutputSpec` (:meth:`OutputPlan.spec`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from . import __version__
+from .encoding import byte_encoding_tags
+from .errors import ParameterError
+from .geotiff import OutputSpec, check_creation_options, creation_options
+from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
+from .reading import DemInfo, MosaicInfo, elevation_range
+
+if TYPE_CHECKING:  # pragma: no cover - WriteOptions is the API's (api imports this module)
+    from .api import WriteOptions
+
+#: ``--dtype`` names and the numpy dtype of the output.
+DTYPES = {"byte": "uint8", "uint8": "uint8", "float32": "float32"}
+
+
+def default_jobs() -> int:
+    """All the cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def check_dtype(dtype: str) -> str:
+    """The numpy dtype of an output ``dtype`` (``byte``, ``uint8`` or ``float32``).
+
+    Raises
+    ------
+    ParameterError
+    """
+    if dtype not in DTYPES:
+        raise ParameterError(f"--dtype {dtype!r}: use one of byte, float32")
+    return DTYPES[dtype]
+
+
+def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: DemInfo,
+                    heights: DemInfo | MosaicInfo | None = None) -> Resolution:
+    """W's method resolved for the raster ``info`` describes; with ``relief``, the relief
+    method wrapping it.
+
+    Parameters
+    ----------
+    method : MethodOptions
+    relief : ReliefOptions, optional
+    info : DemInfo
+        The grid the method works on: the DEM, or a batch's mosaic.
+    heights : DemInfo or MosaicInfo, optional
+        Whose elevation range gives the default shadow length (default ``info``; a batch
+        gives its mosaic, so that every tile gets the same method).
+
+    Raises
+    ------
+    ParameterError
+    """
+    resolution = resolve(method, info)
+    if relief is None:
+        return resolution
+    z_range = (elevation_range(heights if heights is not None else info)
+               if relief.shadows and relief.shadow_length is None else None)
+    return resolve_relief(relief, resolution, info, z_range)
+
+
+@dataclass(frozen=True)
+class OutputPlan:
+    """How every output of a run or a batch is written (see :func:`plan_outputs`).
+
+    Attributes
+    ----------
+    dtype : str
+        ``uint8`` or ``float32``.
+    creation_options : dict
+        The final GDAL creation options (checked against GDAL).
+    jobs : int
+        Workers asked for (``--jobs``, default all cores); also GDAL's compression threads.
+    overwrite, overviews, cog : bool
+        As in :class:`~obscurance.api.WriteOptions`.
+    """
+
+    dtype: str
+    creation_options: dict[str, str]
+    jobs: int
+    overwrite: bool = False
+    overviews: bool = False
+    cog: bool = False
+
+    def spec(self, path: str, resolution: Resolution, input_path: str,
+             tags: dict[str, str] | None = None) -> OutputSpec:
+        """The :class:`OutputSpec` of the output ``path`` computed from ``input_path``: the
+        method's metadata, the input's name, ``tags``, how bytes encode the value, the
+        version."""
+        product = resolution.method.product
+        return OutputSpec(
+            path=path, dtype=self.dtype, creation_options=self.creation_options,
+            overwrite=self.overwrite, description=product,
+            tags={**resolution.metadata(), "OBSCURANCE_INPUT": os.path.basename(input_path),
+                  **(tags or {}),
+                  **(byte_encoding_tags(product) if self.dtype == "uint8" else {}),
+                  "OBSCURANCE_VERSION": __version__},
+            overviews=self.overviews, cog=self.cog)
+
+
+def plan_outputs(write: WriteOptions) -> OutputPlan:
+    """Check ``write``'s encoding and creation options; fill in the job default.
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``dtype``, creation options GDAL rejects.
+    """
+    dtype = check_dtype(write.dtype)
+    jobs = write.jobs or default_jobs()
+    options = creation_options(write.creation_options, dtype, jobs)
+    check_creation_options(options, dtype)
+    return OutputPlan(dtype=dtype, creation_options=options, jobs=jobs,
+                      overwrite=write.overwrite, overviews=write.overviews, cog=write.cog)
