@@ -60,12 +60,12 @@ def median_run(cmd: list[str], repeat: int, env=None, cleanup: Path | None = Non
 def _floor_plan(src: str, dst: str, jobs: int, values: str | None):
     from obscurance.api import WriteOptions, plan_file
     from obscurance.params import MethodOptions
-    from obscurance.pipeline import RunPlan
+    from obscurance.pipeline import plan_run
 
     plan, _ = plan_file(src, dst, MethodOptions(), WriteOptions(jobs=jobs, overwrite=True))
     # The same windows as the default run (no halo: nothing to compute).
-    return RunPlan(plan.dem, IOFloorMethod(values), plan.output, plan.resolved_block_size(),
-                   plan.jobs, plan.memory_limit)
+    return plan_run(plan.dem, IOFloorMethod(values), plan.output, plan.block_size, jobs,
+                    plan.memory_limit)
 
 
 def io_floor_main(src: str, dst: str, jobs: int, values: str | None) -> None:
@@ -136,24 +136,21 @@ def stage_times(src: Path, method_name: str) -> dict[str, float]:
     from obscurance.encoding import encode_with_statistics
     from obscurance.io import AtomicGeoTIFF, DemReader
     from obscurance.params import MethodOptions
-    from obscurance.pipeline import (WindowTask, cache_budget, shared_block_cache, stripe_width,
-                                     task_windows)
-    from obscurance.tiling import crop_slices, global_origin, output_windows
+    from obscurance.pipeline import cache_budget, shared_block_cache
+    from obscurance.tiling import crop_slices, global_origin
 
     out = WORK / "stages.tif"
     plan, _ = plan_file(str(src), str(out), MethodOptions(method=method_name),
                         WriteOptions(jobs=1, overwrite=True))
     method = plan.method
     origin = global_origin(plan.dem.transform)
-    block = plan.resolved_block_size()
-    tasks = [WindowTask(0, w) for w in output_windows(plan.dem.width, plan.dem.height, block,
-                                                      stripe_width(plan.dem, block))]
-    cache = shared_block_cache(plan.dem, method, tasks, cache_budget(plan.memory_limit))
+    tasks = list(plan.tasks)
+    cache = shared_block_cache(plan.dem, tasks, cache_budget(plan.memory_limit))
     t = dict.fromkeys(["read", "compute", "encode", "write"], 0.0)
     with DemReader(plan.dem, cache) as reader, AtomicGeoTIFF(plan.output, plan.dem) as writer:
         for task in tasks:
             c0 = time.perf_counter()
-            target, source = task_windows(plan.dem.transform, method, task)
+            target, source = task.target, task.read
             dem, valid = reader.read(source)
             c1 = time.perf_counter()
             lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))

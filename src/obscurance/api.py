@@ -19,8 +19,7 @@ from .reading import describe_dem
 from .sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution
 from .errors import OutputError, ParameterError
-from .pipeline import (DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, check_engine,
-                       run)
+from .pipeline import DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, plan_run, run
 
 __all__ = ["DTYPES", "GEOTIFF_EXTENSIONS", "WriteOptions", "check_dtype", "check_extra_outputs",
            "check_output_extension", "default_jobs", "obscurance_file", "plan_file",
@@ -99,9 +98,8 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     info = describe_dem(input_path, band=write.band, nodata=write.nodata)
     resolution = resolve_product(method, relief, info)
     spec = outputs.spec(output_path, resolution, input_path)
-    plan = RunPlan(dem=info, method=resolution.method, output=spec,
-                   block_size=write.block_size, jobs=outputs.jobs, memory_limit=write.memory_limit,
-                   engine=check_engine(write.engine))
+    plan = plan_run(info, resolution.method, spec, block_size=write.block_size,
+                    jobs=outputs.jobs, memory_limit=write.memory_limit, engine=write.engine)
     return plan, resolution
 
 

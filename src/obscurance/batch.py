@@ -9,7 +9,8 @@ mosaicking the outputs equals ``obscurance run`` on the mosaic of the inputs, pi
   :class:`~obscurance.io.MosaicInfo` (vertical units converted to one).
 * :func:`plan_batch` checks everything and returns a :class:`BatchPlan` (nothing written).
 * :func:`run_batch` computes all windows of all tiles with one pool (or a dask cluster) and
-  writes each output atomically.
+  writes each output atomically (:func:`~obscurance.pipeline.compute_and_write`, the loop of
+  ``run``, once per pass).
 
 Reference latitude: for a geographic CRS the default piece size in pixels is derived at the
 *mosaic's* centre latitude, so it is the same for every tile of a batch (and equals ``run`` on
@@ -45,9 +46,8 @@ from .sideoutputs import sidecar_path, write_qml
 from .vrt import merged_statistics, write_vrt
 from .methods import Method
 from .params import MethodOptions, ReliefOptions, Resolution, resolve_z_unit
-from .pipeline import (OutputWriters, ProgressCallback, WindowTask, cache_budget, check_engine,
-                       compute_tasks, plan_windows, task_windows)
-from .signals import terminate_as_interrupt
+from .pipeline import (ProgressCallback, WindowTask, cache_budget, check_engine,
+                       compute_and_write, plan_tasks, plan_windows)
 from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
 from .units import METRES_PER_UNIT
 
@@ -103,13 +103,16 @@ class BatchPlan:
     failed : dict
         Inputs that could not join the mosaic: path -> message.
     block_size, jobs, memory_limit, engine :
-        As for ``run``.
+        As for ``run``: the window edge and the workers within the memory limit.
     options : BatchOptions
     inputs : tuple of str
         Every input, as expanded, in order.
     qml : bool
         Also write a QGIS style beside each output written.
     overwrite : bool
+    tasks : tuple of WindowTask
+        Every window of the tiles to do, tile by tile (so few outputs are open at once), each
+        with the window of the mosaic to read for it (see :func:`batch_tasks`).
     """
 
     mosaic: MosaicInfo
@@ -125,6 +128,7 @@ class BatchPlan:
     inputs: tuple[str, ...] = ()
     qml: bool = False
     overwrite: bool = False
+    tasks: tuple[WindowTask, ...] = ()
 
 
 @dataclass
@@ -300,18 +304,21 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),
                      qml=write.qml, overwrite=write.overwrite,
-                     engine=check_engine(write.engine))
+                     engine=check_engine(write.engine),
+                     tasks=tuple(batch_tasks(mosaic, resolution.method, todo, block)))
     return plan, resolution
 
 
-def batch_tasks(plan: BatchPlan) -> list[WindowTask]:
-    """All windows of all tiles to compute, tile by tile (so few outputs are open at once)."""
+def batch_tasks(mosaic: MosaicInfo, method: Method, todo: list[int] | tuple[int, ...],
+                block: int) -> list[WindowTask]:
+    """All windows of the tiles ``todo``, tile by tile (so few outputs are open at once), each
+    with the window of the mosaic to read for it."""
     tasks = []
-    for index in plan.todo:
-        tile = plan.mosaic.tiles[index]
-        offset = plan.mosaic.offsets[index]
-        tasks.extend(WindowTask(index, window, offset)
-                     for window in output_windows(tile.width, tile.height, plan.block_size))
+    for index in todo:
+        tile = mosaic.tiles[index]
+        tasks.extend(plan_tasks(mosaic.info, method,
+                                output_windows(tile.width, tile.height, block), index,
+                                mosaic.offsets[index]))
     return tasks
 
 
@@ -335,39 +342,19 @@ def _compute_in_passes(plan: BatchPlan, tasks: list[WindowTask], counts: dict[in
     pass, so that every output equals what a batch without that tile gives.
     """
     mosaic = plan.mosaic
-    dtype = plan.outputs[0].dtype if plan.outputs else "uint8"
-    done_total = [0, len(tasks)]
+    done, total = 0, len(tasks)
     passes = _Passes()
     rewrite: set[int] = set()  # outputs this run wrote and must replace
     while tasks:
         keys = sorted({int(task.key) for task in tasks})  # type: ignore[call-overload]
         specs = {i: (replace(plan.outputs[i], overwrite=True) if i in rewrite
                      else plan.outputs[i], mosaic.tiles[i], counts[i]) for i in keys}
-        writers = OutputWriters(specs)
-        bad: dict[int, str] = {}
-        results = compute_tasks(mosaic, plan.method, dtype, tasks, jobs,
-                                plan.options.scheduler, plan.engine,
-                                cache_budget(plan.memory_limit))
-        with terminate_as_interrupt() as signals, writers:
-            try:
-                for result in results:
-                    signals.check()
-                    if result.bad_tile is not None:
-                        bad.setdefault(result.bad_tile, result.error or "unreadable")
-                        writers.fail(result.key, result.error or "unreadable")
-                    else:
-                        try:
-                            writers.write(result)
-                        except ObscuranceError as exc:
-                            writers.fail(result.key, str(exc))
-                    done_total[0] += 1
-                    if progress:
-                        progress(*done_total)
-                signals.check()
-            finally:
-                close = getattr(results, "close", None)
-                if close:
-                    close()
+        writers = compute_and_write(mosaic, plan.method, tasks, specs, jobs,
+                                    engine=plan.engine, cache_bytes=cache_budget(plan.memory_limit),
+                                    scheduler=plan.options.scheduler, keep_going=True,
+                                    progress=progress, done=done, total=total)
+        done += len(tasks)
+        bad = writers.unreadable
         passes.max_open = max(passes.max_open, writers.max_open)
         for key in keys:
             passes.failed.pop(key, None)
@@ -384,20 +371,18 @@ def _compute_in_passes(plan: BatchPlan, tasks: list[WindowTask], counts: dict[in
                 passes.statistics.pop(tile)
         again = _reading(plan, set(bad)) - mosaic.gaps
         rewrite |= again & set(passes.statistics)
-        tasks = [task for task in batch_tasks(plan) if task.key in again]
-        done_total[1] += len(tasks)
+        tasks = [task for task in plan.tasks if task.key in again]
+        total += len(tasks)
     return passes
 
 
 def _reading(plan: BatchPlan, tiles: set[int]) -> set[int]:
     """The outputs to compute whose windows read any of ``tiles``."""
-    grid = plan.mosaic.info
     keys = set()
-    for task in batch_tasks(plan):
+    for task in plan.tasks:
         if task.key in keys:
             continue
-        source = task_windows(grid, plan.method, task)[1]
-        if any(index in tiles for index, _, _ in plan.mosaic.tile_parts(source)):
+        if any(index in tiles for index, _, _ in plan.mosaic.tile_parts(task.read)):
             keys.add(int(task.key))  # type: ignore[call-overload]
     return keys
 
@@ -432,7 +417,7 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
         Per input: written, skipped (its output existed) or failed (with the reason).
     """
     start = time.perf_counter()
-    tasks = batch_tasks(plan)
+    tasks = list(plan.tasks)
     jobs = max(1, min(plan.jobs, len(tasks)))
     counts: dict[int, int] = {}
     for task in tasks:

@@ -343,8 +343,7 @@ def _run_file(input_path: str, output_path: str, method_opts: MethodOptions,
             _echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
             for line in resolution.report:
                 _echo(f"  {line}")
-            _echo(f"  windows of {plan.resolved_block_size()} px, {plan.effective_jobs()} "
-                  f"job(s), output {write.dtype}")
+            _echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")
         summary, extras = run_planned(plan, write, _progress_bar(quiet, label))
     except ObscuranceError as exc:
         raise _click_error(exc) from None

@@ -12,7 +12,9 @@ The readers share a :class:`~obscurance.blockcache.BlockCache` planned from the 
 the input blocks under overlapping halos are decoded once.
 
 * :class:`WindowTask` names one output window: which output (``key``), the window in that
-  output's grid, and where that grid sits in the reader's grid (``offset``).
+  output's grid and in the reader's, and the window to read for it; :func:`plan_tasks` makes
+  them once, when a run or batch is planned (the block cache is planned from them, and the
+  workers read them).
 * :func:`compute_tasks` computes tasks in-process, on worker threads, or on a dask cluster,
   yielding :class:`WindowResult` in completion order.
 """
@@ -37,7 +39,7 @@ from .errors import ObscuranceError
 from .methods import Method
 from .reading import DemInfo, TileReadError, open_reader
 from .signals import in_main_thread, interrupted
-from .tiling import clamped_read_window, crop_slices, global_origin, read_window
+from .tiling import clamped_read_window, crop_slices, global_origin
 
 #: Local parallel engines: worker threads of this process (the kernels and GDAL release the
 #: GIL, results need no copying and the process is loaded once).
@@ -62,7 +64,8 @@ def check_engine(engine: str) -> str:
 
 @dataclass(frozen=True)
 class WindowTask:
-    """One output window to compute.
+    """One output window to compute, with the windows it is computed from (see
+    :func:`plan_tasks`: computed once, when the run or batch is planned).
 
     Attributes
     ----------
@@ -70,13 +73,46 @@ class WindowTask:
         Which output the window belongs to.
     window : Window
         The window in the output's pixel grid.
-    offset : (int, int)
-        (row, column) of the output's pixel (0, 0) in the reader's pixel grid.
+    target : Window
+        The same window in the reader's pixel grid (for a mosaic, the mosaic's).
+    read : Window
+        The window to read for it: ``target`` grown by the method's halo (never beyond the
+        raster) and snapped to its lattice.
     """
 
     key: Hashable
     window: Window
-    offset: tuple[int, int] = (0, 0)
+    target: Window
+    read: Window
+
+
+def plan_tasks(grid: DemInfo, method: Method, windows: Iterable[Window], key: Hashable = 0,
+               offset: tuple[int, int] = (0, 0)) -> list[WindowTask]:
+    """The tasks of ``windows`` of output ``key``, each with the window to read for it.
+
+    Parameters
+    ----------
+    grid : DemInfo
+        The reader's grid (for a mosaic, the mosaic's :class:`DemInfo`).
+    method : Method
+        Its halo and lattice shape the read windows.
+    windows : iterable of Window
+        Windows in the output's pixel grid.
+    key : hashable
+    offset : (int, int)
+        (row, column) of the output's pixel (0, 0) in ``grid`` (a tile's place in a mosaic).
+    """
+    origin = global_origin(grid.transform)
+    halo, lattice = method.halo(), method.lattice()
+    row, col = offset
+    tasks = []
+    for window in windows:
+        target = Window(int(window.col_off) + col, int(window.row_off) + row,
+                        int(window.width), int(window.height))
+        tasks.append(WindowTask(key, window, target,
+                                clamped_read_window(target, halo, lattice, origin, grid.width,
+                                                    grid.height)))
+    return tasks
 
 
 class WindowResult(NamedTuple):
@@ -94,18 +130,18 @@ class WindowResult(NamedTuple):
 
 # ---------------------------------------------------------------- worker side
 def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> WindowResult:
-    """Read ``task``'s window with the method's halo from ``reader``, compute W, crop, encode.
+    """Read ``task``'s read window from ``reader``, compute W, crop to the task's window,
+    encode.
 
     Errors a user can cause (unreadable data, a window too large for the memory there is) are
     returned as the result's ``error``.
     """
-    window = task.window
-    target, source = task_windows(reader.info, method, task)
+    window, source = task.window, task.read
     origin = global_origin(reader.info.transform)
     try:
         dem, valid = reader.read(source)
         lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
-        w = method.compute(dem, valid, source, lattice_origin, crop_slices(target, source))
+        w = method.compute(dem, valid, source, lattice_origin, crop_slices(task.target, source))
         values, statistics = encode_with_statistics(w, dtype, method.product)
     except TileReadError as exc:
         return WindowResult(task.key, window, None, str(exc).splitlines()[0], bad_tile=exc.tile)
@@ -118,34 +154,14 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
     return WindowResult(task.key, window, values, statistics=statistics)
 
 
-def task_windows(grid: Any, method: Method, task: WindowTask) -> tuple[Window, Window]:
-    """``task``'s window in the reader's grid, and the window to read for it (with the
-    method's halo, never larger than the raster, snapped to its lattice).
-
-    ``grid`` is the reader's :class:`DemInfo` (for a mosaic, the mosaic's); a bare transform
-    is accepted too (the halo is then not clamped).
-    """
-    window = task.window
-    row, col = task.offset
-    target = Window(int(window.col_off) + col, int(window.row_off) + row,
-                    int(window.width), int(window.height))
-    transform = getattr(grid, "transform", grid)
-    origin = global_origin(transform)
-    if not hasattr(grid, "width"):
-        return target, read_window(target, method.halo(), method.lattice(), origin)
-    return target, clamped_read_window(target, method.halo(), method.lattice(), origin,
-                                       grid.width, grid.height)
-
-
 _CACHED_BYTES_PER_PIXEL = 5  # float32 heights and a bool mask
 #: How far the decoded-block cache may grow beyond its budget to hold a row of strips.
 STRIP_CACHE_FACTOR = 4
 
 
-def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
-                       max_bytes: int) -> BlockCache:
-    """A cache of decoded blocks for the reads of ``tasks``, in order: of one DEM band, or of
-    the tiles of a mosaic (keyed by tile index).
+def shared_block_cache(source: Any, tasks: list[WindowTask], max_bytes: int) -> BlockCache:
+    """A cache of decoded blocks for the reads of ``tasks`` (their read windows), in order: of
+    one DEM band, or of the tiles of a mosaic (keyed by tile index).
 
     At most ``max_bytes``, but at least three units, and for a stripped input the rows one row
     of windows reads across the whole width, up to :data:`STRIP_CACHE_FACTOR` × ``max_bytes``
@@ -154,8 +170,7 @@ def shared_block_cache(source: Any, method: Method, tasks: list[WindowTask],
     rasters = ([(0, source)] if isinstance(source, DemInfo)
                else list(enumerate(source.tiles)))
     units = {key: cache_unit(info.block_shape, info.width, info.height) for key, info in rasters}
-    grid = source if isinstance(source, DemInfo) else source.info
-    reads = [task_windows(grid, method, task)[1] for task in tasks]
+    reads = [task.read for task in tasks]
     tallest = max((int(w.height) for w in reads), default=0)
     budget = max_bytes
     for key, info in rasters:
@@ -201,7 +216,7 @@ def compute_task_dask(source: Any, method: Method, dtype: str, task: WindowTask)
 # ---------------------------------------------------------------- parent side
 def _results_in_process(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
                         cache_bytes: int) -> Iterator[WindowResult]:
-    reader = open_reader(source, shared_block_cache(source, method, tasks, cache_bytes))
+    reader = open_reader(source, shared_block_cache(source, tasks, cache_bytes))
     try:
         for task in tasks:
             yield compute_with(reader, method, dtype, task)
@@ -219,7 +234,7 @@ def _results_in_threads(source: Any, method: Method, dtype: str, tasks: list[Win
     local = threading.local()
     readers: list = []
     lock = threading.Lock()
-    cache = shared_block_cache(source, method, tasks, cache_bytes)
+    cache = shared_block_cache(source, tasks, cache_bytes)
 
     def work(run: list[WindowTask]) -> list[WindowResult]:
         reader = getattr(local, "reader", None)

@@ -3,13 +3,15 @@
 The machinery is shared by ``obscurance run`` (one output) and ``obscurance batch`` (one output
 per tile of a mosaic):
 
-* :class:`RunPlan` and :func:`plan_windows`: the windows a memory budget allows;
-  windows are visited in vertical stripes (:data:`STRIPE_WIDTH`) to keep the decoded-block
-  cache small.
+* :func:`plan_windows`: the window edge and the workers a memory budget allows;
+  :func:`plan_run` plans a run once (:class:`RunPlan`: the edge, the workers and the window
+  tasks with their read windows); windows are visited in vertical stripes
+  (:data:`STRIPE_WIDTH`) to keep the decoded-block cache small.
 * :class:`OutputWriters` writes results into one :class:`~obscurance.geotiff.AtomicGeoTIFF` per
   key, opened at the key's first result and committed at its last, so that with tasks ordered
   key by key only a few outputs are open at once.
-* :func:`run` is ``obscurance run``.
+* :func:`compute_and_write` is the one write loop (results to writers, progress, signals) of
+  :func:`run` (``obscurance run``) and of :func:`obscurance.batch.run_batch`.
 """
 
 from __future__ import annotations
@@ -21,19 +23,20 @@ from dataclasses import dataclass, field
 
 from .blockcache import cache_unit
 from .engines import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
-                      compute_tasks, compute_with, shared_block_cache, task_windows)
+                      compute_tasks, compute_with, plan_tasks, shared_block_cache)
 from .errors import ObscuranceError, ParameterError
 from .geotiff import AtomicGeoTIFF, OutputSpec, output_block_shape
 from .outputpaths import remove_quietly, temporary_path
 from .methods import Method
-from .reading import DemInfo
+from .reading import DemInfo, MosaicInfo
 from .signals import terminate_as_interrupt
 from .tiling import SMALL_BLOCKS, fit_windows, output_windows, window_bytes
 
-__all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "MIN_MEMORY_LIMIT", "ENGINES", "OutputWriters",
-           "ProgressCallback", "RunPlan", "RunSummary", "STRIPE_WIDTH", "WindowResult",
-           "WindowTask", "cache_budget", "check_engine", "compute_tasks", "compute_with",
-           "plan_windows", "run", "shared_block_cache", "stripe_width", "task_windows"]
+__all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "MIN_MEMORY_LIMIT", "ENGINES",
+           "OutputWriters", "ProgressCallback", "RunPlan", "RunSummary", "STRIPE_WIDTH",
+           "WindowResult", "WindowTask", "cache_budget", "check_engine", "compute_and_write",
+           "compute_tasks", "compute_with", "plan_run", "plan_tasks", "plan_windows", "run",
+           "shared_block_cache", "stripe_width"]
 
 #: Default budget for the working arrays of all windows in flight and the decoded-block cache.
 DEFAULT_MEMORY_LIMIT = 128 * 1024 * 1024
@@ -48,7 +51,7 @@ ProgressCallback = Callable[[int, int], None]
 
 @dataclass(frozen=True)
 class RunPlan:
-    """Everything a file-to-file run needs.
+    """Everything a file-to-file run needs, planned once (see :func:`plan_run`).
 
     Attributes
     ----------
@@ -58,44 +61,61 @@ class RunPlan:
         The resolved method.
     output : OutputSpec
         Where and how to write.
-    block_size : int or None
-        Output window edge in pixels; None derives it from ``memory_limit``.
+    block_size : int
+        Output window edge in pixels: the user's, or the largest the memory budget allows.
     jobs : int
-        Workers; 1 computes on one worker thread (the main thread only writes).
+        Workers used: no more than asked for, than there are windows, nor than fit in memory;
+        1 computes on one worker thread (the main thread only writes).
     memory_limit : int
         Bytes for the working arrays of all windows in flight and the decoded-block cache
         (see :func:`cache_budget`).
     engine : {"threads"}
         What the workers are (see :data:`ENGINES`).
+    tasks : tuple of WindowTask
+        The windows in the order they are computed, each with the window to read for it.
     """
 
     dem: DemInfo
     method: Method
     output: OutputSpec
-    block_size: int | None = None
-    jobs: int = 1
-    memory_limit: int = DEFAULT_MEMORY_LIMIT
-    engine: str = "threads"
+    block_size: int
+    jobs: int
+    memory_limit: int
+    engine: str
+    tasks: tuple[WindowTask, ...]
 
-    def resolved_block_size(self) -> int:
-        """The window edge used: the user's, or the largest the memory budget allows."""
-        return self.windows_plan()[0]
 
-    def windows_plan(self) -> tuple[int, int]:
-        """(window edge, workers) within the memory budget (see :func:`plan_windows`)."""
-        return plan_windows(self.block_size, self.output, self.method, self.memory_limit,
-                            min(self.jobs, self.window_count_hint()), self.dem.width,
-                            self.dem.height)
+def plan_run(dem: DemInfo, method: Method, output: OutputSpec, block_size: int | None = None,
+             jobs: int = 1, memory_limit: int = DEFAULT_MEMORY_LIMIT,
+             engine: str = "threads") -> RunPlan:
+    """Plan the windows of a run: their edge and the workers within ``memory_limit`` (see
+    :func:`plan_windows`), in vertical stripes (:func:`stripe_width`), with their read
+    windows.
 
-    def window_count_hint(self) -> int:
-        """How many 512-pixel windows the raster has (bounds the useful parallelism)."""
-        return max(1, -(-self.dem.width // 512) * -(-self.dem.height // 512))
+    Parameters
+    ----------
+    block_size : int, optional
+        The user's window edge; default the largest that fits.
+    jobs : int
+        Workers asked for.
 
-    def effective_jobs(self) -> int:
-        """Workers actually used: no more than there are windows, nor than fit in memory."""
-        block, workers = self.windows_plan()
-        windows = -(-self.dem.width // block) * -(-self.dem.height // block)
-        return max(1, min(self.jobs, workers, windows))
+    Raises
+    ------
+    ParameterError
+        When no window fits in ``memory_limit``.
+    ObscuranceError
+        A window edge that is not positive; an unknown engine.
+    """
+    # how many 512-pixel windows the raster has bounds the useful parallelism
+    hint = max(1, -(-dem.width // 512) * -(-dem.height // 512))
+    block, workers = plan_windows(block_size, output, method, memory_limit, min(jobs, hint),
+                                  dem.width, dem.height)
+    if block < 1:
+        raise ObscuranceError(f"block size must be positive, not {block}")
+    windows = list(output_windows(dem.width, dem.height, block, stripe=stripe_width(dem, block)))
+    return RunPlan(dem=dem, method=method, output=output, block_size=block,
+                   jobs=max(1, min(jobs, workers, len(windows))), memory_limit=memory_limit,
+                   engine=check_engine(engine), tasks=tuple(plan_tasks(dem, method, windows)))
 
 
 def cache_budget(memory_limit: int) -> int:
@@ -185,6 +205,8 @@ class OutputWriters:
         self._open: dict[Hashable, AtomicGeoTIFF] = {}
         self._left = {key: count for key, (_, _, count) in outputs.items()}
         self.failed: dict[Hashable, str] = {}
+        #: Mosaic tiles found unreadable (tile index -> message): their windows failed.
+        self.unreadable: dict[int, str] = {}
         self.statistics: dict[Hashable, dict[str, str]] = {}
         self.max_open = 0
         self._creating: str | None = None  # the temporary file of an output being created
@@ -193,8 +215,14 @@ class OutputWriters:
         return self
 
     def write(self, result: WindowResult) -> None:
-        """Write one result (an error result fails its output)."""
+        """Write one result (an error result fails its output; one that could not read a
+        mosaic tile also records the tile in :attr:`unreadable`)."""
         key = result.key
+        if result.bad_tile is not None:
+            message = result.error or "unreadable"
+            self.unreadable.setdefault(result.bad_tile, message)
+            self.fail(key, message)
+            return
         if key in self.failed:
             return
         if result.error is not None:
@@ -233,6 +261,74 @@ class OutputWriters:
             self._open.pop(key).__exit__(type(error), error, None)
 
 
+def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[WindowTask],
+                      outputs: dict[Hashable, tuple[OutputSpec, DemInfo, int]], jobs: int, *,
+                      engine: str = "threads", cache_bytes: int = DEFAULT_CACHE_BYTES,
+                      scheduler: str | None = None, keep_going: bool = False,
+                      progress: ProgressCallback | None = None, done: int = 0,
+                      total: int | None = None) -> OutputWriters:
+    """The one write loop of ``run`` and ``batch``: compute ``tasks`` (:func:`compute_tasks`)
+    and write each result as it comes into its output (:class:`OutputWriters`).
+
+    SIGINT and SIGTERM stop it between two results (every output still open is discarded).
+
+    Parameters
+    ----------
+    source : DemInfo or MosaicInfo
+        What the workers read.
+    method : Method
+    tasks : list of WindowTask
+    outputs : dict
+        ``key -> (OutputSpec, DemInfo whose grid it has, windows of that key in tasks)``.
+    jobs, engine, cache_bytes, scheduler :
+        Where the windows are computed (see :func:`compute_tasks`).
+    keep_going : bool
+        False: the first failed window fails the whole run (raised). True (a batch): it fails
+        only its output, as does an error writing it; the others go on.
+    progress : callable, optional
+        ``progress(done, total)`` after each window written.
+    done, total : int
+        The progress count before these tasks and its total (default ``done + len(tasks)``).
+
+    Returns
+    -------
+    OutputWriters
+        Its ``statistics`` (outputs committed), ``failed`` and ``unreadable`` (tiles that could
+        not be read) say what happened.
+
+    Raises
+    ------
+    ObscuranceError
+        Unless ``keep_going``, the first window that failed.
+    """
+    total = done + len(tasks) if total is None else total
+    dtype = next(iter(outputs.values()))[0].dtype if outputs else "uint8"
+    writers = OutputWriters(outputs)
+    results = compute_tasks(source, method, dtype, tasks, jobs, scheduler, engine, cache_bytes)
+    with terminate_as_interrupt() as signals, writers:
+        try:
+            for result in results:
+                signals.check()
+                if not keep_going:
+                    if result.error is not None:
+                        raise ObscuranceError(result.error)
+                    writers.write(result)
+                else:
+                    try:
+                        writers.write(result)
+                    except ObscuranceError as exc:
+                        writers.fail(result.key, str(exc))
+                done += 1
+                if progress:
+                    progress(done, total)
+            signals.check()
+        finally:
+            close = getattr(results, "close", None)
+            if close:
+                close()
+    return writers
+
+
 def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     """Compute the method over the whole input and write the output atomically.
 
@@ -252,33 +348,13 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
         On bad input or output; the output is then left as it was.
     """
     start = time.perf_counter()
-    block, workers = plan.windows_plan()
-    if block < 1:
-        raise ObscuranceError(f"block size must be positive, not {block}")
-    windows = list(output_windows(plan.dem.width, plan.dem.height, block,
-                                  stripe=stripe_width(plan.dem, block)))
-    jobs = max(1, min(plan.jobs, workers, len(windows)))
-    spec = plan.output
-    tasks = [WindowTask(0, window) for window in windows]
-    results = compute_tasks(plan.dem, plan.method, spec.dtype, tasks, jobs, engine=plan.engine,
-                            cache_bytes=cache_budget(plan.memory_limit))
-    with terminate_as_interrupt() as signals, \
-            OutputWriters({0: (spec, plan.dem, len(tasks))}) as out:
-        try:
-            for done, result in enumerate(results, start=1):
-                if result.error is not None:
-                    raise ObscuranceError(result.error)
-                signals.check()
-                out.write(result)
-                if progress:
-                    progress(done, len(windows))
-            signals.check()
-        finally:
-            close = getattr(results, "close", None)
-            if close:
-                close()
-    return RunSummary(output=spec.path, windows=len(windows), block_size=block, jobs=jobs,
-                      seconds=time.perf_counter() - start, statistics=out.statistics.get(0, {}))
+    tasks = list(plan.tasks)
+    out = compute_and_write(plan.dem, plan.method, tasks, {0: (plan.output, plan.dem, len(tasks))},
+                            plan.jobs, engine=plan.engine,
+                            cache_bytes=cache_budget(plan.memory_limit), progress=progress)
+    return RunSummary(output=plan.output.path, windows=len(tasks), block_size=plan.block_size,
+                      jobs=plan.jobs, seconds=time.perf_counter() - start,
+                      statistics=out.statistics.get(0, {}))
 
 
 def stripe_width(dem: DemInfo, block: int) -> int | None:
