@@ -4,11 +4,13 @@ usage error naming the option (exit status 2), never a traceback."""
 from __future__ import annotations
 
 import math
+import re
 
 import click
 
 from .errors import ParameterError
 from .params import VERTICAL_UNITS
+from .pipeline import MIN_MEMORY_LIMIT
 from .units import parse_length, parse_rate
 
 
@@ -66,3 +68,66 @@ class WeightParam(click.ParamType):
         if not (math.isfinite(number) and number >= 0):
             self.fail(f"{value!r}: must be a finite, non-negative number", param, ctx)
         return number
+
+
+_SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?(?:e\+?\d+)?)\s*([kmgt]?i?b?)?\s*$", re.I)
+_SIZE_FACTORS = {"": 2 ** 20, "k": 2 ** 10, "m": 2 ** 20, "g": 2 ** 30, "t": 2 ** 40}
+#: Largest --memory-limit taken literally (1 PiB: beyond, nothing changes).
+MAX_MEMORY_LIMIT = 2 ** 50
+#: Most --directions (beyond, the horizon method's cost grows for no visible gain).
+MAX_DIRECTIONS = 1024
+
+
+class MemoryParam(click.ParamType):
+    """A memory size: ``512MB``, ``2G``; a bare number is MiB. At least
+    :data:`~obscurance.pipeline.MIN_MEMORY_LIMIT`."""
+
+    name = "SIZE"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001 - click's signature
+        if isinstance(value, int):
+            return value
+        match = _SIZE_RE.match(str(value))
+        if not match:
+            self.fail(f"{value!r} is not a memory size (try 512MB or 2GB)", param, ctx)
+        unit = (match.group(2) or "").lower()[:1]
+        size = float(match.group(1)) * _SIZE_FACTORS[unit]
+        if not size >= MIN_MEMORY_LIMIT:
+            self.fail(f"{value!r} is too little to work in (at least "
+                      f"{MIN_MEMORY_LIMIT // 2 ** 20}MB)", param, ctx)
+        return int(min(size, MAX_MEMORY_LIMIT))
+
+
+class CreationOption(click.ParamType):
+    """A GDAL creation option ``NAME=VALUE``."""
+
+    name = "NAME=VALUE"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        if isinstance(value, tuple):
+            return value
+        name, sep, val = str(value).partition("=")
+        if not sep or not name.strip():
+            self.fail(f"{value!r} is not NAME=VALUE", param, ctx)
+        return name.strip().upper(), val.strip()
+
+
+class NodataParam(click.ParamType):
+    """A nodata value: a number, ``nan`` or ``-3.4e38``."""
+
+    name = "VALUE"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+
+
+class LightParam(click.ParamType):
+    """A light ``AZIMUTH,ALTITUDE[,INTENSITY]`` in degrees (checked when resolved)."""
+
+    name = "AZ,ALT[,I]"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        return str(value)

@@ -1,0 +1,91 @@
+"""``obscurance batch``: many adjacent tiles in, one output per tile, without seams."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from . import __version__
+from .api import WriteOptions
+from .batch import BatchOptions, plan_batch, run_batch
+from .cli_options import (batch_publish_options, click_error, echo, io_options,
+                          method_options, progress_callback, relief_options)
+from .errors import ObscuranceError
+from .params import MethodOptions, ReliefOptions
+
+
+@click.command(name="batch")
+@click.argument("inputs", metavar="INPUTS...", nargs=-1, required=True)
+@click.option("--out-dir", "-o", required=True, type=click.Path(file_okay=False),
+              help="Folder for the outputs (created if missing).")
+@click.option("--product", type=click.Choice(["obscurance", "relief"]), default="obscurance",
+              show_default=True,
+              help="obscurance: W, as `obscurance run`; relief: relief shading, as "
+                   "`obscurance relief` (with the lighting options).")
+@click.option("--suffix",
+              help="Output name: NAME + SUFFIX + .tif for an input NAME.ext. "
+                   "[default: _obscurance; _relief for --product relief]")
+@click.option("--vrt", "vrt_path", type=click.Path(dir_okay=False),
+              help="Also write a GDAL VRT of all outputs (one layer in QGIS); replaced if it "
+                   "exists.")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Compute on this dask.distributed scheduler (e.g. tcp://host:8786) instead "
+                   "of local workers (--jobs); its workers must see the same input paths.")
+@method_options
+@relief_options
+@io_options
+@batch_publish_options
+def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: str | None,
+                  vrt_path: str | None, scheduler: str | None, method_opts: MethodOptions,
+                  relief: ReliefOptions, write: WriteOptions, quiet: bool) -> None:
+    """Shade many adjacent DEM tiles without seams: one output per tile in --out-dir.
+
+    INPUTS are files, globs, folders (their rasters: .tif .tiff .hgt .vrt .asc .img ...)
+    or @LIST files (one path per line). The tiles are read as one virtual mosaic, so each
+    output (on its tile's own grid) uses its neighbours' pixels at the edges, and mosaicking
+    the outputs equals `obscurance run` on the mosaic. Existing outputs are skipped unless
+    --overwrite; a failing tile is reported and the others go on (exit status 1).
+
+    --product relief writes relief shading instead (the lighting options of `obscurance
+    relief`), resolved for the whole mosaic: mosaicking the outputs equals `obscurance relief`
+    on the mosaic. --cog, --overviews and --qml apply to each output.
+    """
+    if product != "relief" and relief != ReliefOptions():
+        raise click.UsageError("the lighting options (--light, --multidirectional, --ambient, "
+                               "--diffuse, --shadows, --shadow-length) need --product relief")
+    options = BatchOptions(out_dir=out_dir, suffix=suffix, vrt=vrt_path, scheduler=scheduler)
+    try:
+        plan, resolution = plan_batch(list(inputs), method_opts, write, options,
+                                      relief if product == "relief" else None)
+        m = plan.mosaic.info
+        if not quiet:
+            what = " relief" if product == "relief" else ""
+            echo(f"obscurance {__version__}{what}: batch of {len(plan.inputs)} input(s) -> "
+                  f"{out_dir}")
+            echo(f"  mosaic: {len(plan.mosaic.tiles)} tiles, {m.width} x {m.height} px")
+            for line in resolution.report:
+                echo(f"  {line}")
+            where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
+            echo(f"  {len(plan.todo)} to compute, windows of {plan.block_size} px, {where}, "
+                  f"output {write.dtype}")
+        progress = progress_callback(quiet, product)
+        summary = run_batch(plan, progress)
+    except ObscuranceError as exc:
+        raise click_error(exc) from None
+    failed = summary.failed
+    if not quiet:
+        for tile in summary.tiles:
+            if tile.status != "written":
+                echo(f"  {tile.status}: {tile.input}"
+                      + (f" ({tile.message})" if tile.message else ""))
+        counts = ", ".join(f"{summary.counts.get(k, 0)} {k}"
+                           for k in ("written", "skipped", "failed"))
+        echo(f"  {counts} in {summary.seconds:.2f} s")
+        if summary.vrt:
+            echo(f"  wrote {summary.vrt}")
+    if failed:
+        names = ", ".join(os.path.basename(t.input) for t in failed[:5])
+        more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
+        raise click.ClickException(f"{len(failed)} of {len(summary.tiles)} tiles failed: "
+                                   f"{names}{more}")

@@ -1,0 +1,247 @@
+"""The options the commands share, and what every command does alike.
+
+* Option groups as decorators: :func:`method_options` (one ``method_opts``:
+  :class:`~obscurance.params.MethodOptions`), :func:`relief_options` (``relief``:
+  :class:`~obscurance.params.ReliefOptions`), :func:`io_options` with :func:`publish_options`
+  or :func:`batch_publish_options` (``write``: :class:`~obscurance.api.WriteOptions`).
+* :func:`click_error` (an :class:`~obscurance.errors.ObscuranceError` as click's error),
+  :func:`echo` (a report line on stderr), :func:`progress_callback` (a progress bar or
+  ``PROGRESS`` lines).
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+
+import click
+
+from .api import WriteOptions
+from .clitypes import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, MemoryParam,
+                       NodataParam, RateParam, WeightParam)
+from .errors import ObscuranceError, ParameterError
+from .params import PIECE_UNITS, VERTICAL_UNITS, MethodOptions, ReliefOptions
+
+
+def _collect(function, names: tuple[str, ...], into: str, factory):
+    """Wrap a click callback so that the options ``names`` arrive as one ``factory`` object."""
+
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        kwargs[into] = factory(**{name: kwargs.pop(name) for name in names if name in kwargs})
+        return function(*args, **kwargs)
+
+    return wrapper
+
+
+_METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius",
+                  "horizon_algorithm")
+_RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length")
+_WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "engine",
+                 "memory_limit",
+                 "band", "nodata", "cog", "overviews", "qml", "preview")
+
+
+def _retired_engine_note(ctx: click.Context, param: click.Parameter, value: str) -> str:
+    """Say once that a retired engine runs threads (scripts that name it keep working)."""
+    if value == "processes":
+        click.echo("obscurance: --engine processes is retired: worker threads run instead "
+                   "(as fast or faster, half the memory)", err=True)
+    return value
+
+
+def _write_options(creation_options: tuple = (), **kwargs) -> WriteOptions:
+    """The I/O options as :class:`WriteOptions` (``--jobs`` unset: the plan's default)."""
+    return WriteOptions(creation_options=dict(creation_options), **kwargs)
+
+
+def method_options(function):
+    """The method's options (shared by the commands that compute W); they reach the command
+    as one ``method_opts`` (:class:`~obscurance.params.MethodOptions`)."""
+    function = _collect(function, _METHOD_FIELDS, "method_opts", MethodOptions)
+    options = [
+        click.option("--method", type=click.Choice(["multiscale", "spline", "horizon"]),
+                     default="multiscale", show_default=True,
+                     help="multiscale: the paper's spline surfaces at pieces S/8 .. 2S, "
+                          "depth and tilt terms, calibrated to the integral; spline: the "
+                          "paper's O(N) heuristic, one piece size; horizon: the obscurance "
+                          "integral itself, by horizon marching."),
+        click.option("--piece-size", type=LengthParam(PIECE_UNITS), metavar="LENGTH",
+                     help="The ground scale S (spline: the piece edge): 32px, 500m, 1600ft, "
+                          "0.01deg; a bare number is pixels. [default: S = 32 px of ground; "
+                          "spline pieces S/2]"),
+        click.option("--offset", type=LengthParam(VERTICAL_UNITS, positive=False),
+                     metavar="LENGTH",
+                     help="spline: the paper's C, e.g. -2m; a bare number is in the DEM's "
+                          "vertical unit. [default: -0.00503 x piece]"),
+        click.option("--decay", type=RateParam(), metavar="RATE",
+                     help="spline and horizon: the paper's k, e.g. 0.05/m or 0.015/ft; a bare "
+                          "number is per DEM vertical unit. [default: spline 0.887 / piece; "
+                          "horizon 1 / S]"),
+        click.option("--directions", type=click.IntRange(1, MAX_DIRECTIONS), metavar="N",
+                     help="horizon: azimuths. [default: 16]"),
+        click.option("--radius", type=LengthParam(("px", "m", "km", "ft", "us-ft")),
+                     metavar="LENGTH",
+                     help="horizon: search radius, e.g. 100m; a bare number is pixels; "
+                          "beyond the raster's diagonal it is the diagonal. "
+                          "[default: 3 x piece size]"),
+        click.option("--horizon-algorithm", type=click.Choice(["pyramid", "exact"]),
+                     help="horizon: pyramid = exact near each pixel, a maximum-height pyramid "
+                          "beyond (cost logarithmic in the radius); exact = one sample per "
+                          "pixel of radius (the reference). [default: pyramid]"),
+        click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
+                     help="Vertical unit of the DEM, overriding the file's. [default: the "
+                          "band's unit or the CRS's vertical axis, else m]"),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
+def io_options(function):
+    """Options about reading, processing and writing; with :func:`publish_options` they reach
+    the command as one ``write`` (:class:`~obscurance.api.WriteOptions`)."""
+    function = _collect(function, _WRITE_FIELDS, "write", _write_options)
+    options = [
+        click.option("--band", type=click.IntRange(min=1), default=1, show_default=True,
+                     help="Input band."),
+        click.option("--nodata", type=NodataParam(), help="Override the input's nodata value."),
+        click.option("--dtype", type=click.Choice(["byte", "float32"]), default="byte",
+                     show_default=True,
+                     help="byte: 1..255 for W 0..1, 0 = nodata (like gdaldem hillshade); "
+                          "float32: W in [0, 1], nodata -9999."),
+        click.option("--block-size", type=click.IntRange(min=16), metavar="N",
+                     help="Processing window edge in pixels. [default: from --memory-limit]"),
+        click.option("--memory-limit", type=MemoryParam(), default="128MB", show_default=True,
+                     help="Working memory for the windows in flight and the cache of decoded "
+                          "input blocks (a quarter of it, at most 32 MB)."),
+        click.option("--jobs", "-j", type=click.IntRange(min=1),
+                     help="Workers, and GDAL compression threads; 1 uses one core. "
+                          "[default: all cores]"),
+        click.option("--engine", type=click.Choice(["threads", "processes"]), default="threads",
+                     show_default=True, callback=_retired_engine_note,
+                     help="Workers are threads of one process (the kernels release the GIL); "
+                          "'processes' is retired and runs threads."),
+        click.option("--co", "creation_options", type=CreationOption(), multiple=True,
+                     help="GDAL creation option over our defaults (TILED=YES, 512x512 blocks, "
+                          "COMPRESS=DEFLATE, ZLEVEL=1, PREDICTOR, BIGTIFF=IF_SAFER, "
+                          "NUM_THREADS=--jobs); e.g. ZLEVEL=6 for 8 % smaller, slower "
+                          "writing. Repeatable."),
+        click.option("--overwrite", is_flag=True, help="Replace an existing OUTPUT."),
+        click.option("--quiet", "-q", is_flag=True, help="No report and no progress bar."),
+        click.option("--progress-format", type=click.Choice(["bar", "lines"]), default="bar",
+                     show_default=True, expose_value=False, callback=_remember_progress_format,
+                     help="bar: a progress bar when stderr is a terminal; lines: one "
+                          "'PROGRESS <done> <total>' line per window on stderr (for programs, "
+                          "e.g. the QGIS plugin; also with --quiet)."),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
+def _publish_option_list(preview: bool) -> list:
+    options = [
+        click.option("--cog", is_flag=True,
+                     help="Write a Cloud-Optimized GeoTIFF (GDAL's COG driver; with overviews)."),
+        click.option("--overviews", is_flag=True,
+                     help="Build internal overviews (average resampling, nodata excluded)."),
+        click.option("--qml", is_flag=True,
+                     help="Also write a QGIS style OUTPUT.qml: gray, min/max stretch from the "
+                          "statistics, multiply blending."),
+    ]
+    if preview:
+        options.append(click.option(
+            "--preview", type=click.Path(dir_okay=False), metavar="FILE.png",
+            help="Also write a downsampled PNG quick-look (at most 1024 px)."))
+    return options
+
+
+def publish_options(function):
+    """Options for QGIS- and web-ready outputs (every command that writes a raster)."""
+    for option in reversed(_publish_option_list(preview=True)):
+        function = option(function)
+    return function
+
+
+def batch_publish_options(function):
+    """:func:`publish_options` for one output per tile: without ``--preview``."""
+    for option in reversed(_publish_option_list(preview=False)):
+        function = option(function)
+    return function
+
+
+def relief_options(function):
+    """The lighting options of ``obscurance relief``; they reach the command as one ``relief``
+    (:class:`~obscurance.params.ReliefOptions`)."""
+    function = _collect(function, _RELIEF_FIELDS, "relief", ReliefOptions)
+    options = [
+        click.option("--light", "lights", type=LightParam(), multiple=True,
+                     help="A light: azimuth clockwise from north, altitude above the horizon "
+                          "(degrees, as gdaldem) and optional intensity. Repeatable. "
+                          "[default: 315,45]"),
+        click.option("--multidirectional", is_flag=True,
+                     help="gdaldem's -multidirectional: azimuths 225, 270, 315, 360 weighted "
+                          "per pixel by aspect (altitude/intensity from --light)."),
+        click.option("--ambient", type=WeightParam(), metavar="WEIGHT",
+                     help="Weight of the obscurance W, the paper's (I_A + I'_S) k_A. "
+                          "[default: 0.45]"),
+        click.option("--diffuse", type=WeightParam(), metavar="WEIGHT",
+                     help="Weight of the direct light, the paper's k_D. [default: 0.55]"),
+        click.option("--shadows", is_flag=True,
+                     help="Cast shadows: a light counts only where no terrain blocks it."),
+        click.option("--shadow-length",
+                     type=LengthParam(("px", "m", "km", "ft", "us-ft", "deg")),
+                     metavar="LENGTH",
+                     help="How far to look for blocking terrain: 2km, 500m, 100px; a bare "
+                          "number is map units; beyond the raster's diagonal it is the "
+                          "diagonal. [default: relief / tan(altitude), at most 1024 px]"),
+    ]
+    for option in reversed(options):
+        function = option(function)
+    return function
+
+
+def click_error(exc: ObscuranceError) -> click.ClickException:
+    """A bad option value is a usage error (exit status 2); anything else fails (1)."""
+    if isinstance(exc, ParameterError):
+        return click.UsageError(str(exc), click.get_current_context(silent=True))
+    return click.ClickException(str(exc))
+
+
+def echo(message: str) -> None:
+    click.echo(message, err=True)
+
+
+def _remember_progress_format(ctx: click.Context, param: click.Parameter, value: str) -> None:
+    ctx.meta["obscurance.progress_format"] = value
+
+
+def _progress_lines(done: int, total: int) -> None:
+    """``--progress-format lines``: one machine-readable line per window."""
+    sys.stderr.write(f"PROGRESS {done} {total}\n")
+    sys.stderr.flush()
+
+
+def progress_callback(quiet: bool, label: str):
+    """The progress callback: ``PROGRESS`` lines with ``--progress-format lines``, else one
+    advancing a click progress bar on stderr (None unless stderr is a terminal and not
+    ``quiet``)."""
+    context = click.get_current_context(silent=True)
+    if context is not None and context.meta.get("obscurance.progress_format") == "lines":
+        return _progress_lines
+    if quiet or not sys.stderr.isatty():
+        return None
+    state = {"bar": None, "done": 0}
+
+    def advance(done: int, total: int) -> None:
+        if state["bar"] is None:
+            state["bar"] = click.progressbar(length=total, label=label, file=sys.stderr,
+                                             show_eta=True, show_percent=True)
+            state["bar"].__enter__()
+        state["bar"].update(done - state["done"])
+        state["done"] = done
+        if done == total:
+            state["bar"].__exit__(None, None, None)
+
+    return advance

@@ -1,0 +1,71 @@
+"""``obscurance run`` and ``obscurance relief``: one DEM in, one GeoTIFF out."""
+
+from __future__ import annotations
+
+import click
+
+from . import __version__
+from .api import WriteOptions, plan_file, run_planned
+from .cli_options import (click_error, echo, io_options, method_options, progress_callback,
+                          publish_options, relief_options)
+from .errors import ObscuranceError
+from .params import MethodOptions, ReliefOptions
+
+
+@click.command(name="run")
+@click.argument("input_path", metavar="INPUT", type=str)
+@click.argument("output_path", metavar="OUTPUT", type=click.Path(dir_okay=False))
+@method_options
+@io_options
+@publish_options
+def run_command(input_path: str, output_path: str, method_opts: MethodOptions,
+                write: WriteOptions, quiet: bool) -> None:
+    """Compute the obscurance of the DEM INPUT and write it to the GeoTIFF OUTPUT.
+
+    OUTPUT has INPUT's grid, CRS and geotransform; it appears only when complete.
+    """
+    run_file(input_path, output_path, method_opts, write, None, quiet, "obscurance")
+
+
+def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
+              write: WriteOptions, relief: ReliefOptions | None, quiet: bool,
+              label: str) -> None:
+    """Plan, report, run with a progress bar, write the side outputs, report."""
+    try:
+        plan, resolution = plan_file(input_path, output_path, method_opts, write, relief)
+        if not quiet:
+            product = " relief" if relief is not None else ""
+            echo(f"obscurance {__version__}{product}: {input_path} -> {output_path}")
+            echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
+            for line in resolution.report:
+                echo(f"  {line}")
+            echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")
+        summary, extras = run_planned(plan, write, progress_callback(quiet, label))
+    except ObscuranceError as exc:
+        raise click_error(exc) from None
+    if not quiet:
+        stats = summary.statistics
+        extra = (f"; values {stats['STATISTICS_MINIMUM']}..{stats['STATISTICS_MAXIMUM']}, "
+                 f"mean {float(stats['STATISTICS_MEAN']):.4g}") if stats else "; all nodata"
+        echo(f"  wrote {summary.output} in {summary.seconds:.2f} s{extra}")
+        for path in extras:
+            echo(f"  wrote {path}")
+
+
+@click.command(name="relief")
+@click.argument("input_path", metavar="INPUT", type=str)
+@click.argument("output_path", metavar="OUTPUT", type=click.Path(dir_okay=False))
+@method_options
+@relief_options
+@io_options
+@publish_options
+def relief_command(input_path: str, output_path: str, method_opts: MethodOptions,
+                   relief: ReliefOptions, write: WriteOptions, quiet: bool) -> None:
+    """Relief shading of the DEM INPUT: I = ambient * W + diffuse * direct light.
+
+    W is the obscurance of --method (as `obscurance run` computes it); the direct light is
+    Lambertian (Horn's gradient in ground units, like gdaldem hillshade) from --light sources,
+    optionally with cast --shadows. OUTPUT (byte 1..255, 0 = nodata, or float32 in [0, 1])
+    has INPUT's grid and appears only when complete.
+    """
+    run_file(input_path, output_path, method_opts, write, relief, quiet, "relief")
