@@ -41,7 +41,8 @@ from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
 from .geotiff import OutputSpec
 from .outputpaths import check_not_input, check_output_path, remove_quietly
 from .planning import plan_outputs, resolve_product
-from .reading import GDAL_ENV, DemInfo, MosaicInfo, describe_dem
+from .mosaic import MosaicInfo
+from .reading import GDAL_ENV, DemInfo, describe_dem
 from .sideoutputs import sidecar_path, write_qml
 from .vrt import merged_statistics, write_vrt
 from .methods import Method

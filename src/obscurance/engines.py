@@ -37,7 +37,8 @@ from .blockcache import BlockCache, cache_unit
 from .encoding import BandStatistics, encode_with_statistics
 from .errors import ObscuranceError
 from .methods import Method
-from .reading import DemInfo, TileReadError, open_reader
+from .mosaic import TileReadError, open_reader
+from .reading import DemInfo
 from .signals import in_main_thread, interrupted
 from .tiling import clamped_read_window, crop_slices, global_origin
 

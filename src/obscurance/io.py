@@ -1,7 +1,8 @@
 """Raster input and output, by job (this module keeps the names importable from one place):
 
-* :mod:`obscurance.reading`: :class:`DemInfo`, :func:`describe_dem`, :class:`DemReader`,
-  :class:`MosaicInfo`, :class:`MosaicReader`, :func:`elevation_range`.
+* :mod:`obscurance.reading`: :class:`DemInfo`, :func:`describe_dem`, :class:`DemReader`.
+* :mod:`obscurance.mosaic`: :class:`MosaicInfo`, :class:`MosaicReader`, :func:`open_reader`,
+  :func:`elevation_range`.
 * :mod:`obscurance.geotiff`: :class:`AtomicGeoTIFF`, :class:`OutputSpec`,
   :func:`creation_options`.
 * :mod:`obscurance.outputpaths`: :func:`check_output_path` and the temporary names beside an
@@ -17,8 +18,8 @@ from .batch_inputs import RASTER_EXTENSIONS, ensure_output_folder, expand_inputs
 from .geotiff import (DEFAULT_CREATION_OPTIONS, DEFAULT_DEFLATE_LEVEL, AtomicGeoTIFF,
                       OutputSpec, creation_options, output_block_shape)
 from .outputpaths import check_output_path, temporary_path
-from .reading import (GDAL_ENV, READER_ENV, DemInfo, DemReader, MosaicInfo, MosaicReader,
-                      describe_dem, elevation_range, open_reader)
+from .mosaic import MosaicInfo, MosaicReader, elevation_range, open_reader
+from .reading import GDAL_ENV, READER_ENV, DemInfo, DemReader, describe_dem
 from .sideoutputs import (OVERVIEW_MIN_SIZE, QGIS_BLEND_MULTIPLY, build_overviews,
                           convert_to_cog, display_range, overview_factors, qml_style,
                           sidecar_path, write_preview, write_qml)

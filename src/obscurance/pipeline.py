@@ -28,7 +28,8 @@ from .errors import ObscuranceError, ParameterError
 from .geotiff import AtomicGeoTIFF, OutputSpec, output_block_shape
 from .outputpaths import remove_quietly, temporary_path
 from .methods import Method
-from .reading import DemInfo, MosaicInfo
+from .mosaic import MosaicInfo
+from .reading import DemInfo
 from .signals import terminate_as_interrupt
 from .tiling import SMALL_BLOCKS, fit_windows, output_windows, window_bytes
 

@@ -19,7 +19,8 @@ from .encoding import byte_encoding_tags
 from .errors import ParameterError
 from .geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
-from .reading import DemInfo, MosaicInfo, elevation_range
+from .mosaic import MosaicInfo, elevation_range
+from .reading import DemInfo
 
 if TYPE_CHECKING:  # pragma: no cover - WriteOptions is the API's (api imports this module)
     from .api import WriteOptions

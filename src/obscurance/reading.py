@@ -3,18 +3,15 @@
 * :func:`describe_dem` reads what the rest of the package needs to know about an input.
 * :class:`DemReader` reads windows (with halos reaching beyond the raster) as float32 plus a
   validity mask.
-* :class:`MosaicReader` reads windows of a virtual mosaic of adjacent tiles
-  (:class:`MosaicInfo`) the same way, straight from the tiles, without copying them.
-* :func:`elevation_range` is a decimated read of the valid heights' range.
+* :func:`elevation_bounds` is a decimated read of the lowest and highest valid heights.
+
+The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
+:mod:`obscurance.mosaic`.
 """
 
 from __future__ import annotations
 
-import functools
-import math
 import os
-import uuid
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -188,14 +185,6 @@ def check_blocks(src: Any, path: str, band: int) -> None:
                     f"file ({size} bytes)")
 
 
-class TileReadError(InputError):
-    """A tile of a mosaic cannot be read; ``tile`` is its index."""
-
-    def __init__(self, tile: int, message: str):
-        super().__init__(message)
-        self.tile = tile
-
-
 def gdal_message(exc: BaseException) -> str:
     """GDAL's own first line for ``exc`` (rasterio's "Read failed. See previous exception"
     hides it in the cause)."""
@@ -320,161 +309,7 @@ def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | No
     return np.ones(data.shape, dtype=bool) if ok is None else ok
 
 
-@dataclass(frozen=True)
-class MosaicInfo:
-    """A virtual mosaic of tiles that share CRS, pixel size and grid alignment.
-
-    Attributes
-    ----------
-    tiles : tuple of DemInfo
-        The tiles, in priority order: where tiles overlap the first valid value wins.
-    offsets : tuple of (int, int)
-        (row, column) of each tile's pixel (0, 0) in the mosaic's grid.
-    scales : tuple of float
-        Factor converting each tile's values to the mosaic's vertical unit.
-    info : DemInfo
-        The mosaic as one raster (grid, CRS, float32, common vertical unit); its ``path`` is
-        only a label.
-    token : str
-        Identifies this mosaic in per-process reader caches.
-    """
-
-    tiles: tuple[DemInfo, ...]
-    offsets: tuple[tuple[int, int], ...]
-    scales: tuple[float, ...]
-    info: DemInfo
-    token: str = field(default_factory=lambda: uuid.uuid4().hex, compare=False)
-    #: Indices of tiles found unreadable during a run: read as gaps (nodata) from then on.
-    gaps: set[int] = field(default_factory=set, compare=False)
-
-    @property
-    def transform(self):
-        """The mosaic's geotransform."""
-        return self.info.transform
-
-    def tile_window(self, index: int) -> Window:
-        """Tile ``index``'s extent as a window of the mosaic."""
-        tile = self.tiles[index]
-        row, col = self.offsets[index]
-        return Window(col, row, tile.width, tile.height)
-
-    @functools.cached_property
-    def _extents(self) -> np.ndarray:
-        """(row0, col0, row1, col1) of every tile in the mosaic's grid (for :meth:`tile_parts`;
-        a mosaic may have thousands of tiles)."""
-        return np.array([(r, c, r + t.height, c + t.width)
-                         for (r, c), t in zip(self.offsets, self.tiles)],
-                        dtype=np.int64).reshape(-1, 4)
-
-    def tile_parts(self, window: Window) -> list[tuple[int, Window, Window]]:
-        """The tiles ``window`` (of the mosaic) touches, in priority order: (index, the part
-        in the mosaic's grid, the same part in the tile's grid)."""
-        r0, c0 = int(window.row_off), int(window.col_off)
-        r1, c1 = r0 + int(window.height), c0 + int(window.width)
-        e = self._extents
-        hits = np.flatnonzero((e[:, 0] < r1) & (e[:, 2] > r0) & (e[:, 1] < c1) & (e[:, 3] > c0))
-        parts = []
-        for index in hits.tolist():
-            tr0, tc0, tr1, tc1 = (int(v) for v in e[index])
-            top, left = max(r0, tr0), max(c0, tc0)
-            inner = Window(left, top, min(c1, tc1) - left, min(r1, tr1) - top)
-            parts.append((index, inner, Window(left - tc0, top - tr0, inner.width, inner.height)))
-        return parts
-
-
-class MosaicReader:
-    """Reads windows of a :class:`MosaicInfo` as float32 with a validity mask.
-
-    The interface of :class:`DemReader` in the mosaic's pixel grid: each tile intersecting a
-    window is read straight from its file (honouring its own nodata), scaled to the common
-    vertical unit, and the first tile with a valid value wins. Gaps and the outside are NaN /
-    invalid. Tiles are opened at first use and kept open (at most ``max_open`` at once).
-    Worker threads may share a :class:`BlockCache` whose rasters are the tile indices.
-    """
-
-    def __init__(self, mosaic: MosaicInfo, max_open: int = 64,
-                 cache: BlockCache | None = None):
-        self.mosaic = mosaic
-        self.info = mosaic.info
-        self._max_open = max_open
-        self._cache = cache
-        self._readers: OrderedDict[int, DemReader] = OrderedDict()
-
-    def _reader(self, index: int) -> DemReader:
-        reader = self._readers.get(index)
-        if reader is not None:
-            self._readers.move_to_end(index)
-            return reader
-        while len(self._readers) >= self._max_open:
-            self._readers.popitem(last=False)[1].close()
-        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._cache, index)
-        return reader
-
-    def close(self) -> None:
-        """Close every open tile."""
-        while self._readers:
-            self._readers.popitem()[1].close()
-
-    def __enter__(self) -> MosaicReader:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
-        """Read ``window`` of the mosaic (may reach outside it).
-
-        Returns
-        -------
-        dem : ndarray of float32, shape (window.height, window.width)
-            In the mosaic's vertical unit; NaN where there is no data.
-        valid : ndarray of bool
-
-        Raises
-        ------
-        TileReadError
-            A tile cannot be read; the message names it. Tiles in ``mosaic.gaps`` are not
-            read (they are nodata).
-        """
-        rows, cols = int(window.height), int(window.width)
-        parts = self.mosaic.tile_parts(window)
-        dem = valid = None
-        parts = [part for part in parts if part[0] not in self.mosaic.gaps]
-        for index, inner, tile_window in parts:
-            try:
-                values, ok = self._reader(index).read(tile_window)
-            except RasterioError as exc:
-                raise TileReadError(index, f"{self.mosaic.tiles[index].path}: "
-                                    f"{gdal_message(exc)}") from None
-            except InputError as exc:
-                raise TileReadError(index, str(exc)) from None
-            scale = self.mosaic.scales[index]
-            if scale != 1.0:
-                values = (values.astype(np.float64) * scale).astype(np.float32)
-            if len(parts) == 1 and inner == window:  # one tile covers the window
-                return values, ok
-            if dem is None:
-                dem, valid = no_data_window(rows, cols)
-            r0 = int(inner.row_off - window.row_off)
-            c0 = int(inner.col_off - window.col_off)
-            target = (slice(r0, r0 + values.shape[0]), slice(c0, c0 + values.shape[1]))
-            take = ok & ~valid[target]  # the first tile with a valid value wins
-            np.copyto(dem[target], values, where=take)
-            valid[target] |= take
-        if dem is None:
-            return no_data_window(rows, cols)
-        return dem, valid
-
-
-def open_reader(source: DemInfo | MosaicInfo, cache: BlockCache | None = None
-                ) -> DemReader | MosaicReader:
-    """A reader for one DEM band or a mosaic of tiles (sharing ``cache``, if given)."""
-    if isinstance(source, MosaicInfo):
-        return MosaicReader(source, cache=cache)
-    return DemReader(source, cache)
-
-
-def _elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
+def elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
     """(min, max) of the valid elevations of ``info``'s band read at ``shape`` (its scale and
     offset applied, as the reader does); None if none."""
     # A decimated read visits the blocks row by row: GDAL's block cache must hold a row of
@@ -497,35 +332,3 @@ def _elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, flo
     low, high = float(data[ok].min()), float(data[ok].max())
     ends = (low * info.scale + info.offset, high * info.scale + info.offset)
     return min(ends), max(ends)
-
-
-def elevation_range(source: DemInfo | MosaicInfo, max_size: int = 1024) -> float | None:
-    """Range (max - min) of the valid elevations, from a decimated read; None if all nodata.
-
-    Heights are the band's values with its scale and offset applied. For a
-    :class:`MosaicInfo` the range is over all its tiles, in the mosaic's vertical unit, each
-    tile read with the decimation the whole mosaic would get (so a mosaic of at most
-    ``max_size`` px a side gives exactly what the merged raster gives); a tile that cannot be
-    read is left out (the run reports it, and reads it as a gap). Computed once per batch, it
-    is the same for every tile.
-    """
-    info = source.info if isinstance(source, MosaicInfo) else source
-    scale = max(1.0, max(info.width, info.height) / max_size)
-    if not isinstance(source, MosaicInfo):
-        shape = (max(1, round(info.height / scale)), max(1, round(info.width / scale)))
-        bounds = _elevation_bounds(info, shape)
-        return None if bounds is None else bounds[1] - bounds[0]
-    low, high = math.inf, -math.inf
-    for index, (tile, factor) in enumerate(zip(source.tiles, source.scales)):
-        if index in source.gaps:
-            continue
-        shape = (max(1, round(tile.height / scale)), max(1, round(tile.width / scale)))
-        try:
-            bounds = _elevation_bounds(tile, shape)
-        except InputError:
-            continue
-        if bounds is None:
-            continue
-        values = (bounds[0] * factor, bounds[1] * factor)
-        low, high = min(low, *values), max(high, *values)
-    return None if low > high else float(high - low)
