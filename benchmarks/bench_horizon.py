@@ -4,9 +4,9 @@ One command (from the repository root, with the package installed)::
 
     python benchmarks/bench_horizon.py [DEM] [--repeat 3]
 
-DEM defaults to ../shared/dems/slo_ptuj_lidar1m_1000.tif (1000 x 1000, 1 m). 16 directions
-each; medians over ``--repeat`` alternating rounds (every case once per round: the machine's
-speed drifts between runs):
+DEM defaults to slo_ptuj_lidar1m_1000.tif (1000 x 1000, 1 m) in ../shared/dems (or
+$OBSCURANCE_SHARED_DEMS). 16 directions each; medians over ``--repeat`` alternating rounds
+(every case once per round: the machine's speed drifts between runs):
 
 * ``horizon_obscurance`` on the array (the kernel alone, in-process, after a warm-up), the
   pyramid algorithm (default) at 100 px and 800 px, and the exact march at 100 px;
@@ -27,6 +27,7 @@ benchmarks/results-horizon.md.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import statistics
 import subprocess
@@ -39,7 +40,9 @@ import numpy as np
 import rasterio
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_DEM = HERE.parent.parent / "shared" / "dems" / "slo_ptuj_lidar1m_1000.tif"
+SHARED_DEMS = Path(os.environ.get("OBSCURANCE_SHARED_DEMS",
+                                  HERE.parent.parent / "shared" / "dems"))
+DEFAULT_DEM = SHARED_DEMS / "slo_ptuj_lidar1m_1000.tif"
 DIRECTIONS, RADIUS_PX, LONG_RADIUS_PX = 16, 100, 800
 
 

@@ -24,6 +24,7 @@ band's metadata, which ``--qml`` and ``--preview`` use too). The caption on the 
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -50,7 +51,7 @@ SAMPLES = {
     "synthetic_feet": ROOT / "sample_dems" / "synthetic_feet.tif",
     "synthetic_voids": ROOT / "sample_dems" / "synthetic_voids.tif",
 }
-SHARED = ROOT.parent / "shared" / "dems"
+SHARED = Path(os.environ.get("OBSCURANCE_SHARED_DEMS", ROOT.parent / "shared" / "dems"))
 if SHARED.is_dir():
     SAMPLES.update({
         "lidar_slo_ptuj": SHARED / "slo_ptuj_lidar1m_1000.tif",

@@ -327,16 +327,22 @@ def test_bad_arguments():
 
 
 @pytest.mark.skipif(not SLO.exists(), reason="shared DEMs not available")
-def test_smoke_slo_ptuj_crop():
+def test_slo_ptuj_crop_turned_and_mirrored_gives_w_turned_and_mirrored():
+    """On real lidar terrain (square pixels, 16 azimuths: a set that a quarter turn and a
+    mirror map onto itself), W of the turned or mirrored DEM is W turned or mirrored, and the
+    terrain is shaded (not trivially open). Catches (checked by mutation): azimuths shifted
+    a quarter step, a ray direction stretched along one axis; and anything else that treats
+    rows and columns, or one half of the circle, differently (the test it replaces checked
+    only that W lies in [0, 1])."""
     rasterio = pytest.importorskip("rasterio")
     from rasterio.windows import Window
 
     with rasterio.open(SLO) as ds:
-        dem = ds.read(1, window=Window(400, 300, 200, 200))
+        dem = ds.read(1, window=Window(400, 300, 200, 200)).astype(np.float32)
         res = abs(ds.transform.a)
-    valid = np.ones(dem.shape, bool)
-    W = horizon_obscurance(dem, valid, np.full(200, res), res, 1.0, 30.0, 16, 0.05)
+    kw = dict(dx=res, dy=res, radius=30.0, directions=16, decay=0.05, algorithm="exact")
+    W = run(dem, **kw)
     assert W.shape == (200, 200) and W.dtype == np.float32
-    assert np.isfinite(W).all()
-    assert (W >= 0).all() and (W <= 1).all()
-    assert 0.5 < W.mean() < 1.0 and W.std() > 1e-3
+    assert 0.5 < W.mean() < 0.999 and W.std() > 1e-3
+    np.testing.assert_allclose(run(np.rot90(dem).copy(), **kw), np.rot90(W), atol=2e-6)
+    np.testing.assert_allclose(run(np.fliplr(dem).copy(), **kw), np.fliplr(W), atol=2e-6)
