@@ -54,6 +54,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from rasterio.windows import Window
 
 from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, fit_planes,
                      lattice_geometry, min_spread_det, min_valid_count, pad_to_lattice,
@@ -344,3 +345,38 @@ def multiscale_obscurance(dem: np.ndarray, params: MultiscaleParams,
     features = multiscale_features(dem, params, valid, lattice_origin, crop)
     exponent = np.einsum("lt,lt...->...", _weights_array(params), features)
     return np.exp(-exponent).astype(np.float32)
+
+
+# ------------------------------------------------------------------- the tiler's adapter
+@dataclass(frozen=True)
+class MultiscaleMethod:
+    """Several spline surfaces, depth and tilt terms combined (:mod:`.multiscale`)."""
+
+    params: MultiscaleParams
+    name: str = "multiscale"
+    product: str = "obscurance"
+    #: dem (float32) and mask 5 B, the second level's moment sums (9 float64 per 8 x 8 px;
+    #: the smallest pieces' are summed a row at a time), every level's pivots and coverage,
+    #: the output (4 B per kept pixel): at most 20 B per read pixel with 4 px pieces
+    #: (19.5 B measured on a 1408² window while the smallest pieces' sums were all held).
+    bytes_per_pixel: float = 20.0
+
+    def halo(self) -> tuple[int, int]:
+        return multiscale_halo(self.params)
+
+    def lattice(self) -> tuple[int, int]:
+        return multiscale_lattice(self.params)
+
+    def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
+                lattice_origin: tuple[int, int],
+                crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        return multiscale_obscurance(dem, self.params, valid=valid,
+                                     lattice_origin=lattice_origin, crop=crop)
+
+    def metadata(self) -> dict[str, str]:
+        p = self.params
+        return {"OBSCURANCE_METHOD": "multiscale",
+                "OBSCURANCE_PIECE_PX": ",".join(f"{q.piece_x}x{q.piece_y}" for q in p.pieces()),
+                "OBSCURANCE_PIXEL_Z": f"{p.pixel_x:.10g}x{p.pixel_y:.10g}",
+                "OBSCURANCE_WEIGHTS": ";".join(",".join(f"{w:.6g}" for w in level)
+                                               for level in p.weights)}

@@ -45,6 +45,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from rasterio.windows import Window
 
 #: Fraction of a piece's pixels that must be valid for its plane to be used.
 MIN_VALID_FRACTION = 0.25
@@ -449,3 +450,33 @@ def spline_obscurance(dem: np.ndarray, params: SplineParams, valid: np.ndarray |
         return np.full(dem[crop].shape, np.nan, dtype=np.float32)
     pivots = spline_pivots(dem, valid, params, lattice_origin, engine)
     return evaluate_obscurance(dem, valid, pivots, params, crop, engine)
+
+
+# ------------------------------------------------------------------- the tiler's adapter
+@dataclass(frozen=True)
+class SplineMethod:
+    """The paper's spline heuristic, for the tiler."""
+
+    params: SplineParams
+    name: str = "spline"
+    product: str = "obscurance"
+    bytes_per_pixel: float = 24.0
+
+    def halo(self) -> tuple[int, int]:
+        return spline_halo(self.params)
+
+    def lattice(self) -> tuple[int, int]:
+        return spline_lattice(self.params)
+
+    def compute(self, dem: np.ndarray, valid: np.ndarray, window: Window,
+                lattice_origin: tuple[int, int],
+                crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        return spline_obscurance(dem, self.params, valid=valid, lattice_origin=lattice_origin,
+                                 crop=crop)
+
+    def metadata(self) -> dict[str, str]:
+        p = self.params
+        return {"OBSCURANCE_METHOD": "spline",
+                "OBSCURANCE_PIECE_PX": f"{p.piece_x}x{p.piece_y}",
+                "OBSCURANCE_OFFSET_Z": f"{p.offset:.10g}",
+                "OBSCURANCE_DECAY_PER_Z": f"{p.decay:.10g}"}
