@@ -165,9 +165,10 @@ class HorizonMethod:
     halo_px: tuple[int, int]
     name: str = "horizon"
     product: str = "obscurance"
-    #: the DEM as read (float32) and its float64 copy, the pyramid (a third of the pixels,
-    #: height and position: 24 bytes), the float32 result.
-    bytes_per_pixel: float = 28.0
+    #: the DEM as read (float32) and its mask (5 B), the float64 copy (8 B), the pyramid
+    #: (a third of a pixel's cells of 40 B: 13 B), the float32 result and the temporaries:
+    #: 36.5 B per read pixel measured (tracemalloc, 1000² window, radius 100 px).
+    bytes_per_pixel: float = 37.0
 
     def halo(self) -> tuple[int, int]:
         return self.halo_px

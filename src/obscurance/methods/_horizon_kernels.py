@@ -154,9 +154,10 @@ def build_pyramid(z, origin_r, origin_c, levels):
 
     Cell ``(I, J)`` of level ``l`` holds the highest height among the pixels with global row
     in ``[I 2**l, (I + 1) 2**l)`` and column in ``[J 2**l, (J + 1) 2**l)`` that ``z`` holds
-    (``origin_r``, ``origin_c``: the global row and column of ``z[0, 0]``), and the global
-    row and column of four pixels of that height: the leftmost, rightmost, topmost and
-    bottommost (a plateau's edge nearest to a pixel looking at the cell from either side).
+    (``origin_r``, ``origin_c``: the global row and column of ``z[0, 0]``), and the row and
+    column in ``z`` (int32) of four pixels of that height: the leftmost, rightmost, topmost
+    and bottommost (a plateau's edge nearest to a pixel looking at the cell from either
+    side).
     Level ``l`` is stored row-major at ``off[l]`` in flat arrays, its cell ``(I, J)`` at local
     ``(I - r0[l], J - c0[l])``, ``nr[l] x nc[l]`` cells. Level 0 is ``z`` itself (not stored).
     """
@@ -178,8 +179,10 @@ def build_pyramid(z, origin_r, origin_c, levels):
         off[lev + 1] = off[lev] + nr[lev] * nc[lev]
     ncell = off[levels + 1]
     pyr = np.full(ncell, -np.inf)
-    arg_r = np.zeros((4, ncell), np.int64)
-    arg_c = np.zeros((4, ncell), np.int64)
+    # rows and columns relative to z[0, 0] (add origin_r, origin_c for the global ones): int32
+    # halves the pyramid's memory (a third of a pixel's cells, 72 -> 40 bytes each)
+    arg_r = np.zeros((4, ncell), np.int32)
+    arg_c = np.zeros((4, ncell), np.int32)
     for lev in range(1, levels + 1):
         for i in range(nr[lev]):
             for j in range(nc[lev]):
@@ -198,8 +201,8 @@ def build_pyramid(z, origin_r, origin_c, levels):
                         if v < m:
                             continue
                         for e in range(4):
-                            vr = ci + origin_r if lev == 1 else arg_r[e, qc]
-                            vc = cj + origin_c if lev == 1 else arg_c[e, qc]
+                            vr = np.int32(ci) if lev == 1 else arg_r[e, qc]
+                            vc = np.int32(cj) if lev == 1 else arg_c[e, qc]
                             if v > m or _better(e, vr, vc, arg_r[e, q], arg_c[e, q]):
                                 arg_r[e, q] = vr
                                 arg_c[e, q] = vc
@@ -369,10 +372,10 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         cell = (n0 + i) >> lev
                         q = base + cell
                         h = pyr[q]
-                        er = (arg_r[face_c, q] - gr) * dy
-                        mc = float(arg_c[face_c, q])
-                        er2 = (arg_r[face_r, q] - gr) * dy
-                        mc2 = float(arg_c[face_r, q])
+                        er = (np.int64(arg_r[face_c, q]) + origin_r - gr) * dy
+                        mc = float(np.int64(arg_c[face_c, q]) + origin_c)
+                        er2 = (np.int64(arg_r[face_r, q]) + origin_r - gr) * dy
+                        mc2 = float(np.int64(arg_c[face_r, q]) + origin_c)
                         end = min(hi, ((cell + 1) << lev) - n0)
                         while i < end:
                             hbuf[i] = h
