@@ -117,6 +117,35 @@ def test_shadow_length_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem)
     assert np.array_equal(outs["152px"], outs["1e15m"])
 
 
+@pytest.mark.parametrize("command,option,lengths", [
+    (["relief", "--shadows", "--light", "300,15"], "--shadow-length",
+     ("480px", "850px", "1000000px")),
+    (["run", "--method", "horizon", "--directions", "8"], "--radius", ("480", "850", "1000000")),
+], ids=["shadow-length", "radius"])
+def test_long_halos_on_a_small_raster_read_it_once_within_the_default_limit(
+        tmp_path, command, option, lengths):
+    """A 600 px DEM (diagonal 849 px) at the default --memory-limit: a halo reaching across
+    most of the raster (480 px) or past it computes one window reading the raster once (it
+    was refused, or cut into windows of 16-32 px that each read all of it); 10^6 px gives
+    what 850 px gives; the one window equals windows of 128 px."""
+    dem = write_dem(tmp_path / "dem.tif", fractal_terrain(600, 600, seed=5, relief=400.0),
+                    nodata=-9999.0, units="m")
+    outs = {}
+    for length in lengths:
+        out = tmp_path / f"o{length}.tif"
+        proc = obscurance(*command[:1], dem, out, *command[1:], option, length, "--jobs", "2",
+                          "--dtype", "float32")
+        assert proc.returncode == 0, proc.stderr
+        assert "windows of 1024 px" in proc.stderr, proc.stderr  # one window: the raster
+        outs[length] = read_band(out)
+    assert np.array_equal(outs[lengths[1]], outs[lengths[2]])
+    tiled = tmp_path / "tiled.tif"
+    proc = obscurance(*command[:1], dem, tiled, *command[1:], option, lengths[0],
+                      "--block-size", "128", "--memory-limit", "1GB", "--dtype", "float32")
+    assert proc.returncode == 0, proc.stderr
+    assert np.array_equal(outs[lengths[0]], read_band(tiled))
+
+
 def test_windows_shrink_to_fit_the_memory_limit(tmp_path):
     dem = write_dem(tmp_path / "dem.tif", fractal_terrain(700, 650, seed=4, relief=200.0))
     reference = tmp_path / "ref.tif"

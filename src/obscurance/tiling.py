@@ -137,41 +137,36 @@ def mosaic_extent(offsets: list[tuple[int, int]], shapes: list[tuple[int, int]]
 
 def clamped_read_window(window: Window, halo: tuple[int, int], lattice: tuple[int, int],
                         origin: tuple[int, int], width: int, height: int) -> Window:
-    """:func:`read_window`, with a halo never larger than the raster (``width`` × ``height``).
+    """:func:`read_window`, never reaching beyond the raster (``width`` × ``height``)
+    by more than the lattice's snapping.
 
-    On an axis where the halo reaches across the whole raster, the read window is the raster
-    itself (snapped out to the lattice): everything beyond it is nodata, so a longer halo (a
-    radius or shadow length past the raster) reads, costs and gives the same. Elsewhere it is
-    exactly :func:`read_window`.
+    Everything beyond the raster is nodata, which every method treats as it treats the end of
+    its array: the read window is :func:`read_window`'s intersected with the raster snapped
+    out to the lattice. A halo longer than the raster (a radius or shadow length past it)
+    therefore reads, costs and gives the same as one just reaching across it, and a window
+    near an edge reads no padding.
     """
     hx, hy = halo
-    clip_x, clip_y = hx >= width, hy >= height
     read = read_window(window, (min(hx, width), min(hy, height)), lattice, origin)
-    if not (clip_x or clip_y):
-        return read
     col0, row0 = int(read.col_off), int(read.row_off)
     col1, row1 = col0 + int(read.width), row0 + int(read.height)
     lx, ly = lattice
-    if clip_x:
-        col0 = max(col0, _snap_down(origin[1], lx) - origin[1])
-        col1 = min(col1, -_snap_down(-(width + origin[1]), lx) - origin[1])
-    if clip_y:
-        row0 = max(row0, _snap_down(origin[0], ly) - origin[0])
-        row1 = min(row1, -_snap_down(-(height + origin[0]), ly) - origin[0])
+    col0 = max(col0, _snap_down(origin[1], lx) - origin[1])
+    col1 = min(col1, -_snap_down(-(width + origin[1]), lx) - origin[1])
+    row0 = max(row0, _snap_down(origin[0], ly) - origin[0])
+    row1 = min(row1, -_snap_down(-(height + origin[0]), ly) - origin[0])
     return Window(col0, row0, col1 - col0, row1 - row0)
 
 
 def read_extent(block: int, halo: tuple[int, int], lattice: tuple[int, int], width: int,
                 height: int) -> tuple[int, int]:
     """(columns, rows) of the largest window :func:`clamped_read_window` reads for output
-    windows of ``block`` px."""
+    windows of ``block`` px: the window with its halo, at most the raster (each plus the
+    lattice's snapping)."""
     extents = []
     for size, h, period in ((width, halo[0], lattice[0]), (height, halo[1], lattice[1])):
         slack = 2 * max(period - 1, 0)
-        edge = min(block, size) + 2 * min(h, size) + slack
-        if h >= size:
-            edge = min(edge, size + slack)
-        extents.append(edge)
+        extents.append(min(min(block, size) + 2 * min(h, size), size) + slack)
     return extents[0], extents[1]
 
 
@@ -188,8 +183,10 @@ def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int]
     The edge is :func:`block_size_for`'s when its windows fit; else, among smaller edges
     (:data:`SMALL_BLOCKS`) and fewer workers, the pair computing most output per unit of
     work: windows shrink as halos grow. With ``block`` (the user's), only the workers are
-    reduced. When the halo reaches across the raster on
-    both axes, one window covering the raster is taken if it fits.
+    reduced. One window covering the raster is taken instead whenever it fits and computes
+    more output per unit of work (when the halo reaches across most of the raster, every
+    window reads nearly all of it: one read then serves all the output, and the kernels are
+    parallel inside).
 
     Returns
     -------
@@ -199,37 +196,56 @@ def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int]
         cols, rows = read_extent(edge, halo, lattice, width, height)
         return cols * rows * bytes_per_pixel * count <= memory_bytes
 
-    clamped = (min(halo[0], width), min(halo[1], height))
-    if block is None and halo[0] >= width and halo[1] >= height:
-        # Every window reads the whole raster: one window covering it costs no more memory
-        # than a small one and computes nothing twice (the kernels are parallel inside).
-        whole = -(-max(width, height) // multiple) * multiple
-        if whole <= largest and fits(whole, 1):
-            return whole, 1
+    def score(edge: int, count: int) -> tuple[float, int, int]:
+        # output per unit of time: the pixels read by all windows shared by the workers, or
+        # the largest window alone (the kernels are serial within a window); larger windows
+        # on ties
+        cols, rows = _axis_reads(width, edge, halo[0], lattice[0]), \
+            _axis_reads(height, edge, halo[1], lattice[1])
+        work = max(sum(cols) * sum(rows) / count, max(cols) * max(rows))
+        return width * height / max(work, 1), edge, count
+
     if block is not None:
         for count in range(max(workers, 1), 0, -1):
             if fits(block, count):
                 return block, count
         return None
+    clamped = (min(halo[0], width), min(halo[1], height))
+    whole = -(-max(width, height) // multiple) * multiple
+    best: tuple[float, int, int] | None = None
+    if whole <= largest and fits(whole, 1):
+        best = score(whole, 1)
     first = block_size_for(memory_bytes, bytes_per_pixel, clamped, max(workers, 1), multiple)
     if fits(first, max(workers, 1)):
-        return first, max(workers, 1)
-    # Smaller windows or fewer workers: the pair that computes most output per unit of work
-    # (workers x the share of each read window that is output), larger windows on ties.
-    best: tuple[float, int, int] | None = None
+        candidate = score(first, max(workers, 1))
+        return (first, max(workers, 1)) if best is None or candidate[0] > best[0] \
+            else (best[1], best[2])
+    # Smaller windows or fewer workers: the pair that computes most output per unit of work.
     for count in range(max(workers, 1), 0, -1):
         edge_first = block_size_for(memory_bytes, bytes_per_pixel, clamped, count, multiple)
         smallest = 64 if count > 1 else 16
         for edge in (edge_first,) + tuple(b for b in SMALL_BLOCKS if smallest <= b < edge_first):
             if not fits(edge, count):
                 continue
-            cols, rows = read_extent(edge, halo, lattice, width, height)
-            share = min(edge, width) * min(edge, height) / (cols * rows)
-            score = (count * share, edge, count)
-            if best is None or score > best:
-                best = score
+            candidate = score(edge, count)
+            if best is None or candidate > best:
+                best = candidate
             break  # the largest edge that fits for this count
     return None if best is None else (best[1], best[2])
+
+
+def _axis_reads(size: int, edge: int, halo: int, period: int) -> list[int]:
+    """Along one axis of ``size`` px, the read length of each window of ``edge`` px (its
+    halo, snapped to ``period`` and clamped to the raster as :func:`clamped_read_window`
+    does, taking the lattice origin at 0)."""
+    end = -(-size // period) * period
+    reads = []
+    for start in range(0, max(size, 1), max(edge, 1)):
+        stop = min(start + edge, size)
+        lo = max(((start - halo) // period) * period, 0)
+        hi = min(-((-(stop + halo)) // period) * period, end)
+        reads.append(hi - lo)
+    return reads
 
 
 def window_bytes(block: int, bytes_per_pixel: float, halo: tuple[int, int],

@@ -340,10 +340,15 @@ class ReliefMethod:
 
     @property
     def bytes_per_pixel(self) -> float:
-        # the elevations in metres (float64), a transposed copy for a light sweeping rows,
-        # one byte of shadow per light, the float32 result
+        # W is computed first (the inner method's peak, its W kept: 4 B), then the direct
+        # light: the dem and mask as read (5 B), W, the elevations in metres (float64), a
+        # transposed copy for a light sweeping rows (8 B), a light's shadow and its copies
+        # (3 B), the float32 result: 32 B (27 B allocated besides the dem and mask, measured
+        # with tracemalloc on a 1000² window and a light sweeping rows; 22 B for one sweeping
+        # columns); one byte of shadow per light is kept.
         lights = len(self.params.effective_lights()) if self.params.shadows else 0
-        return float(getattr(self.inner, "bytes_per_pixel", 96.0)) + 20.0 + lights
+        inner = float(getattr(self.inner, "bytes_per_pixel", 96.0))
+        return max(inner + 4.0, 32.0) + lights
 
     def halo(self) -> tuple[int, int]:
         hx, hy = self.inner.halo()
@@ -369,7 +374,9 @@ class ReliefMethod:
             w = np.asarray(self.inner.compute(dem, valid, window, lattice_origin, crop))
         else:
             w = np.empty((0, 0), np.float32)
-        z_m = np.asarray(dem, dtype=np.float64) * p.z_to_m
+        z_m = np.array(dem, dtype=np.float64)  # a new array, scaled in place
+        if p.z_to_m != 1.0:
+            z_m *= p.z_to_m
         z_m[~valid] = np.nan
         dx = self.rows.dx_at(int(window.row_off) + np.arange(rows))
         lights = p.effective_lights()
