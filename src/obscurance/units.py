@@ -196,11 +196,14 @@ def ground_cell(crs_wkt: str, transform, width: int, height: int,
     -------
     GroundCell
     """
+    dx, dy = abs(transform.a), abs(transform.e)
+    projected = _plain_projected_unit(crs_wkt)
+    if projected is not None:  # GDAL (loaded already) knows; pyproj is imported only here
+        return _projected_cell(dx, dy, *projected)
     from pyproj import CRS
 
     crs = CRS.from_wkt(crs_wkt)
     horizontal = crs.sub_crs_list[0] if crs.is_compound else crs
-    dx, dy = abs(transform.a), abs(transform.e)
     if horizontal.is_geographic:
         geod = horizontal.get_geod()
         if geod is None:  # pragma: no cover - every geographic CRS has an ellipsoid
@@ -215,15 +218,47 @@ def ground_cell(crs_wkt: str, transform, width: int, height: int,
         _, _, dx_m = geod.inv(-dx / 2.0, latitude, dx / 2.0, latitude)
         return GroundCell(dx_m, dy_m, dx, dy, "deg", True, latitude)
     axis = horizontal.axis_info[0]
-    factor = axis.unit_conversion_factor or 1.0
-    unit = normalise_unit(axis.unit_name or "") or axis.unit_name or "m"
+    return _projected_cell(dx, dy, axis.unit_name, axis.unit_conversion_factor)
+
+
+def _projected_cell(dx: float, dy: float, unit_name: str | None, factor: float | None
+                    ) -> GroundCell:
+    """The :class:`GroundCell` of a projected CRS whose axes are in ``unit_name``, ``factor``
+    metres each."""
+    factor = factor or 1.0
+    unit = normalise_unit(unit_name or "") or unit_name or "m"
     if unit in METRES_PER_UNIT and math.isclose(METRES_PER_UNIT[unit], factor, rel_tol=1e-6):
         factor = METRES_PER_UNIT[unit]
     return GroundCell(dx * factor, dy * factor, dx, dy, unit, False, None)
 
 
+#: Words only the WKT (1 or 2) of a CRS with a vertical part contains.
+_VERTICAL_WKT = re.compile(r"VERT|COMPD|COMPOUND", re.IGNORECASE)
+
+
+def _plain_projected_unit(crs_wkt: str) -> tuple[str, float] | None:
+    """(unit name, metres per unit) of a projected CRS with no vertical part, from GDAL's
+    reading of the WKT (rasterio is loaded anyway; importing pyproj costs about 0.1-0.2 s of
+    start-up); None for any other CRS (pyproj reads those)."""
+    if not crs_wkt or _VERTICAL_WKT.search(crs_wkt):
+        return None
+    from rasterio.crs import CRS
+    from rasterio.errors import CRSError
+
+    try:
+        crs = CRS.from_wkt(crs_wkt)
+        if not crs.is_projected or crs.is_geographic:
+            return None
+        name, factor = crs.linear_units_factor
+    except (CRSError, ValueError):
+        return None
+    return name, float(factor)
+
+
 def vertical_unit_from_crs(crs_wkt: str) -> str | None:
     """The vertical unit of a compound CRS's vertical axis, or None when there is none."""
+    if crs_wkt and not _VERTICAL_WKT.search(crs_wkt):
+        return None  # no vertical part (and pyproj need not be imported)
     from pyproj import CRS
 
     crs = CRS.from_wkt(crs_wkt)
