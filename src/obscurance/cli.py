@@ -13,6 +13,7 @@ from __future__ import annotations
 import atexit
 import functools
 import gc
+import importlib
 import logging
 import os
 import re
@@ -335,6 +336,7 @@ def _run_file(input_path: str, output_path: str, method_opts: MethodOptions,
               write: WriteOptions, relief: ReliefOptions | None, quiet: bool,
               label: str) -> None:
     """Plan, report, run with a progress bar, write the side outputs, report."""
+    _numba_without_the_blas_probe()
     try:
         plan, resolution = plan_file(input_path, output_path, method_opts, write, relief)
         if not quiet:
@@ -415,6 +417,7 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
     if product != "relief" and relief != ReliefOptions():
         raise click.UsageError("the lighting options (--light, --multidirectional, --ambient, "
                                "--diffuse, --shadows, --shadow-length) need --product relief")
+    _numba_without_the_blas_probe()
     options = BatchOptions(out_dir=out_dir, suffix=suffix, vrt=vrt_path, scheduler=scheduler)
     try:
         plan, resolution = plan_batch(list(inputs), method_opts, write, options,
@@ -462,6 +465,29 @@ def _settle_garbage_collector() -> None:
     gc.freeze()
     atexit.unregister(gc.freeze)  # once, however often main() runs in one process (tests)
     atexit.register(gc.freeze)
+
+
+def _numba_without_the_blas_probe() -> None:
+    """Load numba's numpy support without its probe for scipy's BLAS (this process only).
+
+    When numba first loads a kernel it imports ``numba.np.arraymath``, which imports
+    ``scipy.linalg`` (about 0.25 s of CPU, a fifth of a small command's start-up) only to
+    learn whether a few helpers (``np.correlate``, ``np.convolve``) may call BLAS. No kernel
+    of this package uses BLAS; numba is told there is none, and the probe costs nothing.
+    ``np.dot`` or ``np.linalg`` in compiled code would still find scipy (numba looks again
+    when compiling them). Without effect if numba's layout differs or scipy is loaded.
+    """
+    blocked = "scipy.linalg.cython_blas"
+    if "numba.np.arraymath" in sys.modules or blocked in sys.modules:
+        return
+    sys.modules[blocked] = None  # type: ignore[assignment]  # an import of it fails at once
+    try:
+        importlib.import_module("numba.np.arraymath")
+    except ImportError:  # pragma: no cover - another numba
+        pass
+    finally:
+        if blocked in sys.modules and sys.modules[blocked] is None:
+            del sys.modules[blocked]
 
 
 class _Commands(click.Group):
