@@ -128,17 +128,27 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
     m_prev = np.empty(c1 - c0)
     m_cur = np.empty(c1 - c0)
     dq = np.empty(width + 1, np.int64)  # monotone deque of sample indices (max of g)
+    o_first = c0 - s_lo  # the crop's columns, as sample indices
+    o_last = c1 - s_lo
     for j in range(j_lo, j_hi + 1):
-        # the samples where the line is within a row of the window (elsewhere -inf): a
-        # column range, with two columns to spare
+        # the columns where the line is within a row of the crop (its pixels lie between
+        # this line and the next), with two columns to spare; the samples: those columns
+        # and n more towards the light (a sample elsewhere is in no pixel's window; one
+        # outside the window's rows is -inf)
         if q == 0.0:
             y = j - origin_r
-            i_lo, i_hi = (0, width) if -2 <= y <= rows + 1 else (0, 0)
+            o_lo, o_hi = (o_first, o_last) if r0 - 2 <= y <= r1 + 1 else (0, 0)
         else:
-            ca = (origin_r - 2 - j) / q - origin_c - s_lo
-            cb = (origin_r + rows + 1 - j) / q - origin_c - s_lo
-            i_lo = max(0, int(math.floor(min(ca, cb))) - 2)
-            i_hi = min(width, int(math.ceil(max(ca, cb))) + 3)
+            ca = (origin_r + r0 - 2 - j) / q - origin_c - s_lo
+            cb = (origin_r + r1 + 1 - j) / q - origin_c - s_lo
+            o_lo = max(o_first, int(math.floor(min(ca, cb))) - 2)
+            o_hi = min(o_last, int(math.ceil(max(ca, cb))) + 3)
+        if o_hi <= o_lo:
+            i_lo, i_hi = 0, 0
+        elif sc > 0:
+            i_lo, i_hi = o_lo, min(width, o_hi + n)
+        else:
+            i_lo, i_hi = max(0, o_lo - n), o_hi
         for i in range(i_lo, i_hi):
             c = s_lo + i
             g[i] = (_line_height(z, j - kk[i] - origin_r, ff[i], c)
