@@ -128,6 +128,7 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
     m_prev = np.empty(c1 - c0)
     m_cur = np.empty(c1 - c0)
     dq = np.empty(width + 1, np.int64)  # monotone deque of sample indices (max of g)
+    prev_lo, prev_hi = c0, c0  # the crop's columns whose M the previous line gave
     o_first = c0 - s_lo  # the crop's columns, as sample indices
     o_last = c1 - s_lo
     for j in range(j_lo, j_hi + 1):
@@ -153,9 +154,10 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
             c = s_lo + i
             g[i] = (_line_height(z, j - kk[i] - origin_r, ff[i], c)
                     - drop * (sc * (c + origin_c)))
-        for c in range(c0, c1):  # columns the line does not reach
-            if c - s_lo < i_lo or c - s_lo >= i_hi:
-                m_cur[c - c0] = -np.inf
+        # the crop's columns whose M this line gives (elsewhere -inf: the line is outside
+        # the window there)
+        cur_lo = max(c0, s_lo + i_lo)
+        cur_hi = min(c1, s_lo + i_hi)
         # sliding-window maximum, walking away from the light
         head = 0
         tail = 0
@@ -177,7 +179,7 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
         if j > j_lo:
             # the pixels between lines j - 1 and j: one per column, where line j is within a
             # row of the window (elsewhere the pixel is outside the window)
-            for c in range(max(c0, s_lo + i_lo), min(c1, s_lo + i_hi)):
+            for c in range(cur_lo, cur_hi):
                 i = c - s_lo
                 r = j - 1 - kk[i] - origin_r
                 if r < r0 or r >= r1:
@@ -186,7 +188,7 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
                 if zp != zp:
                     continue
                 f = ff[i]
-                ma = m_prev[c - c0]
+                ma = m_prev[c - c0] if prev_lo <= c < prev_hi else -np.inf
                 mb = m_cur[c - c0]
                 if f == 0.0 or mb == -np.inf:
                     t = ma
@@ -197,6 +199,7 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
                 if t > zp:
                     lit[r - r0, c - c0] = False
         m_prev, m_cur = m_cur, m_prev
+        prev_lo, prev_hi = cur_lo, cur_hi
 
 
 @numba.njit(cache=True, nogil=True)
