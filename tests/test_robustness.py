@@ -480,6 +480,19 @@ def test_the_windows_chosen_fit_the_budget_and_read_no_more_than_the_raster():
         assert (read.col_off + origin[1]) % lattice[0] == 0
 
 
+def test_a_threaded_method_takes_one_window_when_it_reads_less():
+    """1000 px raster, halo 133 px, 37 B/px, two workers within the default budget: windows of
+    512 px would read 1266² px in all against 1000² for one window. A method that spreads a
+    window over the cores itself (the horizon method) takes the one window; a serial one
+    keeps two workers (each reads at most 645² px)."""
+    from obscurance.tiling import fit_windows
+
+    budget = 96 * 2 ** 20
+    assert fit_windows(budget, 37.0, (133, 133), (1, 1), 1000, 1000, 2, threaded=True) \
+        == (1024, 1)
+    assert fit_windows(budget, 37.0, (133, 133), (1, 1), 1000, 1000, 2) == (512, 2)
+
+
 @pytest.mark.parametrize("args", [
     ["run"], ["run", "--method", "multiscale"], ["run", "--piece-size", "40px"],
     ["run", "--method", "horizon", "--radius", "45", "--directions", "8"],

@@ -139,7 +139,8 @@ def plan_windows(block_size: int | None, output: OutputSpec, method: Method, mem
     halo, lattice = method.halo(), method.lattice()
     user = int(block_size) if block_size else None
     fitted = fit_windows(budget, method.bytes_per_pixel, halo, lattice, width, height,
-                         workers, multiple=cols if cols else 512, block=user)
+                         workers, multiple=cols if cols else 512, block=user,
+                         threaded=getattr(method, "threaded", False))
     if fitted is not None:
         return fitted
     smallest = user or SMALL_BLOCKS[-1]

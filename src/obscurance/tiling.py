@@ -176,17 +176,18 @@ SMALL_BLOCKS = (384, 256, 128, 64, 32, 16)
 
 def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int],
                 lattice: tuple[int, int], width: int, height: int, workers: int,
-                multiple: int = 512, block: int | None = None, largest: int = 8192
-                ) -> tuple[int, int] | None:
+                multiple: int = 512, block: int | None = None, largest: int = 8192,
+                threaded: bool = False) -> tuple[int, int] | None:
     """The window edge and the number of workers whose working sets fit in ``memory_bytes``.
 
     The edge is :func:`block_size_for`'s when its windows fit; else, among smaller edges
     (:data:`SMALL_BLOCKS`) and fewer workers, the pair computing most output per unit of
     work: windows shrink as halos grow. With ``block`` (the user's), only the workers are
     reduced. One window covering the raster is taken instead whenever it fits and computes
-    more output per unit of work (when the halo reaches across most of the raster, every
-    window reads nearly all of it: one read then serves all the output, and the kernels are
-    parallel inside).
+    more output per unit of time (when the halo reaches across most of the raster, every
+    window reads nearly all of it: one read then serves all the output). ``threaded``: the
+    method spreads one window over the cores itself (the work is then the pixels read by all
+    windows, however many workers).
 
     Returns
     -------
@@ -198,11 +199,11 @@ def fit_windows(memory_bytes: int, bytes_per_pixel: float, halo: tuple[int, int]
 
     def score(edge: int, count: int) -> tuple[float, int, int]:
         # output per unit of time: the pixels read by all windows shared by the workers, or
-        # the largest window alone (the kernels are serial within a window); larger windows
-        # on ties
+        # the largest window alone (a serial kernel); larger windows on ties
         cols, rows = _axis_reads(width, edge, halo[0], lattice[0]), \
             _axis_reads(height, edge, halo[1], lattice[1])
-        work = max(sum(cols) * sum(rows) / count, max(cols) * max(rows))
+        total = sum(cols) * sum(rows)
+        work = total if threaded else max(total / count, max(cols) * max(rows))
         return width * height / max(work, 1), edge, count
 
     if block is not None:

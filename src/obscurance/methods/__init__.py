@@ -169,6 +169,8 @@ class HorizonMethod:
     #: (a third of a pixel's cells of 40 B: 13 B), the float32 result and the temporaries:
     #: 36.5 B per read pixel measured (tracemalloc, 1000² window, radius 100 px).
     bytes_per_pixel: float = 37.0
+    #: one window's rows are spread over threads (see :func:`.horizon.horizon_obscurance`)
+    threaded: bool = True
 
     def halo(self) -> tuple[int, int]:
         return self.halo_px
