@@ -3,11 +3,13 @@
 When numba first sets up its compilation context it imports ``numba.np.arraymath``, which
 probes for BLAS by importing ``scipy.linalg.cython_blas``, and so all of ``scipy.linalg``:
 0.2-0.4 s of every command's start-up and 13 MB of its resident memory (measured on this
-project's machine), for functions (``np.dot``, ``np.linalg``) that no kernel of ours uses.
-Every kernel module imports numba through here: the context is set up once with
-``scipy.linalg`` hidden, so the probe finds no BLAS, then ``scipy.linalg`` is importable
-again as usual (the calibration's fits use it). If numba's set-up fails that way, it is done
-again the ordinary way.
+project's machine), to learn whether a few helpers (``np.correlate``, ``np.convolve``) may
+call BLAS, which no kernel of ours uses. Every kernel module imports numba through here: the
+context is set up once with ``scipy.linalg.cython_blas`` marked as not importable (an import
+of it then fails at once, before its parents load), so the probe records no BLAS; then the
+mark is removed (``np.dot``/``np.linalg`` in compiled code would look again and find scipy;
+the calibration's fits import scipy.linalg as usual). If numba's set-up fails that way, it
+is done again the ordinary way.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ __all__ = ["njit", "numba", "prange"]
 
 
 def _set_up_without_blas_probe() -> None:
-    hidden = "scipy.linalg"
+    hidden = "scipy.linalg.cython_blas"
     if hidden in sys.modules:  # already imported: the probe costs nothing more
         return
     sys.modules[hidden] = None  # type: ignore[assignment]  # ``import`` raises ImportError
