@@ -25,3 +25,38 @@ def test_kernels_load_without_scipy_linalg_which_stays_importable():
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "ok"
+
+
+def test_the_command_line_loads_no_compiler_until_a_command_computes():
+    """``obscurance --help`` and a usage error stay quick: importing the CLI loads neither
+    numba (0.3 s and 60 MB) nor scipy nor pyproj."""
+    script = ("import sys, obscurance.cli\n"
+              "print(sorted(m for m in ('numba', 'scipy', 'pyproj') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+
+
+def test_horizon_on_an_integer_dem_skips_the_blas_probe_too(tmp_path):
+    """Whichever kernel loads numba first (here the horizon's: an integer DEM's reading needs
+    no compiled nodata mask, and W is written as float32), scipy.linalg is not imported."""
+    script = f"""
+import sys
+import numpy as np, rasterio
+from rasterio.transform import from_origin
+from obscurance.api import WriteOptions, obscurance_file
+from obscurance.params import MethodOptions
+z = (np.add.outer(np.arange(64), np.arange(64)) % 17).astype("int16")
+with rasterio.open(r"{tmp_path / 'dem.tif'}", "w", driver="GTiff", width=64, height=64,
+                   count=1, dtype="int16", crs="EPSG:32633",
+                   transform=from_origin(500000, 5000000, 10, 10)) as dst:
+    dst.write(z, 1)
+obscurance_file(r"{tmp_path / 'dem.tif'}", r"{tmp_path / 'w.tif'}",
+                MethodOptions(method="horizon"), WriteOptions(dtype="float32", jobs=1))
+print("scipy.linalg" in sys.modules)
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "False"

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from .._jit import numba as nb
 
 SUB = 0.1  # ray bands wider than this (radians) are split into equal-angle pieces
 TAN_SUB = math.tan(SUB)

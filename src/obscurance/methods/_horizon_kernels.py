@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from .._jit import numba as nb
 
 from ._horizon_bands import SUB, TAN_SUB, flush, split_band, tangent_weights
 

@@ -6,8 +6,9 @@ Kept apart so that importing the package (the writer process, the CLI) does not 
 
 import math  # noqa: F401 - used by the kernel
 
-import numba
 import numpy as np  # noqa: F401 - used by the kernel
+
+from .._jit import numba
 
 
 @numba.njit(cache=True, nogil=True)

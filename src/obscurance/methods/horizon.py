@@ -118,7 +118,6 @@ import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 from rasterio.windows import Window
 
@@ -254,6 +253,7 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     threads, and depends only on data within ``radius_m`` of each pixel
     (see :func:`horizon_halo_px`).
     """
+    from .._jit import numba
     from ._horizon_kernels import build_pyramid, horizon_rows
 
     dem = np.asarray(dem)
@@ -301,7 +301,7 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     coarse = _coarse(near, per_octave)
     levels = _pyramid_levels(radius_m / min(float(dx.min()), float(dy_m)), near, coarse)
     pyramid = build_pyramid(z, int(origin[0]), int(origin[1]), levels)
-    n = max(1, min(int(threads or nb.get_num_threads()), r1 - r0))
+    n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
 
     def rows_of(first: int) -> None:
         horizon_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
