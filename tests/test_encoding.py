@@ -38,6 +38,23 @@ def test_tone_matches_the_documented_formula():
     assert np.array_equal(tone_from_w(w), got)
 
 
+def test_tone_at_every_step_is_the_formula_on_both_sides():
+    """The encoder looks the tone up by buckets of A = -ln W with one step each: at every
+    step of the tone (its 254 boundaries in W), the float32 values around it encode exactly
+    as the formula (numpy, float64). Catches: a step's threshold one value off, a bucket
+    holding two steps read as one, the bucket index shifted, the ends of the table."""
+    from obscurance.encoding import TONE_SPAN
+
+    k = np.arange(0.5, 254.0)  # DN 255 - k changes to 254 - k at t = (k + 0.5) / 254 ...
+    a = TONE_FLOOR * np.expm1((k / 254.0) * TONE_SPAN)  # ... A where rint(254 t) = k + 0.5
+    edges = np.exp(-a).astype(np.float32).view(np.int32)
+    around = (edges[:, None] + np.arange(-40, 41)[None, :]).ravel().view(np.float32)
+    tiny = np.float32(2.0) ** -np.arange(1, 40, dtype=np.float32)  # W near 0 (A up to 27)
+    near_one = np.float32(1.0) - np.arange(1, 5000, dtype=np.float32) * np.float32(2 ** -24)
+    w = np.concatenate([around, tiny, near_one, [0.0, 1.0, np.nan]]).astype(np.float32)
+    assert np.array_equal(encode(w.reshape(1, -1), "uint8")[0], tone_from_w(w))
+
+
 def test_tone_round_trip_within_one_step():
     """W recovered from DN is within half a DN step of W (in the tone's own scale), and
     encoding it again gives the same DN: the mapping the metadata records is exact."""

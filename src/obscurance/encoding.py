@@ -29,6 +29,7 @@ that the worker that computed a window, not the single writer, pays for the stat
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -154,6 +155,16 @@ class BandStatistics:
         return tags
 
 
+@functools.lru_cache(maxsize=1)
+def tone_lookup_table() -> tuple[np.ndarray, np.ndarray]:
+    """The obscurance tone per bucket of the occlusion A (built once per process; see
+    :func:`obscurance._encoding_kernels.tone_table`): the encoder takes one logarithm a pixel
+    and looks the tone up instead of taking a second one, with the same bytes."""
+    from ._encoding_kernels import tone_table
+
+    return tone_table(TONE_FLOOR, TONE_SPAN)
+
+
 def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance"
                            ) -> tuple[np.ndarray, BandStatistics]:
     """Encode W (or relief I) (float32, NaN = nodata) as ``uint8`` or ``float32`` values.
@@ -185,7 +196,8 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
         if product == "relief":
             to_byte(flat, out, histogram)
         else:
-            to_tone_byte(flat, out, histogram, TONE_FLOOR, TONE_SPAN)
+            codes, steps = tone_lookup_table()
+            to_tone_byte(flat, codes, steps, out, histogram, TONE_FLOOR, TONE_SPAN)
         codes = np.nonzero(histogram[1:])[0] + 1
         level = np.arange(256, dtype=np.float64)
         stats = BandStatistics(int(histogram[1:].sum()), float((histogram * level).sum()),
