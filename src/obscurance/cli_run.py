@@ -28,8 +28,8 @@ def run_command(input_path: str, output_path: str, method_opts: MethodOptions,
 
 
 def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
-              write: WriteOptions, relief: ReliefOptions | None, quiet: bool,
-              label: str) -> None:
+             write: WriteOptions, relief: ReliefOptions | None, quiet: bool,
+             label: str) -> None:
     """Plan, report, run with a progress bar, write the side outputs, report."""
     try:
         plan, resolution = plan_file(input_path, output_path, method_opts, write, relief)
