@@ -18,24 +18,30 @@ import sys
 
 import numba
 from numba import njit, prange
-from numba.core.registry import cpu_target
+
+try:
+    from numba.core.registry import cpu_target
+except ImportError:  # pragma: no cover - numba moved it: it sets itself up as usual
+    cpu_target = None
 
 __all__ = ["njit", "numba", "prange"]
 
 
 def _set_up_without_blas_probe() -> None:
     hidden = "scipy.linalg.cython_blas"
-    if hidden in sys.modules:  # already imported: the probe costs nothing more
+    if cpu_target is None or hidden in sys.modules:  # the probe costs nothing more
         return
     sys.modules[hidden] = None  # type: ignore[assignment]  # ``import`` raises ImportError
     try:
         cpu_target.target_context.refresh()
+        done = True
     except Exception:  # noqa: BLE001 - numba changed: set up as usual below
-        pass
+        done = False
     finally:
         if sys.modules.get(hidden, 0) is None:
             del sys.modules[hidden]
-    cpu_target.target_context.refresh()
+    if not done:
+        cpu_target.target_context.refresh()
 
 
 _set_up_without_blas_probe()
