@@ -96,7 +96,6 @@ def to_tone_byte(w, codes, steps, out, histogram, floor, span):
                 code = 1
             else:
                 a = -math.log(v)
-                bits[0] = np.int64(0)
                 bits.view(np.float64)[0] = a
                 b = (bits[0] >> TONE_BUCKET_SHIFT) - TONE_FIRST_BUCKET
                 if b < 0:
