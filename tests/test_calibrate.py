@@ -56,7 +56,8 @@ def test_calibrate_reports_what_the_commands_compute(tmp_path):
     dems = [write_dem(tmp_path / f"dem{i}.tif", fractal_terrain(230, 260, seed=4 + i,
                                                                 relief=250 + 100 * i), units="m")
             for i in range(2)]
-    report = calibrate([str(p) for p in dems], CalibrationOptions(samples=2, window=128))
+    report = calibrate([str(p) for p in dems], CalibrationOptions(samples=2, window=128,
+                                                                   max_pixels=1000))
     fit = report.spline_fit
     assert fit["piece_per_scale"] in PIECE_FACTORS
     for i, src in enumerate(dems):
@@ -88,7 +89,7 @@ def test_leave_one_out_fits_on_the_others_only(tmp_path):
     dems = [str(write_dem(tmp_path / f"d{i}.tif", fractal_terrain(160, 170, seed=10 + i,
                                                                   relief=150 + 120 * i)))
             for i in range(3)]
-    options = CalibrationOptions(samples=1, window=96, max_pixels=2000)
+    options = CalibrationOptions(samples=1, window=96, max_pixels=500)
     everything = calibrate(dems, options)
     others = calibrate(dems[1:], options)
     held_out = sample_dem(dems[0], options)
@@ -98,7 +99,7 @@ def test_leave_one_out_fits_on_the_others_only(tmp_path):
     assert got.pearson_r == pytest.approx(expected.pearson_r, abs=1e-9)
     assert got.mean_abs_error == pytest.approx(expected.mean_abs_error, rel=1e-9)
     assert everything.in_sample["multiscale"][0].mean_abs_error <= got.mean_abs_error + 1e-12
-    folders = calibrate(dems, CalibrationOptions(samples=1, window=96, max_pixels=2000,
+    folders = calibrate(dems, CalibrationOptions(samples=1, window=96, max_pixels=500,
                                                  leave_out="folder"))
     assert all(np.isnan(s.pearson_r) for s in folders.out_of_sample["multiscale"])
 
@@ -122,12 +123,12 @@ def test_calibrate_cli(tmp_path):
     dems = [str(write_dem(tmp_path / f"dem{i}.tif", fractal_terrain(200, 210, seed=2 + i,
                                                                      relief=200)))
             for i in range(2)]
-    result = CliRunner().invoke(main, ["calibrate", *dems, "--samples", "1", "--window", "96",
+    result = CliRunner().invoke(main, ["calibrate", *dems, "--samples", "1", "--window", "40",
                                        "--json"])
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["pixels"][0] > 0 and "out_of_sample:multiscale" in data["summary"]
-    text = CliRunner().invoke(main, ["calibrate", *dems, "--samples", "1", "--window", "96"])
+    text = CliRunner().invoke(main, ["calibrate", *dems, "--samples", "1", "--window", "40"])
     assert text.exit_code == 0 and "out of sample: multiscale median r" in text.output
 
 

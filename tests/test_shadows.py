@@ -39,18 +39,33 @@ def grid(shape_fn):
 
 
 def continuous_lit(shape_fn, light, length=400.0, step=0.02):
-    """The exact outline: march the continuous shape (not the grid) in tiny steps."""
+    """The exact outline: march the continuous shape (not the grid) in tiny steps.
+
+    A ray is followed only while it can still be blocked: it is lit so far, below the
+    shape's highest point, and not past the box around the shape's support (where the shape
+    is 0) in the direction it moves; the rest stay as they are.
+    """
     rr, cc = np.mgrid[0:N, 0:N].astype(np.float64)
     z0 = shape_fn(rr, cc)
     az, tan_alt = math.radians(light.azimuth), math.tan(math.radians(light.altitude))
     dr, dc = -math.cos(az), math.sin(az)  # towards the light, pixels per pixel of ground
     lit = np.ones((N, N), bool)
     zmax = float(z0.max())
+    rows, cols = np.nonzero(z0 > 0)  # the support, a pixel wider (the shapes' edges)
+    lo_r, hi_r, lo_c, hi_c = rows.min() - 1, rows.max() + 1, cols.min() - 1, cols.max() + 1
+    flat, r0, c0, z = lit.ravel(), rr.ravel(), cc.ravel(), z0.ravel()
+    ray = np.arange(N * N)
     for d in np.arange(step, length, step):
-        h = z0 + d * tan_alt
-        if h.min() > zmax:
-            break
-        lit &= ~(shape_fn(rr + d * dr, cc + d * dc) > h + 1e-9)
+        r, c, h = r0[ray] + d * dr, c0[ray] + d * dc, z[ray] + d * tan_alt
+        done = ((h > zmax) | ((r < lo_r) & (dr <= 0)) | ((r > hi_r) & (dr >= 0))
+                | ((c < lo_c) & (dc <= 0)) | ((c > hi_c) & (dc >= 0)))
+        if done.any():
+            ray, r, c, h = ray[~done], r[~done], c[~done], h[~done]
+            if ray.size == 0:
+                break
+        hit = shape_fn(r, c) > h + 1e-9
+        flat[ray[hit]] = False
+        ray = ray[~hit]
     return lit
 
 
