@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,14 @@ def obscurance(*args, timeout: float = 300, **popen) -> subprocess.CompletedProc
     """Run ``python -m obscurance ARGS`` and return the finished process (text output)."""
     return subprocess.run([sys.executable, "-m", "obscurance", *map(str, args)],
                           capture_output=True, text=True, timeout=timeout, **popen)
+
+
+def obscurance_all(*calls, **popen) -> list[subprocess.CompletedProcess]:
+    """Run several ``python -m obscurance`` commands side by side (each call a sequence of
+    arguments); their finished processes, in order. Their start-ups overlap: most of a short
+    command is loading Python's libraries, one core each."""
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        return list(pool.map(lambda args: obscurance(*args, **popen), calls))
 
 
 def assert_one_line_error(proc: subprocess.CompletedProcess, status: int, *fragments: str):
@@ -70,12 +79,12 @@ def test_the_input_is_never_an_output(tmp_path, small_dem, command):
     os.link(small_dem, hard)
     spellings = [str(small_dem), "dem.tif", "./dem.tif", f"../{tmp_path.name}/dem.tif",
                  str(link), str(hard)]
-    for output in spellings:
-        proc = obscurance(command, "dem.tif", output, "--overwrite", cwd=tmp_path)
+    *procs, preview = obscurance_all(
+        *([command, "dem.tif", output, "--overwrite"] for output in spellings),
+        [command, "dem.tif", "out.tif", "--overwrite", "--preview", "./dem.tif"], cwd=tmp_path)
+    for output, proc in zip(spellings, procs):
         assert_one_line_error(proc, 1, "would replace the input")
-    proc = obscurance(command, "dem.tif", "out.tif", "--overwrite", "--preview", "./dem.tif",
-                      cwd=tmp_path)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert preview.returncode == 2 and "Traceback" not in preview.stderr
     assert digest(small_dem) == before
     assert not (tmp_path / "out.tif").exists()
     assert leftovers(tmp_path) == []
@@ -93,26 +102,28 @@ def test_a_qml_onto_an_input_is_refused(tmp_path, small_dem):
 # ---------------------------------------------------------------- bounded by the raster
 def test_radius_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem):
     # diagonal: hypot(90, 120) = 150 px
+    radii = ("152", "15000", "1e12m")
+    procs = obscurance_all(*(["run", small_dem, tmp_path / f"h{radius}.tif", "--method",
+                              "horizon", "--radius", radius, "--directions", "8", "--dtype",
+                              "float32"] for radius in radii))
     outs = {}
-    for radius in ("152", "15000", "1e12m"):
-        out = tmp_path / f"h{radius}.tif"
-        proc = obscurance("run", small_dem, out, "--method", "horizon", "--radius", radius,
-                          "--directions", "8", "--dtype", "float32")
+    for radius, proc in zip(radii, procs):
         assert proc.returncode == 0, proc.stderr
-        outs[radius] = read_band(out)
+        outs[radius] = read_band(tmp_path / f"h{radius}.tif")
     assert np.array_equal(outs["152"], outs["15000"])
     assert np.array_equal(outs["152"], outs["1e12m"])
     assert "clamped" in proc.stderr
 
 
 def test_shadow_length_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem):
+    lengths = ("152px", "100km", "1e15m")
+    procs = obscurance_all(*(["relief", small_dem, tmp_path / f"s{length}.tif", "--shadows",
+                              "--shadow-length", length, "--light", "300,10", "--dtype",
+                              "float32"] for length in lengths))
     outs = {}
-    for length in ("152px", "100km", "1e15m"):
-        out = tmp_path / f"s{length}.tif"
-        proc = obscurance("relief", small_dem, out, "--shadows", "--shadow-length", length,
-                          "--light", "300,10", "--dtype", "float32")
+    for length, proc in zip(lengths, procs):
         assert proc.returncode == 0, proc.stderr
-        outs[length] = read_band(out)
+        outs[length] = read_band(tmp_path / f"s{length}.tif")
     assert np.array_equal(outs["152px"], outs["100km"])
     assert np.array_equal(outs["152px"], outs["1e15m"])
 
@@ -130,31 +141,31 @@ def test_long_halos_on_a_small_raster_read_it_once_within_the_default_limit(
     what 850 px gives; the one window equals windows of 128 px."""
     dem = write_dem(tmp_path / "dem.tif", fractal_terrain(600, 600, seed=5, relief=400.0),
                     nodata=-9999.0, units="m")
-    outs = {}
-    for length in lengths:
-        out = tmp_path / f"o{length}.tif"
-        proc = obscurance(*command[:1], dem, out, *command[1:], option, length, "--jobs", "2",
-                          "--dtype", "float32")
-        assert proc.returncode == 0, proc.stderr
-        assert "windows of 1024 px" in proc.stderr, proc.stderr  # one window: the raster
-        outs[length] = read_band(out)
-    assert np.array_equal(outs[lengths[1]], outs[lengths[2]])
     tiled = tmp_path / "tiled.tif"
-    proc = obscurance(*command[:1], dem, tiled, *command[1:], option, lengths[0],
-                      "--block-size", "128", "--memory-limit", "1GB", "--dtype", "float32")
+    *procs, proc = obscurance_all(
+        *([*command[:1], dem, tmp_path / f"o{length}.tif", *command[1:], option, length,
+           "--jobs", "2", "--dtype", "float32"] for length in lengths),
+        [*command[:1], dem, tiled, *command[1:], option, lengths[0], "--block-size", "128",
+         "--memory-limit", "1GB", "--dtype", "float32"])
+    outs = {}
+    for length, one in zip(lengths, procs):
+        assert one.returncode == 0, one.stderr
+        assert "windows of 1024 px" in one.stderr, one.stderr  # one window: the raster
+        outs[length] = read_band(tmp_path / f"o{length}.tif")
+    assert np.array_equal(outs[lengths[1]], outs[lengths[2]])
     assert proc.returncode == 0, proc.stderr
     assert np.array_equal(outs[lengths[0]], read_band(tiled))
 
 
 def test_windows_shrink_to_fit_the_memory_limit(tmp_path):
     dem = write_dem(tmp_path / "dem.tif", fractal_terrain(700, 650, seed=4, relief=200.0))
-    reference = tmp_path / "ref.tif"
-    assert obscurance("relief", dem, reference, "--method", "spline", "--shadows",
-                      "--shadow-length", "60px", "--light", "300,20").returncode == 0
-    small = tmp_path / "small.tif"
-    proc = obscurance("relief", dem, small, "--method", "spline", "--shadows",
-                      "--shadow-length", "60px", "--light", "300,20", "--memory-limit", "24MB",
-                      "--jobs", "2")
+    reference, small = tmp_path / "ref.tif", tmp_path / "small.tif"
+    relief = ["relief", dem, "--method", "spline", "--shadows", "--shadow-length", "60px",
+              "--light", "300,20"]
+    done, proc = obscurance_all([*relief[:2], reference, *relief[2:]],
+                                [*relief[:2], small, *relief[2:], "--memory-limit", "24MB",
+                                 "--jobs", "2"])
+    assert done.returncode == 0, done.stderr
     assert proc.returncode == 0, proc.stderr
     shrunk = re.search(r"windows of (\d+) px", proc.stderr)
     assert shrunk and int(shrunk.group(1)) < 512, proc.stderr  # below the output's block
@@ -163,12 +174,13 @@ def test_windows_shrink_to_fit_the_memory_limit(tmp_path):
 
 def test_a_window_that_cannot_fit_names_what_to_lower(tmp_path):
     dem = write_dem(tmp_path / "dem.tif", fractal_terrain(1000, 900, seed=4, relief=200.0))
-    proc = obscurance("relief", dem, tmp_path / "o.tif", "--shadows", "--shadow-length",
-                      "100km", "--memory-limit", "16MB")
-    assert_one_line_error(proc, 2, "--shadow-length", "--memory-limit")
-    proc = obscurance("run", dem, tmp_path / "o.tif", "--method", "horizon", "--radius",
-                      "50km", "--memory-limit", "16MB")
-    assert_one_line_error(proc, 2, "--radius", "--memory-limit")
+    shadows, horizon = obscurance_all(
+        ["relief", dem, tmp_path / "o.tif", "--shadows", "--shadow-length", "100km",
+         "--memory-limit", "16MB"],
+        ["run", dem, tmp_path / "o.tif", "--method", "horizon", "--radius", "50km",
+         "--memory-limit", "16MB"])
+    assert_one_line_error(shadows, 2, "--shadow-length", "--memory-limit")
+    assert_one_line_error(horizon, 2, "--radius", "--memory-limit")
     assert not (tmp_path / "o.tif").exists()
 
 
@@ -228,8 +240,20 @@ def _damage(path: Path, how: str) -> None:
     path.write_bytes(bytes(data))
 
 
+@pytest.fixture(scope="module")
+def without_the_middle_tile(tmp_path_factory) -> Path:
+    """The outputs of ``batch`` on the 3 x 3 tiles of :func:`_tiles` without the middle one
+    (the reference of an unreadable middle tile)."""
+    folder = tmp_path_factory.mktemp("without_the_middle_tile")
+    paths = _tiles(folder / "in")
+    alone = obscurance("batch", *paths[:4], *paths[5:], "-o", folder / "ref", "--jobs", "1",
+                       "--method", "horizon", "--radius", "40")
+    assert alone.returncode == 0, alone.stderr
+    return folder / "ref"
+
+
 @pytest.mark.parametrize("how", ["truncate", "corrupt"])
-def test_an_unreadable_tile_is_a_gap(tmp_path, how):
+def test_an_unreadable_tile_is_a_gap(tmp_path, how, without_the_middle_tile):
     paths = _tiles(tmp_path / "in")
     bad = paths[4]  # the middle tile: every other tile is its neighbour
     _damage(bad, how)
@@ -241,13 +265,10 @@ def test_an_unreadable_tile_is_a_gap(tmp_path, how):
                                                or "cannot read" in proc.stderr), proc.stderr
     assert "8 written, 0 skipped, 1 failed" in proc.stderr, proc.stderr
     others = [p for p in paths if p != bad]
-    alone = obscurance("batch", *others, "-o", tmp_path / "ref", "--jobs", "1",
-                       "--method", "horizon", "--radius", "40")
-    assert alone.returncode == 0, alone.stderr
     for path in others:
         name = path.stem + "_obscurance.tif"
         assert np.array_equal(read_band(tmp_path / "out" / name),
-                              read_band(tmp_path / "ref" / name)), name
+                              read_band(without_the_middle_tile / name)), name
     assert not (tmp_path / "out" / (bad.stem + "_obscurance.tif")).exists()
     assert leftovers(tmp_path) == []
 
@@ -274,28 +295,46 @@ BAD_VALUES = [
 ]
 
 
-@pytest.mark.parametrize("args,option", BAD_VALUES, ids=[" ".join(a) for a, _ in BAD_VALUES])
-def test_a_bad_option_value_is_a_usage_error(tmp_path, small_dem, args, option):
-    proc = obscurance("run", small_dem, tmp_path / "o.tif", *args)
-    assert_one_line_error(proc, 2, option)
-    assert not (tmp_path / "o.tif").exists()
-
-
-@pytest.mark.parametrize("args,option", [
+BAD_RELIEF_VALUES = [
     (["--ambient", "nan"], "--ambient"), (["--diffuse", "inf"], "--diffuse"),
     (["--light", "315,1e309"], "--light"), (["--shadows", "--shadow-length", "-5m"],
                                             "--shadow-length"),
-])
-def test_a_bad_relief_value_is_a_usage_error(tmp_path, small_dem, args, option):
-    proc = obscurance("relief", small_dem, tmp_path / "o.tif", *args)
+]
+
+
+@pytest.fixture(scope="module")
+def bad_value_runs(tmp_path_factory) -> dict:
+    """Each bad value's command, run side by side: {(command, args): (process, output)}."""
+    folder = tmp_path_factory.mktemp("bad_values")
+    dem = write_dem(folder / "dem.tif", fractal_terrain(90, 120, seed=3, relief=300.0),
+                    nodata=-9999.0, units="m")
+    cases = [("run", tuple(args)) for args, _ in BAD_VALUES]
+    cases += [("relief", tuple(args)) for args, _ in BAD_RELIEF_VALUES]
+    outputs = [folder / f"o{i}.tif" for i in range(len(cases))]
+    procs = obscurance_all(*([command, dem, out, *args]
+                             for (command, args), out in zip(cases, outputs)))
+    return {case: (proc, out) for case, proc, out in zip(cases, procs, outputs)}
+
+
+@pytest.mark.parametrize("args,option", BAD_VALUES, ids=[" ".join(a) for a, _ in BAD_VALUES])
+def test_a_bad_option_value_is_a_usage_error(bad_value_runs, args, option):
+    proc, out = bad_value_runs["run", tuple(args)]
+    assert_one_line_error(proc, 2, option)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args,option", BAD_RELIEF_VALUES)
+def test_a_bad_relief_value_is_a_usage_error(bad_value_runs, args, option):
+    proc, _ = bad_value_runs["relief", tuple(args)]
     assert_one_line_error(proc, 2, option)
 
 
 def test_an_output_extension_gdal_would_not_write_is_refused(tmp_path, small_dem):
-    proc = obscurance("run", small_dem, tmp_path / "out.png")
-    assert_one_line_error(proc, 2, "out.tif", "--preview")
-    proc = obscurance("run", small_dem, tmp_path / "out.tif", "--preview", tmp_path / "p.jpg")
-    assert_one_line_error(proc, 2, "--preview")
+    png, jpg = obscurance_all(["run", small_dem, tmp_path / "out.png"],
+                              ["run", small_dem, tmp_path / "out.tif", "--preview",
+                               tmp_path / "p.jpg"])
+    assert_one_line_error(png, 2, "out.tif", "--preview")
+    assert_one_line_error(jpg, 2, "--preview")
     assert list(tmp_path.glob("out*")) == []
 
 
@@ -510,11 +549,12 @@ def test_a_halo_clamped_to_the_raster_gives_what_the_full_halo_gives(tmp_path, a
     dem = write_dem(tmp_path / "t.tif", fractal_terrain(30, 41, seed=2, relief=60.0),
                     nodata=-9999.0)
     outs = []
-    for extra in ([], ["--block-size", "16"]):
-        out = tmp_path / f"o{len(extra)}.tif"
-        proc = obscurance(args[0], dem, out, "--dtype", "float32", *args[1:], *extra)
+    extras = ([], ["--block-size", "16"])
+    procs = obscurance_all(*([args[0], dem, tmp_path / f"o{len(extra)}.tif", "--dtype",
+                              "float32", *args[1:], *extra] for extra in extras))
+    for extra, proc in zip(extras, procs):
         assert proc.returncode == 0, proc.stderr
-        outs.append(read_band(out))
+        outs.append(read_band(tmp_path / f"o{len(extra)}.tif"))
     method_opts = {"--method": "method", "--piece-size": "piece_size", "--radius": "radius",
                    "--directions": "directions"}
     relief_opts = {"--shadow-length": "shadow_length", "--light": "lights"}
