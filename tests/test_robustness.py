@@ -345,13 +345,18 @@ def _limit_file_size(limit: int):
     return apply
 
 
-def test_a_full_disk_is_a_one_line_error_and_keeps_the_old_output(tmp_path):
+@pytest.mark.parametrize("options,limit", [
+    (["--dtype", "float32", "--co", "COMPRESS=NONE"], 300_000),  # the write fails
+    ([], 200_000),  # GDAL's compression threads fail, and closing succeeds: blocks missing
+    ([], 0),  # nothing at all can be written, not even the header
+], ids=["uncompressed", "compressed", "nothing"])
+def test_a_full_disk_is_a_one_line_error_and_keeps_the_old_output(tmp_path, options, limit):
     dem = write_dem(tmp_path / "dem.tif", fractal_terrain(800, 800, seed=2))
     out = tmp_path / "o.tif"
     out.write_bytes(b"the previous result")
-    proc = obscurance("run", dem, out, "--overwrite", "--dtype", "float32", "--co",
-                      "COMPRESS=NONE", preexec_fn=_limit_file_size(300_000))
-    assert_one_line_error(proc, 1, str(out))
+    proc = obscurance("run", dem, out, "--overwrite", *options,
+                      preexec_fn=_limit_file_size(limit))
+    assert_one_line_error(proc, 1, str(out), "cannot write")
     assert out.read_bytes() == b"the previous result"
     assert leftovers(tmp_path) == []
 

@@ -224,7 +224,10 @@ class AtomicGeoTIFF:
                     self._finish_metadata()
                 self._dst.close()
                 if exc_type is None:
+                    self._check_complete()
                     self._publish()
+                    if self.spec.overviews or self.spec.cog:
+                        self._check_complete()
         except (RasterioError, OSError) as error:
             self._discard()
             if exc_type is not None:  # already failing: that error is the one to report
@@ -238,6 +241,38 @@ class AtomicGeoTIFF:
                 self._discard()
         if exc_type is None:
             self._commit()
+
+    def _check_complete(self) -> None:
+        """Refuse a closed temporary file that is not whole.
+
+        GDAL's compression threads and its flush on closing report a failed write (a full
+        disk) only on its own stderr, and closing succeeds: the file may then be empty, or
+        have blocks that were never written or lie past its end.
+
+        Raises
+        ------
+        OSError
+            Naming the first missing block.
+        """
+        size = os.path.getsize(self.temp_path)
+        sparse = self.spec.creation_options.get("SPARSE_OK", "").upper() in (
+            "YES", "TRUE", "ON", "1")  # blocks of nodata alone may be left out
+        try:
+            src = rasterio.open(self.temp_path)
+        except RasterioError:
+            raise OSError("the written file cannot be read back") from None
+        with src:
+            if (src.width, src.height) != (self._like.width, self._like.height):
+                raise OSError(f"the written file is {src.width} x {src.height} px")
+            rows, cols = (int(n) for n in src.block_shapes[0])
+            for row in range(-(-src.height // rows)):
+                for col in range(-(-src.width // cols)):
+                    offset = src.get_tag_item(f"BLOCK_OFFSET_{col}_{row}", "TIFF", bidx=1)
+                    length = src.get_tag_item(f"BLOCK_SIZE_{col}_{row}", "TIFF", bidx=1)
+                    missing = not offset or not length
+                    if (missing and not sparse) or (
+                            not missing and int(offset) + int(length) > size):
+                        raise OSError(f"block (row {row}, column {col}) was not written")
 
     def _publish(self) -> None:
         """Overviews and COG conversion of the completed temporary file (still hidden)."""
