@@ -361,6 +361,26 @@ def test_a_full_disk_is_a_one_line_error_and_keeps_the_old_output(tmp_path, opti
     assert leftovers(tmp_path) == []
 
 
+def test_a_side_output_that_cannot_be_written_is_a_one_line_error(tmp_path, small_dem):
+    """The QGIS style and the preview, written after the output, fail as it does."""
+    sides = {"--qml": tmp_path / "o.qml", "--preview": tmp_path / "p.png"}
+    for path in sides.values():
+        path.write_bytes(b"immutable")
+        if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+            pytest.skip("chattr +i is not available here")
+    try:
+        qml, preview = obscurance_all(
+            ["run", small_dem, tmp_path / "o.tif", "--overwrite", "--qml"],
+            ["run", small_dem, tmp_path / "q.tif", "--overwrite", "--preview", sides["--preview"]])
+        assert_one_line_error(qml, 1, str(sides["--qml"]), "cannot write")
+        assert_one_line_error(preview, 1, str(sides["--preview"]), "cannot write")
+        assert all(path.read_bytes() == b"immutable" for path in sides.values())
+        assert leftovers(tmp_path) == []
+    finally:
+        for path in sides.values():
+            subprocess.run(["chattr", "-i", str(path)])
+
+
 def test_an_output_that_cannot_be_replaced_is_a_one_line_error(tmp_path, small_dem):
     out = tmp_path / "o.tif"
     out.write_bytes(b"immutable")

@@ -10,6 +10,7 @@ import warnings
 
 import numpy as np
 import rasterio
+from rasterio._err import CPLE_BaseError  # what a PNG's close raises (not a RasterioError)
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
 from .errors import OutputError
@@ -79,6 +80,8 @@ def _atomic_write_bytes(path: str, payload: bytes, overwrite: bool) -> None:
         with open(temp, "wb") as handle:
             handle.write(payload)
         os.replace(temp, path)
+    except OSError as exc:  # a full disk, an immutable or read-only file
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     finally:
         remove_quietly(temp)
 
@@ -167,9 +170,13 @@ def write_preview(raster: str, png: str, overwrite: bool, max_size: int = 1024) 
                 warnings.simplefilter("ignore", NotGeoreferencedWarning)
                 with rasterio.open(temp, "w", **profile) as dst:
                     dst.write(values, 1)
+                # GDAL may report a failed write (a full disk) only on its stderr
+                with rasterio.open(temp) as written:
+                    written.read(1)
         os.replace(temp, png)
-    except RasterioError as exc:
-        raise OutputError(f"{png}: cannot write the preview ({exc})") from None
+    except (RasterioError, CPLE_BaseError, OSError) as exc:
+        why = getattr(exc, "strerror", None) or (str(exc).splitlines() or [repr(exc)])[0]
+        raise OutputError(f"{png}: cannot write the preview ({why})") from None
     finally:
         remove_quietly(temp, temp + ".aux.xml")
     return shape[1], shape[0]
