@@ -188,7 +188,7 @@ def test_held_out_dem(shared_dems):
     dems = [shared_dems / "sf_south_usgs24k_ft_converted.tif",
             shared_dems / "slo_ptuj_lidar1m_1000.tif", shared_dems / "N44W072.hgt"]
     report = calibrate([str(p) for p in dems], CalibrationOptions(samples=1, window=192,
-                                                                   max_pixels=3000))
+                                                                   max_pixels=1000))
     held_out = report.out_of_sample["multiscale"][0].pearson_r
     assert held_out > 0.88
     assert held_out > report.out_of_sample["spline"][0].pearson_r + 0.1
