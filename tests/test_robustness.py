@@ -289,6 +289,7 @@ BAD_VALUES = [
     (["--method", "horizon", "--radius", "nan"], "--radius"),
     (["--piece-size", "inf"], "--piece-size"), (["--nodata", "abc"], "--nodata"),
     (["--memory-limit", "0"], "--memory-limit"), (["--memory-limit", "1KB"], "--memory-limit"),
+    (["--memory-limit", "1e309GB"], "--memory-limit"),
     (["--co", "COMPRESS=FOO"], "--co"), (["--co", "ZLEVEL=99"], "--co"),
     (["--band", "7"], "--band"), (["--directions", "100000"], "--directions"),
     (["--dtype", "int16"], "--dtype"),

@@ -92,6 +92,8 @@ class MemoryParam(click.ParamType):
             self.fail(f"{value!r} is not a memory size (try 512MB or 2GB)", param, ctx)
         unit = (match.group(2) or "").lower()[:1]
         size = float(match.group(1)) * _SIZE_FACTORS[unit]
+        if not math.isfinite(size):  # 1e309GB: an overflow, not a size
+            self.fail(f"{value!r} is not a finite memory size (try 512MB or 2GB)", param, ctx)
         if not size >= MIN_MEMORY_LIMIT:
             self.fail(f"{value!r} is too little to work in (at least "
                       f"{MIN_MEMORY_LIMIT // 2 ** 20}MB)", param, ctx)
