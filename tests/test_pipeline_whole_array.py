@@ -167,16 +167,20 @@ def test_horizon_output_independent_of_kernel_threads(tmp_path, big_dems):
     parallel region at once.
     """
     src = big_dems["projected"]
-    outputs = []
-    for threads, jobs in [(1, 1), (3, 2)]:
+    runs = []
+    for threads, jobs in [(1, 1), (3, 2)]:  # side by side: the start-ups overlap
         out = tmp_path / f"t{threads}j{jobs}.tif"
         env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
-        proc = subprocess.run(
+        proc = subprocess.Popen(
             [sys.executable, "-m", "obscurance", "run", str(src), str(out), "--method",
              "horizon", "--radius", "150m", "--decay", "0.05/m", "--directions", "8",
              "--dtype", "float32", "--block-size", "256", "-j", str(jobs), "-q"],
-            env=env, capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 0, proc.stderr
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        runs.append((proc, out))
+    outputs = []
+    for proc, out in runs:
+        stderr = proc.communicate(timeout=300)[1]
+        assert proc.returncode == 0, stderr
         outputs.append(read_float(out))
     for got in outputs[1:]:
         assert np.array_equal(got, outputs[0])
