@@ -1,6 +1,7 @@
 """Nothing a user types destroys data, exhausts the machine or ends in a traceback (issue 11).
 
-Each case runs the command line as a user does: a subprocess (``python -m obscurance``).
+Each case runs the command line as a user does: a subprocess (``python -m obscurance``); checks
+of what a command computes (halos clamped, one window) run it in this process (click's runner).
 """
 
 from __future__ import annotations
@@ -37,6 +38,23 @@ def obscurance_all(*calls, **popen) -> list[subprocess.CompletedProcess]:
     command is loading Python's libraries, one core each."""
     with ThreadPoolExecutor(max_workers=4) as pool:
         return list(pool.map(lambda args: obscurance(*args, **popen), calls))
+
+
+def invoke_all(*calls) -> list[subprocess.CompletedProcess]:
+    """Run several ``obscurance`` commands in this process (click's runner), one after the
+    other, for checks of what they compute rather than of how a process ends; each result as
+    a finished process (``stderr``: all the output)."""
+    from click.testing import CliRunner
+
+    from obscurance.cli import main
+
+    done = []
+    for args in calls:
+        result = CliRunner().invoke(main, [str(a) for a in args])
+        if result.exception is not None and not isinstance(result.exception, SystemExit):
+            raise result.exception
+        done.append(subprocess.CompletedProcess(args, result.exit_code, "", result.output))
+    return done
 
 
 def assert_one_line_error(proc: subprocess.CompletedProcess, status: int, *fragments: str):
@@ -142,7 +160,7 @@ def test_long_halos_on_a_small_raster_read_it_once_within_the_default_limit(
     dem = write_dem(tmp_path / "dem.tif", fractal_terrain(600, 600, seed=5, relief=400.0),
                     nodata=-9999.0, units="m")
     tiled = tmp_path / "tiled.tif"
-    *procs, proc = obscurance_all(
+    *procs, proc = invoke_all(
         *([*command[:1], dem, tmp_path / f"o{length}.tif", *command[1:], option, length,
            "--jobs", "2", "--dtype", "float32"] for length in lengths),
         [*command[:1], dem, tiled, *command[1:], option, lengths[0], "--block-size", "128",
@@ -576,7 +594,7 @@ def test_a_halo_clamped_to_the_raster_gives_what_the_full_halo_gives(tmp_path, a
                     nodata=-9999.0)
     outs = []
     extras = ([], ["--block-size", "16"])
-    procs = obscurance_all(*([args[0], dem, tmp_path / f"o{len(extra)}.tif", "--dtype",
+    procs = invoke_all(*([args[0], dem, tmp_path / f"o{len(extra)}.tif", "--dtype",
                               "float32", *args[1:], *extra] for extra in extras))
     for extra, proc in zip(extras, procs):
         assert proc.returncode == 0, proc.stderr
