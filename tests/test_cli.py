@@ -145,9 +145,11 @@ def test_help_and_version(tmp_path, dem_path):
     assert read(out)[1]["tags"]["OBSCURANCE_VERSION"] == installed
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.3])
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("sig, delay", [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.3)],
+                         ids=["SIGINT-starting", "SIGTERM-computing"])
 def test_interrupted_run_leaves_no_output(tmp_path, sig, delay):
+    """Each signal at one of two moments (both go through the same handler; the status for
+    each is checked in tests/test_robustness.py)."""
     src = write_dem(tmp_path / "big.tif", fractal_terrain(1500, 1500, seed=5))
     out = tmp_path / "o.tif"
     out.write_bytes(b"old result")
