@@ -5,10 +5,16 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
-import pytest
-import rasterio
-from rasterio.transform import from_origin
+# Before numpy loads OpenBLAS: the calibration's least-squares fits (a few thousand rows) gain
+# nothing from BLAS threads, and on a busy two-core machine OpenBLAS's spinning threads made
+# them 3-10x slower (tests/test_calibrate.py: 62 s against 23 s). Commands run by the tests
+# inherit it; their kernels are numba's, whose threads this does not touch.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import rasterio  # noqa: E402
+from rasterio.transform import from_origin  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DEMS = Path(os.environ.get("OBSCURANCE_SHARED_DEMS", REPO.parent / "shared" / "dems"))
