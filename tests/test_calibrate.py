@@ -112,7 +112,7 @@ def test_weights_recovered_from_a_known_model():
     for n in (5000, 800):
         x = rng.uniform(0, 0.3, (n, truth.size))
         y = np.exp(-x @ truth)
-        samples.append(DemSample(path="x", group=str(n), scale_m=1.0, levels=2, target=y,
+        samples.append(DemSample(path="x", group=str(n), scale_m=1.0, terms=truth.size, target=y,
                                  multiscale=x, spline=np.zeros((n, 4)), defaults={},
                                  fit_rows=np.arange(n)))
     got = fit_multiscale_weights(samples)

@@ -12,15 +12,19 @@ from rasterio.windows import Window
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
 from obscurance.cli import main
-from obscurance.methods.multiscale import (DEFAULT_WEIGHTS, MultiscaleParams, multiscale_halo,
+from obscurance.methods.multiscale import (DEFAULT_WEIGHTS, DIRECTIONS, DISTANCE,
+                                           LEVEL_DIRECTIONS, MultiscaleParams, multiscale_halo,
                                            multiscale_lattice, multiscale_obscurance)
 from obscurance.tiling import crop_slices
 
 from conftest import read, window_like_pipeline
 
-WEIGHTS3 = ((0.05, 2.0, 0.1, 0.03), (0.12, 1.0, 0.13, 0.09), (0.2, 0.5, 0.08, 0.05))
+#: Near steps, then per level: newly hidden share, depth, depth sine², tilt below, above.
+WEIGHTS3 = ((1.1, 0.8, 0.6)
+            + (0.5, 0.05, 2.0, 0.1, 0.03) + (0.4, 0.12, 1.0, 0.13, 0.09)
+            + (0.3, 0.2, 0.5, 0.08, 0.05))
 PARAMS = MultiscaleParams(base_x=3, base_y=2, levels=3, pixel_x=10.0, pixel_y=12.0,
-                          weights=WEIGHTS3)
+                          near_x=(1, 2, 5), near_y=(1, 3, 4), weights=WEIGHTS3)
 ENGINES = ("numba", "numpy")
 
 
@@ -40,18 +44,40 @@ def test_planes_give_exactly_one(engine):
 def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
     """Closed form in the interior of z = a x² + b y² (x, y in pixels).
 
-    A least-squares plane of an nx × ny piece sits δ = a (nx² − 1)/12 + b (ny² − 1)/12 above
-    the paraboloid at the piece's centre with the paraboloid's slopes, so the Hermite surface
-    through the pivots is the paraboloid lifted by δ (Hermite with zero twist reproduces a
-    quadratic): L = δ everywhere inside, ∇L = 0 (no tilt), coverage 1.
+    Near field: central differences are exact on a quadratic, so the neighbour at offset
+    (ox, oy) px rises a ox² + b oy² above P's tangent plane, at a ground distance of
+    |(ox pixel_x, oy pixel_y)|. Levels: a least-squares plane of an nx × ny piece sits
+    δ = a (nx² − 1)/12 + b (ny² − 1)/12 above the paraboloid at the piece's centre with the
+    paraboloid's slopes, so the Hermite surface through the pivots is the paraboloid lifted by
+    δ (Hermite with zero twist reproduces a quadratic): L = δ everywhere inside, ∇L = 0 (no
+    tilt), coverage 1, and tan β = δ / (DISTANCE × piece) in every direction. Each distance
+    adds what it hides above the nearer ones (a running maximum of sin² per direction).
     """
-    exponent = 0.0
-    for (w_d, w_q, _, _), piece, size in zip(params.weights, params.pieces(),
-                                             params.piece_sizes()):
+    def sine2(t: float) -> float:
+        t = max(t, 0.0)
+        return t * t / (1.0 + t * t)
+
+    near = len(params.near_x)
+    gains = [0.0] * params.terms()
+    hidden = [0.0] * len(DIRECTIONS)
+    for j, (sx, sy) in enumerate(zip(params.near_x, params.near_y)):
+        for k, (d_row, d_col) in enumerate(DIRECTIONS):
+            ox, oy = d_col * sx, d_row * sy
+            share = max(sine2((a * ox * ox + b * oy * oy)
+                              / math.hypot(ox * params.pixel_x, oy * params.pixel_y)), hidden[k])
+            gains[j] += (share - hidden[k]) / len(DIRECTIONS)
+            hidden[k] = share
+    for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
         delta = (a * (piece.piece_x ** 2 - 1) + b * (piece.piece_y ** 2 - 1)) / 12.0
+        first = near + 5 * level
+        for k in LEVEL_DIRECTIONS:
+            share = max(sine2(delta / (DISTANCE * size)), hidden[k])
+            gains[first] += (share - hidden[k]) / len(LEVEL_DIRECTIONS)
+            hidden[k] = share
         d = max(delta, 0.0) / size
-        exponent += w_d * d + w_q * d * d / (1 + d * d)
-    return math.exp(-exponent)
+        gains[first + 1] = d
+        gains[first + 2] = d * d / (1 + d * d)
+    return math.exp(-sum(w * g for w, g in zip(params.weights, gains)))
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -61,7 +87,9 @@ def test_paraboloid_interior_closed_form(engine, a, b):
 
     Catches: bilinear instead of bicubic Hermite interpolation (L would vary and ∇L ≠ 0), a
     half-pixel shift of the pivots, depths not divided by each level's own piece, the sine
-    term's 1 + D² lost, the weights of one level applied to another.
+    term's 1 + D² lost, the weights of one level applied to another, near steps along the
+    wrong axis or measured against the horizontal instead of the tangent plane, shares summed
+    instead of raised to the running maximum, a level seen at the wrong distance.
     """
     rows, cols = np.mgrid[0:150, 0:170].astype(np.float64)
     dem = a * (cols - 80.3) ** 2 + b * (rows - 70.1) ** 2
@@ -104,7 +132,7 @@ def test_pit_darker_than_ridge_and_edges_open():
     rows, cols = np.mgrid[-60:60, -60:60].astype(np.float64)
     bump = 40.0 * np.exp(-(rows ** 2 + cols ** 2) / (2 * 12.0 ** 2))
     params = MultiscaleParams(base_x=3, base_y=3, levels=3, pixel_x=1.0, pixel_y=1.0,
-                              weights=WEIGHTS3)
+                              near_x=(1, 2, 4), near_y=(1, 2, 4), weights=WEIGHTS3)
     pit = multiscale_obscurance(100.0 - bump, params)
     ridge = multiscale_obscurance(100.0 + bump, params)
     assert pit[60, 60] < ridge[60, 60] - 0.05
@@ -141,10 +169,14 @@ def test_windows_equal_whole_array(terrain, origin):
         assert np.array_equal(part, expected, equal_nan=True)
 
 
-def test_bad_weights_refused():
-    for weights in (WEIGHTS3[:2], ((0, 0, 0, -1),) * 3, ((0, 0, 0, np.nan),) * 3):
+def test_bad_weights_and_steps_refused():
+    for weights in (WEIGHTS3[:-1], (-1.0,) + WEIGHTS3[1:], (np.nan,) + WEIGHTS3[1:]):
         with pytest.raises(ValueError):
-            MultiscaleParams(3, 3, 3, 1.0, 1.0, weights=weights)
+            MultiscaleParams(3, 3, 3, 1.0, 1.0, near_x=(1, 2, 4), near_y=(1, 2, 4),
+                             weights=weights)
+    for near_x, near_y in (((1, 2), (1, 2, 4)), ((0, 2, 4), (1, 2, 4)), ((1.5, 2, 4), (1, 2, 4))):
+        with pytest.raises(ValueError):
+            MultiscaleParams(3, 3, 3, 1.0, 1.0, near_x=near_x, near_y=near_y, weights=WEIGHTS3)
 
 
 def test_block_size_and_jobs_do_not_change_output(tmp_path, dem_path):
@@ -157,7 +189,8 @@ def test_block_size_and_jobs_do_not_change_output(tmp_path, dem_path):
 
     reference, profile = run("ref.tif", jobs=1)
     assert profile["tags"]["OBSCURANCE_METHOD"] == "multiscale"
-    assert profile["tags"]["OBSCURANCE_PIECE_PX"] == "11x11,22x22,44x44,88x88,176x176"
+    assert profile["tags"]["OBSCURANCE_PIECE_PX"] == "45x45,90x90,180x180"
+    assert profile["tags"]["OBSCURANCE_NEAR_PX"] == "6x6,11x11,22x22"
     for block, jobs in [(64, 1), (37, 2), (203, 1)]:
         got, _ = run(f"b{block}j{jobs}.tif", block_size=block, jobs=jobs)
         assert np.array_equal(got, reference), (block, jobs)
@@ -169,8 +202,7 @@ def test_default_method_is_multiscale(tmp_path, dem_path):
     assert result.exit_code == 0, result.output
     data, profile = read(out)
     assert profile["tags"]["OBSCURANCE_METHOD"] == "multiscale"
-    assert profile["tags"]["OBSCURANCE_WEIGHTS"] == ";".join(
-        ",".join(f"{w:.6g}" for w in level) for level in DEFAULT_WEIGHTS)
+    assert profile["tags"]["OBSCURANCE_WEIGHTS"] == ",".join(f"{w:.6g}" for w in DEFAULT_WEIGHTS)
     assert "obscurance tone" in profile["tags"]["OBSCURANCE_BYTE_ENCODING"]
     valid = data[data > 0]
     assert valid.max() - valid.min() > 100

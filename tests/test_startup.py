@@ -10,7 +10,7 @@ import numpy as np
 from obscurance.methods.multiscale import MultiscaleParams, multiscale_obscurance
 from obscurance.encoding import encode_with_statistics
 w = multiscale_obscurance(np.zeros((40, 40), np.float32), MultiscaleParams(2, 2, 2, 1.0, 1.0,
-                          weights=((0.1,) * 4,) * 2))
+                          weights=(0.1,) * 13))
 encode_with_statistics(w, "uint8")
 assert float(np.nanmin(w)) == 1.0, "a plane is fully open"
 assert "scipy.linalg" not in sys.modules, "numba's BLAS probe imported scipy.linalg"

@@ -3,7 +3,7 @@
 For each DEM, sample windows are read (through :mod:`obscurance.io`) and the horizon method's
 W (the reference) is computed on them, together with:
 
-* the multiscale method's terms per level (:func:`~obscurance.methods.multiscale.
+* the multiscale method's terms (:func:`~obscurance.methods.multiscale.
   multiscale_features`) and its W with the current defaults;
 * the spline method's depth L = Ψ − Φ for candidate piece sizes (multiples of the ground
   scale S), relative to the piece, and its W with the current defaults.
@@ -33,7 +33,7 @@ from rasterio.windows import Window
 
 from .errors import InputError
 from .io import DemReader, describe_dem
-from .methods.multiscale import TERMS, multiscale_features
+from .methods.multiscale import multiscale_features
 from .methods.spline import SplineParams, spline_depth, spline_pivots
 from .params import DEFAULT_PIECE_PX, MethodOptions, resolve
 from .tiling import crop_slices, global_origin, read_window
@@ -82,7 +82,7 @@ class DemSample:
     path: str
     group: str
     scale_m: float
-    levels: int
+    terms: int
     target: np.ndarray
     multiscale: np.ndarray
     spline: np.ndarray
@@ -110,8 +110,8 @@ class CalibrationReport:
     defaults: dict[str, list[Score]]
     #: method -> per DEM, the score when fitted on the other DEMs (groups).
     out_of_sample: dict[str, list[Score]]
-    #: The fits on all DEMs: multiscale weights (levels x 4) and spline parameters.
-    multiscale_weights: list[list[float]]
+    #: The fits on all DEMs: multiscale weights (near steps, then levels) and spline parameters.
+    multiscale_weights: list[float]
     spline_fit: dict[str, float]
     #: method -> per DEM, the fits' in-sample scores (not results: fitted on that DEM too).
     in_sample: dict[str, list[Score]]
@@ -201,7 +201,7 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
                 continue
             target.append(w_h[keep].astype(np.float64))
             f = multiscale_features(dem, ms_params, valid, lattice, crop)
-            features.append(f.reshape(-1, *f.shape[2:])[:, keep].T)
+            features.append(f[:, keep].T)
             for name, resolution in (("multiscale", multiscale), ("spline", spline)):
                 w = resolution.method.compute(dem, valid, source, lattice, crop)
                 defaults[name].append(w[keep].astype(np.float64))
@@ -219,7 +219,7 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
             if y.size > options.max_pixels else np.arange(y.size))
     group = (os.path.dirname(os.path.abspath(path)) if options.leave_out == "folder"
              else os.path.abspath(path))
-    return DemSample(path=path, group=group, scale_m=s_m, levels=ms_params.levels, target=y,
+    return DemSample(path=path, group=group, scale_m=s_m, terms=ms_params.terms(), target=y,
                      multiscale=np.nan_to_num(np.concatenate(features)),
                      spline=np.nan_to_num(np.concatenate(depths)),
                      defaults={k: np.concatenate(v) for k, v in defaults.items()},
@@ -314,8 +314,8 @@ def calibrate(paths: list[str], options: CalibrationOptions) -> CalibrationRepor
     if options.leave_out not in LEAVE_OUT:
         raise ValueError(f"leave_out must be one of {LEAVE_OUT}")
     samples = [sample_dem(path, options) for path in paths]
-    if len({s.levels for s in samples}) != 1:
-        raise InputError("the DEMs resolve to different numbers of multiscale levels")
+    if len({s.terms for s in samples}) != 1:
+        raise InputError("the DEMs resolve to different numbers of multiscale terms")
     weights = fit_multiscale_weights(samples)
     spline_fit = fit_spline(samples)
     groups = sorted({s.group for s in samples})
@@ -337,7 +337,7 @@ def calibrate(paths: list[str], options: CalibrationOptions) -> CalibrationRepor
         defaults={m: [score(s.defaults[m], s.target) for s in samples]
                   for m in ("multiscale", "spline")},
         out_of_sample={m: [v or nan for v in values] for m, values in out_of_sample.items()},
-        multiscale_weights=weights.reshape(samples[0].levels, len(TERMS)).tolist(),
+        multiscale_weights=weights.tolist(),
         spline_fit={k: float(v) for k, v in spline_fit.items()},
         in_sample={"multiscale": [score(_multiscale_w(s, weights), s.target) for s in samples],
                    "spline": [score(_spline_w(s, spline_fit), s.target) for s in samples]},

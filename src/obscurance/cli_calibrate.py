@@ -74,6 +74,5 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
     fit = report.spline_fit
     echo(f"spline fitted on all: piece {fit['piece_per_scale']:g} S, C = "
           f"{fit['offset_per_piece']:.4g} x piece, k = {fit['decay_times_piece']:.4g} / piece")
-    echo("multiscale weights fitted on all (per level: depth, depth sine², tilt below, "
-          "tilt above): " + "; ".join(", ".join(f"{w:.4g}" for w in level)
-                                      for level in report.multiscale_weights))
+    echo("multiscale weights fitted on all (near steps, then levels, nearest first): "
+         + ", ".join(f"{w:.4g}" for w in report.multiscale_weights))

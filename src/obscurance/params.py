@@ -5,7 +5,8 @@ ground, square on the ground (for a geographic DEM the ground size of a pixel is
 raster's centre latitude, see :mod:`obscurance.units`), clamped to the raster for tiny rasters.
 
 * method: ``multiscale`` (:mod:`obscurance.methods.multiscale`): pieces
-  ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8, 16 (S/8 … 2S) and its fitted weights;
+  ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8 (S/2 … 4S), near-field steps
+  ``DEFAULT_NEAR_PER_SCALE`` × S (S/32 … S/4) and its fitted weights;
 * spline: pieces ``SPLINE_PIECE_PER_SCALE`` × S, C = ``SPLINE_OFFSET_PER_PIECE`` × piece and
   k = ``SPLINE_DECAY_PIECES`` / piece (its own calibration against the integral);
 * horizon: radius ``DEFAULT_RADIUS_PIECES`` × S, k = ``DEFAULT_HORIZON_DECAY_PIECES`` / S per
@@ -235,7 +236,7 @@ def _resolve_spline(options: MethodOptions, cell: GroundCell, z_unit: str, nx: i
 def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, nx: int,
                         ny: int) -> tuple[MultiscaleMethod, list[str]]:
     """The multiscale method; ``nx`` x ``ny`` px is the ground scale S (the default piece)."""
-    from .methods.multiscale import DEFAULT_BASE_PER_SCALE, DEFAULT_LEVELS
+    from .methods.multiscale import DEFAULT_BASE_PER_SCALE, DEFAULT_LEVELS, near_steps
 
     for name, value in (("--offset", options.offset), ("--decay", options.decay)):
         if value is not None:
@@ -247,14 +248,16 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
     z_m = METRES_PER_UNIT[z_unit]
     base_x = max(2, round(nx * DEFAULT_BASE_PER_SCALE))
     base_y = max(2, round(ny * DEFAULT_BASE_PER_SCALE))
+    near_x, near_y = near_steps(nx, ny)
     params = MultiscaleParams(base_x=base_x, base_y=base_y, levels=DEFAULT_LEVELS,
-                              pixel_x=cell.dx_m / z_m, pixel_y=cell.dy_m / z_m)
+                              pixel_x=cell.dx_m / z_m, pixel_y=cell.dy_m / z_m,
+                              near_x=near_x, near_y=near_y)
     pieces = params.pieces()
     lines = [f"method: multiscale; pieces {', '.join(f'{p.piece_x}x{p.piece_y}' for p in pieces)}"
              f" px ({_fmt(pieces[0].piece_x * cell.dx_m)} .. "
              f"{_fmt(pieces[-1].piece_x * cell.dx_m)} m)",
-             f"{params.levels} levels x 4 fitted weights (depth, depth sine², tilt below, "
-             "tilt above)"]
+             f"near field at {', '.join(str(x) for x in near_x)} px; {params.terms()} fitted "
+             "weights (the hemisphere each distance newly hides, 8 directions)"]
     return MultiscaleMethod(params=params), lines
 
 

@@ -7,8 +7,9 @@
 * :func:`planes` — each piece's plane (value, slopes at its centre), whether it is usable and
   its valid fraction, from its sums (the same formulas and thresholds as the spline method);
 * :func:`fill_pivots` — missing pivots filled from their usable 8-neighbours (two rounds);
-* :func:`evaluate` — for each output pixel and every level: Ψ and its gradient by the
-  bicubic Hermite patch, the depth and tilt terms, their weighted sum, and W = exp(−sum).
+* :func:`evaluate` — for each output pixel: the near field's and every level's share of the
+  hemisphere newly hidden in each direction (Ψ and its gradient by the bicubic Hermite
+  patch), their weighted sum, and W = exp(−sum).
 
 All levels' pivot grids are stored one after another in flat arrays; ``offsets[l]`` is where
 level ``l`` starts and ``(py[l], px[l])`` its shape. Every value is computed by the same
@@ -27,6 +28,8 @@ from ._spline_kernels import hermite_interval, plane_from_sums
 
 #: Moment sums per piece: count, Σu, Σv, Σu², Σv², Σuv, Σz, Σzu, Σzv (u, v from the centre).
 N_MOMENTS = 9
+#: Pixels of a row whose running maxima (8 directions, float32) are updated together.
+CHUNK = 256
 
 
 @njit(cache=True, nogil=True)
@@ -271,15 +274,134 @@ def _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
-             tops, lefts, nys, nxs, sizes, weights, pixel_x, pixel_y, r0, r1, c0, c1):
-    """W = exp(−Σ_l c_l (w_d D + w_q Q + w_p T [L>0] + w_m T [L<=0])) for rows r0:r1 and
-    columns c0:c1 of ``dem`` (float32, NaN where there is no data).
+def _level_pair(rise, grad_x, grad_y, cx, cy, hidden_a, hidden_b, gain, n_cols):
+    """For a row's pixels: the share of the hemisphere a level's surface newly hides in the
+    direction e = (cx, cy) and in −e — sin² of tan β = rise ± ∇L·e, raised to the running
+    maxima ``hidden_a[q]`` and ``hidden_b[q]`` — added to ``gain[q]``; the maxima are
+    updated (float32, eight pixels a vector instruction)."""
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for q in range(np.uint64(0), np.uint64(n_cols)):
+        along = grad_x[q] * cx + grad_y[q] * cy
+        ta = max(rise[q] + along, zero)
+        tb = max(rise[q] - along, zero)
+        sa = max(ta * ta / (one + ta * ta), hidden_a[q])
+        sb = max(tb * tb / (one + tb * tb), hidden_b[q])
+        gain[q] += (sa - hidden_a[q]) + (sb - hidden_b[q])
+        hidden_a[q] = sa
+        hidden_b[q] = sb
 
-    Per level l: L = Ψ_l − Φ (z units), D = max(L, 0) / sizes[l], Q = D² / (1 + D²),
-    T = |∇L|² / (1 + |∇L|²) with ∇ in ground units (``pixel_x``, ``pixel_y``: a pixel's ground
-    size in z units), c_l the piece's valid fraction interpolated like Ψ's values;
-    ``weights[l]`` = (w_d, w_q, w_p, w_m). Where a level's Ψ is undefined its terms are 0.
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden, gain):
+    """Row ``r``, pixels c0:c1: the share of the hemisphere newly hidden by the neighbour at
+    (row, column) offset (oy, ox) — sin² of its elevation above P's tangent plane (``phi``,
+    ``phi_x``, ``phi_y``: P's height and slopes per pixel), raised to the running maximum
+    ``hidden[q]`` — added to ``gain[q]``. A neighbour that is nodata or beyond the array
+    hides nothing. Float32, eight pixels a vector instruction."""
+    rows, cols = dem.shape
+    n_cols = c1 - c0
+    rr = r + oy
+    if rr < 0 or rr >= rows:
+        return
+    qa = min(max(-ox - c0, 0), n_cols)
+    qb = max(min(cols - ox - c0, n_cols), qa)
+    row = dem[rr, c0 + ox + qa:c0 + ox + qb]
+    good = valid[rr, c0 + ox + qa:c0 + ox + qb]
+    h = hidden[qa:qb]
+    g = gain[qa:qb]
+    z = phi[qa:qb]
+    zx = phi_x[qa:qb]
+    zy = phi_y[qa:qb]
+    shift_x = np.float32(ox)
+    shift_y = np.float32(oy)
+    scale = np.float32(inv_length)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for p in range(np.uint64(0), np.uint64(qb - qa)):
+        zq = row[p]
+        t = (zq - z[p] - zx[p] * shift_x - zy[p] * shift_y) * scale
+        t = max(t, zero) if (good[p] and zq == zq) else zero
+        tt = t * t
+        share = max(tt / (one + tt), h[p])
+        g[p] += share - h[p]
+        h[p] = share
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _near_pair(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden_a,
+               hidden_b, gain):
+    """:func:`_near_hidden` for the offsets (oy, ox) and (−oy, −ox) at once (opposite
+    directions share P's loads): the run of pixels whose two neighbours both lie in the
+    array is done in one loop, the rest (next to the array's edge) one direction at a time."""
+    rows, cols = dem.shape
+    n_cols = c1 - c0
+    if r + oy < 0 or r + oy >= rows or r - oy < 0 or r - oy >= rows:
+        _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden_a,
+                     gain)
+        _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, -ox, -oy, inv_length,
+                     hidden_b, gain)
+        return
+    reach = abs(ox)
+    qa = min(max(reach - c0, 0), n_cols)
+    qb = max(min(cols - reach - c0, n_cols), qa)
+    for lo, hi in ((0, qa), (qb, n_cols)):
+        if hi > lo:
+            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[lo:hi], phi_x[lo:hi],
+                         phi_y[lo:hi], ox, oy, inv_length, hidden_a[lo:hi], gain[lo:hi])
+            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[lo:hi], phi_x[lo:hi],
+                         phi_y[lo:hi], -ox, -oy, inv_length, hidden_b[lo:hi], gain[lo:hi])
+    if qb <= qa:
+        return
+    ahead = dem[r + oy, c0 + ox + qa:c0 + ox + qb]
+    behind = dem[r - oy, c0 - ox + qa:c0 - ox + qb]
+    good_a = valid[r + oy, c0 + ox + qa:c0 + ox + qb]
+    good_b = valid[r - oy, c0 - ox + qa:c0 - ox + qb]
+    ha = hidden_a[qa:qb]
+    hb = hidden_b[qa:qb]
+    g = gain[qa:qb]
+    z = phi[qa:qb]
+    zx = phi_x[qa:qb]
+    zy = phi_y[qa:qb]
+    shift_x = np.float32(ox)
+    shift_y = np.float32(oy)
+    scale = np.float32(inv_length)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for p in range(np.uint64(0), np.uint64(qb - qa)):
+        slope = zx[p] * shift_x + zy[p] * shift_y
+        za = ahead[p]
+        zb = behind[p]
+        ta = (za - z[p] - slope) * scale
+        tb = (zb - z[p] + slope) * scale
+        ta = max(ta, zero) if (good_a[p] and za == za) else zero
+        tb = max(tb, zero) if (good_b[p] and zb == zb) else zero
+        sa = max(ta * ta / (one + ta * ta), ha[p])
+        sb = max(tb * tb / (one + tb * tb), hb[p])
+        g[p] += (sa - ha[p]) + (sb - hb[p])
+        ha[p] = sa
+        hb[p] = sb
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
+             tops, lefts, nys, nxs, sizes, near_x, near_y, d_rows, d_cols, ex, ey, level_dirs,
+             distance, weights, pixel_x, pixel_y, r0, r1, c0, c1):
+    """W = exp(−Σ_j w_j F_j) for rows r0:r1 and columns c0:c1 of ``dem`` (float32, NaN
+    where there is no data): the near steps' terms, then every level's five (``weights``
+    in that order: per level the share newly hidden, D, Q, T below Ψ, T above Ψ).
+
+    Per direction k (row, column steps ``d_rows[k]``, ``d_cols[k]``; ground unit vector
+    ``ex[k]``, ``ey[k]``; the levels look along the directions ``level_dirs`` and their opposites
+    only; opposite directions are k and k + n_dirs / 2), going
+    outwards, each distance j raises the running maximum B_k of
+    sin²β to max(sin²β_j, B_k) and adds the rise; F_j is the rises' mean over directions
+    (times the level's coverage c_l for a level). Near step j: tan β = (z(P + offset) −
+    z(P) − ∇Φ·offset) / |offset| on the ground. Level l: tan β = (Ψ_l − Φ) / (distance ·
+    sizes[l]) + ∇L_l · e, ∇ in ground units (``pixel_x``, ``pixel_y``: a pixel's ground size
+    in z units), c_l the piece's valid fraction interpolated like Ψ's values; D = max(Ψ_l −
+    Φ, 0) / sizes[l], Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²), each times c_l.
+    Where a level's Ψ is undefined its terms are 0.
 
     Along a row, each pivot interval's Hermite patch is a cubic in the position t within it:
     its coefficients are constants of the run of columns in the interval, so the run's loop
@@ -287,6 +409,10 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     (an unsigned counter), which lets LLVM vectorise it.
     """
     levels = offsets.shape[0]
+    n_near = near_x.shape[0]
+    n_dirs = d_rows.shape[0]
+    inv_dirs = 1.0 / n_dirs
+    inv_level_dirs = 1.0 / (2 * level_dirs.shape[0])  # each with its opposite
     n_cols = c1 - c0
     out = np.empty((r1 - r0, n_cols), dtype=np.float32)
     col_t = np.empty((levels, n_cols))
@@ -302,6 +428,11 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
             col_t[lv, q] = t
         first[lv] = col_index[lv, 0] if n_cols else 0
         last[lv] = col_index[lv, n_cols - 1] + 1 if n_cols else -1
+    inv_length = np.empty((n_near, n_dirs))
+    for j in range(n_near):
+        for k in range(n_dirs):
+            inv_length[j, k] = 1.0 / math.hypot(d_cols[k] * near_x[j] * pixel_x,
+                                                d_rows[k] * near_y[j] * pixel_y)
     a_v = np.zeros(max_px)
     a_x = np.zeros(max_px)
     a_yv = np.zeros(max_px)
@@ -313,11 +444,41 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     phi_y = np.empty(n_cols)
     ok = np.empty(n_cols, dtype=np.bool_)
     exponent = np.empty(n_cols)
+    gain = np.empty(n_cols, dtype=np.float32)
+    hidden = np.empty((n_dirs, n_cols), dtype=np.float32)
+    phi32 = np.empty(n_cols, dtype=np.float32)
+    phi32_x = np.empty(n_cols, dtype=np.float32)
+    phi32_y = np.empty(n_cols, dtype=np.float32)
+    rise = np.zeros(n_cols, dtype=np.float32)
+    grad_x = np.zeros(n_cols, dtype=np.float32)
+    grad_y = np.zeros(n_cols, dtype=np.float32)
+    ex32 = ex.astype(np.float32)
+    ey32 = ey.astype(np.float32)
+    cover = np.zeros(n_cols)
+    local = np.zeros(n_cols)
     inv_px = 1.0 / pixel_x
     inv_py = 1.0 / pixel_y
     for r in range(r0, r1):
         _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok)
         exponent[:] = 0.0
+        hidden[:, :] = 0.0
+        for q in range(n_cols):
+            phi32[q] = dem[r, c0 + q] if ok[q] else 0.0
+            phi32_x[q] = phi_x[q]
+            phi32_y[q] = phi_y[q]
+        # In runs of CHUNK pixels, so that a run's running maxima stay in the L1 cache.
+        for ca in range(0, n_cols, CHUNK):
+            cb = min(ca + CHUNK, n_cols)
+            for j in range(n_near):
+                gain[ca:cb] = 0.0
+                for k in range(n_dirs // 2):  # k and k + n_dirs / 2 are opposite
+                    _near_pair(dem, valid, r, c0 + ca, c0 + cb, phi32[ca:cb],
+                               phi32_x[ca:cb], phi32_y[ca:cb], d_cols[k] * near_x[j],
+                               d_rows[k] * near_y[j], inv_length[j, k], hidden[k, ca:cb],
+                               hidden[k + n_dirs // 2, ca:cb], gain[ca:cb])
+                w = weights[j]
+                for q in range(ca, cb):
+                    exponent[q] += w * (np.float64(gain[q]) * inv_dirs)
         for lv in range(levels):
             j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite(np.float64(r + tops[lv]),
                                                                   nys[lv])
@@ -337,11 +498,14 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                     a_c[i] = s00 * coverage[k0] + s01 * coverage[k1]
                 else:
                     a_k[i] = 0.0
-            w_d = weights[lv, 0]
-            w_q = weights[lv, 1]
-            w_p = weights[lv, 2]
-            w_m = weights[lv, 3]
+            inv_reach = 1.0 / (distance * sizes[lv])
             inv_size = 1.0 / sizes[lv]
+            first_term = n_near + 5 * lv
+            w_h = weights[first_term]
+            w_d = weights[first_term + 1]
+            w_q = weights[first_term + 2]
+            w_p = weights[first_term + 3]
+            w_m = weights[first_term + 4]
             nx = np.float64(nxs[lv])
             inv_n = 1.0 / nx
             ct = col_t[lv]
@@ -352,6 +516,12 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                 while qb < n_cols and col_index[lv, qb] == i:
                     qb += 1
                 if a_k[i] * a_k[i + 1] == 0.0:
+                    for q in range(np.uint64(qa), np.uint64(qb)):
+                        rise[q] = 0.0
+                        grad_x[q] = 0.0
+                        grad_y[q] = 0.0
+                        cover[q] = 0.0
+                        local[q] = 0.0
                     qa = qb
                     continue
                 # Ψ(t) = v0 h00 + v1 h01 + n x0 h10 + n x1 h11 as p0 + p1 t + p2 t² + p3 t³,
@@ -375,10 +545,15 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                     psi = v0 + t * (p1 + t * (p2 + t * p3))
                     psi_x = d1 + t * (d2 + t * d3)
                     psi_y = y0 + t * (q1 + t * (q2 + t * q3))
-                    weight = cc0 + t * t * (cc2 + t * cc3)
+                    live = 1.0 if ok[q] else 0.0
                     depth = psi - phi[q]
-                    gx = (psi_x - phi_x[q]) * inv_px
-                    gy = (psi_y - phi_y[q]) * inv_py
+                    gx = (psi_x - phi_x[q]) * inv_px * live
+                    gy = (psi_y - phi_y[q]) * inv_py * live
+                    weight = (cc0 + t * t * (cc2 + t * cc3)) * live
+                    rise[q] = depth * inv_reach * live
+                    grad_x[q] = gx
+                    grad_y[q] = gy
+                    cover[q] = weight
                     g2 = gx * gx + gy * gy
                     d = max(depth, 0.0) * inv_size
                     dd = d * d
@@ -389,8 +564,18 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                     sine2 = dd * one_g * inv
                     below = w_d * d + w_q * sine2 + w_p * tilt
                     above = w_m * tilt
-                    exponent[q] += weight * (below if depth > 0.0 else above)
+                    local[q] = weight * (below if depth > 0.0 else above)
                 qa = qb
+            for ca in range(0, n_cols, CHUNK):
+                cb = min(ca + CHUNK, n_cols)
+                gain[ca:cb] = 0.0
+                for k in level_dirs:  # with its opposite, k + n_dirs / 2
+                    _level_pair(rise[ca:cb], grad_x[ca:cb], grad_y[ca:cb], ex32[k], ey32[k],
+                                hidden[k, ca:cb], hidden[k + n_dirs // 2, ca:cb],
+                                gain[ca:cb], cb - ca)
+                for q in range(ca, cb):
+                    exponent[q] += (w_h * (cover[q] * (np.float64(gain[q]) * inv_level_dirs))
+                                    + local[q])
         for q in range(n_cols):
             out[r - r0, q] = math.exp(-exponent[q]) if ok[q] else np.nan
     return out

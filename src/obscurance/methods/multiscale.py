@@ -6,27 +6,38 @@ obscurance integral (the horizon method) on real DEMs it reaches Pearson r ≈ 0
 one piece size sees one scale of relief, and a depth alone ignores that the surface at P may be
 *tilted* against Ψ, so that part of P's hemisphere looks into the smoothed terrain.
 
-This method builds the paper's Ψ_l for several piece sizes ``s_l`` (levels l = 0 … n−1,
-``base × 2^l`` pixels; by default seven sizes S/16 … 4S, with S the ground scale) and, per
-level, four terms at each pixel:
+This method estimates, in each of the grid's 8 directions (its axes and diagonals), how high
+the horizon rises above P's tangent plane at a few distances, and counts the cosine-weighted
+share of the hemisphere each distance newly hides (for a horizon at elevation β above the
+tangent plane that share is sin²β, and tan β ↦ sin²β = tan²β / (1 + tan²β)):
 
-* ``D_l = max(L_l, 0) / s_l``: the depth below Ψ_l relative to the piece (an angle's tangent);
-* ``Q_l = D_l² / (1 + D_l²)``: its squared sine — the cosine-weighted share of the hemisphere
-  below a horizon at that angle is sin², so shallow depths count quadratically;
-* ``T_l = |∇L_l|² / (1 + |∇L_l|²)``, ∇ in ground units: the squared sine of the angle between
-  P's tangent plane and Ψ_l's; counted with one weight where P lies below Ψ_l (the tilted
-  hemisphere looks into the surrounding terrain) and another where it lies above (a convex
-  break: mostly open);
-* each level's terms are multiplied by ``c_l``, the valid fraction of the pieces around P
-  (interpolated like Ψ's values): beyond the raster's edge or in a void there is nothing to
-  occlude, as the integral has it.
+* **near field**, the DEM itself: at steps of ``near`` pixels (by default S/16, S/8, S/4
+  with S the ground scale: 2, 4, 8 px), the neighbour's height above P's tangent plane
+  (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j;
+* **far field**, the paper's surfaces: Ψ_l for piece sizes ``s_l = base × 2^l`` (by default
+  three levels, S/2, S, 2S) seen from P as a surface at a distance ``r_l = DISTANCE × s_l``:
+  tan β_l = L_l / r_l + ∇L_l · e, with ∇L_l = ∇Ψ_l − ∇Φ in ground units and e the direction
+  (Ψ_l rises above P's tangent plane by L_l + r ∇L_l · e at distance r along e).
 
-    W = exp(−Σ_l c_l (a_l D_l + b_l Q_l + p_l T_l [L_l > 0] + m_l T_l [L_l ≤ 0]))
+Going outwards, a distance hides what rises above every nearer one: with B the running
+maximum of sin²β over the nearer distances in direction e, distance j adds
+``max(sin²β_j, B) − B``. Its average over the directions (the 8 for the near field; the 4
+axes for the levels, where the diagonals bought nothing) is the term F_j. Each level also
+keeps the terms of the previous multiscale model, which the fit still uses on DEMs with
+small rasters and long slopes: its relative depth ``D_l = max(L_l, 0) / s_l``,
+``Q_l = D_l² / (1 + D_l²)`` and the tilt ``T_l = |∇L_l|² / (1 + |∇L_l|²)`` counted with
+one weight where P lies below Ψ_l and another where it lies above. A level's terms are
+multiplied by ``c_l``, the valid fraction of the pieces around P (interpolated like Ψ's
+values): beyond the raster's edge or in a void there is nothing to occlude, as the integral
+has it. With fixed weights (the integral's ρ(L) = 1 − exp(−kL) counts a nearer hit as
+darker, and the fit finds the weights of the shares falling with distance),
 
-The 4n weights are fixed constants fitted to the horizon integral (its defaults) on real DEMs
+    W = exp(−Σ_j w_j F_j − Σ_l c_l (a_l D_l + b_l Q_l + p_l T_l [L_l > 0] + m_l T_l [L_l ≤ 0]))
+
+The weights are fixed constants fitted to the horizon integral (its defaults) on real DEMs
 and scored leave-one-DEM-out (see the README, "Calibration"); nothing is fitted at run time.
-A plane (any tilt) gives L_l = 0 and ∇L_l = 0 at every level, hence W = 1, as the integral
-does.
+A plane (any tilt) hides nothing at any distance (every neighbour lies on the tangent plane,
+L_l = 0 and ∇L_l = 0, so every term is 0), hence W = 1, as the integral does.
 
 Decisions
 ---------
@@ -36,17 +47,22 @@ Pieces and lattice
 Planes
     A piece of size 2n is four pieces of size n: the compiled kernel sums the least-squares
     moments once over the pixels for the smallest pieces (a row of them at a time, handing
-    their sums on to their parents) and builds each coarser level from the finer one's sums. Usability thresholds and the filling of missing pivots are the spline
-    method's (:mod:`obscurance.methods.spline`).
+    their sums on to their parents) and builds each coarser level from the finer one's sums.
+    Usability thresholds and the filling of missing pivots are the spline method's
+    (:mod:`obscurance.methods.spline`).
 Gradients
     ∇Ψ_l from the Hermite patch analytically; ∇Φ by central differences, one-sided next to
     nodata or the window's edge, zero where both neighbours are missing. Ground units:
     ``pixel_x``, ``pixel_y`` are a pixel's ground size in the DEM's vertical unit (for a
     geographic DEM, at its centre latitude, like the piece size).
+Near field
+    A neighbour that is nodata or beyond the array hides nothing (rays leaving the data are
+    open, as in the integral). Steps in pixels per axis (``near_x``, ``near_y``), so a
+    diagonal step goes ``near_x`` columns and ``near_y`` rows.
 Locality
-    A pixel depends on pieces within three of the largest pieces: the halo is
-    ``3 × largest piece`` (which also covers the one pixel of ∇Φ); tiled output is
-    bit-identical to untiled.
+    A pixel depends on pieces within three of the largest pieces and on pixels within the
+    largest near step: the halo is the larger of the two (both cover ∇Φ's one pixel); tiled
+    output is bit-identical to untiled.
 """
 
 from __future__ import annotations
@@ -60,22 +76,39 @@ from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, fit_planes,
                      lattice_geometry, min_spread_det, min_valid_count, pad_to_lattice,
                      valid_mask)
 
-#: Default number of levels (base × 1, 2, 4, 8, 16).
-DEFAULT_LEVELS = 5
+#: Default number of levels (base × 1, 2, 4).
+DEFAULT_LEVELS = 3
 #: Default smallest piece, relative to the ground scale S (so the largest is 2 S).
-DEFAULT_BASE_PER_SCALE = 1.0 / 8.0
-#: Terms per level: depth D, squared sine Q, tilt below Ψ, tilt above Ψ.
-TERMS = ("depth", "depth_sine2", "tilt_below", "tilt_above")
-#: Default weights (a_l, b_l, p_l, m_l) per level, smallest piece first: fitted to the horizon
+DEFAULT_BASE_PER_SCALE = 1.0 / 2.0
+#: Default near-field steps, relative to the ground scale S (2, 4, 8 px for S = 32 px).
+DEFAULT_NEAR_PER_SCALE = (1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0)
+#: Terms per level: the share it newly hides, its depth D, D's squared sine Q, the tilt
+#: where P lies below Ψ and where it lies above.
+LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
+#: A level's surface is seen from P at this many of its pieces.
+DISTANCE = 0.4
+#: The directions (row step, column step): the grid's axes and diagonals.
+DIRECTIONS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
+#: The directions (indices into :data:`DIRECTIONS`) the levels look along: the axes (the
+#: diagonals buy nothing measurable there; README, "Calibration"). The second half is
+#: the first half's opposites (index + 4), which the compiled kernel relies on.
+LEVEL_DIRECTIONS = (0, 2, 4, 6)
+#: Default weights, near steps first, then the levels smallest first: fitted to the horizon
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
-DEFAULT_WEIGHTS: tuple[tuple[float, float, float, float], ...] = (
-    (0.06009, 3.379, 0.08812, 0.04726),
-    (0.01112, 2.534, 0.1501, 0.08787),
-    (0.08287, 0.5827, 0.07472, 0.03133),
-    (0.2132, 0.003084, 0.1364, 0.09097),
-    (0.1704, 0.8011, 0.06788, 0.045),
+DEFAULT_WEIGHTS: tuple[float, ...] = (
+    1.059, 0.7394, 0.7154,
+    0.0, 0.0, 0.0, 0.02156, 0.01616,
+    0.3769, 0.004328, 0.0, 0.03798, 0.02578,
+    0.1609, 0.2243, 0.0, 0.03959, 0.04004,
 )
+
+
+def near_steps(scale_x: float, scale_y: float) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The default near-field steps in pixels per axis for a ground scale of
+    ``scale_x`` × ``scale_y`` pixels (at least one pixel each)."""
+    return (tuple(max(1, round(scale_x * f)) for f in DEFAULT_NEAR_PER_SCALE),
+            tuple(max(1, round(scale_y * f)) for f in DEFAULT_NEAR_PER_SCALE))
 
 
 @dataclass(frozen=True)
@@ -90,8 +123,11 @@ class MultiscaleParams:
         Number of piece sizes (>= 1).
     pixel_x, pixel_y : float
         Ground size of a pixel in the DEM's vertical unit (for slopes and relative depths).
-    weights : tuple of (float, float, float, float)
-        Per level, smallest first: the weights of D, Q, T below Ψ and T above Ψ (>= 0).
+    near_x, near_y : tuple of int
+        The near-field steps in pixels along each axis (>= 1, as many in each).
+    weights : tuple of float
+        One weight per near step, then per level (smallest first) one per
+        :data:`LEVEL_TERMS` (>= 0).
     """
 
     base_x: int
@@ -99,7 +135,9 @@ class MultiscaleParams:
     levels: int
     pixel_x: float
     pixel_y: float
-    weights: tuple[tuple[float, float, float, float], ...] = DEFAULT_WEIGHTS
+    near_x: tuple[int, ...] = (2, 4, 8)
+    near_y: tuple[int, ...] = (2, 4, 8)
+    weights: tuple[float, ...] = DEFAULT_WEIGHTS
 
     def __post_init__(self) -> None:
         if self.base_x < 2 or self.base_y < 2:
@@ -110,11 +148,19 @@ class MultiscaleParams:
             value = getattr(self, name)
             if not (value > 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be positive")
+        if len(self.near_x) != len(self.near_y) or not all(
+                int(v) == v and v >= 1 for v in self.near_x + self.near_y):
+            raise ValueError("near steps must be whole pixels >= 1, as many along each axis")
         weights = np.asarray(self.weights, dtype=np.float64)
-        if weights.shape != (self.levels, len(TERMS)):
-            raise ValueError(f"weights must be {self.levels} x {len(TERMS)} (levels x terms)")
+        if weights.shape != (self.terms(),):
+            raise ValueError(f"weights must be {self.terms()} numbers (one per near step, "
+                             f"then {len(LEVEL_TERMS)} per level)")
         if not (np.all(np.isfinite(weights)) and np.all(weights >= 0)):
             raise ValueError("weights must be finite numbers >= 0")
+
+    def terms(self) -> int:
+        """Number of terms (and weights): the near steps, then the levels' terms."""
+        return len(self.near_x) + len(LEVEL_TERMS) * self.levels
 
     def pieces(self) -> list[SplineParams]:
         """The spline sub-methods (C = 0, k unused), smallest first."""
@@ -126,11 +172,20 @@ class MultiscaleParams:
         return [float(np.sqrt(p.piece_x * self.pixel_x * p.piece_y * self.pixel_y))
                 for p in self.pieces()]
 
+    def direction_cosines(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ground unit vectors (x along columns, y along rows) of :data:`DIRECTIONS`."""
+        ex = np.array([dc * self.pixel_x for _, dc in DIRECTIONS])
+        ey = np.array([dr * self.pixel_y for dr, _ in DIRECTIONS])
+        length = np.hypot(ex, ey)
+        return ex / length, ey / length
+
 
 def multiscale_halo(params: MultiscaleParams) -> tuple[int, int]:
-    """Context (x, y) in pixels: three of the largest pieces (covers ∇Φ's one pixel too)."""
+    """Context (x, y) in pixels: three of the largest pieces, or the largest near step if
+    that is further (either covers ∇Φ's one pixel too)."""
     largest = params.pieces()[-1]
-    return 3 * largest.piece_x, 3 * largest.piece_y
+    return (max(3 * largest.piece_x, max(params.near_x) + 1),
+            max(3 * largest.piece_y, max(params.near_y) + 1))
 
 
 def multiscale_lattice(params: MultiscaleParams) -> tuple[int, int]:
@@ -176,34 +231,57 @@ def _phi_gradient(dem: np.ndarray, mask: np.ndarray, axis: int) -> np.ndarray:
     return out
 
 
+def _hidden_share(tangent: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """sin² of the elevation whose tangent is ``tangent`` (0 below the tangent plane), raised
+    to the running maximum ``before``."""
+    t = np.maximum(tangent, 0.0)
+    return np.maximum(t * t / (1.0 + t * t), before)
+
+
 def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
                         valid: np.ndarray | None = None,
                         lattice_origin: tuple[int, int] = (0, 0),
                         crop: tuple[slice, slice] | None = None) -> np.ndarray:
-    """The method's terms per level for ``dem[crop]``, in plain numpy (the reference).
+    """The method's terms for ``dem[crop]``, in plain numpy (the reference).
 
     Parameters are those of :func:`multiscale_obscurance`.
 
     Returns
     -------
-    ndarray of float64, shape (levels, 4, rows, cols)
-        ``c_l D_l``, ``c_l Q_l``, ``c_l T_l [L_l > 0]``, ``c_l T_l [L_l <= 0]`` (see the module
-        docstring); NaN where there is no data. ``W = exp(-Σ weights * features)``; calibration
-        fits the weights to them.
+    ndarray of float64, shape (terms, rows, cols)
+        F_j per near step, then per level ``c_l`` times F_l, D_l, Q_l, T_l [L_l > 0] and
+        T_l [L_l <= 0] (see the module docstring); NaN where there is no data.
+        ``W = exp(-Σ weights * features)``; calibration fits the weights to them.
     """
     dem = np.asarray(dem)
     if dem.ndim != 2:
         raise ValueError("dem must be a 2-D array")
+    rows, cols = dem.shape
     r0, r1, c0, c1 = _crop_bounds(dem.shape, crop)
     mask = valid_mask(dem, valid)
-    out = np.zeros((params.levels, len(TERMS), r1 - r0, c1 - c0))
+    z = np.where(mask, dem, np.nan).astype(np.float64)
     gx_phi = _phi_gradient(dem, mask, 1)[r0:r1, c0:c1]
     gy_phi = _phi_gradient(dem, mask, 0)[r0:r1, c0:c1]
     phi = np.where(mask, dem, 0.0).astype(np.float64)[r0:r1, c0:c1]
     inner = mask[r0:r1, c0:c1]
+    out = np.zeros((params.terms(), r1 - r0, c1 - c0))
+    hidden = np.zeros((len(DIRECTIONS), r1 - r0, c1 - c0))
+    padded = np.full((rows + 2 * r1, cols + 2 * c1), np.nan)  # any step stays inside
+    padded[r1:r1 + rows, c1:c1 + cols] = z
+    for j, (step_x, step_y) in enumerate(zip(params.near_x, params.near_y)):
+        for k, (d_row, d_col) in enumerate(DIRECTIONS):
+            oy, ox = d_row * step_y, d_col * step_x
+            neighbour = padded[r1 + r0 + oy:r1 + r1 + oy, c1 + c0 + ox:c1 + c1 + ox]
+            inv_length = 1.0 / float(np.hypot(ox * params.pixel_x, oy * params.pixel_y))
+            with np.errstate(invalid="ignore"):
+                tangent = (neighbour - phi - gx_phi * ox - gy_phi * oy) * inv_length
+            share = _hidden_share(np.where(np.isfinite(tangent), tangent, 0.0), hidden[k])
+            out[j] += share - hidden[k]
+            hidden[k] = share
+    ex, ey = params.direction_cosines()
     for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
-        z, m, top, left = pad_to_lattice(dem, mask, piece, lattice_origin)
-        value, slope_x, slope_y, usable = fit_planes(z, m, piece)
+        z_l, m, top, left = pad_to_lattice(dem, mask, piece, lattice_origin)
+        value, slope_x, slope_y, usable = fit_planes(z_l, m, piece)
         py, px = value.shape
         counts = m.reshape(py, piece.piece_y, px, piece.piece_x).sum(axis=(1, 3))
         coverage = counts / float(piece.piece_x * piece.piece_y)
@@ -228,18 +306,26 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
         psi_y = t00 * a_y[:, i] + t01 * a_y[:, i + 1] + t10 * b_y[:, i] + t11 * b_y[:, i + 1]
         cov = t00 * cov_rows[:, i] + t01 * cov_rows[:, i + 1]
         defined = k_rows[:, i] & k_rows[:, i + 1] & inner
-        depth = psi - phi
+        rise = (psi - phi) / (DISTANCE * size)
         gxl = (psi_x - gx_phi) / params.pixel_x
         gyl = (psi_y - gy_phi) / params.pixel_y
+        term = np.zeros_like(rise)
+        for k in LEVEL_DIRECTIONS:
+            share = _hidden_share(np.where(defined, rise + gxl * ex[k] + gyl * ey[k], 0.0),
+                                  hidden[k])
+            term += share - hidden[k]
+            hidden[k] = share
         g2 = gxl * gxl + gyl * gyl
         tilt = g2 / (1.0 + g2)
-        d = np.maximum(depth, 0.0) / size
-        below = depth > 0
-        terms = (d, d * d / (1.0 + d * d), np.where(below, tilt, 0.0),
-                 np.where(below, 0.0, tilt))
-        for t, term in enumerate(terms):
-            out[level, t] = np.where(defined, cov * term, 0.0)
-    out[:, :, ~inner] = np.nan
+        depth = np.maximum(psi - phi, 0.0) / size
+        below = psi - phi > 0
+        first = len(params.near_x) + len(LEVEL_TERMS) * level
+        terms = (term / len(LEVEL_DIRECTIONS), depth, depth * depth / (1.0 + depth * depth),
+                 np.where(below, tilt, 0.0), np.where(below, 0.0, tilt))
+        for t, value in enumerate(terms):
+            out[first + t] = np.where(defined, cov * value, 0.0)
+    out[:len(params.near_x)] /= len(DIRECTIONS)
+    out[:, ~inner] = np.nan
     return out
 
 
@@ -298,7 +384,15 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
                       np.array([g[1] for g in geometry], dtype=np.int64),
                       np.array([p.piece_y for p in pieces], dtype=np.int64),
                       np.array([p.piece_x for p in pieces], dtype=np.int64),
-                      np.array(params.piece_sizes()), _weights_array(params),
+                      np.array(params.piece_sizes()),
+                      np.array(params.near_x, dtype=np.int64),
+                      np.array(params.near_y, dtype=np.int64),
+                      np.array([d[0] for d in DIRECTIONS], dtype=np.int64),
+                      np.array([d[1] for d in DIRECTIONS], dtype=np.int64),
+                      *params.direction_cosines(),
+                      np.array(LEVEL_DIRECTIONS[:len(LEVEL_DIRECTIONS) // 2], dtype=np.int64),
+                      DISTANCE,
+                      _weights_array(params),
                       float(params.pixel_x), float(params.pixel_y), r0, r1, c0, c1)
 
 
@@ -343,7 +437,7 @@ def multiscale_obscurance(dem: np.ndarray, params: MultiscaleParams,
     if engine != "numpy":
         raise ValueError(f"unknown engine {engine!r}")
     features = multiscale_features(dem, params, valid, lattice_origin, crop)
-    exponent = np.einsum("lt,lt...->...", _weights_array(params), features)
+    exponent = np.einsum("t,t...->...", _weights_array(params), features)
     return np.exp(-exponent).astype(np.float32)
 
 
@@ -378,5 +472,5 @@ class MultiscaleMethod:
         return {"OBSCURANCE_METHOD": "multiscale",
                 "OBSCURANCE_PIECE_PX": ",".join(f"{q.piece_x}x{q.piece_y}" for q in p.pieces()),
                 "OBSCURANCE_PIXEL_Z": f"{p.pixel_x:.10g}x{p.pixel_y:.10g}",
-                "OBSCURANCE_WEIGHTS": ";".join(",".join(f"{w:.6g}" for w in level)
-                                               for level in p.weights)}
+                "OBSCURANCE_NEAR_PX": ",".join(f"{x}x{y}" for x, y in zip(p.near_x, p.near_y)),
+                "OBSCURANCE_WEIGHTS": ",".join(f"{w:.6g}" for w in p.weights)}
