@@ -4,8 +4,9 @@
   factors to one vertical unit, the tiles found unreadable during a run).
 * :class:`MosaicReader` reads windows of the mosaic as :class:`~obscurance.reading.DemReader`
   reads a DEM's, straight from the tiles (each through its own ``DemReader``).
-* :func:`open_reader` opens a reader for a DEM or a mosaic; :func:`elevation_range` is the
-  range of the valid heights of either (a decimated read).
+* :func:`open_reader` opens a reader for a DEM or a mosaic; :func:`elevation_limits` are the
+  lowest and highest valid heights of either (from exact band statistics, or read),
+  :func:`elevation_range` their difference (read).
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ from rasterio.windows import Window
 
 from .blockcache import BlockCache
 from .errors import InputError
-from .reading import DemInfo, DemReader, elevation_bounds, gdal_message, no_data_window
+from .reading import (DemInfo, DemReader, elevation_bounds, gdal_message, no_data_window,
+                      statistics_bounds)
 
 
 class TileReadError(InputError):
@@ -187,33 +189,64 @@ def open_reader(source: DemInfo | MosaicInfo, cache: BlockCache | None = None
     return DemReader(source, cache)
 
 
-def elevation_range(source: DemInfo | MosaicInfo, max_size: int = 1024) -> float | None:
-    """Range (max - min) of the valid elevations, from a decimated read; None if all nodata.
+@dataclass(frozen=True)
+class ElevationLimits:
+    """The lowest and highest valid heights of a DEM or a mosaic (its vertical unit).
 
-    Heights are the band's values with its scale and offset applied. For a
-    :class:`MosaicInfo` the range is over all its tiles, in the mosaic's vertical unit, each
-    tile read with the decimation the whole mosaic would get (so a mosaic of at most
-    ``max_size`` px a side gives exactly what the merged raster gives); a tile that cannot be
-    read is left out (the run reports it, and reads it as a gap). Computed once per batch, it
-    is the same for every tile.
+    Attributes
+    ----------
+    low, high : float
+    from_statistics : bool
+        Whether any of them came from band statistics (which can be stale: check the heights
+        read against them) rather than from reading every pixel.
     """
-    info = source.info if isinstance(source, MosaicInfo) else source
-    scale = max(1.0, max(info.width, info.height) / max_size)
-    if not isinstance(source, MosaicInfo):
-        shape = (max(1, round(info.height / scale)), max(1, round(info.width / scale)))
-        bounds = elevation_bounds(info, shape)
-        return None if bounds is None else bounds[1] - bounds[0]
-    low, high = math.inf, -math.inf
-    for index, (tile, factor) in enumerate(zip(source.tiles, source.scales)):
-        if index in source.gaps:
-            continue
-        shape = (max(1, round(tile.height / scale)), max(1, round(tile.width / scale)))
-        try:
-            bounds = elevation_bounds(tile, shape)
-        except InputError:
-            continue
+
+    low: float
+    high: float
+    from_statistics: bool = False
+
+    @property
+    def range(self) -> float:
+        return self.high - self.low
+
+
+def elevation_limits(source: DemInfo | MosaicInfo,
+                     use_statistics: bool = True) -> ElevationLimits | None:
+    """Lowest and highest valid heights of ``source``; None if all nodata.
+
+    Heights are the band's values with its scale and offset applied (for a
+    :class:`MosaicInfo`, over all its tiles, in the mosaic's vertical unit; a tile that cannot
+    be read is left out: the run reports it and reads it as a gap). A band with exact
+    statistics (:func:`~obscurance.reading.statistics_bounds`) is not read when
+    ``use_statistics``; any other is read whole (:func:`~obscurance.reading.elevation_bounds`),
+    so that the limits hold every pixel.
+    """
+    tiles = ([(source, 1.0)] if not isinstance(source, MosaicInfo)
+             else [(tile, factor) for index, (tile, factor)
+                   in enumerate(zip(source.tiles, source.scales)) if index not in source.gaps])
+    low, high, stated = math.inf, -math.inf, False
+    for tile, factor in tiles:
+        bounds = statistics_bounds(tile) if use_statistics else None
+        stated = stated or bounds is not None
+        if bounds is None:
+            try:
+                bounds = elevation_bounds(tile)
+            except InputError:
+                if not isinstance(source, MosaicInfo):
+                    raise
+                continue
         if bounds is None:
             continue
         values = (bounds[0] * factor, bounds[1] * factor)
         low, high = min(low, *values), max(high, *values)
-    return None if low > high else float(high - low)
+    return None if low > high else ElevationLimits(float(low), float(high), stated)
+
+
+def elevation_range(source: DemInfo | MosaicInfo) -> float | None:
+    """Range (max - min) of the valid elevations, every pixel read; None if all nodata.
+
+    See :func:`elevation_limits` (here without statistics). Computed once per batch, it is the
+    same for every tile.
+    """
+    limits = elevation_limits(source, use_statistics=False)
+    return None if limits is None else limits.range

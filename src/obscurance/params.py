@@ -23,7 +23,7 @@ from .errors import ParameterError
 from .io import DemInfo
 from .methods import (HorizonMethod, HorizonParams, Method, MultiscaleMethod, MultiscaleParams,
                       SplineMethod, SplineParams)
-from .methods.relief import Light, ReliefMethod, ReliefParams
+from .methods.relief import Light, ReliefMethod, ReliefParams, stated_height_limits
 from .units import (METRES_PER_UNIT, GroundCell, ground_cell, ground_rows, length_to_unit,
                     normalise_unit, parse_length, parse_rate, rate_to_unit,
                     vertical_unit_from_crs)
@@ -372,14 +372,14 @@ def parse_light(text: str) -> Light:
 
 
 def _shadow_length_m(text: str | None, cell: GroundCell, lights: tuple[Light, ...],
-                     z_range_m: float | None) -> tuple[float, str]:
+                     z_range_m: float | None, source: str = "") -> tuple[float, str]:
     pixel_m = min(cell.dx_m, cell.dy_m)
     if text is None:
         tan_alt = math.tan(math.radians(min(light.altitude for light in lights)))
         relief = z_range_m if z_range_m and math.isfinite(z_range_m) else 0.0
         metres = relief / max(tan_alt, 1e-6)
         capped = min(max(metres, MIN_DEFAULT_SHADOW_PX * pixel_m), MAX_DEFAULT_SHADOW_PX * pixel_m)
-        how = (f"default: relief {_fmt(relief)} m / tan(lowest altitude)"
+        how = (f"default: relief {_fmt(relief)} m{source} / tan(lowest altitude)"
                + (", capped" if capped != metres else ""))
         return capped, how
     q = parse_length(text, ("px", "m", "km", "ft", "us-ft", "deg"))
@@ -399,7 +399,8 @@ def _shadow_length_m(text: str | None, cell: GroundCell, lights: tuple[Light, ..
 
 
 def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo,
-                   z_range: float | None = None) -> Resolution:
+                   z_range: float | None = None,
+                   stated_limits: tuple[float, float] | None = None) -> Resolution:
     """Wrap the resolved W method into a :class:`ReliefMethod`.
 
     Parameters
@@ -410,6 +411,12 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
     info : DemInfo
     z_range : float, optional
         The DEM's elevation range in its vertical unit (for the default shadow length).
+    stated_limits : (float, float), optional
+        Instead of ``z_range``: the lowest and highest heights as the band's statistics state
+        them. The default shadow length is taken from them widened by
+        :func:`~obscurance.methods.relief.stated_height_limits`, and every window checks its
+        heights against those (stale statistics fail the run instead of cutting shadows
+        short).
 
     Raises
     ------
@@ -430,17 +437,26 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
     dx_rows = rows.dx_at(np.array([-0.5, info.height - 0.5]))
     dx_m_min = float(min(dx_rows.min(), cell.dx_m))
     length_m, how = 0.0, ""
+    heights_within = None
+    if options.shadows and options.shadow_length is None and stated_limits is not None:
+        heights_within = stated_height_limits(*stated_limits)
+        z_range = heights_within[1] - heights_within[0]
     if options.shadows:
         length_m, how = _shadow_length_m(options.shadow_length, cell, lights,
-                                         None if z_range is None else z_range * z_m)
+                                         None if z_range is None else z_range * z_m,
+                                         "" if heights_within is None else
+                                         " (band statistics, checked)")
+
         reach_m = raster_reach_m(info, cell)
         if length_m > reach_m:
             length_m, how = reach_m, how + "; clamped: one pixel past the raster's diagonal"
+        if length_m >= min(reach_m, MAX_DEFAULT_SHADOW_PX * min(cell.dx_m, cell.dy_m)):
+            heights_within = None  # a wider range would give this length too: nothing to check
     elif options.shadow_length is not None:
         raise ParameterError("--shadow-length needs --shadows")
     params = ReliefParams(lights=lights, multidirectional=options.multidirectional,
                           ambient=ambient, diffuse=diffuse, shadows=options.shadows,
-                          shadow_length_m=length_m, z_to_m=z_m)
+                          shadow_length_m=length_m, z_to_m=z_m, heights_within=heights_within)
     method = ReliefMethod(inner=resolution.method, params=params, rows=rows, dx_m_min=dx_m_min)
     shown = params.effective_lights()
     details = list(resolution.details) + [

@@ -19,7 +19,7 @@ from .encoding import byte_encoding_tags
 from .errors import ParameterError
 from .geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
-from .mosaic import MosaicInfo, elevation_range
+from .mosaic import MosaicInfo, elevation_limits
 from .reading import DemInfo
 
 if TYPE_CHECKING:  # pragma: no cover - WriteOptions is the API's (api imports this module)
@@ -62,7 +62,9 @@ def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: D
         The grid the method works on: the DEM, or a batch's mosaic.
     heights : DemInfo or MosaicInfo, optional
         Whose elevation range gives the default shadow length (default ``info``; a batch
-        gives its mosaic, so that every tile gets the same method).
+        gives its mosaic, so that every tile gets the same method): from the bands' exact
+        statistics when they have them (then every window checks its heights against them,
+        see :func:`~obscurance.methods.relief.check_heights`), else read whole.
 
     Raises
     ------
@@ -71,9 +73,14 @@ def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: D
     resolution = resolve(method, info)
     if relief is None:
         return resolution
-    z_range = (elevation_range(heights if heights is not None else info)
-               if relief.shadows and relief.shadow_length is None else None)
-    return resolve_relief(relief, resolution, info, z_range)
+    if not (relief.shadows and relief.shadow_length is None):
+        return resolve_relief(relief, resolution, info)
+    limits = elevation_limits(heights if heights is not None else info)
+    if limits is None:
+        return resolve_relief(relief, resolution, info)
+    if limits.from_statistics:  # checked against every height read (they may be stale)
+        return resolve_relief(relief, resolution, info, stated_limits=(limits.low, limits.high))
+    return resolve_relief(relief, resolution, info, limits.range)
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 * :func:`describe_dem` reads what the rest of the package needs to know about an input.
 * :class:`DemReader` reads windows (with halos reaching beyond the raster) as float32 plus a
   validity mask.
-* :func:`elevation_bounds` is a decimated read of the lowest and highest valid heights.
+* :func:`elevation_bounds` reads the lowest and highest valid heights (every pixel, on
+  threads); :func:`statistics_bounds` takes them from the band's exact statistics instead.
 
 The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
 :mod:`obscurance.mosaic`.
@@ -12,6 +13,7 @@ The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -309,26 +311,87 @@ def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | No
     return np.ones(data.shape, dtype=bool) if ok is None else ok
 
 
-def elevation_bounds(info: DemInfo, shape: tuple[int, int]) -> tuple[float, float] | None:
-    """(min, max) of the valid elevations of ``info``'s band read at ``shape`` (its scale and
-    offset applied, as the reader does); None if none."""
-    # A decimated read visits the blocks row by row: GDAL's block cache must hold a row of
-    # blocks, or every output row decodes its blocks again (22 s instead of 0.1 s at 4096²
-    # with 512² DEFLATE blocks and the 8 MiB cache of GDAL_ENV).
-    block_rows = min(info.block_shape[0] or info.height, info.height)
-    row_bytes = info.width * block_rows * np.dtype(info.dtype).itemsize
-    cache_bytes = min(512 * 2 ** 20, max(32 * 2 ** 20, 2 * row_bytes + 8 * 2 ** 20))
+#: Pixels per read of :func:`elevation_bounds` (whole rows of blocks, about this many).
+BOUNDS_CHUNK_PIXELS = 2 ** 20
+
+
+def elevation_bounds(info: DemInfo, workers: int | None = None) -> tuple[float, float] | None:
+    """(min, max) of the valid elevations of ``info``'s band, its scale and offset applied (as
+    the reader does); None if none.
+
+    Every pixel is read (the bounds are exact: a decimated read could miss the highest peak),
+    in chunks of whole rows of blocks so that each block is decoded once, spread over
+    ``workers`` threads (default: the cores; GDAL decodes without the GIL), each with its own
+    dataset.
+    """
+    block_rows = max(1, min(info.block_shape[0] or 1, info.height))
+    per_chunk = max(1, BOUNDS_CHUNK_PIXELS // max(1, info.width * block_rows)) * block_rows
+    starts = list(range(0, info.height, per_chunk))
+    if not starts:
+        return None
+    if workers is None:
+        try:
+            workers = len(os.sched_getaffinity(0))
+        except AttributeError:  # pragma: no cover - not Linux
+            workers = os.cpu_count() or 1
+    workers = max(1, min(int(workers), len(starts)))
+
+    def part(first: int) -> tuple[float, float] | None:
+        low, high = np.inf, -np.inf
+        with rasterio.Env(**READER_ENV), open_dataset(info.path) as src:
+            for row in starts[first::workers]:
+                window = Window(0, row, info.width, min(per_chunk, info.height - row))
+                data = src.read(info.band, window=window)
+                masks = src.read_masks(info.band, window=window) if info.uses_mask_band else None
+                ok = _valid_values(data, masks, info.nodata)
+                values = data if ok.all() else data[ok]
+                if values.size:
+                    low = min(low, float(values.min()))
+                    high = max(high, float(values.max()))
+        return (low, high) if low <= high else None
+
     try:
-        with rasterio.Env(**{**GDAL_ENV, "GDAL_CACHEMAX": cache_bytes}), \
-                open_dataset(info.path) as src:
-            data = src.read(info.band, out_shape=shape)
-            masks = (src.read_masks(info.band, out_shape=shape)
-                     if info.uses_mask_band else None)
+        if workers == 1:
+            parts = [part(0)]
+        else:
+            with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="bounds") as pool:
+                parts = list(pool.map(part, range(workers)))
     except RasterioError as exc:
         raise InputError(f"{info.path}: cannot read ({gdal_message(exc)})") from None
-    ok = _valid_values(data, masks, info.nodata)
-    if not ok.any():
+    found = [p for p in parts if p is not None]
+    if not found:
         return None
-    low, high = float(data[ok].min()), float(data[ok].max())
+    low, high = min(p[0] for p in found), max(p[1] for p in found)
+    ends = (low * info.scale + info.offset, high * info.scale + info.offset)
+    return min(ends), max(ends)
+
+
+def statistics_bounds(info: DemInfo) -> tuple[float, float] | None:
+    """(min, max) of the band's heights from its statistics, when the file has exact ones
+    (``STATISTICS_MINIMUM`` and ``STATISTICS_MAXIMUM`` in its metadata or its ``.aux.xml``, not
+    marked ``STATISTICS_APPROXIMATE``) and they count the pixels we count (the file's own
+    nodata); its scale and offset applied. None otherwise.
+
+    Nothing is decoded, but statistics can be stale: the caller must check what it reads
+    against them (see :func:`obscurance.methods.relief.check_heights`).
+    """
+    env = {**GDAL_ENV, "GDAL_PAM_ENABLED": "YES"}  # the .aux.xml is read, never written
+    try:
+        with rasterio.Env(**env), open_dataset(info.path) as src:
+            tags = src.tags(info.band)
+            own = src.nodatavals[info.band - 1]
+    except (RasterioError, InputError):
+        return None
+    if tags.get("STATISTICS_APPROXIMATE", "NO").upper() in ("YES", "TRUE", "1"):
+        return None
+    if (own is None) != (info.nodata is None) or (own is not None and float(own) != info.nodata):
+        return None  # --nodata changes which pixels count
+    try:
+        low = float(tags["STATISTICS_MINIMUM"])
+        high = float(tags["STATISTICS_MAXIMUM"])
+    except (KeyError, ValueError):
+        return None
+    if not (np.isfinite(low) and np.isfinite(high) and low <= high):
+        return None
     ends = (low * info.scale + info.offset, high * info.scale + info.offset)
     return min(ends), max(ends)

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 from rasterio.windows import Window
 
+from ..errors import InputError
 from ..units import GroundRows
 
 #: gdaldem -multidirectional's azimuths.
@@ -104,6 +105,10 @@ class ReliefParams:
         How far (ground metres) to look for terrain blocking a light.
     z_to_m : float
         Metres per DEM vertical unit.
+    heights_within : (float, float), optional
+        The heights (DEM unit) the shadow length was derived from, when they came from the
+        band's statistics: :meth:`ReliefMethod.compute` checks the heights of every window
+        against them (:func:`check_heights`).
     """
 
     lights: tuple[Light, ...] = (Light(),)
@@ -113,6 +118,7 @@ class ReliefParams:
     shadows: bool = False
     shadow_length_m: float = 0.0
     z_to_m: float = 1.0
+    heights_within: tuple[float, float] | None = None
 
     def effective_lights(self) -> tuple[Light, ...]:
         """The lights used: ``lights`` or the multidirectional set."""
@@ -314,6 +320,41 @@ def relief_shading(w: np.ndarray, dem: np.ndarray, dx_m: np.ndarray, dy_m: float
     return np.clip(out, 0.0, 1.0).astype(np.float32)
 
 
+#: Relative widening of stated height limits (statistics are written as decimal text).
+STATED_LIMITS_SLACK = 1e-6
+
+
+class StaleStatisticsError(InputError):
+    """Heights beyond the band's statistics that gave the default shadow length."""
+
+
+def stated_height_limits(low: float, high: float) -> tuple[float, float]:
+    """``(low, high)`` as stated by a band's statistics, widened by
+    :data:`STATED_LIMITS_SLACK` of their magnitude (the decimal text they are written as may
+    round the float32 extremes inwards)."""
+    slack = STATED_LIMITS_SLACK * max(1.0, abs(low), abs(high))
+    return low - slack, high + slack
+
+
+def check_heights(dem: np.ndarray, valid: np.ndarray, limits: tuple[float, float]) -> None:
+    """Raise :class:`StaleStatisticsError` if a valid height of ``dem`` lies outside
+    ``limits``.
+
+    The default shadow length derived from the band's statistics is an upper bound of every
+    shadow only if the heights lie within them; every pixel of the raster is the crop of one
+    window, so checking each window's crop checks the raster.
+    """
+    if dem.size == 0 or not valid.any():
+        return
+    low = float(np.min(dem, where=valid, initial=np.inf))
+    high = float(np.max(dem, where=valid, initial=-np.inf))
+    if low < limits[0] or high > limits[1]:
+        raise StaleStatisticsError(
+            f"heights {low:g}..{high:g} lie outside the band's statistics "
+            f"({limits[0]:g}..{limits[1]:g}) that gave the default shadow length: they are "
+            "stale; recompute them (gdalinfo -stats) or give --shadow-length")
+
+
 def relief_halo_px(params: ReliefParams, rows: GroundRows, dx_m_min: float) -> tuple[int, int]:
     """Context in pixels the direct light needs: 1 for the gradient, or the shadow length."""
     if not params.shadows or params.shadow_length_m <= 0:
@@ -370,6 +411,8 @@ class ReliefMethod:
             crop = (slice(0, rows), slice(0, cols))
         (r0, r1, _), (c0, c1, _) = crop[0].indices(rows), crop[1].indices(cols)
         p = self.params
+        if p.heights_within is not None:
+            check_heights(dem[r0:r1, c0:c1], valid[r0:r1, c0:c1], p.heights_within)
         if p.ambient:
             w = np.asarray(self.inner.compute(dem, valid, window, lattice_origin, crop))
         else:
