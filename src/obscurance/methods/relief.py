@@ -247,10 +247,9 @@ def cast_shadows(z: np.ndarray, dx_m: np.ndarray | float, dy_m: float, light: Li
         q = -dy_m * sin_az / (dx * cos_az)
         sc = 1 if cos_az < 0 else -1
         n = int(max_length_m / step_m + 1e-9)
-        lit_t = np.ascontiguousarray(lit.T)
-        shadow_sweep_kernel(np.ascontiguousarray(z.T), origin[1], origin[0], q, sc,
-                            step_m * tan_alt, n, c0, c1, r0, r1, lit_t)
-        lit = np.ascontiguousarray(lit_t.T)
+        # transposed views, not copies (a sweep line's neighbour reuses its cache lines)
+        shadow_sweep_kernel(np.ascontiguousarray(z).T, origin[1], origin[0], q, sc,
+                            step_m * tan_alt, n, c0, c1, r0, r1, lit.T)
     return lit
 
 
