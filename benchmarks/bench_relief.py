@@ -10,7 +10,10 @@ drifts between runs; each case's median over the rounds), the W method given exp
 
 * ``obscurance run --method M``;
 * ``obscurance relief --method M`` (default light 315,45);
-* ``obscurance relief --method M --shadows`` (default shadow length);
+* ``obscurance relief --method M --shadows`` (default shadow length: the DEM has no band
+  statistics, so its elevation range is read whole first);
+* the same on a copy of the DEM whose band has exact statistics (``STATISTICS_MINIMUM`` /
+  ``MAXIMUM``, as ``gdalinfo -stats`` or many producers write them): no range pass;
 * ``... --shadows --light 315,20`` (a low sun: longer shadows);
 * ``... --shadows --multidirectional`` and ``... --shadows`` with two ``--light``s (the cost of
   shadows grows linearly with the number of lights);
@@ -37,6 +40,23 @@ sys.path.insert(0, str(HERE))
 from bench_support import make_fractal_dem  # noqa: E402
 
 
+def with_statistics(src: Path, path: Path) -> Path:
+    """A copy of ``src`` whose band carries its exact minimum and maximum as statistics."""
+    import numpy as np
+    import rasterio
+
+    if not path.exists():
+        tmp = path.with_suffix(".partial.tif")
+        shutil.copyfile(src, tmp)
+        with rasterio.open(tmp, "r+") as dst:
+            z = dst.read(1)
+            z = z[z != dst.nodata]
+            dst.update_tags(1, STATISTICS_MINIMUM=f"{float(z.min()):.17g}",
+                            STATISTICS_MAXIMUM=f"{float(z.max()):.17g}")
+        tmp.replace(path)
+    return path
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--size", type=int, default=4096)
@@ -45,6 +65,7 @@ def main() -> None:
     args = parser.parse_args()
     WORK.mkdir(exist_ok=True)
     src = make_fractal_dem(WORK / f"dem_{args.size}.tif", args.size)
+    stated = with_statistics(src, WORK / f"dem_{args.size}_stats.tif")
     out = WORK / "relief_out.tif"
     exe = [sys.executable, "-m", "obscurance"]
     common = [str(src), str(out), "--method", args.method, "--overwrite", "-q"]
@@ -52,6 +73,8 @@ def main() -> None:
         ("run", exe + ["run"] + common),
         ("relief", exe + ["relief"] + common),
         ("relief --shadows", exe + ["relief"] + common + ["--shadows"]),
+        ("relief --shadows, DEM with band statistics", exe + ["relief", str(stated)]
+         + common[1:] + ["--shadows"]),
         ("relief --shadows --light 315,20", exe + ["relief"] + common
          + ["--shadows", "--light", "315,20"]),
         ("relief --shadows --multidirectional (4 lights)", exe + ["relief"] + common
