@@ -21,7 +21,8 @@ neighbour, which no choice can avoid).
 Relief (``--product relief``): the relief method is resolved against the mosaic too: its
 per-row ground pixel widths come from the mosaic's transform (windows are in mosaic pixels)
 and the default shadow length from the whole mosaic's elevation range
-(:func:`~obscurance.io.elevation_range` of the :class:`~obscurance.io.MosaicInfo`), so all
+(:func:`~obscurance.io.elevation_limits` of the :class:`~obscurance.io.MosaicInfo`: the tiles'
+exact statistics, checked, or the tiles read whole), so all
 tiles agree and mosaicking the outputs equals ``obscurance relief`` on the merged mosaic.
 """
 
