@@ -278,6 +278,11 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     cbuf = np.empty(ncol)
     ebuf2 = np.empty(ncol)
     cbuf2 = np.empty(ncol)
+    # the global column of each pixel as a float, the same number as float(origin_c + c0) + i,
+    # so that the far samples' loop converts no int64 (AVX2 has no packed int64 -> double)
+    colf = np.empty(ncol)
+    for i in range(ncol):
+        colf[i] = float(origin_c + c0) + i
     seg_c = np.empty(cap, np.int64)  # buffered bands: pixel of each segment
     seg_end = np.empty(cap, np.int64)  # and its end; per band t0, t1 - t0, s, ...
     rb0 = np.empty(cap, np.float32)
@@ -385,11 +390,10 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                             ebuf2[i] = er2
                             cbuf2[i] = mc2
                             i += 1
-                    gcp = float(origin_c + c0)
                     for i in range(lo, hi):
-                        ec = (cbuf[i] - (gcp + i)) * dxr
+                        ec = (cbuf[i] - colf[i]) * dxr
                         er = ebuf[i]
-                        ec2 = (cbuf2[i] - (gcp + i)) * dxr
+                        ec2 = (cbuf2[i] - colf[i]) * dxr
                         er2 = ebuf2[i]
                         da = er * er + ec * ec
                         db = er2 * er2 + ec2 * ec2
