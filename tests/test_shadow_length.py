@@ -60,6 +60,15 @@ def test_exact_statistics_are_used_approximate_ones_are_not(tmp_path):
     assert not elevation_limits(describe_dem(str(path))).from_statistics
 
 
+def test_statistics_of_a_band_whose_nodata_is_nan_are_used(tmp_path):
+    z = np.arange(64, dtype=np.float32).reshape(8, 8)
+    z[0, 0] = np.nan
+    path = write_dem(tmp_path / "nan.tif", z, nodata=float("nan"))
+    _with_statistics(path, 1.0, 63.0)
+    assert statistics_bounds(describe_dem(str(path))) == (1.0, 63.0)
+    assert statistics_bounds(describe_dem(str(path), nodata=-1.0)) is None
+
+
 def test_statistics_give_the_shadows_of_the_range_read(tmp_path):
     z = (fractal_terrain(200, 200, seed=5, relief=300.0) + 50.0).astype(np.float32)
     plain = write_dem(tmp_path / "plain.tif", z, nodata=-9999.0)

@@ -384,7 +384,10 @@ def statistics_bounds(info: DemInfo) -> tuple[float, float] | None:
         return None
     if tags.get("STATISTICS_APPROXIMATE", "NO").upper() in ("YES", "TRUE", "1"):
         return None
-    if (own is None) != (info.nodata is None) or (own is not None and float(own) != info.nodata):
+    same = (own is None and info.nodata is None) or (
+        own is not None and info.nodata is not None
+        and (float(own) == info.nodata or (np.isnan(float(own)) and np.isnan(info.nodata))))
+    if not same:
         return None  # --nodata changes which pixels count
     try:
         low = float(tags["STATISTICS_MINIMUM"])
