@@ -35,7 +35,7 @@ def test_run_writes_output_and_report(tmp_path, dem_path):
     out = tmp_path / "o.tif"
     result = invoke("run", dem_path, out, "--jobs", "1")
     assert result.exit_code == 0, result.output
-    assert "method: multiscale; pieces 16x16, 32x32, 64x64 px (160 .. 640 m)" \
+    assert "method: multiscale; pieces 32x32, 64x64 px (320 .. 640 m)" \
         in result.output
     assert "vertical unit: m" in result.output
     assert out.exists()

@@ -13,7 +13,8 @@ from rasterio.windows import Window
 from obscurance import MethodOptions, WriteOptions, obscurance_file
 from obscurance.cli import main
 from obscurance.methods.multiscale import (DEFAULT_WEIGHTS, DIRECTIONS, DISTANCE,
-                                           LEVEL_DIRECTIONS, MultiscaleParams, multiscale_halo,
+                                           LEVEL_DIRECTIONS, NEAR_AXES_ONLY,
+                                           MultiscaleParams, multiscale_halo,
                                            multiscale_lattice, multiscale_obscurance)
 from obscurance.tiling import crop_slices
 
@@ -61,11 +62,14 @@ def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
     gains = [0.0] * params.terms()
     hidden = [0.0] * len(DIRECTIONS)
     for j, (sx, sy) in enumerate(zip(params.near_x, params.near_y)):
-        for k, (d_row, d_col) in enumerate(DIRECTIONS):
+        looks = [k for k, (d_row, d_col) in enumerate(DIRECTIONS)
+                 if j >= NEAR_AXES_ONLY or d_row == 0 or d_col == 0]
+        for k in looks:
+            d_row, d_col = DIRECTIONS[k]
             ox, oy = d_col * sx, d_row * sy
             share = max(sine2((a * ox * ox + b * oy * oy)
                               / math.hypot(ox * params.pixel_x, oy * params.pixel_y)), hidden[k])
-            gains[j] += (share - hidden[k]) / len(DIRECTIONS)
+            gains[j] += (share - hidden[k]) / len(looks)
             hidden[k] = share
     for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
         delta = (a * (piece.piece_x ** 2 - 1) + b * (piece.piece_y ** 2 - 1)) / 12.0
@@ -189,7 +193,7 @@ def test_block_size_and_jobs_do_not_change_output(tmp_path, dem_path):
 
     reference, profile = run("ref.tif", jobs=1)
     assert profile["tags"]["OBSCURANCE_METHOD"] == "multiscale"
-    assert profile["tags"]["OBSCURANCE_PIECE_PX"] == "45x45,90x90,180x180"
+    assert profile["tags"]["OBSCURANCE_PIECE_PX"] == "90x90,180x180"
     assert profile["tags"]["OBSCURANCE_NEAR_PX"] == "6x6,11x11,22x22"
     for block, jobs in [(64, 1), (37, 2), (203, 1)]:
         got, _ = run(f"b{block}j{jobs}.tif", block_size=block, jobs=jobs)

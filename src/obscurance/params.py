@@ -5,7 +5,7 @@ ground, square on the ground (for a geographic DEM the ground size of a pixel is
 raster's centre latitude, see :mod:`obscurance.units`), clamped to the raster for tiny rasters.
 
 * method: ``multiscale`` (:mod:`obscurance.methods.multiscale`): pieces
-  ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2, 4, 8 (S/2 … 4S), near-field steps
+  ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2 (S, 2S), near-field steps
   ``DEFAULT_NEAR_PER_SCALE`` × S (S/32 … S/4) and its fitted weights;
 * spline: pieces ``SPLINE_PIECE_PER_SCALE`` × S, C = ``SPLINE_OFFSET_PER_PIECE`` × piece and
   k = ``SPLINE_DECAY_PIECES`` / piece (its own calibration against the integral);

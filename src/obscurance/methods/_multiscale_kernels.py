@@ -386,10 +386,11 @@ def _near_pair(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hid
 @njit(cache=True, nogil=True, error_model="numpy")
 def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
              tops, lefts, nys, nxs, sizes, near_x, near_y, d_rows, d_cols, ex, ey, level_dirs,
-             distance, weights, pixel_x, pixel_y, r0, r1, c0, c1):
+             near_axes_only, distance, weights, pixel_x, pixel_y, r0, r1, c0, c1):
     """W = exp(−Σ_j w_j F_j) for rows r0:r1 and columns c0:c1 of ``dem`` (float32, NaN
     where there is no data): the near steps' terms, then every level's five (``weights``
-    in that order: per level the share newly hidden, D, Q, T below Ψ, T above Ψ).
+    in that order: per level the share newly hidden, D, Q, T below Ψ, T above Ψ). Near
+    steps before ``near_axes_only`` look along the axes only.
 
     Per direction k (row, column steps ``d_rows[k]``, ``d_cols[k]``; ground unit vector
     ``ex[k]``, ``ey[k]``; the levels look along the directions ``level_dirs`` and their opposites
@@ -412,6 +413,11 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     n_near = near_x.shape[0]
     n_dirs = d_rows.shape[0]
     inv_dirs = 1.0 / n_dirs
+    axes = 0
+    for k in range(n_dirs):
+        if d_rows[k] == 0 or d_cols[k] == 0:
+            axes += 1
+    inv_axes = 1.0 / axes
     inv_level_dirs = 1.0 / (2 * level_dirs.shape[0])  # each with its opposite
     n_cols = c1 - c0
     out = np.empty((r1 - r0, n_cols), dtype=np.float32)
@@ -471,14 +477,17 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
             cb = min(ca + CHUNK, n_cols)
             for j in range(n_near):
                 gain[ca:cb] = 0.0
+                axes_only = j < near_axes_only
                 for k in range(n_dirs // 2):  # k and k + n_dirs / 2 are opposite
+                    if axes_only and d_rows[k] != 0 and d_cols[k] != 0:
+                        continue
                     _near_pair(dem, valid, r, c0 + ca, c0 + cb, phi32[ca:cb],
                                phi32_x[ca:cb], phi32_y[ca:cb], d_cols[k] * near_x[j],
                                d_rows[k] * near_y[j], inv_length[j, k], hidden[k, ca:cb],
                                hidden[k + n_dirs // 2, ca:cb], gain[ca:cb])
-                w = weights[j]
+                w = weights[j] * (inv_axes if axes_only else inv_dirs)
                 for q in range(ca, cb):
-                    exponent[q] += w * (np.float64(gain[q]) * inv_dirs)
+                    exponent[q] += w * np.float64(gain[q])
         for lv in range(levels):
             j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite(np.float64(r + tops[lv]),
                                                                   nys[lv])

@@ -13,9 +13,10 @@ tangent plane that share is sin²β, and tan β ↦ sin²β = tan²β / (1 + tan
 
 * **near field**, the DEM itself: at steps of ``near`` pixels (by default S/16, S/8, S/4
   with S the ground scale: 2, 4, 8 px), the neighbour's height above P's tangent plane
-  (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j;
+  (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j (the
+  shortest step along the axes only);
 * **far field**, the paper's surfaces: Ψ_l for piece sizes ``s_l = base × 2^l`` (by default
-  three levels, S/2, S, 2S) seen from P as a surface at a distance ``r_l = DISTANCE × s_l``:
+  two levels, S and 2S) seen from P as a surface at a distance ``r_l = DISTANCE × s_l``:
   tan β_l = L_l / r_l + ∇L_l · e, with ∇L_l = ∇Ψ_l − ∇Φ in ground units and e the direction
   (Ψ_l rises above P's tangent plane by L_l + r ∇L_l · e at distance r along e).
 
@@ -76,15 +77,18 @@ from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, fit_planes,
                      lattice_geometry, min_spread_det, min_valid_count, pad_to_lattice,
                      valid_mask)
 
-#: Default number of levels (base × 1, 2, 4).
-DEFAULT_LEVELS = 3
+#: Default number of levels (base × 1, 2).
+DEFAULT_LEVELS = 2
 #: Default smallest piece, relative to the ground scale S (so the largest is 2 S).
-DEFAULT_BASE_PER_SCALE = 1.0 / 2.0
+DEFAULT_BASE_PER_SCALE = 1.0
 #: Default near-field steps, relative to the ground scale S (2, 4, 8 px for S = 32 px).
 DEFAULT_NEAR_PER_SCALE = (1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0)
 #: Terms per level: the share it newly hides, its depth D, D's squared sine Q, the tilt
 #: where P lies below Ψ and where it lies above.
 LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
+#: Near steps before this one look along the axes only (the diagonals of the shortest step
+#: bought 0.0014 in r; README, "Calibration").
+NEAR_AXES_ONLY = 1
 #: A level's surface is seen from P at this many of its pieces.
 DISTANCE = 0.4
 #: The directions (row step, column step): the grid's axes and diagonals.
@@ -97,10 +101,9 @@ LEVEL_DIRECTIONS = (0, 2, 4, 6)
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
 DEFAULT_WEIGHTS: tuple[float, ...] = (
-    1.059, 0.7394, 0.7154,
-    0.0, 0.0, 0.0, 0.02156, 0.01616,
-    0.3769, 0.004328, 0.0, 0.03798, 0.02578,
-    0.1609, 0.2243, 0.0, 0.03959, 0.04004,
+    0.8024, 0.7297, 0.6985,
+    0.2127, 0.01755, 0.0, 0.06446, 0.04712,
+    0.169, 0.2298, 0.0, 0.04048, 0.03808,
 )
 
 
@@ -269,14 +272,17 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
     padded = np.full((rows + 2 * r1, cols + 2 * c1), np.nan)  # any step stays inside
     padded[r1:r1 + rows, c1:c1 + cols] = z
     for j, (step_x, step_y) in enumerate(zip(params.near_x, params.near_y)):
-        for k, (d_row, d_col) in enumerate(DIRECTIONS):
+        looks = [k for k in range(len(DIRECTIONS))
+                 if j >= NEAR_AXES_ONLY or DIRECTIONS[k][0] == 0 or DIRECTIONS[k][1] == 0]
+        for k in looks:
+            d_row, d_col = DIRECTIONS[k]
             oy, ox = d_row * step_y, d_col * step_x
             neighbour = padded[r1 + r0 + oy:r1 + r1 + oy, c1 + c0 + ox:c1 + c1 + ox]
             inv_length = 1.0 / float(np.hypot(ox * params.pixel_x, oy * params.pixel_y))
             with np.errstate(invalid="ignore"):
                 tangent = (neighbour - phi - gx_phi * ox - gy_phi * oy) * inv_length
             share = _hidden_share(np.where(np.isfinite(tangent), tangent, 0.0), hidden[k])
-            out[j] += share - hidden[k]
+            out[j] += (share - hidden[k]) / len(looks)
             hidden[k] = share
     ex, ey = params.direction_cosines()
     for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
@@ -319,12 +325,11 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
         tilt = g2 / (1.0 + g2)
         depth = np.maximum(psi - phi, 0.0) / size
         below = psi - phi > 0
-        first = len(params.near_x) + len(LEVEL_TERMS) * level
         terms = (term / len(LEVEL_DIRECTIONS), depth, depth * depth / (1.0 + depth * depth),
                  np.where(below, tilt, 0.0), np.where(below, 0.0, tilt))
+        first = len(params.near_x) + len(LEVEL_TERMS) * level
         for t, value in enumerate(terms):
             out[first + t] = np.where(defined, cov * value, 0.0)
-    out[:len(params.near_x)] /= len(DIRECTIONS)
     out[:, ~inner] = np.nan
     return out
 
@@ -391,7 +396,7 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
                       np.array([d[1] for d in DIRECTIONS], dtype=np.int64),
                       *params.direction_cosines(),
                       np.array(LEVEL_DIRECTIONS[:len(LEVEL_DIRECTIONS) // 2], dtype=np.int64),
-                      DISTANCE,
+                      NEAR_AXES_ONLY, DISTANCE,
                       _weights_array(params),
                       float(params.pixel_x), float(params.pixel_y), r0, r1, c0, c1)
 
