@@ -6,7 +6,7 @@ raster's centre latitude, see :mod:`obscurance.units`), clamped to the raster fo
 
 * method: ``multiscale`` (:mod:`obscurance.methods.multiscale`): pieces
   ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2 (S, 2S), near-field steps
-  ``DEFAULT_NEAR_PER_SCALE`` × S (S/32 … S/4) and its fitted weights;
+  ``DEFAULT_NEAR_PER_SCALE`` × S (S/16, S/8, S/4) and its fitted weights;
 * spline: pieces ``SPLINE_PIECE_PER_SCALE`` × S, C = ``SPLINE_OFFSET_PER_PIECE`` × piece and
   k = ``SPLINE_DECAY_PIECES`` / piece (its own calibration against the integral);
 * horizon: radius ``DEFAULT_RADIUS_PIECES`` × S, k = ``DEFAULT_HORIZON_DECAY_PIECES`` / S per
