@@ -62,8 +62,9 @@ def method_options(function):
     options = [
         click.option("--method", type=click.Choice(["multiscale", "spline", "horizon"]),
                      default="multiscale", show_default=True,
-                     help="multiscale: the paper's spline surfaces at pieces S/8 .. 2S, "
-                          "depth and tilt terms, calibrated to the integral; spline: the "
+                     help="multiscale: the share of the hemisphere hidden by the terrain "
+                          "near P and by the paper's spline surfaces (pieces S, 2S) further "
+                          "out, calibrated to the integral; spline: the "
                           "paper's O(N) heuristic, one piece size; horizon: the obscurance "
                           "integral itself, by horizon marching."),
         click.option("--piece-size", type=LengthParam(PIECE_UNITS), metavar="LENGTH",
