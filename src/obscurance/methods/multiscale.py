@@ -454,10 +454,11 @@ class MultiscaleMethod:
     params: MultiscaleParams
     name: str = "multiscale"
     product: str = "obscurance"
-    #: dem (float32) and mask 5 B, the second level's moment sums (9 float64 per 8 x 8 px;
+    #: dem (float32) and mask 5 B, the second level's moment sums (9 float64 per piece;
     #: the smallest pieces' are summed a row at a time), every level's pivots and coverage,
-    #: the output (4 B per kept pixel): at most 20 B per read pixel with 4 px pieces
-    #: (19.5 B measured on a 1408² window while the smallest pieces' sums were all held).
+    #: the output (4 B per kept pixel), per-row buffers: 19.5 B per read pixel measured on a
+    #: 1408² window with the earlier 4 px smallest pieces; the default's 32 px pieces need
+    #: less, so 20 B is an upper bound (not remeasured).
     bytes_per_pixel: float = 20.0
 
     def halo(self) -> tuple[int, int]:
