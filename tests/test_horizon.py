@@ -239,6 +239,42 @@ def test_rays_pass_through_nodata():
     assert np.isnan(W_gap[12:16]).all()
 
 
+@ALGORITHMS
+def test_wall_right_behind_nodata_is_hit_at_its_own_distance(algorithm):
+    """The sample before the wall is nodata: the rays of the band still hit the wall, at the
+    wall's distance (x = d, L = d / cos of the band's middle angle), in pieces of at most
+    0.1 rad (a band after a nodata sample once got no deficit at all)."""
+    z = np.zeros((41, 41))
+    z[10, :] = 5.0  # wall 10 rows north of the centre (20, 20): t = 0.5
+    valid = np.ones(z.shape, bool)
+    valid[11, :] = False  # the sample just before it is nodata
+    ref = run(z, radius=15.0, directions=4, decay=0.0, algorithm=algorithm)[20, 20]
+    gap = run(z, valid=valid, radius=15.0, directions=4, decay=0.0, algorithm=algorithm)[20, 20]
+    assert gap == pytest.approx(ref, abs=1e-7) == 0.95  # k = 0: only the angle counts
+    k = 0.05
+    alpha = np.linspace(0.0, math.atan(0.5), math.ceil(math.atan(0.5) / 0.1) + 1)
+    t = np.tan(alpha)
+    weight = 0.5 / (1 + t[:-1] ** 2) - 0.5 / (1 + t[1:] ** 2)  # int t / (1 + t^2)^2 dt
+    deficit = np.sum(weight * np.exp(-k * 10.0 / np.cos(0.5 * (alpha[:-1] + alpha[1:]))))
+    W = run(z, valid=valid, radius=15.0, directions=4, decay=k, algorithm=algorithm)[20, 20]
+    assert W == pytest.approx(1.0 - deficit / 2.0, abs=2e-6)  # sum of T over 4 azimuths: 2
+
+
+@pytest.mark.parametrize("previous", [-np.inf, np.nan])
+def test_band_after_nodata_hits_at_the_samples_distance(previous):
+    """A band whose previous sample is no terrain (-inf: the far pair of an interpolation
+    or an empty pyramid cell; NaN: the near one) is hit at the current sample's distance:
+    weight * exp(-k d / cos(middle angle)). With -inf this once came out as 0."""
+    from obscurance.methods._horizon_bands import band_deficit
+
+    t0, t1, d, k = 0.2, 0.29, 12.0, 0.05
+    f = np.float32
+    got = band_deficit(f(t0), f(t1 - t0), f(0.0), f(previous), f(d), f(11.0), f(k))
+    weight = 0.5 / (1 + t0 ** 2) - 0.5 / (1 + t1 ** 2)  # s = 0: int t / (1 + t^2)^2 dt
+    middle = 0.5 * (math.atan(t0) + math.atan(t1))
+    assert got == pytest.approx(weight * math.exp(-k * d / math.cos(middle)), rel=2e-6)
+
+
 def test_all_nodata_and_tiny_arrays():
     z = np.ones((5, 4))
     assert np.isnan(run(z, valid=np.zeros(z.shape, bool))).all()

@@ -14,23 +14,47 @@ from .._jit import numba as nb
 
 SUB = 0.1  # ray bands wider than this (radians) are split into equal-angle pieces
 TAN_SUB = math.tan(SUB)
-_POW2NEG32 = np.ldexp(np.float32(1.0), -np.arange(130)).astype(np.float32)  # 2**-n
+_MAGIC = np.float32(1.5 * 2.0 ** 23)  # x + _MAGIC - _MAGIC rounds a float32 to an integer
 _F0 = np.float32(0.0)
 _F1 = np.float32(1.0)
 _FH = np.float32(0.5)
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _exp_neg32(x):
-    """``exp(x)`` for float32 ``x <= 0`` from basic arithmetic (vectorisable).
+    """``exp(x)`` for float32 ``x <= 0`` from basic arithmetic (vectorisable: no table, no
+    integer conversion).
 
-    Relative error < 1e-6; arguments below -87 give ``exp(-87)``.
+    ``x = n ln 2 + r`` with ``n`` the nearest integer (the float32 magic-number rounding),
+    ``exp(r)`` by its series, ``2**n`` by seven halvings chosen by comparisons. Relative error
+    < 3e-7; arguments below -87 give ``exp(-87)``, and any other argument (positive, NaN)
+    ``exp(0)``.
     """
+    x = x if x < _F0 else _F0
     x = x if x > np.float32(-87.0) else np.float32(-87.0)
-    n = np.floor(x * np.float32(1.44269504) + _FH)
-    r = (x - n * np.float32(0.693359375)) - n * np.float32(-2.12194440e-4)  # |r| <= ln2/2
+    n = (x * np.float32(1.44269504) + _MAGIC) - _MAGIC  # round to nearest: |r| <= ln2/2
+    r = (x - n * np.float32(0.693359375)) - n * np.float32(-2.12194440e-4)
     p = _F1 + r * (_F1 + r * (_FH + r * (np.float32(1.0 / 6.0) + r * (np.float32(1.0 / 24.0) + r * (
         np.float32(1.0 / 120.0) + r * np.float32(1.0 / 720.0))))))
-    return p * _POW2NEG32[int(-n)]
+    m = -n  # 0 .. 126
+    big = m >= np.float32(64.0)
+    p = p * (np.float32(2.0 ** -64) if big else _F1)
+    m = m - (np.float32(64.0) if big else _F0)
+    big = m >= np.float32(32.0)
+    p = p * (np.float32(2.0 ** -32) if big else _F1)
+    m = m - (np.float32(32.0) if big else _F0)
+    big = m >= np.float32(16.0)
+    p = p * (np.float32(2.0 ** -16) if big else _F1)
+    m = m - (np.float32(16.0) if big else _F0)
+    big = m >= np.float32(8.0)
+    p = p * (np.float32(2.0 ** -8) if big else _F1)
+    m = m - (np.float32(8.0) if big else _F0)
+    big = m >= np.float32(4.0)
+    p = p * (np.float32(2.0 ** -4) if big else _F1)
+    m = m - (np.float32(4.0) if big else _F0)
+    big = m >= np.float32(2.0)
+    p = p * (np.float32(0.25) if big else _F1)
+    m = m - (np.float32(2.0) if big else _F0)
+    return p * (_FH if m >= _F1 else _F1)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -50,14 +74,14 @@ def _atan(x):
     return p if x >= 0.0 else -p
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def band_deficits(n, r0, rdt, rs, rp, rd, rdp, decay, out):
-    """Deficits of ``n`` narrow ray bands (a vectorised float32 loop).
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def band_deficit(t0, dt, s, tp, d, dp, dec):
+    """Deficit of one narrow band of rays (float32 arguments and result; vectorisable).
 
-    Band ``i`` holds the rays with elevation tangent in ``(t0, t0 + dt]``
-    (at most ``SUB`` radians wide) in an azimuth whose tangent plane has
-    tangent ``s``; they first hit the terrain between the previous sample
-    (distance ``dp``, tangent ``tp``) and the current one (``d``, ``t1``).
+    The band holds the rays with elevation tangent in ``(t0, t0 + dt]`` (at most ``SUB``
+    radians wide) in an azimuth whose tangent plane has tangent ``s``; they first hit the
+    terrain between the previous sample (distance ``dp``, tangent ``tp``) and the current one
+    (``d``, ``t0 + dt``); ``dec`` is the decay per metre.
 
     * weight ``int_{t0}^{t1} (t - s) / (1 + t^2)^2 dt = G(t1) - G(t0)``,
       ``G(t) = -1 / (2 (1 + t^2)) - s (t / (1 + t^2) + atan t) / 2``, in
@@ -68,41 +92,42 @@ def band_deficits(n, r0, rdt, rs, rp, rd, rdp, decay, out):
       distance where that ray crosses the straight terrain segment between
       the two samples (``x = d`` if the previous sample is not terrain).
 
-    Single precision: each band's deficit to ~1e-6 relative.
+    Single precision: the deficit to ~1e-6 relative.
     """
+    t1 = t0 + dt
+    den = _F1 + t0 * t1
+    p0 = _F1 + t0 * t0
+    p1 = _F1 + t1 * t1
+    inv = _F1 / (den * p0 * p1)
+    q01 = den * inv  # 1 / ((1 + t0^2)(1 + t1^2))
+    u = dt * p0 * p1 * inv  # tan(a1 - a0) <= tan(SUB)
+    u2 = u * u
+    at = u * (_F1 - u2 * (np.float32(1.0 / 3.0) - u2 * (np.float32(0.2) - u2 * np.float32(1.0 / 7.0))))
+    dg = _FH * dt * q01 * (t0 + t1) - _FH * s * (dt * (_F1 - t0 * t1) * q01 + at)
+    dg = dg if dg > _F0 else _F0
+    # middle angle: tm = tan(a0 + h) = A / B with tan(h) = tau (half-angle series), B > 0
+    tau = _FH * u * (_F1 - u2 * (np.float32(0.25) - u2 * np.float32(0.125)))
+    aa = t0 + tau
+    bb = _F1 - t0 * tau
+    # crossing with the terrain segment: x = dp + (d - dp) * f0 / (f0 + f1)
+    f0 = (aa - tp * bb) * dp  # (tm - tp) * dp * B
+    f0 = f0 if f0 > _F0 else _F0
+    f1 = (t1 * bb - aa) * d  # (t1 - tm) * d * B
+    f1 = f1 if f1 > np.float32(1e-30) else np.float32(1e-30)
+    x = dp + (d - dp) * (f0 / (f0 + f1))
+    x = x if tp > np.float32(-np.inf) else d  # (NaN or -inf: not terrain)
+    sec = math.sqrt(aa * aa + bb * bb) / bb  # sqrt(1 + tm^2)
+    return dg * _exp_neg32(-dec * x * sec)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def band_deficits(n, r0, rdt, rs, rp, rd, rdp, decay, out):
+    """:func:`band_deficit` of ``n`` buffered bands (a vectorised float32 loop): band ``i``
+    has ``t0 = r0[i]``, ``dt = rdt[i]``, ``s = rs[i]``, ``tp = rp[i]``, ``d = rd[i]``,
+    ``dp = rdp[i]``."""
     dec = np.float32(decay)
     for i in range(n):
-        t0 = r0[i]
-        dt = rdt[i]
-        s = rs[i]
-        tp = rp[i]
-        d = rd[i]
-        dp = rdp[i]
-        t1 = t0 + dt
-        den = _F1 + t0 * t1
-        p0 = _F1 + t0 * t0
-        p1 = _F1 + t1 * t1
-        inv = _F1 / (den * p0 * p1)
-        q01 = den * inv  # 1 / ((1 + t0^2)(1 + t1^2))
-        u = dt * p0 * p1 * inv  # tan(a1 - a0) <= tan(SUB)
-        u2 = u * u
-        at = u * (_F1 - u2 * (np.float32(1.0 / 3.0) - u2 * (np.float32(0.2) - u2 * np.float32(1.0 / 7.0))))
-        dg = _FH * dt * q01 * (t0 + t1) - _FH * s * (dt * (_F1 - t0 * t1) * q01 + at)
-        dg = dg if dg > _F0 else _F0
-        # middle angle: tm = tan(a0 + h) = A / B with tan(h) = tau (half-angle series)
-        tau = _FH * u * (_F1 - u2 * (np.float32(0.25) - u2 * np.float32(0.125)))
-        aa = t0 + tau
-        bb = _F1 - t0 * tau
-        # crossing with the terrain segment: x = dp + (d - dp) * f0 / (f0 + f1)
-        f0 = (aa - tp * bb) * dp  # (tm - tp) * dp * B
-        f0 = f0 if f0 > _F0 else _F0
-        f1 = (t1 * bb - aa) * d  # (t1 - tm) * d * B
-        f1 = f1 if f1 > np.float32(1e-30) else np.float32(1e-30)
-        inv2 = _F1 / (bb * (f0 + f1))
-        x = dp + (d - dp) * (f0 * bb * inv2)
-        x = x if tp > np.float32(-np.inf) else d
-        sec = math.sqrt(aa * aa + bb * bb) * ((f0 + f1) * inv2)  # sqrt(1 + tm^2)
-        out[i] = dg * _exp_neg32(-dec * x * sec)
+        out[i] = band_deficit(r0[i], rdt[i], rs[i], rp[i], rd[i], rdp[i], dec)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")

@@ -273,16 +273,13 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     tsum = np.empty(ncol)
     dacc = np.empty(ncol)  # deficit of the current direction
     sv = np.empty(ncol)  # tangent-plane elevation tangent, this azimuth
-    hbuf = np.empty(ncol)  # far samples: height, row and column offsets of the cell maxima
-    ebuf = np.empty(ncol)
-    cbuf = np.empty(ncol)
-    ebuf2 = np.empty(ncol)
-    cbuf2 = np.empty(ncol)
-    # the global column of each pixel as a float, the same number as float(origin_c + c0) + i,
-    # so that the far samples' loop converts no int64 (AVX2 has no packed int64 -> double)
-    colf = np.empty(ncol)
-    for i in range(ncol):
-        colf[i] = float(origin_c + c0) + i
+    # far samples, single precision (8 lanes): height of the cell maximum above P, and the
+    # row and column offsets (pixels from P) of its two extremes facing P
+    hbuf = np.empty(ncol, np.float32)
+    ebuf = np.empty(ncol, np.float32)
+    cbuf = np.empty(ncol, np.float32)
+    ebuf2 = np.empty(ncol, np.float32)
+    cbuf2 = np.empty(ncol, np.float32)
     seg_c = np.empty(cap, np.int64)  # buffered bands: pixel of each segment
     seg_end = np.empty(cap, np.int64)  # and its end; per band t0, t1 - t0, s, ...
     rb0 = np.empty(cap, np.float32)
@@ -378,29 +375,35 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         cell = (n0 + i) >> lev
                         q = base + cell
                         h = pyr[q]
-                        er = (np.int64(arg_r[face_c, q]) + origin_r - gr) * dy
-                        mc = float(np.int64(arg_c[face_c, q]) + origin_c)
-                        er2 = (np.int64(arg_r[face_r, q]) + origin_r - gr) * dy
-                        mc2 = float(np.int64(arg_c[face_r, q]) + origin_c)
+                        # offsets from pixel i's column: (these - i), exact small integers
+                        er = np.float32((np.int64(arg_r[face_c, q]) + origin_r - gr) * dy)
+                        mc = np.float32(np.int64(arg_c[face_c, q]) - c0)
+                        er2 = np.float32((np.int64(arg_r[face_r, q]) + origin_r - gr) * dy)
+                        mc2 = np.float32(np.int64(arg_c[face_r, q]) - c0)
                         end = min(hi, ((cell + 1) << lev) - n0)
                         while i < end:
-                            hbuf[i] = h
+                            hbuf[i] = h - zp[i]  # (-inf above an invalid P: never a record)
                             ebuf[i] = er
-                            cbuf[i] = mc
+                            cbuf[i] = mc - np.float32(i)
                             ebuf2[i] = er2
-                            cbuf2[i] = mc2
+                            cbuf2[i] = mc2 - np.float32(i)
                             i += 1
+                    zs32 = np.float32(zscale)
+                    dx32 = np.float32(dxr)
                     for i in range(lo, hi):
-                        ec = (cbuf[i] - colf[i]) * dxr
+                        ec = cbuf[i] * dx32
                         er = ebuf[i]
-                        ec2 = (cbuf2[i] - colf[i]) * dxr
+                        ec2 = cbuf2[i] * dx32
                         er2 = ebuf2[i]
                         da = er * er + ec * ec
                         db = er2 * er2 + ec2 * ec2
-                        dh = hbuf[i] - zp[i]
+                        dh = hbuf[i]
                         # the larger tangent: the nearer point above P, the farther below
-                        d2 = min(da, db) if dh >= 0.0 else max(da, db)
-                        tk_s[i] = dh * (zscale / math.sqrt(d2))
+                        lt = da < db
+                        dnear = da if lt else db
+                        dfar = db if lt else da
+                        d2 = dnear if dh >= np.float32(0.0) else dfar
+                        tk_s[i] = dh * (zs32 / np.sqrt(d2))
                 bm_s = bmax[lo:hi]
                 bw_s = bits[k >> 6, lo:hi]
                 t_s = tk_s[lo:hi]
