@@ -32,6 +32,7 @@ _U1 = np.uint64(1)
 _SNAP = 1e-9  # sample offsets this close to a whole pixel are snapped to it
 _REC_CAP = 8192  # horizon records buffered before their bands are evaluated
 MAX_LEVEL = 24
+_TAN_SUB32 = np.float32(TAN_SUB)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -295,6 +296,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                                                                 near, coarse)
         distp = np.zeros((nd, dist.shape[1] + 1))  # distp[a, k + 1] = dist[a, k]
         distp[:, 1:] = dist
+        distp32 = distp.astype(np.float32)
         for i in range(ncol):
             c = c0 + i
             dsum[i] = 0.0
@@ -426,25 +428,28 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                     nseg = 0
                 n_start = n
                 s = sv[i]
-                bm = float(np.float32(s))  # as in pass 1
+                s32 = np.float32(s)
+                bm = s32  # as in pass 1
                 for wi in range(nwords):
                     m = bits[wi, i]
                     while m != _U0:
                         k = wi * 64 + int(_ctz(m))
                         m &= m - _U1
-                        t = float(tbuf[k + 1, i])
-                        tprev = tbuf[k, i] if k > 0 else np.float32(0.0)
-                        den = 1.0 + bm * t
-                        if den > 0.0 and t - bm < TAN_SUB * den:  # narrow band
+                        t = tbuf[k + 1, i]
+                        tprev = tbuf[k, i]  # (row 0: P itself, tangent 0)
+                        den = np.float32(1.0) + bm * t
+                        dt = t - bm
+                        if den > np.float32(0.0) and dt < _TAN_SUB32 * den:  # narrow band
                             rb0[n] = bm
-                            rdt[n] = t - bm
-                            rs[n] = s
+                            rdt[n] = dt
+                            rs[n] = s32
                             rp[n] = tprev
-                            rd[n] = distp[a, k + 1]
-                            rdp[n] = distp[a, k]
+                            rd[n] = distp32[a, k + 1]
+                            rdp[n] = distp32[a, k]
                             n += 1
                         else:
-                            n = split_band(n, bm, t, s, tprev, distp[a, k + 1], distp[a, k],
+                            n = split_band(n, float(bm), float(t), s, tprev, distp[a, k + 1],
+                                           distp[a, k],
                                            rb0, rdt, rs, rp, rd, rdp)
                         bm = t
                 if n > n_start:

@@ -65,8 +65,9 @@ Discretisation
   horizon, but marching continues past it.  Marching stops at the array
   edge (rays leaving the data are unobstructed).  :math:`W` is NaN at nodata
   pixels.
-* **Precision.** Sample tangents and per-band deficits are single precision
-  (relative error ~1e-7), sums and the closed forms in double precision.
+* **Precision.** Sample tangents (the far samples' distances too), the narrow-band test and
+  per-band deficits are single precision (relative error ~1e-7 for a tangent, ~1e-6 for a
+  deficit), the sums and the unobstructed weights double precision.
 
 Far field: a pyramid of maximum heights (``algorithm="pyramid"``, the default)
 ----------------------------------------------------------------------------
