@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 # Before numpy loads OpenBLAS: the calibration's least-squares fits (a few thousand rows) gain
@@ -130,3 +134,65 @@ def cache_for_raster(unit: tuple[int, int], width: int, height: int, windows, ma
     cache.add_raster(0, unit, width, height)
     cache.plan([(0, window)] for window in windows)
     return cache
+
+
+# ------------------------------------------- running the command line as a user does
+def obscurance(*args, timeout: float = 300, **popen) -> subprocess.CompletedProcess:
+    """Run ``python -m obscurance ARGS`` and return the finished process (text output)."""
+    return subprocess.run([sys.executable, "-m", "obscurance", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, **popen)
+
+
+def obscurance_all(*calls, **popen) -> list[subprocess.CompletedProcess]:
+    """Run several ``python -m obscurance`` commands side by side (each call a sequence of
+    arguments); their finished processes, in order. Their start-ups overlap: most of a short
+    command is loading Python's libraries, one core each."""
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        return list(pool.map(lambda args: obscurance(*args, **popen), calls))
+
+
+def invoke_all(*calls) -> list[subprocess.CompletedProcess]:
+    """Run several ``obscurance`` commands in this process (click's runner), one after the
+    other, for checks of what they compute rather than of how a process ends; each result as
+    a finished process (``stderr``: all the output)."""
+    from click.testing import CliRunner
+
+    from obscurance.cli import main
+
+    done = []
+    for args in calls:
+        result = CliRunner().invoke(main, [str(a) for a in args])
+        if result.exception is not None and not isinstance(result.exception, SystemExit):
+            raise result.exception
+        done.append(subprocess.CompletedProcess(args, result.exit_code, "", result.output))
+    return done
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess, status: int, *fragments: str):
+    """Exit ``status``, no traceback, and an ``Error:`` line containing every fragment."""
+    assert proc.returncode == status, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("Error")]
+    assert len(errors) == 1, proc.stderr
+    for fragment in fragments:
+        assert fragment in errors[0], proc.stderr
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in Path(folder).rglob("*") if ".partial" in p.name)
+
+
+def read_band(path: Path) -> np.ndarray:
+    with rasterio.open(path) as src:
+        return src.read(1)
+
+
+@pytest.fixture
+def small_dem(tmp_path: Path) -> Path:
+    """A 90 x 120 px DEM, 10 m pixels."""
+    return write_dem(tmp_path / "dem.tif", fractal_terrain(90, 120, seed=3, relief=300.0),
+                     nodata=-9999.0, units="m")
