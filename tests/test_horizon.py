@@ -275,6 +275,26 @@ def test_band_after_nodata_hits_at_the_samples_distance(previous):
     assert got == pytest.approx(weight * math.exp(-k * d / math.cos(middle)), rel=2e-6)
 
 
+def test_the_bands_exponential_over_its_whole_range():
+    """exp(x) of the band deficits (series times seven halvings): relative error < 5e-7 on
+    [-87, 0]; below -87 exp(-87); positive or NaN arguments exp(0)."""
+    from obscurance._jit import njit
+    from obscurance.methods._horizon_bands import _exp_neg32
+
+    @njit
+    def apply(xs, out):
+        for i in range(xs.shape[0]):
+            out[i] = _exp_neg32(xs[i])
+
+    xs = -np.linspace(0.0, 87.0, 400_001).astype(np.float32)
+    out = np.empty_like(xs)
+    apply(xs, out)
+    assert np.max(np.abs(out / np.exp(xs.astype(np.float64)) - 1.0)) < 5e-7
+    odd = np.array([-200.0, -np.inf, 3.0, np.nan], np.float32)
+    apply(odd, out[:4])
+    np.testing.assert_allclose(out[:4], [math.exp(-87.0)] * 2 + [1.0, 1.0], rtol=1e-6)
+
+
 def test_all_nodata_and_tiny_arrays():
     z = np.ones((5, 4))
     assert np.isnan(run(z, valid=np.zeros(z.shape, bool))).all()

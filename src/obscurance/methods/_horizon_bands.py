@@ -35,26 +35,16 @@ def _exp_neg32(x):
     r = (x - n * np.float32(0.693359375)) - n * np.float32(-2.12194440e-4)
     p = _F1 + r * (_F1 + r * (_FH + r * (np.float32(1.0 / 6.0) + r * (np.float32(1.0 / 24.0) + r * (
         np.float32(1.0 / 120.0) + r * np.float32(1.0 / 720.0))))))
-    m = -n  # 0 .. 126
-    big = m >= np.float32(64.0)
-    p = p * (np.float32(2.0 ** -64) if big else _F1)
-    m = m - (np.float32(64.0) if big else _F0)
-    big = m >= np.float32(32.0)
-    p = p * (np.float32(2.0 ** -32) if big else _F1)
-    m = m - (np.float32(32.0) if big else _F0)
-    big = m >= np.float32(16.0)
-    p = p * (np.float32(2.0 ** -16) if big else _F1)
-    m = m - (np.float32(16.0) if big else _F0)
-    big = m >= np.float32(8.0)
-    p = p * (np.float32(2.0 ** -8) if big else _F1)
-    m = m - (np.float32(8.0) if big else _F0)
-    big = m >= np.float32(4.0)
-    p = p * (np.float32(2.0 ** -4) if big else _F1)
-    m = m - (np.float32(4.0) if big else _F0)
-    big = m >= np.float32(2.0)
-    p = p * (np.float32(0.25) if big else _F1)
-    m = m - (np.float32(2.0) if big else _F0)
-    return p * (_FH if m >= _F1 else _F1)
+    m = -n  # 0 .. 126: take 2**-64, 2**-32, ..., 2**-1 where they fit
+    step = np.float32(64.0)
+    scale = np.float32(2.0 ** -64)
+    for _ in range(7):
+        big = m >= step
+        p = p * (scale if big else _F1)
+        m = m - (step if big else _F0)
+        step = step * _FH
+        scale = np.sqrt(scale)  # (exact: even powers of two)
+    return p
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
