@@ -274,13 +274,6 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     tsum = np.empty(ncol)
     dacc = np.empty(ncol)  # deficit of the current direction
     sv = np.empty(ncol)  # tangent-plane elevation tangent, this azimuth
-    # far samples, single precision (8 lanes): height of the cell maximum above P, and the
-    # row and column offsets (pixels from P) of its two extremes facing P
-    hbuf = np.empty(ncol, np.float32)
-    ebuf = np.empty(ncol, np.float32)
-    cbuf = np.empty(ncol, np.float32)
-    ebuf2 = np.empty(ncol, np.float32)
-    cbuf2 = np.empty(ncol, np.float32)
     seg_c = np.empty(cap, np.int64)  # buffered bands: pixel of each segment
     seg_end = np.empty(cap, np.int64)  # and its end; per band t0, t1 - t0, s, ...
     rb0 = np.empty(cap, np.float32)
@@ -368,44 +361,38 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         hi -= 1
                     if hi <= lo:
                         break
-                    # spread the cells over their columns (runs of 2**lev), then one
-                    # vectorised loop for the tangents
+                    # cell by cell: the cell's maximum and its extremes facing P, then the
+                    # tangents of the pixels that see that cell here (a run of up to 2**lev)
                     base = poff[lev] + iy * ncl - pc0[lev]
                     n0 = int(math.floor(ax))
+                    zs32 = np.float32(zscale)
+                    dx32 = np.float32(dxr)
                     i = lo
                     while i < hi:
                         cell = (n0 + i) >> lev
                         q = base + cell
                         h = pyr[q]
-                        # offsets from pixel i's column: (these - i), exact small integers
+                        # row offsets in metres; column offsets from pixel j: (mc - j) pixels
                         er = np.float32((np.int64(arg_r[face_c, q]) + origin_r - gr) * dy)
                         mc = np.float32(np.int64(arg_c[face_c, q]) - c0)
                         er2 = np.float32((np.int64(arg_r[face_r, q]) + origin_r - gr) * dy)
                         mc2 = np.float32(np.int64(arg_c[face_r, q]) - c0)
+                        ee = er * er
+                        ee2 = er2 * er2
                         end = min(hi, ((cell + 1) << lev) - n0)
-                        while i < end:
-                            hbuf[i] = h - zp[i]  # (-inf above an invalid P: never a record)
-                            ebuf[i] = er
-                            cbuf[i] = mc - np.float32(i)
-                            ebuf2[i] = er2
-                            cbuf2[i] = mc2 - np.float32(i)
-                            i += 1
-                    zs32 = np.float32(zscale)
-                    dx32 = np.float32(dxr)
-                    for i in range(lo, hi):
-                        ec = cbuf[i] * dx32
-                        er = ebuf[i]
-                        ec2 = cbuf2[i] * dx32
-                        er2 = ebuf2[i]
-                        da = er * er + ec * ec
-                        db = er2 * er2 + ec2 * ec2
-                        dh = hbuf[i]
-                        # the larger tangent: the nearer point above P, the farther below
-                        lt = da < db
-                        dnear = da if lt else db
-                        dfar = db if lt else da
-                        d2 = dnear if dh >= np.float32(0.0) else dfar
-                        tk_s[i] = dh * (zs32 / np.sqrt(d2))
+                        for j in range(i, end):
+                            dh = np.float32(h - zp[j])  # (-inf above an invalid P: no record)
+                            ec = (mc - np.float32(j)) * dx32
+                            ec2 = (mc2 - np.float32(j)) * dx32
+                            da = ee + ec * ec
+                            db = ee2 + ec2 * ec2
+                            # the larger tangent: the nearer point above P, the farther below
+                            lt = da < db
+                            dnear = da if lt else db
+                            dfar = db if lt else da
+                            d2 = dnear if dh >= np.float32(0.0) else dfar
+                            tk_s[j] = dh * (zs32 / np.sqrt(d2))
+                        i = end
                 bm_s = bmax[lo:hi]
                 bw_s = bits[k >> 6, lo:hi]
                 t_s = tk_s[lo:hi]

@@ -103,7 +103,8 @@ mean ``|dW|`` 1.6e-4 to 1.1e-3 and r >= 0.998 at the default radius and at 10 ti
 
 Implementation: for each row and azimuth, all pixels of the row advance together one
 sample at a time (vectorised loops: interpolation, running maximum, one bit per sample
-that raised the horizon); the raised samples of each pixel are then turned into bands,
+that raised the horizon; a far sample's tangents cell by cell, over the run of pixels that
+see that cell there); the raised samples of each pixel are then turned into bands,
 buffered, and evaluated in a vectorised loop. Only the rows and columns asked for
 (``crop``) are computed; the rest of the array is context. Rows are spread over threads
 (the kernels release the GIL). Each pixel depends only on pixels within ``radius_m`` (plus
