@@ -364,7 +364,6 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                     # cell by cell: the cell's maximum and its extremes facing P, then the
                     # tangents of the pixels that see that cell here (a run of up to 2**lev)
                     base = poff[lev] + iy * ncl - pc0[lev]
-                    n0 = int(math.floor(ax))
                     zs32 = np.float32(zscale)
                     dx32 = np.float32(dxr)
                     i = lo
