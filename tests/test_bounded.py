@@ -16,32 +16,24 @@ from conftest import (assert_one_line_error, fractal_terrain, invoke_all, obscur
 
 
 # ---------------------------------------------------------------- bounded by the raster
-def test_radius_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem):
-    # diagonal: hypot(90, 120) = 150 px
-    radii = ("152", "15000", "1e12m")
-    procs = obscurance_all(*(["run", small_dem, tmp_path / f"h{radius}.tif", "--method",
-                              "horizon", "--radius", radius, "--directions", "8", "--dtype",
-                              "float32"] for radius in radii))
-    outs = {}
-    for radius, proc in zip(radii, procs):
+@pytest.mark.parametrize("command,option,lengths", [
+    (["run", "--method", "horizon", "--directions", "8"], "--radius", ("152", "15000", "1e12m")),
+    (["relief", "--shadows", "--light", "300,10"], "--shadow-length",
+     ("152px", "100km", "1e15m")),
+])
+def test_a_length_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem, command, option,
+                                                       lengths):
+    """A radius or a shadow length past the raster's diagonal (hypot(90, 120) = 150 px): the
+    output of one just past it, and the report says it was clamped."""
+    procs = obscurance_all(*([command[0], small_dem, tmp_path / f"out{i}.tif", *command[1:],
+                              option, length, "--dtype", "float32"]
+                             for i, length in enumerate(lengths)))
+    outs = []
+    for i, proc in enumerate(procs):
         assert proc.returncode == 0, proc.stderr
-        outs[radius] = read_band(tmp_path / f"h{radius}.tif")
-    assert np.array_equal(outs["152"], outs["15000"])
-    assert np.array_equal(outs["152"], outs["1e12m"])
-    assert "clamped" in proc.stderr
-
-
-def test_shadow_length_past_the_diagonal_gives_the_diagonal(tmp_path, small_dem):
-    lengths = ("152px", "100km", "1e15m")
-    procs = obscurance_all(*(["relief", small_dem, tmp_path / f"s{length}.tif", "--shadows",
-                              "--shadow-length", length, "--light", "300,10", "--dtype",
-                              "float32"] for length in lengths))
-    outs = {}
-    for length, proc in zip(lengths, procs):
-        assert proc.returncode == 0, proc.stderr
-        outs[length] = read_band(tmp_path / f"s{length}.tif")
-    assert np.array_equal(outs["152px"], outs["100km"])
-    assert np.array_equal(outs["152px"], outs["1e15m"])
+        outs.append(read_band(tmp_path / f"out{i}.tif"))
+    assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
+    assert all("clamped" in proc.stderr for proc in procs[1:])
 
 
 @pytest.mark.parametrize("command,option,lengths", [
