@@ -270,6 +270,8 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     gx = np.empty(ncol)
     gy = np.empty(ncol)
     zp = np.empty(ncol)
+    zp32 = np.empty(ncol, np.float32)
+    colf = np.arange(ncol).astype(np.float32)  # i as float32 (exact below 2**24)
     dsum = np.empty(ncol)
     tsum = np.empty(ncol)
     dacc = np.empty(ncol)  # deficit of the current direction
@@ -303,6 +305,8 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                 zp[i] = np.inf  # no sample ever rises above an invalid P
                 gx[i] = 0.0
                 gy[i] = 0.0
+        for i in range(ncol):
+            zp32[i] = np.float32(zp[i])
         for a in range(nd):
             sa = sin_a[a]
             ca = cos_a[a]
@@ -370,7 +374,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                     while i < hi:
                         cell = (n0 + i) >> lev
                         q = base + cell
-                        h = pyr[q]
+                        h32 = np.float32(pyr[q])  # float32 heights: h32 - zp32 == float32(h - zp)
                         # row offsets in metres; column offsets from pixel j: (mc - j) pixels
                         er = np.float32((np.int64(arg_r[face_c, q]) + origin_r - gr) * dy)
                         mc = np.float32(np.int64(arg_c[face_c, q]) - c0)
@@ -379,10 +383,16 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         ee = er * er
                         ee2 = er2 * er2
                         end = min(hi, ((cell + 1) << lev) - n0)
-                        for j in range(i, end):
-                            dh = np.float32(h - zp[j])  # (-inf above an invalid P: no record)
-                            ec = (mc - np.float32(j)) * dx32
-                            ec2 = (mc2 - np.float32(j)) * dx32
+                        # slices indexed from 0 and the column as a float32 array: a loop
+                        # without negative-index checks or integer conversions (vectorised)
+                        zp_r = zp32[i:end]
+                        jf_r = colf[i:end]
+                        t_r = tk_s[i:end]
+                        for j in range(end - i):
+                            dh = h32 - zp_r[j]  # (-inf above an invalid P: no record)
+                            fj = jf_r[j]
+                            ec = (mc - fj) * dx32
+                            ec2 = (mc2 - fj) * dx32
                             da = ee + ec * ec
                             db = ee2 + ec2 * ec2
                             # the larger tangent: the nearer point above P, the farther below
@@ -390,7 +400,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                             dnear = da if lt else db
                             dfar = db if lt else da
                             d2 = dnear if dh >= np.float32(0.0) else dfar
-                            tk_s[j] = dh * (zs32 / np.sqrt(d2))
+                            t_r[j] = dh * (zs32 / np.sqrt(d2))
                         i = end
                 bm_s = bmax[lo:hi]
                 bw_s = bits[k >> 6, lo:hi]
