@@ -13,11 +13,14 @@ $OBSCURANCE_SHARED_DEMS). 16 directions each; medians over ``--repeat`` alternat
 * ``obscurance run --method horizon --directions 16 --radius 100px`` (whole command: start-up,
   read, compute, write), the same at 800 px, and with ``--horizon-algorithm exact``;
 * RVT's ``rvt.vis.sky_view_factor`` at 100 px (``pip install --no-deps rvt-py``; skipped if
-  absent), and at 800 px with ``--rvt-long`` (its cost is linear in the radius: 689 s);
+  absent): on the array (the kernel alone, in-process), and as a whole command
+  (``peer_rvt_svf.py``: start-up, read, compute, write as RVT's ``save_raster`` does); at
+  800 px with ``--rvt-long`` (its cost is linear in the radius: 689 s);
 * SAGA's Sky View Factor, ``saga_cmd ta_lighting 3`` (``apt-get install saga``; skipped if
   absent).
 
-Targets (issue 10): whole command <= 0.2x RVT at 100 px; 800 px <= 3x 100 px. Throughput in
+Targets (issue 10): whole command <= 0.2x RVT at 100 px (whole command against whole
+command; the ratio to RVT's array call alone is shown too); 800 px <= 3x 100 px. Throughput in
 Mpixel-directions per second, to compare with Timonen & Westerholm (2010): about 1.5
 Gpixel-directions/s on a 2008 GPU. RVT and SAGA compute a simpler quantity (the sky-view
 factor, no rho). Results go to stdout as a Markdown table and to
@@ -100,6 +103,11 @@ def main() -> None:
                                                    svf_noise=0)
 
         cases.append((f"RVT sky_view_factor (array), {RADIUS_PX} px", rvt_svf(RADIUS_PX)))
+        rvt_command = [sys.executable, str(HERE / "peer_rvt_svf.py"), args.dem,
+                       str(tmp / "rvt.tif"), "--directions", str(DIRECTIONS),
+                       "--radius-px", str(RADIUS_PX)]
+        cases.append((f"RVT sky_view_factor, {RADIUS_PX} px (command)",
+                      lambda: subprocess.run(rvt_command, check=True)))
         if args.rvt_long:  # RVT's cost is linear in the radius: 689 s at 800 px
             cases.append((f"RVT sky_view_factor (array), {LONG_RADIUS_PX} px",
                           rvt_svf(LONG_RADIUS_PX)))
@@ -127,19 +135,29 @@ def main() -> None:
     shutil.rmtree(tmp, ignore_errors=True)
     med = {name: statistics.median(t) for name, t in times.items()}
     pixel_dirs = dem.size * DIRECTIONS / 1e6
-    rvt_name = f"RVT sky_view_factor (array), {RADIUS_PX} px"
+    rvt_array = f"RVT sky_view_factor (array), {RADIUS_PX} px"
+    rvt_command_name = f"RVT sky_view_factor, {RADIUS_PX} px (command)"
     lines = [f"{Path(args.dem).name}, {dem.shape[1]} x {dem.shape[0]} px, {DIRECTIONS} "
              f"directions; medians of {args.repeat} alternating rounds (2 shared cores: noisy):",
-             "", "| tool | median wall (s) | runs (s) | Mpixel-directions/s | vs RVT 100 px |",
-             "|---|---:|---|---:|---:|"]
+             "", "| tool | median wall (s) | runs (s) | Mpixel-directions/s "
+             "| vs RVT command 100 px | vs RVT array 100 px |",
+             "|---|---:|---|---:|---:|---:|"]
+
+    def ratio(name: str, peer: str) -> str:
+        return f"{med[name] / med[peer]:.2f}x" if peer in med else "-"
+
     for name, _ in cases:
-        vs = f"{med[name] / med[rvt_name]:.2f}x" if rvt_name in med else "-"
         lines.append(f"| {name} | {med[name]:.2f} | {', '.join(f'{t:.2f}' for t in times[name])}"
-                     f" | {pixel_dirs / med[name]:.0f} | {vs} |")
+                     f" | {pixel_dirs / med[name]:.0f} | {ratio(name, rvt_command_name)}"
+                     f" | {ratio(name, rvt_array)} |")
     k100 = med[cases[0][0]]
     k800 = med[cases[1][0]]
     c100 = med[cases[3][0]]
     c800 = med[cases[4][0]]
+    if rvt_command_name in med:
+        lines += ["", f"Whole command at 100 px: {c100 / med[rvt_command_name]:.2f}x RVT's whole "
+                  f"command, {c100 / med[rvt_array]:.2f}x RVT's array call alone "
+                  "(target <= 0.2x)."]
     lines += ["", f"800 px / 100 px: kernel {k800 / k100:.2f}x, command {c800 / c100:.2f}x "
               "(target <= 3x).",
               f"Kernel throughput at 100 px: {pixel_dirs / k100:.0f} Mpixel-directions/s on "

@@ -42,7 +42,6 @@ from bench_support import make_fractal_dem  # noqa: E402
 
 def with_statistics(src: Path, path: Path) -> Path:
     """A copy of ``src`` whose band carries its exact minimum and maximum as statistics."""
-    import numpy as np
     import rasterio
 
     if not path.exists():
