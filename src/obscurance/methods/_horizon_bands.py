@@ -121,21 +121,17 @@ def band_deficits(n, r0, rdt, rs, rp, rd, rdp, decay, out):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def flush(n, nseg, seg_c, seg_end, r0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc):
-    """Evaluate ``n`` buffered bands; pixel ``seg_c[j]`` gets the sum of segment ``j``.
+def flush(n, pix, r0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc):
+    """Evaluate ``n`` buffered bands and add band ``i`` to ``dacc[pix[i]]``.
 
-    A pixel's bands (for one azimuth) always form one segment, summed in
-    order, so the result does not depend on when the buffer is flushed.
+    A pixel's bands (for one azimuth) are buffered together and in order, and its ``dacc``
+    starts at 0, so each pixel's sum is formed in the same order whenever the buffer is
+    flushed.
     """
     band_deficits(n, r0, rdt, rs, rp, rd, rdp, decay, dbuf)
-    i = 0
-    for j in range(nseg):
-        acc = 0.0
-        e = seg_end[j]
-        while i < e:
-            acc += dbuf[i]
-            i += 1
-        dacc[seg_c[j]] = acc
+    for i in range(n):
+        c = pix[i]
+        dacc[c] = dacc[c] + dbuf[i]
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")

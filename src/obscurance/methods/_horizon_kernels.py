@@ -276,8 +276,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     tsum = np.empty(ncol)
     dacc = np.empty(ncol)  # deficit of the current direction
     sv = np.empty(ncol)  # tangent-plane elevation tangent, this azimuth
-    seg_c = np.empty(cap, np.int64)  # buffered bands: pixel of each segment
-    seg_end = np.empty(cap, np.int64)  # and its end; per band t0, t1 - t0, s, ...
+    pix = np.empty(cap, np.int64)  # buffered bands: the pixel of each; t0, t1 - t0, s, ...
     rb0 = np.empty(cap, np.float32)
     rdt = np.empty(cap, np.float32)
     rs = np.empty(cap, np.float32)
@@ -414,14 +413,12 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
             # 2) per pixel: the bands of rays between successive horizon records; narrow
             #    ones are buffered and evaluated in batches
             n = 0
-            nseg = 0
             for i in range(ncol):
                 if not zp[i] < np.inf:
                     continue
                 if n + maxpieces > cap:
-                    flush(n, nseg, seg_c, seg_end, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
+                    flush(n, pix, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
                     n = 0
-                    nseg = 0
                 n_start = n
                 s = sv[i]
                 s32 = np.float32(s)
@@ -448,11 +445,9 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                                            distp[a, k],
                                            rb0, rdt, rs, rp, rd, rdp)
                         bm = t
-                if n > n_start:
-                    seg_c[nseg] = i
-                    seg_end[nseg] = n
-                    nseg += 1
-            flush(n, nseg, seg_c, seg_end, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
+                for j in range(n_start, n):
+                    pix[j] = i
+            flush(n, pix, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
             for i in range(ncol):
                 dsum[i] += dacc[i]
         for i in range(ncol):
