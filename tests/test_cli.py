@@ -52,7 +52,8 @@ def test_options_in_map_units(tmp_path, dem_path):
                     "-2m", "--decay", "0.05/m", "--dtype", "float32", "-j", "1",
                     "--co", "COMPRESS=LZW", "--block-size", "100")
     assert result.exit_code == 0, result.output
-    assert "piece 50 x 50 px" in result.output and "decay k = 0.05 /m" in result.output
+    assert "piece 50 x 50 px" in result.output and "decay k = 0.05 /m\n" in result.output
+    assert "offset C = -2 m\n" in result.output  # metres: each value once
     data, profile = read(tmp_path / "o.tif")
     assert profile["dtype"] == "float32" and profile["nodata"] == -9999
     assert profile["compress"] == "lzw"
@@ -182,3 +183,12 @@ def test_retired_processes_engine_still_runs_and_says_so(tmp_path, dem_path):
     assert result.exit_code == 0, result.output
     assert result.output.count("--engine processes is retired") == 1
     assert np.array_equal(read(threads)[0], read(processes)[0])
+
+
+def test_report_gives_feet_values_in_metres_and_feet(tmp_path, dem_path):
+    result = invoke("run", dem_path, tmp_path / "o.tif", "--method", "spline", "--z-unit", "ft",
+                    "--offset", "-2m", "--decay", "0.05/m", "-j", "1")
+    assert result.exit_code == 0, result.output
+    # 2 m = 6.562 ft; 0.05 /m = 0.01524 /ft
+    assert "offset C = -2 m = -6.562 ft\n" in result.output
+    assert "decay k = 0.05 /m = 0.01524 /ft\n" in result.output

@@ -174,6 +174,14 @@ def _fmt(value: float) -> str:
     return f"{value:.4g}"
 
 
+def _metres_and_unit(label: str, value_m: float, value_unit: float, unit: str,
+                     per: bool = False) -> str:
+    """``label = <value> m = <value> <unit>`` for the report; once when the unit is metres."""
+    slash = "/" if per else ""
+    text = f"{label} = {_fmt(value_m)} {slash}m"
+    return text if unit == "m" else f"{text} = {_fmt(value_unit)} {slash}{unit}"
+
+
 def _decay(text: str, z_unit: str) -> float:
     """``--decay`` in per-z-unit (a bare number already is)."""
     q = parse_rate(text, VERTICAL_UNITS)
@@ -227,8 +235,8 @@ def _resolve_spline(options: MethodOptions, cell: GroundCell, z_unit: str, nx: i
     lines = [
         f"method: spline; piece {nx} x {ny} px = {_fmt(nx * cell.dx_m)} m x "
         f"{_fmt(ny * cell.dy_m)} m",
-        f"offset C = {_fmt(offset * z_m)} m = {_fmt(offset)} {z_unit}",
-        f"decay k = {_fmt(decay / z_m)} /m = {_fmt(decay)} /{z_unit}",
+        _metres_and_unit("offset C", offset * z_m, offset, z_unit),
+        _metres_and_unit("decay k", decay / z_m, decay, z_unit, per=True),
     ]
     return SplineMethod(params=params), lines
 
@@ -313,7 +321,7 @@ def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_
     lines = [f"method: horizon ({algorithm}); {directions} directions, radius "
              f"{_fmt(radius_m)} m (halo {halo[0]} x {halo[1]} px)"
              + (" (clamped: one pixel past the raster's diagonal)" if clamped else ""),
-             f"decay k = {_fmt(decay_m)} /m = {_fmt(decay_m * z_m)} /{z_unit}"]
+             _metres_and_unit("decay k", decay_m, decay_m * z_m, z_unit, per=True)]
     return HorizonMethod(params=params, rows=rows, halo_px=halo), lines
 
 
