@@ -304,7 +304,6 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                 zp[i] = np.inf  # no sample ever rises above an invalid P
                 gx[i] = 0.0
                 gy[i] = 0.0
-        for i in range(ncol):
             zp32[i] = np.float32(zp[i])
         for a in range(nd):
             sa = sin_a[a]
