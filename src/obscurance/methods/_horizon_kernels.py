@@ -418,7 +418,6 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                 if n + maxpieces > cap:
                     flush(n, pix, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
                     n = 0
-                n_start = n
                 s = sv[i]
                 s32 = np.float32(s)
                 bm = s32  # as in pass 1
@@ -432,6 +431,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         den = np.float32(1.0) + bm * t
                         dt = t - bm
                         if den > np.float32(0.0) and dt < _TAN_SUB32 * den:  # narrow band
+                            pix[n] = i
                             rb0[n] = bm
                             rdt[n] = dt
                             rs[n] = s32
@@ -440,12 +440,12 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                             rdp[n] = distp32[a, k]
                             n += 1
                         else:
+                            n_wide = n
                             n = split_band(n, float(bm), float(t), s, tprev, distp[a, k + 1],
                                            distp[a, k],
                                            rb0, rdt, rs, rp, rd, rdp)
+                            pix[n_wide:n] = i
                         bm = t
-                for j in range(n_start, n):
-                    pix[j] = i
             flush(n, pix, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
             for i in range(ncol):
                 dsum[i] += dacc[i]
