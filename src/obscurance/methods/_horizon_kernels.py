@@ -272,6 +272,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     zp = np.empty(ncol)
     zp32 = np.empty(ncol, np.float32)
     colf = np.arange(ncol).astype(np.float32)  # i as float32 (exact below 2**24)
+    zs32 = np.float32(zscale)
     dsum = np.empty(ncol)
     tsum = np.empty(ncol)
     dacc = np.empty(ncol)  # deficit of the current direction
@@ -291,6 +292,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
         distp = np.zeros((nd, dist.shape[1] + 1))  # distp[a, k + 1] = dist[a, k]
         distp[:, 1:] = dist
         distp32 = distp.astype(np.float32)
+        dx32 = np.float32(dxr)
         for i in range(ncol):
             c = c0 + i
             dsum[i] = 0.0
@@ -366,8 +368,6 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                     # cell by cell: the cell's maximum and its extremes facing P, then the
                     # tangents of the pixels that see that cell here (a run of up to 2**lev)
                     base = poff[lev] + iy * ncl - pc0[lev]
-                    zs32 = np.float32(zscale)
-                    dx32 = np.float32(dxr)
                     i = lo
                     while i < hi:
                         cell = (n0 + i) >> lev

@@ -396,11 +396,12 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     ``ex[k]``, ``ey[k]``; k and k + n_dirs / 2 are opposite; the levels look along
     ``level_dirs`` and their opposites only), going outwards, each distance j raises the
     running maximum B_k of sin²β to max(sin²β_j, B_k) and adds the rise; F_j is the rises'
-    mean over the directions looked along (times the level's coverage c_l for a level). Near step j: tan β = (z(P + offset) −
-    z(P) − ∇Φ·offset) / |offset| on the ground. Level l: tan β = (Ψ_l − Φ) / (distance ·
-    sizes[l]) + ∇L_l · e, ∇ in ground units (``pixel_x``, ``pixel_y``: a pixel's ground size
-    in z units), c_l the piece's valid fraction interpolated like Ψ's values; D = max(Ψ_l −
-    Φ, 0) / sizes[l], Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²), each times c_l.
+    mean over the directions looked along (times the level's coverage c_l for a level).
+    Near step j: tan β = (z(P + offset) − z(P) − ∇Φ·offset) / |offset| on the ground.
+    Level l: tan β = (Ψ_l − Φ) / (distance · sizes[l]) + ∇L_l · e, ∇ in ground units
+    (``pixel_x``, ``pixel_y``: a pixel's ground size in z units), c_l the piece's valid
+    fraction interpolated like Ψ's values; D = max(Ψ_l − Φ, 0) / sizes[l],
+    Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²), each times c_l.
     Where a level's Ψ is undefined its terms are 0.
 
     Along a row, each pivot interval's Hermite patch is a cubic in the position t within it:
