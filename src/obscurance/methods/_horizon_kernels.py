@@ -33,6 +33,7 @@ _SNAP = 1e-9  # sample offsets this close to a whole pixel are snapped to it
 _REC_CAP = 8192  # horizon records buffered before their bands are evaluated
 MAX_LEVEL = 24
 _TAN_SUB32 = np.float32(TAN_SUB)
+_PACK = np.uint64(0x0102040810204080)  # (x * _PACK) >> 56: bytes 0/1 of x -> bits
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -259,13 +260,16 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     if ncol <= 0:
         return
     kcap = sample_steps(int(math.floor(radius / min(dx_m.min(), dy))), near, coarse)[0].shape[0] + 1
-    nwords = (kcap + 63) // 64
-    maxpieces = kcap + int(math.ceil(math.pi / SUB)) + 1  # bands of one pixel, one azimuth
-    cap = max(_REC_CAP, 2 * maxpieces)
-    # scratch, reused by the rows (results do not depend on it); row k + 1 of tbuf holds the
-    # elevation tangents of sample k (single precision), row 0 stands for P (tangent 0)
-    tbuf = np.zeros((kcap + 1, ncol), np.float32)
-    bits = np.empty((nwords, ncol), np.uint64)  # bit k: sample k raised the horizon
+    pieces = int(math.ceil(math.pi / SUB)) + 1  # most pieces of one band
+    cap = max(_REC_CAP, 2 * 64 * pieces)  # room for the bands of a 64-pixel word
+    # scratch, reused by the rows (results do not depend on it): the elevation tangents of
+    # the current sample and of the one before (single precision; before the first sample,
+    # P itself: tangent 0)
+    tcur = np.empty(ncol, np.float32)
+    tprv = np.empty(ncol, np.float32)
+    nq = (ncol + 63) >> 6  # 64-pixel words
+    recb = np.zeros(nq * 64, np.uint8)  # 1 where the current sample raises the horizon
+    rec64 = recb.view(np.uint64)  # the same, 8 pixels to a word
     bmax = np.empty(ncol, np.float32)  # running maximum elevation tangent
     gx = np.empty(ncol)
     gy = np.empty(ncol)
@@ -277,6 +281,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     tsum = np.empty(ncol)
     dacc = np.empty(ncol)  # deficit of the current direction
     sv = np.empty(ncol)  # tangent-plane elevation tangent, this azimuth
+    sv32 = np.empty(ncol, np.float32)
     pix = np.empty(cap, np.int64)  # buffered bands: the pixel of each; t0, t1 - t0, s, ...
     rb0 = np.empty(cap, np.float32)
     rdt = np.empty(cap, np.float32)
@@ -316,20 +321,27 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
             face_r = 3 if ca > 0 else 2
             for i in range(ncol):
                 sv[i] = gx[i] * sa + gy[i] * ca
-                bmax[i] = np.float32(sv[i]) if zp[i] < np.inf else np.float32(np.inf)
+                sv32[i] = np.float32(sv[i])
+                bmax[i] = sv32[i] if zp[i] < np.inf else np.float32(np.inf)
                 dacc[i] = 0.0
+                tprv[i] = np.float32(0.0)
             tangent_weights(ncol, sv, paired, a < nd // 2, tsum)
-            bits[:, :] = _U0
-            # 1) all pixels of the row together, sample by sample (vectorised loops):
-            #    elevation tangent of the ray at sample k, running maximum, bit k where it
-            #    rose. Pixels whose ray has left the array drop out (the range only shrinks).
+            recb[:] = 0
+            n = 0
+            # all pixels of the row together, sample by sample: 1) the elevation tangent of
+            # each pixel's ray at sample k (vectorised loops); 2) where it rises above the
+            # running maximum (a vectorised loop into bytes); 3) those pixels, 64 at a time:
+            # the band of rays between the old maximum and the new one, buffered and
+            # evaluated in batches, and the new maximum. Each pixel's bands come in the
+            # order of its samples. Pixels whose ray has left the array drop out (the range
+            # only shrinks).
             lo = 0
             hi = ncol
             for k in range(nk[a]):
                 iv = zscale / dist[a, k]
-                sh = np.uint64(k & 63)
                 lev = lv[a, k]
-                tk_s = tbuf[k + 1]
+                lo_was = lo
+                hi_was = hi
                 if lev == 0:
                     ia = r + i0[a, k]
                     ib = r + i1[a, k]
@@ -345,7 +357,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                     za_row = z[ia, c0 + lo + ja:c0 + hi + ja]
                     zb_row = z[ib, c0 + lo + jb:c0 + hi + jb]
                     zp_s = zp[lo:hi]
-                    t_s = tk_s[lo:hi]
+                    t_s = tcur[lo:hi]
                     for i in range(hi - lo):
                         za = za_row[i]
                         t_s[i] = ((za + w * (zb_row[i] - za)) - zp_s[i]) * iv
@@ -385,7 +397,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         # without negative-index checks or integer conversions (vectorised)
                         zp_r = zp32[i:end]
                         jf_r = colf[i:end]
-                        t_r = tk_s[i:end]
+                        t_r = tcur[i:end]
                         for j in range(end - i):
                             dh = h32 - zp_r[j]  # (-inf above an invalid P: no record)
                             fj = jf_r[j]
@@ -400,52 +412,51 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                             d2 = dnear if dh >= np.float32(0.0) else dfar
                             t_r[j] = dh * (zs32 / np.sqrt(d2))
                         i = end
+                # pixels that dropped out record nothing more
+                for i in range(lo_was, lo):
+                    recb[i] = 0
+                for i in range(hi, hi_was):
+                    recb[i] = 0
                 bm_s = bmax[lo:hi]
-                bw_s = bits[k >> 6, lo:hi]
-                t_s = tk_s[lo:hi]
+                t_s = tcur[lo:hi]
+                rb_s = recb[lo:hi]
                 for i in range(hi - lo):
-                    t = t_s[i]
-                    b = bm_s[i]
-                    rec = t > b  # false for nodata (nan / -inf)
-                    bm_s[i] = t if rec else b
-                    bw_s[i] |= (_U1 if rec else _U0) << sh
-            # 2) per pixel: the bands of rays between successive horizon records; narrow
-            #    ones are buffered and evaluated in batches
-            n = 0
-            for i in range(ncol):
-                if not zp[i] < np.inf:
-                    continue
-                if n + maxpieces > cap:
-                    flush(n, pix, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
-                    n = 0
-                s = sv[i]
-                s32 = np.float32(s)
-                bm = s32  # as in pass 1
-                for wi in range(nwords):
-                    m = bits[wi, i]
+                    rb_s[i] = np.uint8(1) if t_s[i] > bm_s[i] else np.uint8(0)  # (not nodata)
+                d32 = distp32[a, k + 1]
+                dp32 = distp32[a, k]
+                for wq in range(lo >> 6, ((hi - 1) >> 6) + 1):
+                    m = _U0
+                    for b in range(8):  # 8 bytes of 0/1 -> 8 bits
+                        m |= ((rec64[wq * 8 + b] * _PACK) >> np.uint64(56)) << np.uint64(8 * b)
+                    if m == _U0:
+                        continue
+                    if n + 64 * pieces > cap:
+                        flush(n, pix, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
+                        n = 0
                     while m != _U0:
-                        k = wi * 64 + int(_ctz(m))
+                        i = wq * 64 + int(_ctz(m))
                         m &= m - _U1
-                        t = tbuf[k + 1, i]
-                        tprev = tbuf[k, i]  # (row 0: P itself, tangent 0)
+                        t = tcur[i]
+                        bm = bmax[i]
+                        tprev = tprv[i]
                         den = np.float32(1.0) + bm * t
                         dt = t - bm
                         if den > np.float32(0.0) and dt < _TAN_SUB32 * den:  # narrow band
                             pix[n] = i
                             rb0[n] = bm
                             rdt[n] = dt
-                            rs[n] = s32
+                            rs[n] = sv32[i]
                             rp[n] = tprev
-                            rd[n] = distp32[a, k + 1]
-                            rdp[n] = distp32[a, k]
+                            rd[n] = d32
+                            rdp[n] = dp32
                             n += 1
                         else:
                             n_wide = n
-                            n = split_band(n, float(bm), float(t), s, tprev, distp[a, k + 1],
-                                           distp[a, k],
-                                           rb0, rdt, rs, rp, rd, rdp)
+                            n = split_band(n, float(bm), float(t), sv[i], tprev, distp[a, k + 1],
+                                           distp[a, k], rb0, rdt, rs, rp, rd, rdp)
                             pix[n_wide:n] = i
-                        bm = t
+                        bmax[i] = t
+                tcur, tprv = tprv, tcur
             flush(n, pix, rb0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc)
             for i in range(ncol):
                 dsum[i] += dacc[i]
