@@ -133,6 +133,7 @@ def plan_outputs(write: WriteOptions) -> OutputPlan:
     dtype = check_dtype(write.dtype)
     jobs = write.jobs or default_jobs()
     options = creation_options(write.creation_options, dtype, jobs)
-    check_creation_options(options, dtype)
+    if write.creation_options:  # (ours alone are known good: no trial write, ~20-50 ms)
+        check_creation_options(options, dtype)
     return OutputPlan(dtype=dtype, creation_options=options, jobs=jobs,
                       overwrite=write.overwrite, overviews=write.overviews, cog=write.cog)
