@@ -358,7 +358,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                     zb_row = z[ib, c0 + lo + jb:c0 + hi + jb]
                     zp_s = zp[lo:hi]
                     t_s = tcur[lo:hi]
-                    for i in range(hi - lo):
+                    for i in range(np.uint64(hi - lo)):  # (unsigned: no negative-index fix-ups)
                         za = za_row[i]
                         t_s[i] = ((za + w * (zb_row[i] - za)) - zp_s[i]) * iv
                 else:
@@ -398,7 +398,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         zp_r = zp32[i:end]
                         jf_r = colf[i:end]
                         t_r = tcur[i:end]
-                        for j in range(end - i):
+                        for j in range(np.uint64(end - i)):
                             dh = h32 - zp_r[j]  # (-inf above an invalid P: no record)
                             fj = jf_r[j]
                             ec = (mc - fj) * dx32
@@ -420,7 +420,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                 bm_s = bmax[lo:hi]
                 t_s = tcur[lo:hi]
                 rb_s = recb[lo:hi]
-                for i in range(hi - lo):
+                for i in range(np.uint64(hi - lo)):
                     rb_s[i] = np.uint8(1) if t_s[i] > bm_s[i] else np.uint8(0)  # (not nodata)
                 d32 = distp32[a, k + 1]
                 dp32 = distp32[a, k]
