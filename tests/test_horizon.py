@@ -276,7 +276,7 @@ def test_band_after_nodata_hits_at_the_samples_distance(previous):
 
 
 def test_the_bands_exponential_over_its_whole_range():
-    """exp(x) of the band deficits (series times seven halvings): relative error < 5e-7 on
+    """exp(x) of the band deficits (series times 2**n): relative error < 5e-7 on
     [-87, 0]; below -87 exp(-87); positive or NaN arguments exp(0)."""
     from obscurance._jit import njit
     from obscurance.methods._horizon_bands import _exp_neg32

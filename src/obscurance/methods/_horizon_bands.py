@@ -9,6 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 from .._jit import numba as nb
 
@@ -19,15 +22,29 @@ _F0 = np.float32(0.0)
 _F1 = np.float32(1.0)
 _FH = np.float32(0.5)
 
+@intrinsic
+def _pow2_f32(typingctx, n):
+    """``2**n`` as float32 for an integral float32 ``n`` in [-126, 127]: the exponent field
+    written directly (convert, add the bias, shift, reinterpret: vectorisable)."""
+    if n != types.float32:
+        return None
+
+    def codegen(context, builder, signature, args):
+        i32 = ir.IntType(32)
+        e = builder.add(builder.fptosi(args[0], i32), ir.Constant(i32, 127))
+        return builder.bitcast(builder.shl(e, ir.Constant(i32, 23)), ir.FloatType())
+
+    return types.float32(types.float32), codegen
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _exp_neg32(x):
-    """``exp(x)`` for float32 ``x <= 0`` from basic arithmetic (vectorisable: no table, no
-    integer conversion).
+    """``exp(x)`` for float32 ``x <= 0`` from basic arithmetic (vectorisable: no table).
 
     ``x = n ln 2 + r`` with ``n`` the nearest integer (the float32 magic-number rounding),
-    ``exp(r)`` by its series, ``2**n`` by seven halvings chosen by comparisons. Relative error
-    < 3e-7; arguments below -87 give ``exp(-87)``, and any other argument (positive, NaN)
-    ``exp(0)``.
+    ``exp(r)`` by its series, times ``2**n`` (its exponent field written directly). Relative
+    error < 3e-7; arguments below -87 give ``exp(-87)``, and any other argument (positive,
+    NaN) ``exp(0)``.
     """
     x = x if x < _F0 else _F0
     x = x if x > np.float32(-87.0) else np.float32(-87.0)
@@ -35,16 +52,7 @@ def _exp_neg32(x):
     r = (x - n * np.float32(0.693359375)) - n * np.float32(-2.12194440e-4)
     p = _F1 + r * (_F1 + r * (_FH + r * (np.float32(1.0 / 6.0) + r * (np.float32(1.0 / 24.0) + r * (
         np.float32(1.0 / 120.0) + r * np.float32(1.0 / 720.0))))))
-    m = -n  # 0 .. 126: take 2**-64, 2**-32, ..., 2**-1 where they fit
-    step = np.float32(64.0)
-    scale = np.float32(2.0 ** -64)
-    for _ in range(7):
-        big = m >= step
-        p = p * (scale if big else _F1)
-        m = m - (step if big else _F0)
-        step = step * _FH
-        scale = np.sqrt(scale)  # (exact: even powers of two)
-    return p
+    return p * _pow2_f32(n)  # (n in [-126, 0]: a normal number; one rounding, if any)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
