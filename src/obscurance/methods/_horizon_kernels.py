@@ -275,6 +275,11 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     gy = np.empty(ncol)
     zp = np.empty(ncol)
     zp32 = np.empty(ncol, np.float32)
+    cell_h = np.empty(ncol, np.float32)  # a far sample's cell, per pixel: its maximum,
+    cell_ee = np.empty(ncol, np.float32)  # the squared row offset and the column of its
+    cell_mc = np.empty(ncol, np.float32)  # extreme facing P along the major axis, and the
+    cell_ee2 = np.empty(ncol, np.float32)  # same for the minor axis
+    cell_mc2 = np.empty(ncol, np.float32)
     colf = np.arange(ncol).astype(np.float32)  # i as float32 (exact below 2**24)
     zs32 = np.float32(zscale)
     dsum = np.empty(ncol)
@@ -377,8 +382,9 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         hi -= 1
                     if hi <= lo:
                         break
-                    # cell by cell: the cell's maximum and its extremes facing P, then the
-                    # tangents of the pixels that see that cell here (a run of up to 2**lev)
+                    # cell by cell: the cell's maximum and its extremes facing P, spread over
+                    # the pixels that see that cell here (a run of up to 2**lev); then the
+                    # tangents of all of them in one vectorised loop
                     base = poff[lev] + iy * ncl - pc0[lev]
                     i = lo
                     while i < hi:
@@ -393,25 +399,36 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         ee = er * er
                         ee2 = er2 * er2
                         end = min(hi, ((cell + 1) << lev) - n0)
-                        # slices indexed from 0 and the column as a float32 array: a loop
-                        # without negative-index checks or integer conversions (vectorised)
-                        zp_r = zp32[i:end]
-                        jf_r = colf[i:end]
-                        t_r = tcur[i:end]
-                        for j in range(np.uint64(end - i)):
-                            dh = h32 - zp_r[j]  # (-inf above an invalid P: no record)
-                            fj = jf_r[j]
-                            ec = (mc - fj) * dx32
-                            ec2 = (mc2 - fj) * dx32
-                            da = ee + ec * ec
-                            db = ee2 + ec2 * ec2
-                            # the larger tangent: the nearer point above P, the farther below
-                            lt = da < db
-                            dnear = da if lt else db
-                            dfar = db if lt else da
-                            d2 = dnear if dh >= np.float32(0.0) else dfar
-                            t_r[j] = dh * (zs32 / np.sqrt(d2))
+                        for j in range(i, end):
+                            cell_h[j] = h32
+                            cell_ee[j] = ee
+                            cell_mc[j] = mc
+                            cell_ee2[j] = ee2
+                            cell_mc2[j] = mc2
                         i = end
+                    # slices indexed from 0, unsigned indices and the column as a float32
+                    # array: a loop without index fix-ups or integer conversions (8 wide)
+                    h_s = cell_h[lo:hi]
+                    ee_s = cell_ee[lo:hi]
+                    mc_s = cell_mc[lo:hi]
+                    ee2_s = cell_ee2[lo:hi]
+                    mc2_s = cell_mc2[lo:hi]
+                    zp_r = zp32[lo:hi]
+                    jf_r = colf[lo:hi]
+                    t_r = tcur[lo:hi]
+                    for j in range(np.uint64(hi - lo)):
+                        dh = h_s[j] - zp_r[j]  # (-inf above an invalid P: no record)
+                        fj = jf_r[j]
+                        ec = (mc_s[j] - fj) * dx32
+                        ec2 = (mc2_s[j] - fj) * dx32
+                        da = ee_s[j] + ec * ec
+                        db = ee2_s[j] + ec2 * ec2
+                        # the larger tangent: the nearer point above P, the farther below
+                        lt = da < db
+                        dnear = da if lt else db
+                        dfar = db if lt else da
+                        d2 = dnear if dh >= np.float32(0.0) else dfar
+                        t_r[j] = dh * (zs32 / np.sqrt(d2))
                 # pixels that dropped out record nothing more
                 for i in range(lo_was, lo):
                     recb[i] = 0
