@@ -327,6 +327,25 @@ def test_tiled_equals_untiled_bit_for_bit():
     assert np.array_equal(full, tiled, equal_nan=True)
 
 
+def test_wide_rows_with_many_bands_do_not_depend_on_the_window():
+    """Rows wide enough that a direction's bands overflow the band buffer several times (it
+    is evaluated and emptied mid-row), cut into column windows that split 64-pixel words:
+    each pixel's deficit must not depend on where the buffer was emptied or on its
+    neighbours, for both algorithms."""
+    rng = np.random.default_rng(11)
+    rows, cols = 9, 3001
+    z = rng.normal(0.0, 2.0, (rows, cols)).astype(np.float32)  # rough: many records a ray
+    valid = rng.random((rows, cols)) > 0.02
+    dx = np.full(rows, 1.0)
+    for algorithm in ("pyramid", "exact"):
+        full = horizon_obscurance(z, valid, dx, 1.0, 1.0, 40.0, 16, 0.05, algorithm=algorithm)
+        parts = [horizon_obscurance(z, valid, dx, 1.0, 1.0, 40.0, 16, 0.05,
+                                    crop=(slice(0, rows), slice(c0, c1)), algorithm=algorithm)
+                 for c0, c1 in ((0, 70), (70, 1999), (1999, 3001))]
+        assert np.array_equal(full, np.hstack(parts), equal_nan=True)
+        assert np.isfinite(full[valid]).all() and np.isnan(full[~valid]).all()
+
+
 def test_inputs_unmodified_and_read_only_ok():
     z = smooth_terrain(30, 30, seed=6)
     z[4, 4] = np.nan
