@@ -22,6 +22,7 @@ _F0 = np.float32(0.0)
 _F1 = np.float32(1.0)
 _FH = np.float32(0.5)
 
+
 @intrinsic
 def _pow2_f32(typingctx, n):
     """``2**n`` as float32 for an integral float32 ``n`` in [-126, 127]: the exponent field

@@ -102,17 +102,18 @@ mean ``|dW|`` 1.6e-4 to 1.1e-3 and r >= 0.998 at the default radius and at 10 ti
 ``algorithm="exact"`` is the exact march, the reference.
 
 Implementation: for each row and azimuth, all pixels of the row advance together one
-sample at a time: the ray's elevation tangent at the sample (vectorised loops; a far
-sample's tangents cell by cell, over the run of pixels that see that cell there), then a
-byte per pixel where it rises above the running maximum (vectorised), then those pixels,
-found 64 at a time from the bytes packed into a word: the band of rays between the old and
-the new maximum is buffered, and the buffer is evaluated in a vectorised loop. Only the rows and columns asked for
-(``crop``) are computed; the rest of the array is context. Rows are spread over threads
-(the kernels release the GIL). Each pixel depends only on pixels within ``radius_m`` (plus
-the footprint of the farthest pyramid cells, plus one for the gradient and the
-interpolation) and on ``dx_m`` of its own row, and is computed the same way whatever its
-neighbours, the thread count or the buffer state, so windows with the halo from
-:func:`horizon_halo_px` reproduce the whole-array result bit for bit.
+sample at a time: the ray's elevation tangent at the sample (vectorised loops; for a far
+sample, each cell's maximum and extremes are first spread over the run of pixels that see
+that cell there), then a byte per pixel where it rises above the running maximum
+(vectorised), then those pixels, found 64 at a time from the bytes packed into a word: the
+band of rays between the old and the new maximum is buffered, and the buffer is evaluated
+in a vectorised loop. Only the rows and columns asked for (``crop``) are computed; the rest
+of the array is context. Rows are spread over threads (the kernels release the GIL). Each
+pixel depends only on pixels within ``radius_m`` (plus the footprint of the farthest
+pyramid cells, plus one for the gradient and the interpolation) and on ``dx_m`` of its own
+row, and is computed the same way whatever its neighbours, the thread count or the buffer
+state, so windows with the halo from :func:`horizon_halo_px` reproduce the whole-array
+result bit for bit.
 """
 
 from __future__ import annotations
