@@ -259,7 +259,6 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     ncol = c1 - c0
     if ncol <= 0:
         return
-    kcap = sample_steps(int(math.floor(radius / min(dx_m.min(), dy))), near, coarse)[0].shape[0] + 1
     pieces = int(math.ceil(math.pi / SUB)) + 1  # most pieces of one band
     cap = max(_REC_CAP, 2 * 64 * pieces)  # room for the bands of a 64-pixel word
     # scratch, reused by the rows (results do not depend on it): the elevation tangents of
