@@ -346,6 +346,23 @@ def test_wide_rows_with_many_bands_do_not_depend_on_the_window():
         assert np.isfinite(full[valid]).all() and np.isnan(full[~valid]).all()
 
 
+def test_thread_count_and_row_blocks_do_not_change_the_result():
+    """Threads take blocks of rows as they go; with any thread count, and a crop whose rows
+    start inside the array (the output is offset), every row lands in its place unchanged."""
+    rows, cols = 61, 47
+    z = smooth_terrain(rows, cols, seed=12)
+    valid = np.ones(z.shape, bool)
+    dx = np.full(rows, 1.0)
+    crop = (slice(5, 58), slice(3, 44))
+    one = horizon_obscurance(z, valid, dx, 1.0, 1.0, 12.0, 16, 0.05, crop=crop, threads=1)
+    whole = horizon_obscurance(z, valid, dx, 1.0, 1.0, 12.0, 16, 0.05, threads=1)
+    assert np.array_equal(one, whole[crop])
+    for threads in (2, 3, 5, 64):
+        got = horizon_obscurance(z, valid, dx, 1.0, 1.0, 12.0, 16, 0.05, crop=crop,
+                                 threads=threads)
+        assert np.array_equal(got, one), threads
+
+
 def test_inputs_unmodified_and_read_only_ok():
     z = smooth_terrain(30, 30, seed=6)
     z[4, 4] = np.nan

@@ -119,6 +119,7 @@ result bit for bit.
 from __future__ import annotations
 
 import math
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -137,6 +138,8 @@ ALGORITHMS = ("pyramid", "exact")
 DEFAULT_NEAR_PX = 16
 #: Far samples per octave of distance (a power of two, at most half of ``near_px``).
 DEFAULT_PER_OCTAVE = 4
+#: Most rows a thread takes at a time.
+_ROWS_PER_BLOCK = 8
 
 
 def _near(algorithm: str, near_px: int) -> int:
@@ -307,16 +310,31 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     pyramid = build_pyramid(z, int(origin[0]), int(origin[1]), levels)
     n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
 
-    def rows_of(first: int) -> None:
+    def rows_of(first: int, end: int) -> None:
         horizon_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
                      float(decay_per_m), near, coarse, pyramid, int(origin[0]), int(origin[1]),
-                     r0, r1, r0 + first, n, c0, c1, out)
+                     r0, end, first, 1, c0, c1, out)
 
     if n == 1:
-        rows_of(0)
+        rows_of(r0, r1)
     else:
+        # the threads take blocks of rows as they go (not a fixed share each): a thread
+        # slowed by the rest of the machine does fewer, instead of holding the others back
+        block = max(1, min(_ROWS_PER_BLOCK, (r1 - r0) // (4 * n)))
+        firsts = iter(range(r0, r1, block))
+        lock = threading.Lock()
+
+        def worker() -> None:
+            while True:
+                with lock:
+                    first = next(firsts, None)
+                if first is None:
+                    return
+                rows_of(first, min(r1, first + block))
+
         with ThreadPoolExecutor(max_workers=n, thread_name_prefix="horizon") as pool:
-            list(pool.map(rows_of, range(n)))
+            for future in [pool.submit(worker) for _ in range(n)]:
+                future.result()
     return out
 
 
