@@ -243,8 +243,8 @@ def _gradient(z, r, c, dxr, dy):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse, pyramid, origin_r,
-                 origin_c, r0, r1, r_first, r_step, c0, c1, out):
-    """W of the rows ``r_first, r_first + r_step, ... < r1`` and the columns ``[c0, c1)`` of
+                 origin_c, r0, r_first, r1, c0, c1, out):
+    """W of the rows ``[r_first, r1)`` and the columns ``[c0, c1)`` of
     ``z`` (``zscale`` metres per unit, nodata = -inf) into ``out[r - r0, c - c0]``.
 
     ``near``: exact samples (0 = all of them, the reference march), ``coarse``: see
@@ -294,7 +294,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     rd = np.empty(cap, np.float32)
     rdp = np.empty(cap, np.float32)
     dbuf = np.empty(cap, np.float32)
-    for r in range(r_first, r1, r_step):
+    for r in range(r_first, r1):
         dxr = dx_m[r]
         nk, lv, i0, j0, i1, j1, wt, fro, fco, dist = row_tables(dxr, dy, radius, sin_a, cos_a,
                                                                 near, coarse)

@@ -313,7 +313,7 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     def rows_of(first: int, end: int) -> None:
         horizon_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
                      float(decay_per_m), near, coarse, pyramid, int(origin[0]), int(origin[1]),
-                     r0, end, first, 1, c0, c1, out)
+                     r0, first, end, c0, c1, out)
 
     if n == 1:
         rows_of(r0, r1)
