@@ -298,9 +298,8 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
         dxr = dx_m[r]
         nk, lv, i0, j0, i1, j1, wt, fro, fco, dist = row_tables(dxr, dy, radius, sin_a, cos_a,
                                                                 near, coarse)
-        distp = np.zeros((nd, dist.shape[1] + 1))  # distp[a, k + 1] = dist[a, k]
-        distp[:, 1:] = dist
-        distp32 = distp.astype(np.float32)
+        distp32 = np.zeros((nd, dist.shape[1] + 1), np.float32)  # [a, k + 1] = dist[a, k]
+        distp32[:, 1:] = dist
         dx32 = np.float32(dxr)
         for i in range(ncol):
             c = c0 + i
@@ -468,8 +467,8 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                             n += 1
                         else:
                             n_wide = n
-                            n = split_band(n, float(bm), float(t), sv[i], tprev, distp[a, k + 1],
-                                           distp[a, k], rb0, rdt, rs, rp, rd, rdp)
+                            n = split_band(n, float(bm), float(t), sv[i], tprev, d32, dp32,
+                                           rb0, rdt, rs, rp, rd, rdp)
                             pix[n_wide:n] = i
                         bmax[i] = t
                 tcur, tprv = tprv, tcur
