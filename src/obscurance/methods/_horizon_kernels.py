@@ -397,7 +397,9 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         ee = er * er
                         ee2 = er2 * er2
                         end = min(hi, ((cell + 1) << lev) - n0)
-                        for j in range(i, end):
+                        # unsigned (i >= 0): without negative-index fix-ups the run is
+                        # stored 4 or 8 wide (signed: one by one, ~10 % of the kernel)
+                        for j in range(np.uint64(i), np.uint64(end)):
                             cell_h[j] = h32
                             cell_ee[j] = ee
                             cell_mc[j] = mc
