@@ -161,8 +161,12 @@ def build_pyramid(z, origin_r, origin_c, levels):
     column in ``z`` (int32) of four pixels of that height: the leftmost, rightmost, topmost
     and bottommost (a plateau's edge nearest to a pixel looking at the cell from either
     side).
-    Level ``l`` is stored row-major at ``off[l]`` in flat arrays, its cell ``(I, J)`` at local
+    Level ``l`` is stored row-major from index ``off[l]``, its cell ``(I, J)`` at local
     ``(I - r0[l], J - c0[l])``, ``nr[l] x nc[l]`` cells. Level 0 is ``z`` itself (not stored).
+    Returned: the heights in float32 (what the far samples use; rounding keeps the order, so
+    they are the float32 maxima), and ``arg[q, e] = (row, column)`` of extreme ``e`` of cell
+    ``q``: a cell's eight coordinates side by side, so that a far sample reads one stream of
+    cells instead of four (one per coordinate array), which the prefetcher follows.
     """
     rows, cols = z.shape
     off = np.zeros(levels + 2, np.int64)
@@ -183,9 +187,9 @@ def build_pyramid(z, origin_r, origin_c, levels):
     ncell = off[levels + 1]
     pyr = np.full(ncell, -np.inf)
     # rows and columns relative to z[0, 0] (add origin_r, origin_c for the global ones): int32
-    # halves the pyramid's memory (a third of a pixel's cells, 72 -> 40 bytes each)
-    arg_r = np.zeros((4, ncell), np.int32)
-    arg_c = np.zeros((4, ncell), np.int32)
+    # halves the pyramid's memory (a third of a pixel's cells: 72 -> 40 bytes each while
+    # building, 36 bytes with float32 heights afterwards)
+    arg = np.zeros((ncell, 4, 2), np.int32)
     for lev in range(1, levels + 1):
         for i in range(nr[lev]):
             for j in range(nc[lev]):
@@ -204,14 +208,14 @@ def build_pyramid(z, origin_r, origin_c, levels):
                         if v < m:
                             continue
                         for e in range(4):
-                            vr = np.int32(ci) if lev == 1 else arg_r[e, qc]
-                            vc = np.int32(cj) if lev == 1 else arg_c[e, qc]
-                            if v > m or _better(e, vr, vc, arg_r[e, q], arg_c[e, q]):
-                                arg_r[e, q] = vr
-                                arg_c[e, q] = vc
+                            vr = np.int32(ci) if lev == 1 else arg[qc, e, 0]
+                            vc = np.int32(cj) if lev == 1 else arg[qc, e, 1]
+                            if v > m or _better(e, vr, vc, arg[q, e, 0], arg[q, e, 1]):
+                                arg[q, e, 0] = vr
+                                arg[q, e, 1] = vc
                         m = v
                 pyr[q] = m
-    return pyr, arg_r, arg_c, off, r0, c0, nr, nc
+    return pyr.astype(np.float32), arg, off, r0, c0, nr, nc
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -254,7 +258,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     rows, cols = z.shape
     nd = sin_a.shape[0]
     ninf = -np.inf
-    pyr, arg_r, arg_c, poff, pr0, pc0, pnr, pnc = pyramid
+    pyr, arg, poff, pr0, pc0, pnr, pnc = pyramid
     paired = nd % 2 == 0  # directions a and a + nd/2 have exactly opposite (sin, cos)
     ncol = c1 - c0
     if ncol <= 0:
@@ -388,12 +392,12 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                     while i < hi:
                         cell = (n0 + i) >> lev
                         q = base + cell
-                        h32 = np.float32(pyr[q])  # float32 heights: h32 - zp32 == float32(h - zp)
+                        h32 = pyr[q]  # float32 heights: h32 - zp32 == float32(h - zp)
                         # row offsets in metres; column offsets from pixel j: (mc - j) pixels
-                        er = np.float32((np.int64(arg_r[face_c, q]) + origin_r - gr) * dy)
-                        mc = np.float32(np.int64(arg_c[face_c, q]) - c0)
-                        er2 = np.float32((np.int64(arg_r[face_r, q]) + origin_r - gr) * dy)
-                        mc2 = np.float32(np.int64(arg_c[face_r, q]) - c0)
+                        er = np.float32((np.int64(arg[q, face_c, 0]) + origin_r - gr) * dy)
+                        mc = np.float32(np.int64(arg[q, face_c, 1]) - c0)
+                        er2 = np.float32((np.int64(arg[q, face_r, 0]) + origin_r - gr) * dy)
+                        mc2 = np.float32(np.int64(arg[q, face_r, 1]) - c0)
                         ee = er * er
                         ee2 = er2 * er2
                         end = min(hi, ((cell + 1) << lev) - n0)

@@ -391,9 +391,10 @@ class HorizonMethod:
     name: str = "horizon"
     product: str = "obscurance"
     #: the DEM as read (float32) and its mask (5 B), the float64 copy (8 B), the pyramid
-    #: (a third of a pixel's cells of 40 B: 13 B), the float32 result and the temporaries:
-    #: 36.5 B per read pixel measured (tracemalloc, 1000² window, radius 100 px).
-    bytes_per_pixel: float = 37.0
+    #: (a third of a pixel's cells of 44 B while it is built: 15 B), the float32 result and
+    #: the temporaries: 37 B per read pixel measured (tracemalloc, 1000² window, radius
+    #: 100 px).
+    bytes_per_pixel: float = 37.5
     #: one window's rows are spread over threads (see :func:`horizon_obscurance`)
     threaded: bool = True
 
