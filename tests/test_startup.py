@@ -60,3 +60,22 @@ print("scipy.linalg" in sys.modules)
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"
+
+
+def test_loading_numba_leaves_the_garbage_collector_as_the_process_had_it():
+    """numba is loaded with the collector off (its objects are not garbage) and the collector
+    comes back on; a process that froze its start-up objects (the command line) has numba's
+    frozen too, any other process has nothing frozen on its behalf."""
+    script = """
+import gc, sys
+frozen = sys.argv[1] == "frozen"
+if frozen:
+    gc.freeze()
+import obscurance._nodata_kernels
+print(gc.isenabled(), gc.get_freeze_count() > 50000 if frozen else gc.get_freeze_count())
+"""
+    for mode, expected in (("frozen", "True True"), ("plain", "True 0")):
+        proc = subprocess.run([sys.executable, "-c", script, mode], capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.strip() == expected, mode

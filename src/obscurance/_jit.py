@@ -10,19 +10,34 @@ of it then fails at once, before its parents load), so the probe records no BLAS
 mark is removed (``np.dot``/``np.linalg`` in compiled code would look again and find scipy;
 the calibration's fits import scipy.linalg as usual). If numba's set-up fails that way, it
 is done again the ordinary way.
+
+numba's import and set-up create about 10^5 objects that live as long as the process, and
+almost no garbage (a few hundred objects): the cyclic garbage collector is off while they
+are made, since each collection would traverse them all (60-80 ms of every command,
+measured with ``gc.callbacks``). A process that has frozen
+its start-up objects (``gc.freeze()``, as the command line does) has numba's frozen too, so
+that later collections skip them; any other process is left as it was.
 """
 
 from __future__ import annotations
 
+import gc
 import sys
 
-import numba
-from numba import njit, prange
-
+_COLLECTING = gc.isenabled()
+gc.disable()
 try:
-    from numba.core.registry import cpu_target
-except ImportError:  # pragma: no cover - numba moved it: it sets itself up as usual
-    cpu_target = None
+    import numba
+    from numba import njit, prange
+
+    try:
+        from numba.core.registry import cpu_target
+    except ImportError:  # pragma: no cover - numba moved it: it sets itself up as usual
+        cpu_target = None
+except BaseException:
+    if _COLLECTING:
+        gc.enable()
+    raise
 
 __all__ = ["njit", "numba", "prange"]
 
@@ -44,4 +59,10 @@ def _set_up_without_blas_probe() -> None:
         cpu_target.target_context.refresh()
 
 
-_set_up_without_blas_probe()
+try:
+    _set_up_without_blas_probe()
+finally:
+    if gc.get_freeze_count():  # the process froze its start-up: numba's objects too
+        gc.freeze()
+    if _COLLECTING:
+        gc.enable()
