@@ -1,6 +1,7 @@
 """What a command loads: numba's BLAS probe (all of scipy.linalg) is skipped for our kernels,
 and scipy.linalg stays importable for the code that needs it (the calibration's fits)."""
 
+import os
 import subprocess
 import sys
 
@@ -79,3 +80,33 @@ print(gc.isenabled(), gc.get_freeze_count() > 50000 if frozen else gc.get_freeze
                               text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr
         assert proc.stdout.strip() == expected, mode
+
+
+def test_the_package_loads_no_numpy_until_a_public_name_is_used():
+    """Importing ``obscurance`` loads no numpy (so the command line can set up its BLAS
+    first, below); the public names still resolve, and are listed."""
+    script = """
+import sys
+import obscurance
+assert "numpy" not in sys.modules, "importing the package loaded numpy"
+from obscurance import MethodOptions, WriteOptions, obscurance_file, multiscale_obscurance
+assert "obscurance_file" in dir(obscurance) and set(obscurance.__all__) >= {"WriteOptions"}
+assert obscurance.MethodOptions is MethodOptions
+print("ok")
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "ok"
+
+
+def test_the_command_line_keeps_numpy_blas_to_one_thread_unless_the_user_set_it():
+    """OpenBLAS's threads spin for about 0.1 s of CPU after numpy loads, and no kernel calls
+    BLAS: the command line loads numpy with one BLAS thread, and keeps a user's setting."""
+    script = "import os, sys, obscurance.cli\nprint(os.environ.get('OPENBLAS_NUM_THREADS'))"
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    for run_env, expected in ((env, "1"), (dict(env, OPENBLAS_NUM_THREADS="3"), "3")):
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              timeout=120, env=run_env)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.strip() == expected

@@ -20,14 +20,22 @@ import logging
 import os
 import sys
 
-import click
+if "numpy" not in sys.modules:
+    # numpy's OpenBLAS starts its threads (one per further core) when it loads, and they
+    # spin for about 0.1 s before they sleep: 0.1-0.13 s of CPU time per command (13 % of a
+    # default run on a 1000² DEM, measured), taken from our workers when the cores are
+    # busy, and from other commands run side by side. No kernel of ours calls BLAS; a
+    # user's own setting is kept.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from . import __version__
-from .cli_batch import batch_command
-from .cli_calibrate import calibrate_command
-from .cli_qgis import qgis_plugin_command
-from .cli_run import relief_command, run_command
-from .signals import exit_status, terminate_as_interrupt
+import click  # noqa: E402
+
+from . import __version__  # noqa: E402
+from .cli_batch import batch_command  # noqa: E402
+from .cli_calibrate import calibrate_command  # noqa: E402
+from .cli_qgis import qgis_plugin_command  # noqa: E402
+from .cli_run import relief_command, run_command  # noqa: E402
+from .signals import exit_status, terminate_as_interrupt  # noqa: E402
 
 __all__ = ["main", "rio_obscurance"]
 
