@@ -1,5 +1,7 @@
-"""What a command loads: numba's BLAS probe (all of scipy.linalg) is skipped for our kernels,
-and scipy.linalg stays importable for the code that needs it (the calibration's fits)."""
+"""What a command loads, and how: numba's BLAS probe (all of scipy.linalg) is skipped for our
+kernels, and scipy.linalg stays importable for the code that needs it (the calibration's
+fits); numba loads with the garbage collector off; the package loads no numpy until a
+public name is used, and the command line loads numpy with one BLAS thread."""
 
 import os
 import subprocess

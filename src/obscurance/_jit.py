@@ -13,10 +13,10 @@ is done again the ordinary way.
 
 numba's import and set-up create about 10^5 objects that live as long as the process, and
 almost no garbage (a few hundred objects): the cyclic garbage collector is off while they
-are made, since each collection would traverse them all (60-80 ms of every command,
-measured with ``gc.callbacks``). A process that has frozen
-its start-up objects (``gc.freeze()``, as the command line does) has numba's frozen too, so
-that later collections skip them; any other process is left as it was.
+are made, since each collection would traverse them all. A process that has frozen its
+start-up objects (``gc.freeze()``, as the command line does) has numba's frozen too, so
+that later collections skip them; any other process is left as it was. Collections during a
+horizon command took 75-105 ms before, 18-28 ms after (``gc.callbacks``).
 """
 
 from __future__ import annotations

@@ -22,10 +22,10 @@ import sys
 
 if "numpy" not in sys.modules:
     # numpy's OpenBLAS starts its threads (one per further core) when it loads, and they
-    # spin for about 0.1 s before they sleep: 0.1-0.13 s of CPU time per command (13 % of a
-    # default run on a 1000² DEM, measured), taken from our workers when the cores are
-    # busy, and from other commands run side by side. No kernel of ours calls BLAS; a
-    # user's own setting is kept.
+    # spin for about 0.1 s before they sleep: 0.1-0.13 s of CPU time per command (about a
+    # tenth of a default run's on a 1000² DEM, measured), taken from our workers when the
+    # cores are busy, and from other commands run side by side. No kernel of ours calls
+    # BLAS; a user's own setting is kept.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import click  # noqa: E402

@@ -188,7 +188,7 @@ def build_pyramid(z, origin_r, origin_c, levels):
     pyr = np.full(ncell, -np.inf)
     # rows and columns relative to z[0, 0] (add origin_r, origin_c for the global ones): int32
     # halves the pyramid's memory (a third of a pixel's cells: 72 -> 40 bytes each while
-    # building, 36 bytes with float32 heights afterwards)
+    # building, 44 as the float32 heights are copied at the end, 36 afterwards)
     arg = np.zeros((ncell, 4, 2), np.int32)
     for lev in range(1, levels + 1):
         for i in range(nr[lev]):
