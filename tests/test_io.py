@@ -47,13 +47,14 @@ def test_nan_without_declared_nodata_is_invalid(tmp_path):
     assert valid.sum() == 15
 
 
-def test_nodata_override(tmp_path):
-    data = np.ones((4, 4), np.float32)
+def test_nodata_given_adds_to_the_files(tmp_path):
+    data = np.full((4, 4), 2.0, np.float32)
     data[0, 0] = 7
+    data[3, 3] = 1
     info = describe_dem(str(write_dem(tmp_path / "a.tif", data, nodata=1.0)), nodata=7.0)
     with DemReader(info) as reader:
         _, valid = reader.read(Window(0, 0, 4, 4))
-    assert valid.sum() == 15 and not valid[0, 0]
+    assert valid.sum() == 14 and not valid[0, 0] and not valid[3, 3]
 
 
 def test_describe_errors(tmp_path):

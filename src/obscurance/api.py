@@ -50,8 +50,8 @@ class WriteOptions:
         Bytes for the working arrays of all windows in flight.
     band : int
         Input band (1-based).
-    nodata : float, optional
-        Overrides the input's nodata value.
+    nodata : float or tuple of float, optional
+        Values that are nodata in addition to the input's own nodata (and mask).
     cog : bool
         Write a Cloud-Optimized GeoTIFF (implies overviews).
     overviews : bool
@@ -70,7 +70,7 @@ class WriteOptions:
     engine: str = "threads"
     memory_limit: int = DEFAULT_MEMORY_LIMIT
     band: int = 1
-    nodata: float | None = None
+    nodata: float | tuple[float, ...] | None = None
     cog: bool = False
     overviews: bool = False
     qml: bool = False

@@ -50,9 +50,11 @@ def _retired_engine_note(ctx: click.Context, param: click.Parameter, value: str)
     return value
 
 
-def _write_options(creation_options: tuple = (), **kwargs) -> WriteOptions:
+def _write_options(creation_options: tuple = (), nodata: tuple = (), **kwargs) -> WriteOptions:
     """The I/O options as :class:`WriteOptions` (``--jobs`` unset: the plan's default)."""
-    return WriteOptions(creation_options=dict(creation_options), **kwargs)
+    values = tuple(value for group in nodata or () for value in group)
+    return WriteOptions(creation_options=dict(creation_options), nodata=values or None,
+                        **kwargs)
 
 
 def method_options(function):
@@ -106,7 +108,10 @@ def io_options(function):
     options = [
         click.option("--band", type=click.IntRange(min=1), default=1, show_default=True,
                      help="Input band."),
-        click.option("--nodata", type=NodataParam(), help="Override the input's nodata value."),
+        click.option("--nodata", type=NodataParam(), multiple=True,
+                     help="Heights that are nodata in addition to the input's own nodata "
+                          "(and mask), e.g. 0 to mask a sea at 0; several: --nodata 0 "
+                          "--nodata -32767, or --nodata 0,-32767."),
         click.option("--dtype", type=click.Choice(["byte", "float32"]), default="byte",
                      show_default=True,
                      help="byte: 1..255 for W 0..1, 0 = nodata (like gdaldem hillshade); "
@@ -208,6 +213,15 @@ def click_error(exc: ObscuranceError) -> click.ClickException:
     if isinstance(exc, ParameterError):
         return click.UsageError(str(exc), click.get_current_context(silent=True))
     return click.ClickException(str(exc))
+
+
+def nodata_note(info) -> str:  # noqa: ANN001 - a DemInfo
+    """``, nodata -32767, 0`` (every value that counts as nodata, and the mask) for the
+    report's raster line."""
+    values = [f"{value:g}" for value in info.nodata_values]
+    if info.uses_mask_band:
+        values.append("the mask band")
+    return f", nodata {', '.join(values)}" if values else ""
 
 
 def echo(message: str) -> None:

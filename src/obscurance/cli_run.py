@@ -6,7 +6,7 @@ import click
 
 from . import __version__
 from .api import WriteOptions, plan_file, run_planned
-from .cli_options import (click_error, echo, io_options, method_options, progress_callback,
+from .cli_options import (click_error, echo, nodata_note, io_options, method_options, progress_callback,
                           publish_options, relief_options)
 from .errors import ObscuranceError
 from .params import MethodOptions, ReliefOptions
@@ -36,7 +36,8 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
         if not quiet:
             product = " relief" if relief is not None else ""
             echo(f"obscurance {__version__}{product}: {input_path} -> {output_path}")
-            echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
+            echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}"
+                 f"{nodata_note(plan.dem)}")
             for line in resolution.report:
                 echo(f"  {line}")
             echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")

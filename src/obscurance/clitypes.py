@@ -115,15 +115,22 @@ class CreationOption(click.ParamType):
 
 
 class NodataParam(click.ParamType):
-    """A nodata value: a number, ``nan`` or ``-3.4e38``."""
+    """Nodata values: a number (``0``, ``nan``, ``-3.4e38``) or several, comma-separated
+    (``0,-32767``); a tuple of floats."""
 
-    name = "VALUE"
+    name = "VALUE[,VALUE...]"
 
     def convert(self, value, param, ctx):  # noqa: ANN001
+        if isinstance(value, tuple):
+            return value
+        if isinstance(value, (int, float)):
+            return (float(value),)
+        parts = [part.strip() for part in str(value).split(",")]
         try:
-            return float(value)
+            return tuple(float(part) for part in parts)
         except (TypeError, ValueError):
-            self.fail(f"{value!r} is not a number", param, ctx)
+            self.fail(f"{value!r} is not a number (or numbers separated by commas)", param,
+                      ctx)
 
 
 class LightParam(click.ParamType):

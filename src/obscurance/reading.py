@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,9 +49,12 @@ class DemInfo:
     crs_wkt : str
     transform : affine.Affine
     nodata : float or None
-        The effective nodata value (the ``--nodata`` override or the band's).
+        The band's own nodata value (or, when it has none, the first ``--nodata`` value).
     uses_mask_band : bool
         True when validity comes from a mask band / alpha rather than a value.
+    extra_nodata : tuple of float
+        Further values that are nodata (``--nodata``, in addition to the band's own nodata
+        and mask).
     z_unit_from_file : str or None
         The band's unit string as stored (``ft``, ``metre``, ...), or None.
     area_or_point : str or None
@@ -76,6 +80,26 @@ class DemInfo:
     scale: float = 1.0
     offset: float = 0.0
     block_shape: tuple[int, int] = (0, 0)
+    extra_nodata: tuple[float, ...] = ()
+
+    @property
+    def nodata_values(self) -> tuple[float, ...]:
+        """Every value that is nodata: the band's (or the first given) and the further ones."""
+        return (() if self.nodata is None else (self.nodata,)) + self.extra_nodata
+
+
+def nodata_values(nodata: float | Sequence[float] | None) -> tuple[float, ...]:
+    """``--nodata`` as a tuple of values (one number, several, or none)."""
+    if nodata is None:
+        return ()
+    if isinstance(nodata, (int, float)):
+        return (float(nodata),)
+    return tuple(float(v) for v in nodata)
+
+
+def _same_value(a: float, b: float) -> bool:
+    return a == b or (np.isnan(a) and np.isnan(b))
+
 
 def is_local(path: str) -> bool:
     return not (path.startswith("/vsi") or "://" in path)
@@ -98,7 +122,8 @@ def open_dataset(path: str):
     except RasterioError as exc:  # pragma: no cover - other GDAL failures
         raise InputError(f"{path}: {exc}") from None
 
-def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemInfo:
+def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | None = None
+                 ) -> DemInfo:
     """Open ``path`` and describe one band, checking it can be processed.
 
     Parameters
@@ -107,8 +132,8 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
         Any GDAL-readable raster (GeoTIFF, .hgt, VRT, /vsi paths).
     band : int
         1-based band index.
-    nodata : float, optional
-        Overrides the band's nodata value.
+    nodata : float or sequence of float, optional
+        Values that are nodata in addition to the band's own nodata (and mask).
 
     Returns
     -------
@@ -135,8 +160,13 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
             raise InputError(f"{path}: complex-valued bands are not elevations")
         flags = src.mask_flag_enums[band - 1]
         own_nodata = src.nodatavals[band - 1]
-        effective = nodata if nodata is not None else own_nodata
-        uses_mask = (nodata is None and own_nodata is None
+        given = nodata_values(nodata)
+        values = ([] if own_nodata is None else [float(own_nodata)])
+        for value in given:
+            if not any(_same_value(value, v) for v in values):
+                values.append(value)
+        effective = values[0] if values else None
+        uses_mask = (own_nodata is None
                      and MaskFlags.all_valid not in flags
                      and (MaskFlags.per_dataset in flags or MaskFlags.alpha in flags))
         check_blocks(src, path, band)
@@ -149,6 +179,7 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
             tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
             offset=float(src.offsets[band - 1] or 0.0),
             block_shape=tuple(int(n) for n in src.block_shapes[band - 1]),
+            extra_nodata=tuple(values[1:]),
         )
 
 
@@ -270,7 +301,7 @@ class DemReader:
                              f", columns {c0}..{c0 + int(inner.width) - 1} "
                              f"({gdal_message(exc)})") from None
         if (data.dtype == np.float32 and masks is None and info.scale == 1.0
-                and info.offset == 0.0 and data.flags.c_contiguous):
+                and info.offset == 0.0 and data.flags.c_contiguous and not info.extra_nodata):
             from ._nodata_kernels import mask_nodata
 
             ok = np.empty(data.shape, dtype=bool)
@@ -278,7 +309,7 @@ class DemReader:
                           and abs(info.nodata) <= float(np.finfo(np.float32).max))
             mask_nodata(data, has_nodata, np.float32(info.nodata if has_nodata else 0.0), ok)
             return data, ok
-        ok = _valid_values(data, masks, info.nodata)
+        ok = _valid_values(data, masks, info.nodata_values)
         if info.scale != 1.0 or info.offset != 0.0:
             values = (data * np.float64(info.scale) + np.float64(info.offset)).astype(np.float32)
         else:
@@ -292,19 +323,27 @@ def no_data_window(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     return np.full((rows, cols), np.nan, dtype=np.float32), np.zeros((rows, cols), dtype=bool)
 
 
-def _valid_values(data: np.ndarray, masks: np.ndarray | None, nodata: float | None) -> np.ndarray:
-    """Where ``data`` holds elevations: the mask band, else not nodata, and finite."""
-    if masks is not None:
-        ok = masks > 0
-    elif nodata is None or np.isnan(nodata):
-        ok = None
-    elif data.dtype.kind in "iu":
+def _not_value(data: np.ndarray, nodata: float) -> np.ndarray | None:
+    """Where ``data`` is not ``nodata`` (None: everywhere)."""
+    if np.isnan(nodata):
+        return None
+    if data.dtype.kind in "iu":
         limits = np.iinfo(data.dtype)
         inside = limits.min <= nodata <= limits.max and float(nodata).is_integer()
-        ok = data != int(nodata) if inside else None
-    else:
-        with np.errstate(over="ignore"):  # beyond float32: inf, which finite excludes anyway
-            ok = data != np.asarray(nodata).astype(data.dtype)
+        return data != int(nodata) if inside else None
+    with np.errstate(over="ignore"):  # beyond float32: inf, which finite excludes anyway
+        return data != np.asarray(nodata).astype(data.dtype)
+
+
+def _valid_values(data: np.ndarray, masks: np.ndarray | None,
+                  nodata: float | Sequence[float] | None) -> np.ndarray:
+    """Where ``data`` holds elevations: the mask band (if any), not any nodata value, and
+    finite."""
+    ok = masks > 0 if masks is not None else None
+    for value in nodata_values(nodata):
+        other = _not_value(data, value)
+        if other is not None:
+            ok = other if ok is None else np.logical_and(ok, other, out=ok)
     if data.dtype.kind == "f":
         finite = np.isfinite(data)
         ok = finite if ok is None else np.logical_and(ok, finite, out=ok)
@@ -343,7 +382,7 @@ def elevation_bounds(info: DemInfo, workers: int | None = None) -> tuple[float, 
                 window = Window(0, row, info.width, min(per_chunk, info.height - row))
                 data = src.read(info.band, window=window)
                 masks = src.read_masks(info.band, window=window) if info.uses_mask_band else None
-                ok = _valid_values(data, masks, info.nodata)
+                ok = _valid_values(data, masks, info.nodata_values)
                 values = data if ok.all() else data[ok]
                 if values.size:
                     low = min(low, float(values.min()))
@@ -387,7 +426,7 @@ def statistics_bounds(info: DemInfo) -> tuple[float, float] | None:
     same = (own is None and info.nodata is None) or (
         own is not None and info.nodata is not None
         and (float(own) == info.nodata or (np.isnan(float(own)) and np.isnan(info.nodata))))
-    if not same:
+    if not same or info.extra_nodata:
         return None  # --nodata changes which pixels count
     try:
         low = float(tags["STATISTICS_MINIMUM"])

@@ -1,0 +1,56 @@
+"""Options that mean one thing everywhere (issue 26), run as a user runs the command line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rasterio.transform import from_origin
+
+from conftest import (assert_one_line_error, fractal_terrain, obscurance, read_band,
+                      write_dem)
+
+
+def collar_and_sea_dem(path: Path) -> tuple[Path, np.ndarray, np.ndarray]:
+    """Terrain with a -32767 collar (the file's nodata) and a bay at 0: the DEM, where the
+    collar is and where the bay is."""
+    z = fractal_terrain(96, 130, seed=5, relief=200.0)
+    collar = np.zeros(z.shape, bool)
+    collar[:, :9] = True
+    collar[:7, :] = True
+    bay = np.zeros(z.shape, bool)
+    bay[60:, 80:] = True
+    z[bay] = 0.0
+    z[collar] = -32767.0
+    return write_dem(path, z.astype(np.int16), nodata=-32767, units="m"), collar, bay
+
+
+# ------------------------------------------------------------------ 1. --nodata adds
+@pytest.mark.parametrize("given", [["--nodata", "0"], ["--nodata", "0,-32767"],
+                                   ["--nodata", "0", "--nodata", "-32767"]])
+def test_nodata_adds_to_the_files_own(tmp_path, given):
+    dem, collar, bay = collar_and_sea_dem(tmp_path / "dem.tif")
+    out = tmp_path / "out.tif"
+    proc = obscurance("run", dem, out, *given)
+    assert proc.returncode == 0, proc.stderr
+    values = read_band(out)
+    assert (values[collar] == 0).all(), "the file's own nodata became terrain"
+    assert (values[bay] == 0).all(), "--nodata 0 did not mask the bay"
+    assert (values[~collar & ~bay] > 0).all()
+    assert "nodata -32767, 0" in proc.stderr
+
+
+def test_nodata_adds_in_batch(tmp_path):
+    dem, collar, bay = collar_and_sea_dem(tmp_path / "dem.tif")
+    proc = obscurance("batch", dem, "--out-dir", tmp_path / "out", "--nodata", "0")
+    assert proc.returncode == 0, proc.stderr
+    values = read_band(tmp_path / "out" / "dem_obscurance.tif")
+    assert (values[collar] == 0).all() and (values[bay] == 0).all()
+    assert (values[~collar & ~bay] > 0).all()
+
+
+def test_nodata_not_a_number(tmp_path):
+    dem, _, _ = collar_and_sea_dem(tmp_path / "dem.tif")
+    assert_one_line_error(obscurance("run", dem, tmp_path / "o.tif", "--nodata", "0,sea"), 2,
+                          "--nodata")
