@@ -54,3 +54,43 @@ def test_nodata_not_a_number(tmp_path):
     dem, _, _ = collar_and_sea_dem(tmp_path / "dem.tif")
     assert_one_line_error(obscurance("run", dem, tmp_path / "o.tif", "--nodata", "0,sea"), 2,
                           "--nodata")
+
+
+# ------------------------------------------------------- 2. one rule for bare numbers
+def geographic_dem(path: Path) -> Path:
+    """A 3-arc-second DEM at 45 N (EPSG:4326)."""
+    z = fractal_terrain(120, 150, seed=7, relief=400.0)
+    return write_dem(path, z, crs="EPSG:4326", nodata=-9999.0,
+                     transform=from_origin(10.0, 45.1, 1 / 1200, 1 / 1200))
+
+
+def report_line(proc, start: str) -> str:
+    lines = [line.strip() for line in proc.stderr.splitlines() if start in line]
+    assert lines, proc.stderr
+    return lines[0]
+
+
+def test_bare_shadow_length_is_pixels_like_every_length(tmp_path):
+    dem = geographic_dem(tmp_path / "geo.tif")
+    bare, px = (obscurance("relief", dem, tmp_path / f"{name}.tif", "--shadows",
+                           "--shadow-length", value)
+                for name, value in (("bare", "50"), ("px", "50px")))
+    assert bare.returncode == 0 and px.returncode == 0, bare.stderr + px.stderr
+    assert "clamped" not in report_line(bare, "cast shadows")
+    assert np.array_equal(read_band(tmp_path / "bare.tif"), read_band(tmp_path / "px.tif"))
+
+
+@pytest.mark.parametrize("option, method", [("--radius", "horizon"),
+                                            ("--piece-size", "multiscale")])
+def test_degrees_and_every_unit_for_every_length(tmp_path, option, method):
+    dem = geographic_dem(tmp_path / "geo.tif")
+    for value in ("0.01deg", "2953us-ft", "90000cm", "10"):
+        proc = obscurance("run", dem, tmp_path / "o.tif", "--method", method, option, value,
+                          "--overwrite", "-q")
+        assert proc.returncode == 0, (value, proc.stderr)
+
+
+def test_degrees_on_a_projected_crs_refused(tmp_path, small_dem):
+    assert_one_line_error(obscurance("run", small_dem, tmp_path / "o.tif", "--method",
+                                     "horizon", "--radius", "0.01deg"),
+                          2, "--radius", "geographic")

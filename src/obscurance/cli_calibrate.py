@@ -10,6 +10,7 @@ from .cli_options import click_error, echo
 from .clitypes import MAX_DIRECTIONS, LengthParam, RateParam
 from .errors import ObscuranceError
 from .params import MethodOptions
+from .units import HORIZONTAL_UNITS
 
 
 @click.command(name="calibrate")
@@ -20,8 +21,8 @@ from .params import MethodOptions
               show_default=True, help="Sample window edge in pixels.")
 @click.option("--directions", type=click.IntRange(1, MAX_DIRECTIONS),
               help="Horizon reference: azimuths.")
-@click.option("--radius", type=LengthParam(("px", "m", "km", "ft", "us-ft")), metavar="LENGTH",
-              help="Horizon reference: search radius.")
+@click.option("--radius", type=LengthParam(HORIZONTAL_UNITS), metavar="LENGTH",
+              help="Horizon reference: search radius; a bare number is pixels.")
 @click.option("--decay", type=RateParam(), metavar="RATE",
               help="Horizon reference: k per metre (or per z unit).")
 @click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),

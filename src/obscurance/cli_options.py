@@ -20,7 +20,8 @@ from .api import WriteOptions
 from .clitypes import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, MemoryParam,
                        NodataParam, RateParam, WeightParam)
 from .errors import ObscuranceError, ParameterError
-from .params import PIECE_UNITS, VERTICAL_UNITS, MethodOptions, ReliefOptions
+from .params import VERTICAL_UNITS, MethodOptions, ReliefOptions
+from .units import HORIZONTAL_UNITS
 
 
 def _collect(function, names: tuple[str, ...], into: str, factory):
@@ -69,9 +70,9 @@ def method_options(function):
                           "out, calibrated to the integral; spline: the "
                           "paper's O(N) heuristic, one piece size; horizon: the obscurance "
                           "integral itself, by horizon marching."),
-        click.option("--piece-size", type=LengthParam(PIECE_UNITS), metavar="LENGTH",
+        click.option("--piece-size", type=LengthParam(HORIZONTAL_UNITS), metavar="LENGTH",
                      help="The ground scale S (spline: the piece edge): 32px, 500m, 1600ft, "
-                          "0.01deg; a bare number is pixels. [default: S = 32 px of ground; "
+                          "0.01deg; a bare number is pixels (as for every length). [default: S = 32 px of ground; "
                           "spline pieces S/2]"),
         click.option("--offset", type=LengthParam(VERTICAL_UNITS, positive=False),
                      metavar="LENGTH",
@@ -83,9 +84,10 @@ def method_options(function):
                           "horizon 1 / S]"),
         click.option("--directions", type=click.IntRange(1, MAX_DIRECTIONS), metavar="N",
                      help="horizon: azimuths. [default: 16]"),
-        click.option("--radius", type=LengthParam(("px", "m", "km", "ft", "us-ft")),
+        click.option("--radius", type=LengthParam(HORIZONTAL_UNITS),
                      metavar="LENGTH",
-                     help="horizon: search radius, e.g. 100m; a bare number is pixels; "
+                     help="horizon: search radius, e.g. 100m, 64px, 0.01deg; a bare number "
+                          "is pixels; "
                           "beyond the raster's diagonal it is the diagonal. "
                           "[default: 3 x piece size]"),
         click.option("--horizon-algorithm", type=click.Choice(["pyramid", "exact"]),
@@ -197,10 +199,10 @@ def relief_options(function):
         click.option("--shadows", is_flag=True,
                      help="Cast shadows: a light counts only where no terrain blocks it."),
         click.option("--shadow-length",
-                     type=LengthParam(("px", "m", "km", "ft", "us-ft", "deg")),
+                     type=LengthParam(HORIZONTAL_UNITS),
                      metavar="LENGTH",
-                     help="How far to look for blocking terrain: 2km, 500m, 100px; a bare "
-                          "number is map units; beyond the raster's diagonal it is the "
+                     help="How far to look for blocking terrain: 2km, 500m, 100px, 0.05deg; "
+                          "a bare number is pixels; beyond the raster's diagonal it is the "
                           "diagonal. [default: relief / tan(altitude), at most 1024 px]"),
     ]
     for option in reversed(options):

@@ -25,9 +25,9 @@ from .io import DemInfo
 from .methods import (HorizonMethod, HorizonParams, Method, MultiscaleMethod, MultiscaleParams,
                       SplineMethod, SplineParams)
 from .methods.relief import Light, ReliefMethod, ReliefParams, stated_height_limits
-from .units import (METRES_PER_UNIT, GroundCell, ground_cell, ground_rows, length_to_unit,
-                    normalise_unit, parse_length, parse_rate, rate_to_unit,
-                    vertical_unit_from_crs)
+from .units import (HORIZONTAL_UNITS, METRES_PER_UNIT, GroundCell, ground_cell, ground_length,
+                    ground_rows, length_to_unit, normalise_unit, parse_length, parse_rate,
+                    rate_to_unit, vertical_unit_from_crs)
 
 #: The ground scale S: 32 pixels' worth of ground.
 DEFAULT_PIECE_PX = 32
@@ -39,7 +39,7 @@ SPLINE_OFFSET_PER_PIECE = -0.00503
 SPLINE_DECAY_PIECES = 0.887
 
 VERTICAL_UNITS = ("m", "cm", "km", "ft", "us-ft")
-PIECE_UNITS = ("px", "m", "km", "ft", "us-ft", "deg")
+PIECE_UNITS = HORIZONTAL_UNITS
 DEFAULT_RADIUS_PIECES = 3.0
 DEFAULT_HORIZON_DECAY_PIECES = 1.0
 DEFAULT_DIRECTIONS = 16
@@ -65,7 +65,7 @@ class MethodOptions:
     directions : int, optional
         Horizon method: azimuths.
     radius : str, optional
-        Horizon method: search radius, e.g. ``100m``; a bare number is pixels.
+        Horizon method: search radius, e.g. ``100m``, ``0.01deg``; a bare number is pixels.
     horizon_algorithm : str, optional
         Horizon method: ``pyramid`` (default) or ``exact``.
     """
@@ -148,19 +148,8 @@ def _piece_pixels(text: str | None, cell: GroundCell, info: DemInfo) -> tuple[in
         nx = max(2, round(ground / cell.dx_m))
         ny = max(2, round(ground / cell.dy_m))
         return min(nx, max(info.width, 2)), min(ny, max(info.height, 2))
-    q = parse_length(text, PIECE_UNITS)
-    if q.value <= 0:
-        raise ParameterError(f"--piece-size {text}: must be positive")
-    if q.unit in (None, "px"):
-        nx = ny = round(q.value)
-    elif q.unit == "deg":
-        if not cell.geographic:
-            raise ParameterError(f"--piece-size {text}: degrees need a geographic CRS; "
-                                 "give the size in m or ft")
-        nx, ny = round(q.value / cell.dx_native), round(q.value / cell.dy_native)
-    else:
-        metres = q.value * METRES_PER_UNIT[q.unit]
-        nx, ny = round(metres / cell.dx_m), round(metres / cell.dy_m)
+    length = ground_length(text, "--piece-size", cell)
+    nx, ny = round(length.px_x), round(length.px_y)
     if nx < 2 or ny < 2:
         raise ParameterError(f"--piece-size {text}: is {nx} x {ny} px here; "
                              "pieces need at least 2 px on each side")
@@ -294,13 +283,7 @@ def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_
     if options.radius is None:
         radius_m = DEFAULT_RADIUS_PIECES * scale_m
     else:
-        q = parse_length(options.radius, ("px", "m", "km", "ft", "us-ft"))
-        if q.value <= 0:
-            raise ParameterError(f"--radius {options.radius}: must be positive")
-        if q.unit in (None, "px"):
-            radius_m = q.value * math.sqrt(cell.dx_m * cell.dy_m)
-        else:
-            radius_m = q.value * METRES_PER_UNIT[q.unit]
+        radius_m = ground_length(options.radius, "--radius", cell).metres
     reach_m = raster_reach_m(info, cell)
     clamped = radius_m > reach_m
     radius_m = min(radius_m, reach_m)
@@ -352,7 +335,7 @@ class ReliefOptions:
     shadows : bool
         Cast shadows.
     shadow_length : str, optional
-        e.g. ``2km``, ``500m``, ``100px``; a bare number is in map units (the CRS's unit).
+        e.g. ``2km``, ``500m``, ``100px``; a bare number is pixels.
     """
 
     lights: tuple[str, ...] = ()
@@ -393,20 +376,10 @@ def _shadow_length_m(text: str | None, cell: GroundCell, lights: tuple[Light, ..
         how = (f"default: relief {_fmt(relief)} m{source} / tan(lowest altitude)"
                + (", capped" if capped != metres else ""))
         return capped, how
-    q = parse_length(text, ("px", "m", "km", "ft", "us-ft", "deg"))
-    if q.value <= 0:
-        raise ParameterError(f"--shadow-length {text}: must be positive")
-    if q.unit == "px":
-        return q.value * pixel_m, "--shadow-length"
-    if q.unit is None:  # map units
-        if cell.geographic:
-            return q.value * cell.dy_m / cell.dy_native, "--shadow-length (degrees)"
-        return q.value * cell.dx_m / cell.dx_native, "--shadow-length (map units)"
-    if q.unit == "deg":
-        if not cell.geographic:
-            raise ParameterError(f"--shadow-length {text}: degrees need a geographic CRS")
-        return q.value * cell.dy_m / cell.dy_native, "--shadow-length"
-    return q.value * METRES_PER_UNIT[q.unit], "--shadow-length"
+    length = ground_length(text, "--shadow-length", cell)
+    if length.in_pixels:
+        return length.px_x * pixel_m, "--shadow-length (pixels)"
+    return length.metres, "--shadow-length"
 
 
 def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo,

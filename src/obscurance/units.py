@@ -42,6 +42,10 @@ _UNIT_ALIASES: dict[str, str] = {
     "deg": "deg", "degree": "deg", "degrees": "deg", "°": "deg",
 }
 
+#: The units every horizontal length option takes (``deg`` on a geographic CRS only). A bare
+#: number is pixels, for every horizontal length option (see :func:`ground_length`).
+HORIZONTAL_UNITS = ("px", "m", "cm", "km", "ft", "us-ft", "deg")
+
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _LENGTH_RE = re.compile(rf"^\s*({_NUMBER})\s*([A-Za-z_\- °]*?)\s*$")
 _RATE_RE = re.compile(rf"^\s*({_NUMBER})\s*(?:(?:/|per\s+)\s*([A-Za-z_\- ]+?))?\s*$")
@@ -277,6 +281,54 @@ def vertical_unit_from_crs(crs_wkt: str) -> str | None:
                 if factor and math.isclose(factor, metres, rel_tol=1e-6):
                     return name
     return None
+
+
+@dataclass(frozen=True)
+class GroundLength:
+    """A horizontal length option resolved for one raster.
+
+    Attributes
+    ----------
+    px_x, px_y : float
+        The length in pixels along a row and along a column.
+    metres : float
+        On the ground (for a length in pixels: that many pixels of the geometric mean size
+        ``sqrt(dx dy)``).
+    in_pixels : bool
+        Whether the user gave it in pixels (or as a bare number).
+    """
+
+    px_x: float
+    px_y: float
+    metres: float
+    in_pixels: bool
+
+
+def ground_length(text: str, option: str, cell: GroundCell) -> GroundLength:
+    """Resolve a horizontal length option (``--piece-size``, ``--radius``, ``--shadow-length``)
+    by the one rule they share: a bare number is pixels; ``m``, ``cm``, ``km``, ``ft``,
+    ``us-ft`` are ground lengths; ``deg`` are degrees of a geographic CRS (of latitude for a
+    ground length, of longitude along a row).
+
+    Raises
+    ------
+    ParameterError
+        Unreadable text, an unknown unit, a length that is not positive, degrees on a
+        projected CRS.
+    """
+    q = parse_length(text, HORIZONTAL_UNITS)
+    if not q.value > 0:
+        raise ParameterError(f"{option} {text}: must be positive")
+    if q.unit in (None, "px"):
+        return GroundLength(q.value, q.value, q.value * math.sqrt(cell.dx_m * cell.dy_m), True)
+    if q.unit == "deg":
+        if not cell.geographic:
+            raise ParameterError(f"{option} {text}: degrees need a geographic CRS; give the "
+                                 "length in px, m or ft")
+        return GroundLength(q.value / cell.dx_native, q.value / cell.dy_native,
+                            q.value * cell.dy_m / cell.dy_native, False)
+    metres = q.value * METRES_PER_UNIT[q.unit]
+    return GroundLength(metres / cell.dx_m, metres / cell.dy_m, metres, False)
 
 
 @dataclass(frozen=True)

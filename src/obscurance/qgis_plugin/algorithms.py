@@ -120,7 +120,7 @@ METHOD_OPTIONS = [
     CliOption("DIRECTIONS", "--directions", "int", "Horizon: directions",
               minimum=1),
     CliOption("RADIUS", "--radius", "text",
-              "Horizon: search radius (100m; number: pixels)"),
+              "Horizon: search radius (100m, 64px; number: pixels)"),
     CliOption("Z_UNIT", "--z-unit", "choice", "Vertical unit of the DEM"),
 ]
 RELIEF_OPTIONS = [
@@ -134,7 +134,7 @@ RELIEF_OPTIONS = [
               minimum=0.0),
     CliOption("SHADOWS", "--shadows", "flag", "Cast shadows"),
     CliOption("SHADOW_LENGTH", "--shadow-length", "text",
-              "Shadow length (2km, 500m, 100px; number: map units)"),
+              "Shadow length (2km, 500m, 100px; number: pixels)"),
 ]
 OUTPUT_OPTIONS = [
     CliOption("DTYPE", "--dtype", "choice", "Output data type"),
