@@ -73,7 +73,7 @@ def test_unlabelled_vertical_unit_is_reported_as_assumed(tmp_path, terrain):
     (["--method", "spline", "--offset", "2px"], "unknown unit"),
     (["--method", "spline", "--decay", "0.1/parsec"], "unknown unit"),
     (["--method", "spline", "--decay", "-0.1/m"], "must not be negative"),
-    (["--decay", "0.1/m"], "applies to --method spline"),
+    (["--decay", "0.1/m"], "used by --method spline or horizon only"),
     (["--band", "3"], "band 3 out of range"),
     (["--co", "COMPRESS"], "NAME=VALUE"),
     (["--z-unit", "yards"], "Invalid value"),

@@ -94,3 +94,60 @@ def test_degrees_on_a_projected_crs_refused(tmp_path, small_dem):
     assert_one_line_error(obscurance("run", small_dem, tmp_path / "o.tif", "--method",
                                      "horizon", "--radius", "0.01deg"),
                           2, "--radius", "geographic")
+
+
+# ------------------------------------------------ 3. options the method does not take
+@pytest.mark.parametrize("method, args, users", [
+    ("multiscale", ["--radius", "20px"], "--method horizon only"),
+    ("multiscale", ["--directions", "8"], "--method horizon only"),
+    ("spline", ["--radius", "20px"], "--method horizon only"),
+    ("spline", ["--directions", "8"], "--method horizon only"),
+    ("multiscale", ["--decay", "0.1/m"], "--method spline or horizon only"),
+    ("multiscale", ["--offset", "-1m"], "--method spline only"),
+    ("horizon", ["--offset", "-1m"], "--method spline only"),
+    ("spline", ["--horizon-algorithm", "exact"], "--method horizon only"),
+])
+def test_an_option_the_method_ignores_is_refused(tmp_path, small_dem, method, args, users):
+    out = tmp_path / "o.tif"
+    proc = obscurance("run", small_dem, out, "--method", method, *args)
+    assert_one_line_error(proc, 2, args[0], users, f"not by --method {method}")
+    assert not out.exists()
+
+
+# ------------------------------------------------------------- 13. vertical exaggeration
+@pytest.mark.parametrize("command", [["run"], ["relief", "--shadows"],
+                                     ["run", "--method", "horizon", "--radius", "30px"]])
+def test_z_factor_two_is_the_dem_with_doubled_heights(tmp_path, command):
+    z = fractal_terrain(70, 90, seed=11, relief=40.0)
+    z[5:9, 10:20] = -9999.0
+    plain = write_dem(tmp_path / "plain.tif", z, nodata=-9999.0, units="m")
+    doubled = write_dem(tmp_path / "doubled.tif", np.where(z == -9999.0, z, 2 * z),
+                        nodata=-9999.0, units="m")
+    exaggerated = obscurance(command[0], plain, tmp_path / "z2.tif", *command[1:], "-z", "2")
+    reference = obscurance(command[0], doubled, tmp_path / "ref.tif", *command[1:])
+    assert exaggerated.returncode == 0 and reference.returncode == 0, exaggerated.stderr
+    assert "heights x 2" in exaggerated.stderr
+    assert np.array_equal(read_band(tmp_path / "z2.tif"), read_band(tmp_path / "ref.tif"))
+    assert not np.array_equal(read_band(tmp_path / "z2.tif"),
+                              read_band(obscurance(command[0], plain, tmp_path / "z1.tif",
+                                                   *command[1:]) and tmp_path / "z1.tif"))
+
+
+def test_z_factor_in_batch(tmp_path):
+    z = fractal_terrain(70, 90, seed=12, relief=40.0)
+    write_dem(tmp_path / "a" / "t.tif" if (tmp_path / "a").mkdir() is None else None, z,
+              nodata=-9999.0, units="m")
+    write_dem(tmp_path / "b" / "t.tif" if (tmp_path / "b").mkdir() is None else None, 2 * z,
+              nodata=-9999.0, units="m")
+    for folder, extra in (("a", ["--z-factor", "2"]), ("b", [])):
+        proc = obscurance("batch", tmp_path / folder, "--out-dir", tmp_path / f"out_{folder}",
+                          "--product", "relief", *extra)
+        assert proc.returncode == 0, proc.stderr
+    assert np.array_equal(read_band(tmp_path / "out_a" / "t_relief.tif"),
+                          read_band(tmp_path / "out_b" / "t_relief.tif"))
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "two"])
+def test_z_factor_must_be_positive(tmp_path, small_dem, value):
+    assert_one_line_error(obscurance("run", small_dem, tmp_path / "o.tif", "--z-factor", value),
+                          2, "--z-factor")

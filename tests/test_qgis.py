@@ -153,6 +153,8 @@ def provider_run(tmp_path_factory):
         "bad_piece_size": ("obscurance:obscurance", {"PIECE_SIZE": "12 parsecs"},
                            ["run", "--piece-size", "12 parsecs"]),
         "bad_light": ("obscurance:relief", {"LIGHTS": "315,95"}, ["relief", "--light", "315,95"]),
+        "ignored_radius": ("obscurance:obscurance", {"RADIUS": "20px"},
+                           ["run", "--radius", "20px"]),
     }
     spec_runs, reference = {}, {}
     for name, (algorithm, parameters, args) in runs.items():
@@ -162,11 +164,11 @@ def provider_run(tmp_path_factory):
         ref = work / f"cli_{name}.tif"
         reference[name] = (ref, cli(args[0], jacksboro, ref, *args[1:]))
     spec_runs["batch"] = {"algorithm": "obscurance:batch",
-                          "parameters": {"INPUTS": tiles, "VRT": True, "DIRECTIONS": 8,
+                          "parameters": {"INPUTS": tiles, "VRT": True, "PIECE_SIZE": "24px",
                                          "PRODUCT": enum_index("batch", "--product", "relief"),
                                          "SHADOWS": True, "OUTPUT": str(work / "batch")}}
     batch_ref = cli("batch", *tiles, "--out-dir", work / "cli_batch", "--product", "relief",
-                    "--directions", "8", "--shadows", "-q")
+                    "--piece-size", "24px", "--shadows", "-q")
     assert batch_ref.exit_code == 0, batch_ref.output
     spec_runs["cancelled"] = {
         "algorithm": "obscurance:obscurance", "cancel": True, "watch": str(work / "cancel"),
@@ -341,6 +343,15 @@ def test_a_cli_error_is_a_processing_error_with_its_message(provider_run, name):
     assert not run["ok"] and run["error_type"] == "QgsProcessingException"
     assert run["error"] == message[len("Error: "):]
     assert not (provider_run["out"] / f"{name}.tif").exists()
+
+
+def test_a_parameter_the_method_ignores_is_refused_by_name(provider_run):
+    run = provider_run["result"]["runs"]["ignored_radius"]
+    _, done = provider_run["reference"]["ignored_radius"]
+    assert done.exit_code == 2 and "--radius is used by --method horizon only" in done.output
+    assert not run["ok"] and run["error_type"] == "QgsProcessingException"
+    assert "(RADIUS) is used by method horizon only" in run["error"], run["error"]
+    assert not (provider_run["out"] / "ignored_radius.tif").exists()
 
 
 def test_cancel_stops_the_run_and_leaves_nothing(provider_run):

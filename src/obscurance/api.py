@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from .outputpaths import check_not_input, check_output_path, same_file
 from .planning import DTYPES, check_dtype, default_jobs, plan_outputs, resolve_product
-from .reading import describe_dem
+from .reading import describe_dem, with_z_factor
 from .sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution
 from .errors import OutputError, ParameterError
@@ -95,7 +95,8 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     check_output_path(output_path, write.overwrite)
     check_not_input(output_path, [input_path])
     check_extra_outputs(output_path, write, [input_path])
-    info = describe_dem(input_path, band=write.band, nodata=write.nodata)
+    info = with_z_factor(describe_dem(input_path, band=write.band, nodata=write.nodata),
+                         method.z_factor)
     resolution = resolve_product(method, relief, info)
     spec = outputs.spec(output_path, resolution, input_path)
     plan = plan_run(info, resolution.method, spec, block_size=write.block_size,

@@ -43,7 +43,7 @@ from .geotiff import OutputSpec
 from .outputpaths import check_not_input, check_output_path, remove_quietly
 from .planning import plan_outputs, resolve_product
 from .mosaic import MosaicInfo
-from .reading import GDAL_ENV, DemInfo, describe_dem
+from .reading import GDAL_ENV, DemInfo, describe_dem, with_z_factor
 from .sideoutputs import sidecar_path, write_qml
 from .vrt import merged_statistics, write_vrt
 from .methods import Method
@@ -267,7 +267,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     failed: dict[str, str] = {}
     for path, out in zip(paths, outs):
         try:
-            tiles.append(describe_dem(path, band=write.band, nodata=write.nodata))
+            tiles.append(with_z_factor(describe_dem(path, band=write.band, nodata=write.nodata),
+                                       method.z_factor))
             tile_outputs.append(out)
         except InputError as exc:
             failed[path] = str(exc)

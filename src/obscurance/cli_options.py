@@ -18,7 +18,7 @@ import click
 
 from .api import WriteOptions
 from .clitypes import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, MemoryParam,
-                       NodataParam, RateParam, WeightParam)
+                       NodataParam, RateParam, WeightParam, ZFactorParam)
 from .errors import ObscuranceError, ParameterError
 from .params import VERTICAL_UNITS, MethodOptions, ReliefOptions
 from .units import HORIZONTAL_UNITS
@@ -36,7 +36,7 @@ def _collect(function, names: tuple[str, ...], into: str, factory):
 
 
 _METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius",
-                  "horizon_algorithm")
+                  "horizon_algorithm", "z_factor")
 _RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length")
 _WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "engine",
                  "memory_limit",
@@ -97,6 +97,9 @@ def method_options(function):
         click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
                      help="Vertical unit of the DEM, overriding the file's. [default: the "
                           "band's unit or the CRS's vertical axis, else m]"),
+        click.option("--z-factor", "-z", type=ZFactorParam(), metavar="FACTOR",
+                     help="Vertical exaggeration (as gdaldem -z, QGIS's Z factor): heights "
+                          "are multiplied by it before anything is computed. [default: 1]"),
     ]
     for option in reversed(options):
         function = option(function)

@@ -24,6 +24,7 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .params import METHOD_OPTION_USERS
 
 PLUGIN_FOLDER = "obscurance_qgis"
 #: The template files of the plugin, in :mod:`obscurance.qgis_plugin`.
@@ -152,6 +153,8 @@ def plugin_config(group: click.Group, executable: str) -> dict:
         "commands": {name: {"help": group.commands[name].help or "",
                             "options": describe_options(group.commands[name])}
                      for name in PLUGIN_COMMANDS},
+        "method_option_users": {flag: list(users)
+                                for flag, users in METHOD_OPTION_USERS.items()},
     }
 
 

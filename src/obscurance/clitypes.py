@@ -70,6 +70,21 @@ class WeightParam(click.ParamType):
         return number
 
 
+class ZFactorParam(click.ParamType):
+    """A finite, positive number (a vertical exaggeration)."""
+
+    name = "FACTOR"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not (math.isfinite(number) and number > 0):
+            self.fail(f"{value!r}: must be a finite, positive number", param, ctx)
+        return number
+
+
 _SIZE_RE = re.compile(r"^\s*(\d+(?:\.\d*)?(?:e\+?\d+)?)\s*([kmgt]?i?b?)?\s*$", re.I)
 _SIZE_FACTORS = {"": 2 ** 20, "k": 2 ** 10, "m": 2 ** 20, "g": 2 ** 30, "t": 2 ** 40}
 #: Largest --memory-limit taken literally (1 PiB: beyond, nothing changes).

@@ -44,6 +44,44 @@ DEFAULT_RADIUS_PIECES = 3.0
 DEFAULT_HORIZON_DECAY_PIECES = 1.0
 DEFAULT_DIRECTIONS = 16
 METHODS = ("spline", "horizon", "multiscale")
+#: Which methods take each method option (the one source of truth: the check in
+#: :func:`check_method_options`, the docs' table, the QGIS algorithms' check). An option a
+#: method does not take is refused, never silently ignored.
+METHOD_OPTION_USERS: dict[str, tuple[str, ...]] = {
+    "--piece-size": ("multiscale", "spline", "horizon"),
+    "--offset": ("spline",),
+    "--decay": ("spline", "horizon"),
+    "--directions": ("horizon",),
+    "--radius": ("horizon",),
+    "--horizon-algorithm": ("horizon",),
+    "--z-unit": ("multiscale", "spline", "horizon"),
+    "--z-factor": ("multiscale", "spline", "horizon"),
+}
+#: The :class:`MethodOptions` field of each option of :data:`METHOD_OPTION_USERS`.
+METHOD_OPTION_FIELDS = {option: option[2:].replace("-", "_") for option in METHOD_OPTION_USERS}
+
+
+def methods_taking(option: str) -> str:
+    """``--method spline or horizon``: the methods that take ``option``, in words."""
+    users = METHOD_OPTION_USERS[option]
+    return "--method " + " or ".join(users)
+
+
+def check_method_options(options: MethodOptions) -> None:
+    """Refuse any option given that ``options.method`` does not take (one line naming the
+    methods that use it).
+
+    Raises
+    ------
+    ParameterError
+    """
+    for option, users in METHOD_OPTION_USERS.items():
+        field_name = METHOD_OPTION_FIELDS[option]
+        if getattr(options, field_name, None) is None or options.method in users:
+            continue
+        raise ParameterError(f"{option} is used by {methods_taking(option)} only, not by "
+                             f"--method {options.method} (drop it, or choose a method that "
+                             "uses it)")
 
 
 @dataclass(frozen=True)
@@ -68,6 +106,9 @@ class MethodOptions:
         Horizon method: search radius, e.g. ``100m``, ``0.01deg``; a bare number is pixels.
     horizon_algorithm : str, optional
         Horizon method: ``pyramid`` (default) or ``exact``.
+    z_factor : float, optional
+        Vertical exaggeration: the heights are multiplied by it as they are read, before
+        anything is computed (see :func:`~obscurance.reading.with_z_factor`).
     """
 
     method: str = "multiscale"
@@ -78,6 +119,7 @@ class MethodOptions:
     directions: int | None = None
     radius: str | None = None
     horizon_algorithm: str | None = None
+    z_factor: float | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +144,7 @@ class Resolution:
     z_unit_source: str
     cell: GroundCell
     details: tuple[str, ...] = ()
+    z_factor: float | None = None
 
     @property
     def report(self) -> list[str]:
@@ -116,6 +159,8 @@ class Resolution:
         """Tags for the output: the method's plus units."""
         tags = dict(self.method.metadata())
         tags["OBSCURANCE_Z_UNIT"] = self.z_unit
+        if self.z_factor is not None and self.z_factor != 1.0:
+            tags["OBSCURANCE_Z_FACTOR"] = f"{self.z_factor:.10g}"
         return tags
 
 
@@ -190,6 +235,10 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     """
     if options.method not in METHODS:
         raise ParameterError(f"unknown method {options.method!r}; use one of {', '.join(METHODS)}")
+    check_method_options(options)
+    if options.z_factor is not None and not (math.isfinite(options.z_factor)
+                                             and options.z_factor > 0):
+        raise ParameterError(f"--z-factor {options.z_factor:g}: must be a positive number")
     z_unit, z_source = resolve_z_unit(info, options.z_unit)
     cell = ground_cell(info.crs_wkt, info.transform, info.width, info.height)
     nx, ny = _piece_pixels(options.piece_size, cell, info)
@@ -197,16 +246,17 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
         nx = max(2, round(nx * SPLINE_PIECE_PER_SCALE))
         ny = max(2, round(ny * SPLINE_PIECE_PER_SCALE))
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
-    if options.horizon_algorithm is not None and options.method != "horizon":
-        raise ParameterError("--horizon-algorithm is the horizon method's (--method horizon)")
     if options.method == "horizon":
         method, lines = _resolve_horizon(options, info, cell, z_unit, piece_m)
     elif options.method == "multiscale":
         method, lines = _resolve_multiscale(options, cell, z_unit, nx, ny)
     else:
         method, lines = _resolve_spline(options, cell, z_unit, nx, ny, piece_m)
+    if options.z_factor is not None and options.z_factor != 1.0:
+        lines.insert(0, f"z factor: heights x {options.z_factor:g} as read, before anything "
+                        "is computed (--z-factor)")
     return Resolution(method=method, z_unit=z_unit, z_unit_source=z_source, cell=cell,
-                      details=tuple(lines))
+                      details=tuple(lines), z_factor=options.z_factor)
 
 
 def _resolve_spline(options: MethodOptions, cell: GroundCell, z_unit: str, nx: int, ny: int,
@@ -235,13 +285,6 @@ def _resolve_multiscale(options: MethodOptions, cell: GroundCell, z_unit: str, n
     """The multiscale method; ``nx`` x ``ny`` px is the ground scale S (the default piece)."""
     from .methods.multiscale import DEFAULT_BASE_PER_SCALE, DEFAULT_LEVELS, near_steps
 
-    for name, value in (("--offset", options.offset), ("--decay", options.decay)):
-        if value is not None:
-            also = " and horizon" if name == "--decay" else ""
-            raise ParameterError(f"{name} applies to --method spline{also}; "
-                                 "the default multiscale method's weights are fitted constants "
-                                 "(add --method spline for the paper's C and k, or set the "
-                                 "scale with --piece-size)")
     z_m = METRES_PER_UNIT[z_unit]
     base_x = max(2, round(nx * DEFAULT_BASE_PER_SCALE))
     base_y = max(2, round(ny * DEFAULT_BASE_PER_SCALE))
@@ -291,8 +334,6 @@ def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_
         decay_m = DEFAULT_HORIZON_DECAY_PIECES / scale_m
     else:
         decay_m = _decay(options.decay, z_unit) / z_m
-    if options.offset is not None:
-        raise ParameterError("--offset is the spline method's C; the horizon method has none")
     algorithm = options.horizon_algorithm or "pyramid"
     if algorithm not in ("pyramid", "exact"):
         raise ParameterError(f"--horizon-algorithm {algorithm}: use pyramid or exact")

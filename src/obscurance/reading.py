@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -99,6 +99,16 @@ def nodata_values(nodata: float | Sequence[float] | None) -> tuple[float, ...]:
 
 def _same_value(a: float, b: float) -> bool:
     return a == b or (np.isnan(a) and np.isnan(b))
+
+
+def with_z_factor(info: DemInfo, z_factor: float | None) -> DemInfo:
+    """``info`` whose heights are multiplied by ``z_factor`` as they are read (a vertical
+    exaggeration, as ``gdaldem -z``): folded into the band's scale and offset, so that every
+    read (windows, elevation bounds, statistics) sees the multiplied heights."""
+    if z_factor is None or z_factor == 1.0:
+        return info
+    return replace(info, scale=info.scale * float(z_factor),
+                   offset=info.offset * float(z_factor))
 
 
 def is_local(path: str) -> bool:

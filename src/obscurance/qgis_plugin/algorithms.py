@@ -122,6 +122,9 @@ METHOD_OPTIONS = [
     CliOption("RADIUS", "--radius", "text",
               "Horizon: search radius (100m, 64px; number: pixels)"),
     CliOption("Z_UNIT", "--z-unit", "choice", "Vertical unit of the DEM"),
+    CliOption("Z_FACTOR", "--z-factor", "float",
+              "Z factor (vertical exaggeration: heights multiplied before anything)",
+              minimum=0.0),
 ]
 RELIEF_OPTIONS = [
     CliOption("LIGHTS", "--light", "lights",
@@ -207,8 +210,33 @@ class CliAlgorithm(QgsProcessingAlgorithm):
             self.addParameter(cli_option.parameter(self.command))
 
     def option_arguments(self, parameters, context):
+        self.check_method_parameters(parameters, context)
         return [arg for cli_option in self.options
                 for arg in cli_option.arguments(self, self.command, parameters, context)]
+
+    def check_method_parameters(self, parameters, context):
+        """Refuse a parameter the chosen method does not use, naming the parameter (as the
+        command line refuses its option)."""
+        users = CONFIG.get("method_option_users", {})
+        by_name = {cli_option.name: cli_option for cli_option in self.options}
+        method_option = by_name.get("METHOD")
+        if method_option is None:
+            return
+        method = option(self.command, "--method")["default"]
+        if parameters.get("METHOD") not in (None, ""):
+            index = self.parameterAsEnum(parameters, "METHOD", context)
+            choices = method_option.choices(self.command)
+            if not choices[index].startswith("default:"):
+                method = choices[index]
+        for cli_option in self.options:
+            takers = users.get(cli_option.flag)
+            if not takers or method in takers:
+                continue
+            if cli_option.arguments(self, self.command, parameters, context):
+                raise QgsProcessingException(
+                    f"{cli_option.label} ({cli_option.name}) is used by method "
+                    f"{' or '.join(takers)} only, not by method {method}: clear it, or set "
+                    f"Method (METHOD) to {' or '.join(takers)}")
 
     def raster_path(self, layer, name):
         """The file (GDAL dataset name) of the raster layer ``layer``."""
