@@ -130,3 +130,43 @@ def to_float(w, out, nodata, sums, histogram):
             sums[3] = min(sums[3], d)
             sums[4] = max(sums[4], d)
             histogram[int(d * top + 0.5)] += 1
+
+
+@njit(cache=True, nogil=True)
+def _is_flat(dem, r, c):
+    """Whether the height at ``dem[r, c]`` equals all eight neighbours' (a flat water surface
+    or a constant area; a missing neighbour or the array's edge is not flat)."""
+    rows, cols = dem.shape
+    z = dem[r, c]
+    if r < 1 or c < 1 or r + 1 >= rows or c + 1 >= cols:
+        return False
+    for dr in range(-1, 2):
+        for dc in range(-1, 2):
+            if dem[r + dr, c + dc] != z:  # NaN (nodata) differs from everything
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def terrain_counts_byte(out, dem, r0, c0, histogram):
+    """Counts of the byte values of ``out`` at pixels that are not flat in ``dem`` (whose
+    pixel ``(r0, c0)`` is ``out``'s ``(0, 0)``); nodata (0) is not counted."""
+    rows, cols = out.shape
+    for r in range(rows):
+        for c in range(cols):
+            code = out[r, c]
+            if code != 0 and not _is_flat(dem, r + r0, c + c0):
+                histogram[code] += 1
+
+
+@njit(cache=True, nogil=True)
+def terrain_counts_float(out, nodata, dem, r0, c0, histogram):
+    """As :func:`terrain_counts_byte` for float values in [0, 1], binned as :func:`to_float`
+    bins them."""
+    rows, cols = out.shape
+    top = histogram.shape[0] - 1
+    for r in range(rows):
+        for c in range(cols):
+            v = out[r, c]
+            if v != nodata and not _is_flat(dem, r + r0, c + c0):
+                histogram[int(np.float64(v) * top + 0.5)] += 1

@@ -39,6 +39,7 @@ from rasterio.errors import RasterioError
 from .api import WriteOptions
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
+from .encoding import BandStatistics
 from .geotiff import OutputSpec
 from .outputpaths import check_not_input, check_output_path, remove_quietly
 from .planning import plan_outputs, resolve_product
@@ -331,6 +332,7 @@ class _Passes:
     def __init__(self) -> None:
         self.failed: dict[int, str] = {}
         self.statistics: dict[int, dict[str, str]] = {}
+        self.band_statistics: dict[int, BandStatistics] = {}
         self.max_open = 0
 
 
@@ -364,6 +366,7 @@ def _compute_in_passes(plan: BatchPlan, tasks: list[WindowTask], counts: dict[in
             passes.statistics.pop(key, None)
         passes.failed.update(writers.failed)  # type: ignore[arg-type]
         passes.statistics.update(writers.statistics)  # type: ignore[arg-type]
+        passes.band_statistics.update(writers.band_statistics)  # type: ignore[arg-type]
         if not bad:
             break
         mosaic.gaps.update(bad)
@@ -428,9 +431,15 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
     mosaic = plan.mosaic
     writers = _compute_in_passes(plan, tasks, counts, jobs, progress)
     if plan.qml:
+        # one display range for every tile written: from all their terrain's pixels
+        merged = BandStatistics()
+        for key in writers.statistics:
+            if key in writers.band_statistics:
+                merged.merge(writers.band_statistics[key])
+        shown = merged.display_range()
         for key, statistics in writers.statistics.items():
             try:
-                write_qml(plan.outputs[key].path, statistics, plan.overwrite)
+                write_qml(plan.outputs[key].path, statistics, plan.overwrite, shown)
             except (ObscuranceError, OSError) as exc:
                 writers.failed[key] = f"QML style: {exc}"
     outcomes = []

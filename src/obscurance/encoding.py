@@ -44,6 +44,12 @@ TONE_SPAN = math.log1p(TONE_CEILING / TONE_FLOOR)
 FLOAT_BINS = 4097
 #: Percentiles of the display range (QGIS's default cumulative count cut).
 DISPLAY_PERCENTILES = (2.0, 98.0)
+#: The display range leaves at most this share of the terrain's pixels at or below its
+#: minimum (black in QGIS's min/max stretch), and as many at or above its maximum.
+DISPLAY_CLIP_SHARE = 0.02
+#: The terrain's pixels (not flat) must be at least this share of the valid ones for the
+#: display range to be taken from them alone (else from all valid pixels).
+MIN_TERRAIN_SHARE = 0.001
 PRODUCTS = ("obscurance", "relief")
 
 
@@ -73,7 +79,9 @@ class BandStatistics:
     """Running statistics of encoded values (nodata excluded), mergeable across windows.
 
     ``histogram`` counts each byte value (uint8) or ``FLOAT_BINS`` bins over [0, 1]
-    (float32); empty when unknown.
+    (float32); empty when unknown. ``terrain`` counts the same bins over the terrain's
+    pixels only: not those whose height equals all eight neighbours' (flat water, constant
+    areas), which would otherwise set the display range (see :meth:`display_range`).
     """
 
     count: int = 0
@@ -83,6 +91,7 @@ class BandStatistics:
     maximum: float = float("-inf")
     cells: int = 0
     histogram: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    terrain: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def merge(self, other: BandStatistics) -> None:
         """Add another window's statistics."""
@@ -97,6 +106,11 @@ class BandStatistics:
                 self.histogram = other.histogram.copy()
             elif self.histogram.size == other.histogram.size:
                 self.histogram = self.histogram + other.histogram
+        if other.terrain.size:
+            if self.terrain.size == 0:
+                self.terrain = other.terrain.copy()
+            elif self.terrain.size == other.terrain.size:
+                self.terrain = self.terrain + other.terrain
 
     def add(self, values: np.ndarray, nodata: float) -> None:
         """Accumulate a window of encoded values (numpy; for values not from
@@ -128,11 +142,21 @@ class BandStatistics:
         return float(levels[min(index, valid.size - 1)])
 
     def display_range(self) -> tuple[float, float] | None:
-        """The 2nd and 98th percentiles (QGIS's default stretch), or None when unknown."""
-        low, high = (self.percentile(q) for q in DISPLAY_PERCENTILES)
-        if low is None or high is None:
+        """The stretch a viewer should use (None when unknown): from the terrain's pixels
+        (:attr:`terrain`) when there are enough of them, else from all valid pixels; at most
+        :data:`DISPLAY_CLIP_SHARE` of those pixels lie at or below its minimum (black in
+        QGIS's min/max stretch), and as many at or above its maximum (QGIS's 2-98 % cut,
+        bounded so that a heavy bin at the cut does not turn black as a whole)."""
+        if self.histogram.size == 0 or self.count == 0:
             return None
-        return (low, high) if high > low else (self.minimum, self.maximum)
+        counts = self.histogram
+        if self.terrain.size == self.histogram.size and \
+                self.terrain.sum() >= max(1.0, MIN_TERRAIN_SHARE * self.count):
+            counts = self.terrain
+        shown = clipped_range(counts, DISPLAY_CLIP_SHARE)
+        if shown is None:
+            return None
+        return shown if shown[1] > shown[0] else (self.minimum, self.maximum)
 
     def tags(self) -> dict[str, str]:
         """GDAL's STATISTICS_* band metadata (what QGIS reads to stretch a band), and the
@@ -155,6 +179,29 @@ class BandStatistics:
         return tags
 
 
+def clipped_range(counts: np.ndarray, share: float) -> tuple[float, float] | None:
+    """(low, high) of a histogram of byte values (256 bins, 0 = nodata, not counted) or of
+    :data:`FLOAT_BINS` bins over [0, 1]: the highest ``low`` with at most ``share`` of the
+    values at or below it, the lowest ``high`` with at most ``share`` at or above it."""
+    values = np.asarray(counts, dtype=np.float64).copy()
+    byte = values.size == 256
+    if byte:
+        values[0] = 0.0
+    total = values.sum()
+    if total <= 0:
+        return None
+    limit = share * total
+    below = np.flatnonzero(np.cumsum(values) <= limit)
+    above = np.flatnonzero(np.cumsum(values[::-1])[::-1] <= limit)
+    lowest = int(below[-1]) if below.size else -1
+    highest = int(above[0]) if above.size else values.size
+    if byte:
+        return float(max(lowest, 0)), float(min(highest, 255))
+    top = values.size - 1
+    return (min(max((lowest + 0.5) / top, 0.0), 1.0),
+            min(max((highest - 0.5) / top, 0.0), 1.0))
+
+
 @functools.lru_cache(maxsize=1)
 def tone_lookup_table() -> tuple[np.ndarray, np.ndarray]:
     """The obscurance tone per bucket of the occlusion A (built once per process; see
@@ -165,7 +212,8 @@ def tone_lookup_table() -> tuple[np.ndarray, np.ndarray]:
     return tone_table(TONE_FLOOR, TONE_SPAN)
 
 
-def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance"
+def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance",
+                           dem: np.ndarray | None = None, dem_origin: tuple[int, int] = (0, 0)
                            ) -> tuple[np.ndarray, BandStatistics]:
     """Encode W (or relief I) (float32, NaN = nodata) as ``uint8`` or ``float32`` values.
 
@@ -177,6 +225,11 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
     product : {"obscurance", "relief"}
         Bytes of obscurance take the obscurance tone, bytes of relief the linear mapping
         (see the module docstring).
+    dem : ndarray, optional
+        The heights W was computed from (NaN = nodata), whose pixel ``dem_origin`` is
+        ``w``'s pixel (0, 0): the statistics then also count the terrain's pixels alone
+        (:attr:`BandStatistics.terrain`, for the display range).
+    dem_origin : (int, int)
 
     Returns
     -------
@@ -214,4 +267,15 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
                                float(sums[4]), w.size, histogram)
     else:
         raise ValueError(f"unknown output dtype {dtype!r}")
+    if dem is not None and w.ndim == 2:
+        from ._encoding_kernels import terrain_counts_byte, terrain_counts_float
+
+        terrain = np.zeros(stats.histogram.size, dtype=np.int64)
+        heights = np.asarray(dem, dtype=np.float32)
+        r0, c0 = (int(v) for v in dem_origin)
+        if dtype == "uint8":
+            terrain_counts_byte(out, heights, r0, c0, terrain)
+        else:
+            terrain_counts_float(out, np.float32(NODATA["float32"]), heights, r0, c0, terrain)
+        stats.terrain = terrain
     return out.reshape(w.shape), stats

@@ -142,8 +142,10 @@ def compute_with(reader: Any, method: Method, dtype: str, task: WindowTask) -> W
     try:
         dem, valid = reader.read(source)
         lattice_origin = (origin[0] + int(source.row_off), origin[1] + int(source.col_off))
-        w = method.compute(dem, valid, source, lattice_origin, crop_slices(task.target, source))
-        values, statistics = encode_with_statistics(w, dtype, method.product)
+        crop = crop_slices(task.target, source)
+        w = method.compute(dem, valid, source, lattice_origin, crop)
+        values, statistics = encode_with_statistics(w, dtype, method.product, dem,
+                                                    (crop[0].start or 0, crop[1].start or 0))
     except TileReadError as exc:
         return WindowResult(task.key, window, None, str(exc).splitlines()[0], bad_tile=exc.tile)
     except (ObscuranceError, RasterioError) as exc:

@@ -22,6 +22,7 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 
 from .blockcache import cache_unit
+from .encoding import BandStatistics
 from .engines import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
                       compute_tasks, compute_with, plan_tasks, shared_block_cache)
 from .errors import ObscuranceError, ParameterError
@@ -210,6 +211,8 @@ class OutputWriters:
         #: Mosaic tiles found unreadable (tile index -> message): their windows failed.
         self.unreadable: dict[int, str] = {}
         self.statistics: dict[Hashable, dict[str, str]] = {}
+        #: The committed outputs' statistics as merged (for one display range of a batch).
+        self.band_statistics: dict[Hashable, BandStatistics] = {}
         self.max_open = 0
         self._creating: str | None = None  # the temporary file of an output being created
 
@@ -246,6 +249,7 @@ class OutputWriters:
         if self._left[key] == 0:
             self._open.pop(key).__exit__(None, None, None)
             self.statistics[key] = out.statistics.tags()
+            self.band_statistics[key] = out.statistics
 
     def fail(self, key: Hashable, message: str) -> None:
         """Discard ``key``'s output and remember why."""

@@ -123,8 +123,10 @@ def qml_style(minimum: float, maximum: float, blend_mode: int = QGIS_BLEND_MULTI
 
 
 def display_range(statistics: dict[str, str]) -> tuple[float, float]:
-    """The stretch a viewer should use: the 2–98 % cut of the written values (QGIS's default),
-    else their minimum and maximum, else [0, 1]."""
+    """The stretch a viewer should use: the band's display range (``OBSCURANCE_DISPLAY_MIN``
+    and ``_MAX``: the 2–98 % cut of the terrain's values, flat water and constant areas left
+    out, see :meth:`~obscurance.encoding.BandStatistics.display_range`), else the minimum
+    and maximum, else [0, 1]."""
     for low_key, high_key in (("OBSCURANCE_DISPLAY_MIN", "OBSCURANCE_DISPLAY_MAX"),
                               ("STATISTICS_MINIMUM", "STATISTICS_MAXIMUM")):
         if low_key in statistics and high_key in statistics:
@@ -134,10 +136,15 @@ def display_range(statistics: dict[str, str]) -> tuple[float, float]:
     return 0.0, 1.0
 
 
-def write_qml(output: str, statistics: dict[str, str], overwrite: bool) -> str:
-    """Write the QGIS style ``OUTPUT.qml`` beside ``output`` atomically; returns its path."""
+def write_qml(output: str, statistics: dict[str, str], overwrite: bool,
+              shown: tuple[float, float] | None = None) -> str:
+    """Write the QGIS style ``OUTPUT.qml`` beside ``output`` atomically; returns its path.
+
+    Its stretch is ``shown`` (a batch's one range for all its tiles), else the band's
+    :func:`display_range`."""
     path = sidecar_path(output, ".qml")
-    low, high = display_range(statistics)
+    low, high = shown if shown is not None and shown[1] > shown[0] else display_range(
+        statistics)
     _atomic_write_bytes(path, qml_style(low, high).encode("utf-8"), overwrite)
     return path
 
