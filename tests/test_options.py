@@ -151,3 +151,106 @@ def test_z_factor_in_batch(tmp_path):
 def test_z_factor_must_be_positive(tmp_path, small_dem, value):
     assert_one_line_error(obscurance("run", small_dem, tmp_path / "o.tif", "--z-factor", value),
                           2, "--z-factor")
+
+
+# ------------------------------------------------------- 6. only our line on stderr
+def test_a_picture_is_not_georeferenced_without_rasterios_warning(tmp_path):
+    import rasterio
+
+    png = tmp_path / "x.png"
+    with rasterio.open(png, "w", driver="PNG", width=40, height=30, count=1,
+                       dtype="uint8") as dst:
+        dst.write(np.zeros((1, 30, 40), np.uint8))
+    proc = obscurance("run", png, tmp_path / "o.tif")
+    assert_one_line_error(proc, 1, "not georeferenced")
+    assert proc.stderr.count("\n") == 1, proc.stderr
+
+
+@pytest.mark.parametrize("size", [200, 400, 3000])
+@pytest.mark.parametrize("header_first", [True, False])
+def test_a_truncated_header_is_said_to_be_truncated(tmp_path, small_dem, size, header_first):
+    dem = small_dem
+    if header_first:  # the directory first, as GDAL writes a file at once
+        dem = write_dem(tmp_path / "plain.tif", fractal_terrain(90, 120, seed=3))
+    truncated = tmp_path / "cut.tif"
+    truncated.write_bytes(dem.read_bytes()[:size])
+    proc = obscurance("run", truncated, tmp_path / "o.tif")
+    assert_one_line_error(proc, 1, "truncated")
+    assert "CRS" not in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+
+
+def test_gdals_lines_are_folded_into_our_error():
+    from obscurance.stderrfold import fold_into
+
+    held = "_tiffWriteProc: No space left on device.\n" * 6 + "_tiffSeekProc: x.\n"
+    folded = fold_into("o.tif: cannot write (disk full)", held)
+    assert folded == ("o.tif: cannot write (disk full) (GDAL: _tiffWriteProc: No space left "
+                      "on device; _tiffSeekProc: x)")
+    assert fold_into("no space left on device", "No space left on device.\n") == \
+        "no space left on device"
+
+
+def test_c_level_messages_on_stderr_are_held_back_and_folded(tmp_path, small_dem):
+    """A C library writing on descriptor 2 while the command fails (as libtiff does for each
+    failed write of a full disk): one line on stderr, with the library's message in it."""
+    import sys
+
+    script = (
+        "import ctypes, os, sys\n"
+        "import obscurance.api as api\n"
+        "real = api.run_planned\n"
+        "def failing(*a, **k):\n"
+        "    libc = ctypes.CDLL(None)\n"
+        "    for _ in range(6):\n"
+        "        os.write(2, b'_tiffWriteProc: No space left on device.\\n')\n"
+        "    from obscurance.errors import OutputError\n"
+        "    raise OutputError('o.tif: cannot write (disk full)')\n"
+        "import obscurance.cli_run as cli_run\n"
+        "cli_run.run_planned = failing\n"
+        "from obscurance.cli import main\n"
+        "sys.argv = ['obscurance', 'run', sys.argv[1], sys.argv[2]]\n"
+        "main()\n")
+    import subprocess
+
+    proc = subprocess.run([sys.executable, "-c", script, str(small_dem), str(tmp_path / "o.tif")],
+                          capture_output=True, text=True, timeout=120)
+    assert_one_line_error(proc, 1, "disk full", "GDAL: _tiffWriteProc: No space left on device")
+    assert proc.stderr.count("_tiffWriteProc") == 1, proc.stderr
+
+
+# ------------------------------------------------------------ 7. --crs for a CRS-less DEM
+def test_crs_given_for_a_crs_less_dem_gives_the_georeferenced_output(tmp_path, small_dem):
+    import rasterio
+
+    with rasterio.open(small_dem) as src:
+        profile, data = src.profile, src.read(1)
+    profile.pop("crs")
+    bare = tmp_path / "bare.tif"
+    with rasterio.open(bare, "w", **profile) as dst:
+        dst.write(data, 1)
+    before = bare.read_bytes()
+    refused = obscurance("run", bare, tmp_path / "r.tif")
+    assert_one_line_error(refused, 1, "has no CRS", "--crs")
+    given = obscurance("run", bare, tmp_path / "given.tif", "--crs", "EPSG:32633")
+    reference = obscurance("run", small_dem, tmp_path / "ref.tif")
+    assert given.returncode == 0 and reference.returncode == 0, given.stderr
+    assert bare.read_bytes() == before
+    with rasterio.open(tmp_path / "given.tif") as a, rasterio.open(tmp_path / "ref.tif") as b:
+        assert a.crs == b.crs and a.transform == b.transform
+        assert np.array_equal(a.read(1), b.read(1))
+    assert_one_line_error(obscurance("run", bare, tmp_path / "x.tif", "--crs", "EPSG:0"), 2,
+                          "--crs")
+
+
+# ------------------------------------------------------------------- 8. rio obscurance -h
+def test_rio_obscurance_h_is_help():
+    import shutil
+    import subprocess
+    import sys
+
+    rio = shutil.which("rio") or str(Path(sys.executable).with_name("rio"))
+    if not Path(rio).exists():
+        pytest.skip("rio is not installed")
+    proc = subprocess.run([rio, "obscurance", "-h"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "Usage: rio obscurance" in proc.stdout and "--piece-size" in proc.stdout

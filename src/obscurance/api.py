@@ -60,6 +60,9 @@ class WriteOptions:
         Also write a QGIS style ``OUTPUT.qml`` (gray, min/max stretch, multiply blending).
     preview : str, optional
         Also write a downsampled PNG quick-look here.
+    crs : str, optional
+        The input's CRS (``EPSG:26910``, WKT, PROJ) instead of the file's own, or where it has
+        none (as ``gdal_edit.py -a_srs``; the input is not changed); the outputs carry it.
     """
 
     dtype: str = "byte"
@@ -75,6 +78,7 @@ class WriteOptions:
     overviews: bool = False
     qml: bool = False
     preview: str | None = None
+    crs: str | None = None
 
 
 def plan_file(input_path: str, output_path: str, method: MethodOptions,
@@ -95,7 +99,8 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     check_output_path(output_path, write.overwrite)
     check_not_input(output_path, [input_path])
     check_extra_outputs(output_path, write, [input_path])
-    info = with_z_factor(describe_dem(input_path, band=write.band, nodata=write.nodata),
+    info = with_z_factor(describe_dem(input_path, band=write.band, nodata=write.nodata,
+                                      crs=write.crs),
                          method.z_factor)
     resolution = resolve_product(method, relief, info)
     spec = outputs.spec(output_path, resolution, input_path)

@@ -268,7 +268,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     failed: dict[str, str] = {}
     for path, out in zip(paths, outs):
         try:
-            tiles.append(with_z_factor(describe_dem(path, band=write.band, nodata=write.nodata),
+            tiles.append(with_z_factor(describe_dem(path, band=write.band, nodata=write.nodata,
+                                                    crs=write.crs),
                                        method.z_factor))
             tile_outputs.append(out)
         except InputError as exc:

@@ -19,6 +19,7 @@ import gc
 import logging
 import os
 import sys
+import warnings
 
 if "numpy" not in sys.modules:
     # numpy's OpenBLAS starts its threads (one per further core) when it loads, and they
@@ -36,6 +37,7 @@ from .cli_calibrate import calibrate_command  # noqa: E402
 from .cli_qgis import qgis_plugin_command  # noqa: E402
 from .cli_run import relief_command, run_command  # noqa: E402
 from .signals import exit_status, terminate_as_interrupt  # noqa: E402
+from .stderrfold import folded_stderr  # noqa: E402
 
 __all__ = ["main", "rio_obscurance"]
 
@@ -58,7 +60,8 @@ class _Commands(click.Group):
     def invoke(self, ctx: click.Context):  # noqa: ANN201 - click's signature
         with terminate_as_interrupt():
             try:
-                return super().invoke(ctx)
+                with folded_stderr():
+                    return super().invoke(ctx)
             except KeyboardInterrupt as exc:  # Interrupted: cleanup has run on the way here
                 status = exit_status(exc)
         name = "SIGTERM" if status == 143 else "SIGINT" if status == 130 else "a signal"
@@ -78,9 +81,19 @@ class _Commands(click.Group):
 def main() -> None:
     """Obscurance relief shading for DEMs (A. V. Smal, "Illumination model for landscapes")."""
     _settle_garbage_collector()
-    # GDAL's messages reach Python's logging; unhandled, they would be printed beside our
-    # one-line error (e.g. "_tiffWriteProc: No space left on device." for a full disk).
+
+
+def _quiet_gdal() -> None:
+    """GDAL's messages reach Python's logging, and rasterio warns when a raster has no
+    geotransform; unhandled, they would be printed beside our one-line error (which says
+    what is wrong with the input: no CRS, no geotransform, truncated)."""
     logging.getLogger("rasterio").addHandler(logging.NullHandler())
+    from rasterio.errors import NotGeoreferencedWarning
+
+    warnings.filterwarnings("ignore", category=NotGeoreferencedWarning)
+
+
+_quiet_gdal()
 
 
 main.add_command(run_command)
@@ -89,7 +102,17 @@ main.add_command(relief_command)
 main.add_command(calibrate_command)
 main.add_command(qgis_plugin_command)
 
-#: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin.
-rio_obscurance = click.Command(
+class _RioCommand(click.Command):
+    """``rio obscurance``: C libraries' messages folded into the error, as ``obscurance``."""
+
+    def invoke(self, ctx: click.Context):  # noqa: ANN201 - click's signature
+        with folded_stderr():
+            return super().invoke(ctx)
+
+
+#: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin
+#: (``-h`` is help, as for every rio command).
+rio_obscurance = _RioCommand(
     name="obscurance", callback=run_command.callback, params=run_command.params,
-    help=run_command.help, short_help="Obscurance relief shading of a DEM.")
+    help=run_command.help, short_help="Obscurance relief shading of a DEM.",
+    context_settings={"help_option_names": ["-h", "--help"]})

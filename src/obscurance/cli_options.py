@@ -18,7 +18,8 @@ import click
 
 from .api import WriteOptions
 from .clitypes import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, MemoryParam,
-                       NodataParam, RateParam, WeightParam, ZFactorParam)
+                       NodataParam, RateParam, WeightParam, ZFactorParam,
+                       CrsParam)
 from .errors import ObscuranceError, ParameterError
 from .params import VERTICAL_UNITS, MethodOptions, ReliefOptions
 from .units import HORIZONTAL_UNITS
@@ -40,7 +41,7 @@ _METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directio
 _RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length")
 _WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "engine",
                  "memory_limit",
-                 "band", "nodata", "cog", "overviews", "qml", "preview")
+                 "band", "nodata", "cog", "overviews", "qml", "preview", "crs")
 
 
 def _retired_engine_note(ctx: click.Context, param: click.Parameter, value: str) -> str:
@@ -117,6 +118,10 @@ def io_options(function):
                      help="Heights that are nodata in addition to the input's own nodata "
                           "(and mask), e.g. 0 to mask a sea at 0; several: --nodata 0 "
                           "--nodata -32767, or --nodata 0,-32767."),
+        click.option("--crs", type=CrsParam(), metavar="CRS",
+                     help="The input's CRS, for a DEM that has none (photogrammetry, local "
+                          "grids) or instead of its own, as gdal_edit.py -a_srs (the input "
+                          "is not changed; the output carries it): EPSG:26910, WKT, PROJ."),
         click.option("--dtype", type=click.Choice(["byte", "float32"]), default="byte",
                      show_default=True,
                      help="byte: 1..255 for W 0..1, 0 = nodata (like gdaldem hillshade); "

@@ -38,6 +38,8 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
             echo(f"obscurance {__version__}{product}: {input_path} -> {output_path}")
             echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}"
                  f"{nodata_note(plan.dem)}")
+            if write.crs:
+                echo(f"  CRS: {write.crs} (--crs; the input is not changed)")
             for line in resolution.report:
                 echo(f"  {line}")
             echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")

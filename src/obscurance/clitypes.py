@@ -148,6 +148,21 @@ class NodataParam(click.ParamType):
                       ctx)
 
 
+class CrsParam(click.ParamType):
+    """A CRS as GDAL reads one (``EPSG:26910``, WKT, a PROJ string): checked here."""
+
+    name = "CRS"
+
+    def convert(self, value, param, ctx):  # noqa: ANN001
+        from .reading import check_crs
+
+        try:
+            check_crs(str(value))
+        except ParameterError as exc:
+            self.fail(str(exc).split(": ", 1)[-1], param, ctx)
+        return str(value)
+
+
 class LightParam(click.ParamType):
     """A light ``AZIMUTH,ALTITUDE[,INTENSITY]`` in degrees (checked when resolved)."""
 

@@ -12,9 +12,11 @@ The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -25,7 +27,7 @@ from rasterio.errors import RasterioError, RasterioIOError
 from rasterio.windows import Window
 
 from .blockcache import BlockCache
-from .errors import BandError, InputError
+from .errors import BandError, InputError, ParameterError
 
 #: GDAL settings for every dataset we open: a bounded block cache (8 MiB: rasterio passes an
 #: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression.
@@ -115,6 +117,15 @@ def is_local(path: str) -> bool:
     return not (path.startswith("/vsi") or "://" in path)
 
 
+def _tiff_signature(path: str) -> bool:
+    """Whether the file starts as a TIFF does (so GDAL's failing to read it means damage)."""
+    try:
+        with open(path, "rb") as handle:
+            return handle.read(4) in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+    except OSError:
+        return False
+
+
 def open_dataset(path: str):
     """Open ``path`` with rasterio; a missing, unreadable or non-raster file is an
     :class:`InputError` naming it."""
@@ -128,12 +139,64 @@ def open_dataset(path: str):
         message = str(exc).splitlines()[0] if str(exc) else "unreadable"
         if is_local(path) and not os.access(path, os.R_OK):
             raise InputError(f"{path}: permission denied") from None
+        if is_local(path) and _tiff_signature(path):
+            raise InputError(f"{path}: truncated or unreadable TIFF: not a raster GDAL can "
+                             f"read ({message})") from None
         raise InputError(f"{path}: not a raster GDAL can read ({message})") from None
     except RasterioError as exc:  # pragma: no cover - other GDAL failures
         raise InputError(f"{path}: {exc}") from None
 
-def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | None = None
-                 ) -> DemInfo:
+class _Messages(logging.Handler):
+    """Collects GDAL's warnings and errors (rasterio logs them) while a file is opened."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.lines: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = record.getMessage()
+        self.lines.append(text.split(": ", 1)[-1] if text.startswith("CPLE_") else text)
+
+
+@contextlib.contextmanager
+def gdal_messages() -> Iterator[list[str]]:
+    """The list GDAL's warnings and errors are added to while the block runs."""
+    handler = _Messages()
+    logger = logging.getLogger("rasterio._env")
+    logger.addHandler(handler)
+    try:
+        yield handler.lines
+    finally:
+        logger.removeHandler(handler)
+
+
+def _damaged_header(messages: list[str]) -> str | None:
+    """GDAL's first complaint about reading a header (a truncated download), if any."""
+    for message in messages:
+        lowered = message.lower()
+        if "io error" in lowered or "cannot read" in lowered or "truncat" in lowered:
+            return message
+    return None
+
+
+def check_crs(crs: str) -> str:
+    """The WKT of a CRS a user gave (``EPSG:26910``, WKT, PROJ), as rasterio reads it.
+
+    Raises
+    ------
+    ParameterError
+    """
+    from rasterio.crs import CRS
+    from rasterio.errors import CRSError
+
+    try:
+        return CRS.from_user_input(crs).to_wkt()
+    except (CRSError, ValueError) as exc:
+        raise ParameterError(f"--crs {crs}: not a CRS ({str(exc).splitlines()[0]})") from None
+
+
+def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | None = None,
+                 crs: str | None = None) -> DemInfo:
     """Open ``path`` and describe one band, checking it can be processed.
 
     Parameters
@@ -144,6 +207,9 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
         1-based band index.
     nodata : float or sequence of float, optional
         Values that are nodata in addition to the band's own nodata (and mask).
+    crs : str, optional
+        The DEM's CRS (``EPSG:26910``, WKT, PROJ), used instead of the file's own, or where
+        it has none (as ``gdal_edit.py -a_srs``, without changing the file).
 
     Returns
     -------
@@ -152,15 +218,29 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
     Raises
     ------
     InputError
-        Missing or unreadable file, no CRS, rotated or sheared geotransform, band out of range.
+        Missing, unreadable or truncated file, no CRS, rotated or sheared geotransform, band
+        out of range.
+    ParameterError
+        A ``crs`` that is not one.
     """
-    with rasterio.Env(**GDAL_ENV), open_dataset(path) as src:
+    crs_wkt = check_crs(crs) if crs is not None else None
+    with rasterio.Env(**GDAL_ENV), gdal_messages() as messages, open_dataset(path) as src:
+        damaged = _damaged_header(messages)
+        if damaged is not None and (src.crs is None or src.transform.is_identity):
+            raise InputError(f"{path}: truncated or unreadable: GDAL cannot read its header "
+                             f"({damaged})")
         if not 1 <= band <= src.count:
             raise BandError(f"--band {band}: {path}: band {band} out of range (the file has "
                             f"{src.count})")
-        if src.crs is None:
-            raise InputError(f"{path}: has no CRS (assign one, e.g. gdal_edit.py -a_srs EPSG:...)")
         t = src.transform
+        if (t.a == 0 or t.e == 0 or t.is_identity) and src.crs is None:
+            raise InputError(f"{path}: is not georeferenced: it has no CRS and no "
+                             "geotransform (a picture, not a DEM? assign both, e.g. "
+                             "gdal_edit.py -a_srs EPSG:... -a_ullr ...)")
+        if src.crs is None and crs_wkt is None:
+            raise InputError(f"{path}: has no CRS: give it with --crs (e.g. --crs EPSG:26910), "
+                             "or assign one with gdal_edit.py -a_srs")
+        check_blocks(src, path, band)
         if t.b != 0 or t.d != 0:
             raise InputError(f"{path}: rotated or sheared geotransforms are not supported "
                              "(warp it north-up first, e.g. gdalwarp)")
@@ -168,6 +248,8 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
             raise InputError(f"{path}: has no geotransform")
         if np.dtype(src.dtypes[band - 1]).kind == "c":
             raise InputError(f"{path}: complex-valued bands are not elevations")
+        if crs_wkt is None:
+            crs_wkt = src.crs.to_wkt()
         flags = src.mask_flag_enums[band - 1]
         own_nodata = src.nodatavals[band - 1]
         given = nodata_values(nodata)
@@ -179,11 +261,10 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
         uses_mask = (own_nodata is None
                      and MaskFlags.all_valid not in flags
                      and (MaskFlags.per_dataset in flags or MaskFlags.alpha in flags))
-        check_blocks(src, path, band)
         unit = src.units[band - 1] if src.units else None
         return DemInfo(
             path=path, band=band, width=src.width, height=src.height,
-            dtype=src.dtypes[band - 1], crs_wkt=src.crs.to_wkt(), transform=t,
+            dtype=src.dtypes[band - 1], crs_wkt=crs_wkt, transform=t,
             nodata=None if effective is None else float(effective), uses_mask_band=uses_mask,
             z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
             tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
