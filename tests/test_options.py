@@ -254,3 +254,28 @@ def test_rio_obscurance_h_is_help():
     proc = subprocess.run([rio, "obscurance", "-h"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "Usage: rio obscurance" in proc.stdout and "--piece-size" in proc.stdout
+
+
+# --------------------------------------------- 9. batch recognises our own outputs
+def test_batch_skips_our_outputs_whatever_their_name(tmp_path):
+    tiles = tmp_path / "tiles"
+    tiles.mkdir()
+    write_dem(tiles / "a.tif", fractal_terrain(60, 70, seed=31), nodata=-9999.0, units="m")
+    first = obscurance("batch", tiles, "--out-dir", tiles, "--suffix", "_shade")
+    assert first.returncode == 0, first.stderr
+    (tiles / "a_shade.tif").rename(tiles / "renamed.tif")
+    again = obscurance("batch", tiles, "--out-dir", tmp_path / "relief", "--product", "relief")
+    assert again.returncode == 0, again.stderr
+    assert sorted(p.name for p in (tmp_path / "relief").iterdir()) == ["a_relief.tif"]
+    assert "skipped 1 obscurance output" in again.stderr and "renamed.tif" in again.stderr
+
+
+def test_batch_with_an_empty_suffix_runs_again_over_its_folder(tmp_path):
+    tiles = tmp_path / "tiles"
+    tiles.mkdir()
+    write_dem(tiles / "b.asc", fractal_terrain(40, 50, seed=32),
+              driver="AAIGrid", nodata=-9999.0)
+    for _ in range(2):
+        proc = obscurance("batch", tiles, "--out-dir", tiles, "--suffix", "")
+        assert proc.returncode == 0, proc.stderr
+    assert "skipped 1 obscurance output" in proc.stderr and "1 skipped" in proc.stderr

@@ -38,7 +38,7 @@ from rasterio.errors import RasterioError
 
 from .api import WriteOptions
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
-from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
+from .batch_inputs import ensure_output_folder, expand_inputs, output_paths, split_our_outputs
 from .encoding import BandStatistics
 from .geotiff import OutputSpec
 from .outputpaths import check_not_input, check_output_path, remove_quietly
@@ -116,6 +116,9 @@ class BatchPlan:
     tasks : tuple of WindowTask
         Every window of the tiles to do, tile by tile (so few outputs are open at once), each
         with the window of the mosaic to read for it (see :func:`batch_tasks`).
+    our_outputs : tuple of str
+        Files among the inputs that are outputs of obscurance (by their metadata, or by the
+        batch's output name in its output folder): left out, not DEMs.
     """
 
     mosaic: MosaicInfo
@@ -132,6 +135,7 @@ class BatchPlan:
     qml: bool = False
     overwrite: bool = False
     tasks: tuple[WindowTask, ...] = ()
+    our_outputs: tuple[str, ...] = ()
 
 
 @dataclass
@@ -259,9 +263,20 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         return bool(suffix) and name.endswith(suffix) and \
             os.path.dirname(os.path.realpath(path)) == out_real
 
-    paths = expand_inputs(inputs, exclude=earlier_output)
+    named_outputs: list[str] = []
+
+    def excluded(path: str) -> bool:
+        if earlier_output(path):
+            named_outputs.append(path)
+            return True
+        return False
+
+    paths, ours = split_our_outputs(expand_inputs(inputs, exclude=excluded))
+    ours = named_outputs + ours
     if not paths:
-        raise InputError("no input rasters")
+        raise InputError("no input rasters" + (
+            f": the {len(ours)} found are obscurance outputs ({os.path.basename(ours[0])}...)"
+            if ours else ""))
     outs = output_paths(paths, options.out_dir, suffix)
     tiles: list[DemInfo] = []
     tile_outputs: list[str] = []
@@ -310,7 +325,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),
                      qml=write.qml, overwrite=write.overwrite,
                      engine=check_engine(write.engine),
-                     tasks=tuple(batch_tasks(mosaic, resolution.method, todo, block)))
+                     tasks=tuple(batch_tasks(mosaic, resolution.method, todo, block)),
+                     our_outputs=tuple(ours))
     return plan, resolution
 
 

@@ -86,6 +86,36 @@ def _folder_rasters(folder: str, exclude: Callable[[str], bool]) -> list[str]:
     return [path for path in paths if os.path.isfile(path) and not exclude(path)]
 
 
+#: Dataset metadata every output of ours carries (see :class:`~obscurance.planning.OutputPlan`).
+OUR_OUTPUT_TAGS = ("OBSCURANCE_VERSION", "OBSCURANCE_INPUT")
+
+
+def is_our_output(path: str) -> bool:
+    """Whether ``path`` is an output of obscurance (of any product, whatever its name): it
+    carries our dataset metadata. False for anything that cannot be opened."""
+    import rasterio
+    from rasterio.errors import RasterioError
+
+    from .reading import GDAL_ENV
+
+    if is_local(path) and not os.path.isfile(path):
+        return False
+    try:
+        with rasterio.Env(**GDAL_ENV), rasterio.open(path) as src:
+            tags = src.tags()
+    except (RasterioError, OSError, ValueError):
+        return False
+    return all(tag in tags for tag in OUR_OUTPUT_TAGS)
+
+
+def split_our_outputs(paths: list[str]) -> tuple[list[str], list[str]]:
+    """``paths`` split into the DEMs and our own outputs (:func:`is_our_output`)."""
+    dems, ours = [], []
+    for path in paths:
+        (ours if is_our_output(path) else dems).append(path)
+    return dems, ours
+
+
 def ensure_output_folder(folder: str) -> None:
     """Create ``folder`` (and its parents) if missing; refuse a file or an unwritable folder."""
     if os.path.exists(folder) and not os.path.isdir(folder):

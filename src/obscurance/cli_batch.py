@@ -64,6 +64,11 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
             echo(f"obscurance {__version__}{what}: batch of {len(plan.inputs)} input(s) -> "
                   f"{out_dir}")
             echo(f"  mosaic: {len(plan.mosaic.tiles)} tiles, {m.width} x {m.height} px")
+            if plan.our_outputs:
+                names = ", ".join(os.path.basename(p) for p in plan.our_outputs[:3])
+                more = f" and {len(plan.our_outputs) - 3} more" if len(plan.our_outputs) > 3 else ""
+                echo(f"  skipped {len(plan.our_outputs)} obscurance output(s) among the inputs "
+                     f"(their metadata says so; not DEMs): {names}{more}")
             for line in resolution.report:
                 echo(f"  {line}")
             where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
