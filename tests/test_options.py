@@ -279,3 +279,19 @@ def test_batch_with_an_empty_suffix_runs_again_over_its_folder(tmp_path):
         proc = obscurance("batch", tiles, "--out-dir", tiles, "--suffix", "")
         assert proc.returncode == 0, proc.stderr
     assert "skipped 1 obscurance output" in proc.stderr and "1 skipped" in proc.stderr
+
+
+# ------------------------------------------------------------------ 10. all nodata
+@pytest.mark.parametrize("quiet", [[], ["-q"]])
+def test_all_nodata_input_warns_on_stderr(tmp_path, quiet):
+    dem = write_dem(tmp_path / "void.tif", np.full((40, 50), -9999.0, np.float32),
+                    nodata=-9999.0)
+    proc = obscurance("run", dem, tmp_path / "o.tif", *quiet)
+    assert proc.returncode == 0, proc.stderr
+    assert "Warning" in proc.stderr and "every pixel is nodata" in proc.stderr
+    tiles = tmp_path / "tiles"
+    tiles.mkdir()
+    write_dem(tiles / "t.tif", np.full((40, 50), 7.0, np.float32), nodata=-9999.0)
+    batch = obscurance("batch", tiles, "--out-dir", tmp_path / "out", "--nodata", "7", *quiet)
+    assert batch.returncode == 0, batch.stderr
+    assert "every pixel is nodata" in batch.stderr

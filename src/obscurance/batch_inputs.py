@@ -108,6 +108,20 @@ def is_our_output(path: str) -> bool:
     return all(tag in tags for tag in OUR_OUTPUT_TAGS)
 
 
+def all_nodata(path: str) -> bool:
+    """Whether an output we wrote holds nodata only (its band has no statistics)."""
+    import rasterio
+    from rasterio.errors import RasterioError
+
+    from .reading import GDAL_ENV
+
+    try:
+        with rasterio.Env(**GDAL_ENV), rasterio.open(path) as src:
+            return "STATISTICS_MEAN" not in src.tags(1)
+    except (RasterioError, OSError):
+        return False
+
+
 def split_our_outputs(paths: list[str]) -> tuple[list[str], list[str]]:
     """``paths`` split into the DEMs and our own outputs (:func:`is_our_output`)."""
     dems, ours = [], []

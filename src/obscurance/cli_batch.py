@@ -9,6 +9,7 @@ import click
 from . import __version__
 from .api import WriteOptions
 from .batch import BatchOptions, plan_batch, run_batch
+from .batch_inputs import all_nodata
 from .cli_options import (batch_publish_options, click_error, echo, io_options,
                           method_options, progress_callback, relief_options)
 from .errors import ObscuranceError
@@ -79,6 +80,10 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
     except ObscuranceError as exc:
         raise click_error(exc) from None
     failed = summary.failed
+    for tile in summary.tiles:  # also with --quiet
+        if tile.status == "written" and tile.output and all_nodata(tile.output):
+            echo(f"Warning: {tile.input}: every pixel is nodata: {tile.output} holds nodata "
+                 "only")
     if not quiet:
         for tile in summary.tiles:
             if tile.status != "written":

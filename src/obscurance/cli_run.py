@@ -46,6 +46,9 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
         summary, extras = run_planned(plan, write, progress_callback(quiet, label))
     except ObscuranceError as exc:
         raise click_error(exc) from None
+    if not summary.statistics:  # also with --quiet: an all-nodata output is rarely wanted
+        echo(f"Warning: {input_path}: every pixel is nodata{nodata_note(plan.dem)}: "
+             f"{summary.output} holds nodata only")
     if not quiet:
         stats = summary.statistics
         extra = (f"; values {stats['STATISTICS_MINIMUM']}..{stats['STATISTICS_MAXIMUM']}, "
