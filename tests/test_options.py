@@ -295,3 +295,22 @@ def test_all_nodata_input_warns_on_stderr(tmp_path, quiet):
     batch = obscurance("batch", tiles, "--out-dir", tmp_path / "out", "--nodata", "7", *quiet)
     assert batch.returncode == 0, batch.stderr
     assert "every pixel is nodata" in batch.stderr
+
+
+# -------------------------------------------------------- 4. weights that saturate
+@pytest.mark.parametrize("quiet", [[], ["-q"]])
+def test_relief_weights_that_saturate_warn_with_the_clipped_share(tmp_path, small_dem, quiet):
+    proc = obscurance("relief", small_dem, tmp_path / "o.tif", "--ambient", "2", "--diffuse",
+                      "2", *quiet)
+    assert proc.returncode == 0, proc.stderr
+    warning = [line for line in proc.stderr.splitlines() if line.startswith("Warning")]
+    assert len(warning) == 1 and "clipped to white" in warning[0], proc.stderr
+    share = float(warning[0].split("Warning: ")[1].split(" %")[0])
+    assert share == pytest.approx(100 * (read_band(tmp_path / "o.tif") == 255).mean(), abs=0.1)
+    plain = obscurance("relief", small_dem, tmp_path / "p.tif", "-q")
+    assert plain.returncode == 0 and "Warning" not in plain.stderr, plain.stderr
+
+
+def test_relief_weights_both_zero_are_refused(tmp_path, small_dem):
+    assert_one_line_error(obscurance("relief", small_dem, tmp_path / "o.tif", "--ambient", "0",
+                                     "--diffuse", "0"), 2, "--ambient 0 --diffuse 0")

@@ -12,6 +12,10 @@ from .errors import ObscuranceError
 from .params import MethodOptions, ReliefOptions
 
 
+#: Above this share of pixels clipped to white, relief shading warns (its weights saturate).
+MAX_CLIPPED_SHARE = 0.05
+
+
 @click.command(name="run")
 @click.argument("input_path", metavar="INPUT", type=str)
 @click.argument("output_path", metavar="OUTPUT", type=click.Path(dir_okay=False))
@@ -46,6 +50,10 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
         summary, extras = run_planned(plan, write, progress_callback(quiet, label))
     except ObscuranceError as exc:
         raise click_error(exc) from None
+    clipped = summary.band_statistics.clipped_share() if summary.band_statistics else 0.0
+    if relief is not None and clipped > MAX_CLIPPED_SHARE:  # also with --quiet
+        echo(f"Warning: {100 * clipped:.3g} % of the pixels are clipped to white (I >= 1): "
+             "ambient * W + diffuse * direct light exceeds 1 (lower --ambient or --diffuse)")
     if not summary.statistics:  # also with --quiet: an all-nodata output is rarely wanted
         echo(f"Warning: {input_path}: every pixel is nodata{nodata_note(plan.dem)}: "
              f"{summary.output} holds nodata only")

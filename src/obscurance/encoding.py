@@ -141,6 +141,14 @@ class BandStatistics:
         index = int(np.searchsorted(cumulative, q / 100.0 * cumulative[-1], side="left"))
         return float(levels[min(index, valid.size - 1)])
 
+    def clipped_share(self) -> float:
+        """The share of the valid values at the top of the scale (255, or 1.0): relief shading
+        of 1 or more, clipped to white."""
+        counts = self.histogram
+        if counts.size == 0 or self.count == 0:
+            return 0.0
+        return float(counts[-1]) / float(self.count)
+
     def display_range(self) -> tuple[float, float] | None:
         """The stretch a viewer should use (None when unknown): from the terrain's pixels
         (:attr:`terrain`) when there are enough of them, else from all valid pixels; at most

@@ -453,6 +453,9 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
     for name, value in (("--ambient", ambient), ("--diffuse", diffuse)):
         if not (math.isfinite(value) and value >= 0):
             raise ParameterError(f"{name} {value:g}: must be a non-negative number")
+    if ambient == 0 and diffuse == 0:
+        raise ParameterError("--ambient 0 --diffuse 0: every pixel would be black; give one of "
+                             "them a positive weight")
     if options.multidirectional and len(lights) > 1:
         raise ParameterError("--multidirectional takes at most one --light (its altitude and "
                              "intensity; the azimuths are 225, 270, 315, 360)")

@@ -188,6 +188,7 @@ class RunSummary:
     jobs: int
     seconds: float
     statistics: dict[str, str] = field(default_factory=dict)
+    band_statistics: BandStatistics | None = None
 
 
 class OutputWriters:
@@ -360,7 +361,8 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
                             cache_bytes=cache_budget(plan.memory_limit), progress=progress)
     return RunSummary(output=plan.output.path, windows=len(tasks), block_size=plan.block_size,
                       jobs=plan.jobs, seconds=time.perf_counter() - start,
-                      statistics=out.statistics.get(0, {}))
+                      statistics=out.statistics.get(0, {}),
+                      band_statistics=out.band_statistics.get(0))
 
 
 def stripe_width(dem: DemInfo, block: int) -> int | None:
