@@ -314,3 +314,56 @@ def test_relief_weights_that_saturate_warn_with_the_clipped_share(tmp_path, smal
 def test_relief_weights_both_zero_are_refused(tmp_path, small_dem):
     assert_one_line_error(obscurance("relief", small_dem, tmp_path / "o.tif", "--ambient", "0",
                                      "--diffuse", "0"), 2, "--ambient 0 --diffuse 0")
+
+
+# ------------------------------------------- 12. projections whose scale is not 1
+def ground_pixel(proc) -> tuple[float, float]:
+    line = report_line(proc, "ground pixel:")
+    dx, dy = line.split("ground pixel: ")[1].split(" m")[0], line.split(" x ")[1].split(" m")[0]
+    return float(dx), float(dy)
+
+
+def test_web_mercator_pixels_are_their_ground_size(tmp_path):
+    """The same heights on a 10 m UTM grid and on Web Mercator pixels of 10 m of ground at
+    46.2 N (nominal 10 m x sec 46.2 = 14.45 m): the same shading."""
+    import math
+
+    z = fractal_terrain(90, 110, seed=41, relief=150.0)
+    # the origin a whole number of pixels away from the UTM grid's in the global lattice
+    # (pieces of 32 and 64 px): pieces fall on the same pixels
+    col0, row0 = 50000 + 64 * 422, 520000 - 64 * 1859
+    nominal = 10.0 / math.cos(math.radians(46.2))
+    for _ in range(8):  # pixels of 10 m of ground at the raster's centre
+        centre_y = (row0 - 45) * nominal
+        latitude = math.degrees(2 * math.atan(math.exp(centre_y / 6378137.0)) - math.pi / 2)
+        nominal = 10.0 / math.cos(math.radians(latitude))
+    merc = write_dem(tmp_path / "merc.tif", z, crs="EPSG:3857", units="m",
+                     transform=from_origin(col0 * nominal, row0 * nominal, nominal, nominal))
+    utm = write_dem(tmp_path / "utm.tif", z, crs="EPSG:32633", units="m")
+    shaded = obscurance("run", merc, tmp_path / "merc_o.tif", "--dtype", "float32")
+    reference = obscurance("run", utm, tmp_path / "utm_o.tif", "--dtype", "float32")
+    assert shaded.returncode == 0 and reference.returncode == 0, shaded.stderr
+    dx, dy = ground_pixel(shaded)
+    assert dx == pytest.approx(10.0, rel=2e-3) and dy == pytest.approx(10.0, rel=2e-3)
+    assert f"projection scale {nominal / 10.0:.4g} (east-west)" in shaded.stderr
+    a, b = read_band(tmp_path / "merc_o.tif"), read_band(tmp_path / "utm_o.tif")
+    assert np.abs(a - b).max() < 0.01, np.abs(a - b).max()
+
+
+def test_equirectangular_east_west_scale(tmp_path):
+    """World Equidistant Cylindrical (EPSG:4087) at 60 N: pixels are half as wide on the
+    ground as on the map, and as tall."""
+    z = fractal_terrain(60, 80, seed=42, relief=300.0)
+    y60 = 6378137.0 * math.radians(60.0) if (math := __import__("math")) else 0.0
+    dem = write_dem(tmp_path / "eqc.tif", z, crs="EPSG:4087", units="m",
+                    transform=from_origin(0.0, y60 + 30 * 100.0, 100.0, 100.0))
+    proc = obscurance("run", dem, tmp_path / "o.tif")
+    assert proc.returncode == 0, proc.stderr
+    dx, dy = ground_pixel(proc)
+    assert dx == pytest.approx(50.0, rel=5e-3) and dy == pytest.approx(100.0, rel=5e-3)
+
+
+def test_utm_near_its_central_meridian_is_unchanged(tmp_path, small_dem):
+    proc = obscurance("run", small_dem, tmp_path / "o.tif")
+    assert proc.returncode == 0, proc.stderr
+    assert ground_pixel(proc) == (10.0, 10.0) and "projection scale" not in proc.stderr

@@ -99,7 +99,11 @@ def test_geographic_equals_projected_with_same_ground_pixels(tmp_path, terrain):
     dx, dy = res.cell.dx_m, res.cell.dy_m
     row0, col0 = global_origin(geo_t)
     proj_t = from_origin((col0 + 0.25) * dx, -(row0 + 0.25) * dy, dx, dy)
-    proj = write_dem(tmp_path / "proj.tif", terrain, crs="EPSG:32619", transform=proj_t)
+    # a Transverse Mercator whose central meridian runs through the raster (scale 1 there:
+    # the map pixel is the ground pixel), with the geographic raster's lattice origin
+    tmerc = (f"+proj=tmerc +lat_0=45 +lon_0=-72 +k=1 +x_0={(col0 + 0.25) * dx!r} "
+             f"+y_0={-(row0 + 0.25) * dy!r} +ellps=WGS84 +units=m +no_defs")
+    proj = write_dem(tmp_path / "proj.tif", terrain, crs=tmerc, transform=proj_t)
     assert global_origin(proj_t) == (row0, col0)
     for method in (MethodOptions(method="spline", piece_size="1000m", decay="0.05/m"), MethodOptions()):
         a, _ = read(run_to(tmp_path, geo, "a.tif", method, dtype="float32", jobs=1, overwrite=True))

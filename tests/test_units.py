@@ -66,9 +66,11 @@ def test_normalise_unit(name, unit):
 
 
 def test_ground_cell_projected_metres_and_feet():
-    cell = ground_cell(CRS.from_epsg(32633).to_wkt(), from_origin(0, 0, 10, 20), 10, 10)
+    # near the central meridian (scale 0.9996: within the tolerance of 1e-3, nominal size)
+    cell = ground_cell(CRS.from_epsg(32633).to_wkt(), from_origin(500000, 5200000, 10, 20), 10, 10)
     assert (cell.dx_m, cell.dy_m, cell.geographic) == (10, 20, False)
-    feet = ground_cell(CRS.from_epsg(2227).to_wkt(), from_origin(0, 0, 100, 100), 10, 10)
+    feet = ground_cell(CRS.from_epsg(2227).to_wkt(), from_origin(6561666, 2100000, 100, 100),
+                       10, 10)  # between its standard parallels
     assert feet.native_unit == "us-ft"
     assert feet.dx_m == pytest.approx(100 * 1200 / 3937)
 

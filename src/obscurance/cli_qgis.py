@@ -24,7 +24,7 @@ from pathlib import Path
 import click
 
 from . import __version__
-from .params import METHOD_OPTION_USERS
+from .optiontable import METHOD_OPTION_USERS
 
 PLUGIN_FOLDER = "obscurance_qgis"
 #: The template files of the plugin, in :mod:`obscurance.qgis_plugin`.

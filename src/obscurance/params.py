@@ -24,6 +24,8 @@ from .errors import ParameterError
 from .io import DemInfo
 from .methods import (HorizonMethod, HorizonParams, Method, MultiscaleMethod, MultiscaleParams,
                       SplineMethod, SplineParams)
+from .optiontable import check_method_options
+from .projscale import scale_report
 from .methods.relief import Light, ReliefMethod, ReliefParams, stated_height_limits
 from .units import (HORIZONTAL_UNITS, METRES_PER_UNIT, GroundCell, ground_cell, ground_length,
                     ground_rows, length_to_unit, normalise_unit, parse_length, parse_rate,
@@ -44,46 +46,6 @@ DEFAULT_RADIUS_PIECES = 3.0
 DEFAULT_HORIZON_DECAY_PIECES = 1.0
 DEFAULT_DIRECTIONS = 16
 METHODS = ("spline", "horizon", "multiscale")
-#: Which methods take each method option (the one source of truth: the check in
-#: :func:`check_method_options`, the docs' table, the QGIS algorithms' check). An option a
-#: method does not take is refused, never silently ignored.
-METHOD_OPTION_USERS: dict[str, tuple[str, ...]] = {
-    "--piece-size": ("multiscale", "spline", "horizon"),
-    "--offset": ("spline",),
-    "--decay": ("spline", "horizon"),
-    "--directions": ("horizon",),
-    "--radius": ("horizon",),
-    "--horizon-algorithm": ("horizon",),
-    "--z-unit": ("multiscale", "spline", "horizon"),
-    "--z-factor": ("multiscale", "spline", "horizon"),
-}
-#: The :class:`MethodOptions` field of each option of :data:`METHOD_OPTION_USERS`.
-METHOD_OPTION_FIELDS = {option: option[2:].replace("-", "_") for option in METHOD_OPTION_USERS}
-
-
-def methods_taking(option: str) -> str:
-    """``--method spline or horizon``: the methods that take ``option``, in words."""
-    users = METHOD_OPTION_USERS[option]
-    return "--method " + " or ".join(users)
-
-
-def check_method_options(options: MethodOptions) -> None:
-    """Refuse any option given that ``options.method`` does not take (one line naming the
-    methods that use it).
-
-    Raises
-    ------
-    ParameterError
-    """
-    for option, users in METHOD_OPTION_USERS.items():
-        field_name = METHOD_OPTION_FIELDS[option]
-        if getattr(options, field_name, None) is None or options.method in users:
-            continue
-        raise ParameterError(f"{option} is used by {methods_taking(option)} only, not by "
-                             f"--method {options.method} (drop it, or choose a method that "
-                             "uses it)")
-
-
 @dataclass(frozen=True)
 class MethodOptions:
     """A method's parameters as the user wrote them (None = default).
@@ -152,7 +114,8 @@ class Resolution:
         where it came from, then :attr:`details`."""
         cell = self.cell
         where = f" at latitude {cell.latitude:.4f}" if cell.geographic else ""
-        return [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}",
+        scaled = [] if cell.scales is None else [scale_report(cell.scales)]
+        return [f"ground pixel: {_fmt(cell.dx_m)} m x {_fmt(cell.dy_m)} m{where}", *scaled,
                 f"vertical unit: {self.z_unit} ({self.z_unit_source})", *self.details]
 
     def metadata(self) -> dict[str, str]:

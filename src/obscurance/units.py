@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .errors import ParameterError
+from .projscale import ProjectionScales, projection_scales
 
 #: Metres per unit, for the vertical and horizontal units we accept.
 METRES_PER_UNIT: dict[str, float] = {
@@ -170,6 +171,9 @@ class GroundCell:
         Whether the CRS is geographic.
     latitude : float or None
         The reference latitude used for geographic CRSs.
+    scales : ProjectionScales or None
+        A projected CRS's scale factors where they are not 1 (``dx_m`` and ``dy_m`` are then
+        ground sizes at the raster's centre; see :mod:`obscurance.projscale`).
     """
 
     dx_m: float
@@ -179,6 +183,7 @@ class GroundCell:
     native_unit: str
     geographic: bool
     latitude: float | None = None
+    scales: ProjectionScales | None = None
 
 
 def ground_cell(crs_wkt: str, transform, width: int, height: int,
@@ -203,7 +208,7 @@ def ground_cell(crs_wkt: str, transform, width: int, height: int,
     dx, dy = abs(transform.a), abs(transform.e)
     projected = _plain_projected_unit(crs_wkt)
     if projected is not None:  # GDAL (loaded already) knows; pyproj is imported only here
-        return _projected_cell(dx, dy, *projected)
+        return _scaled(_projected_cell(dx, dy, *projected), crs_wkt, transform, width, height)
     from pyproj import CRS
 
     crs = CRS.from_wkt(crs_wkt)
@@ -222,7 +227,18 @@ def ground_cell(crs_wkt: str, transform, width: int, height: int,
         _, _, dx_m = geod.inv(-dx / 2.0, latitude, dx / 2.0, latitude)
         return GroundCell(dx_m, dy_m, dx, dy, "deg", True, latitude)
     axis = horizontal.axis_info[0]
-    return _projected_cell(dx, dy, axis.unit_name, axis.unit_conversion_factor)
+    return _scaled(_projected_cell(dx, dy, axis.unit_name, axis.unit_conversion_factor),
+                   crs_wkt, transform, width, height)
+
+
+def _scaled(cell: GroundCell, crs_wkt: str, transform, width: int, height: int) -> GroundCell:
+    """``cell`` of a projected raster with its ground size divided by the projection's scale
+    where that is not 1 (:func:`~obscurance.projscale.projection_scales`)."""
+    scales = projection_scales(crs_wkt, transform, width, height)
+    if scales is None:
+        return cell
+    return replace(cell, dx_m=cell.dx_m / scales.parallel, dy_m=cell.dy_m / scales.meridional,
+                   scales=scales)
 
 
 def _projected_cell(dx: float, dy: float, unit_name: str | None, factor: float | None
@@ -348,6 +364,10 @@ class GroundRows:
         Pixel width in radians of longitude.
     semi_major, e2 : float
         The ellipsoid's semi-major axis (m) and squared eccentricity.
+    scales : ProjectionScales or None
+        A projected CRS's scale factors (per-row east-west size ``map_dx_m / h(row)``).
+    map_dx_m : float
+        The nominal (map) pixel width in metres, with ``scales``.
     """
 
     dx_m: float
@@ -358,6 +378,8 @@ class GroundRows:
     dlon_rad: float = 0.0
     semi_major: float = 0.0
     e2: float = 0.0
+    scales: ProjectionScales | None = field(default=None, compare=False)
+    map_dx_m: float = 0.0
 
     def dx_at(self, rows: np.ndarray) -> np.ndarray:
         """East-west size in metres of the pixels of raster rows ``rows`` (may be outside it).
@@ -366,6 +388,8 @@ class GroundRows:
         the row's centre, ``N(phi) cos(phi) dlon``; otherwise the constant ``dx_m``.
         """
         rows = np.asarray(rows, dtype=np.float64)
+        if self.scales is not None:
+            return self.map_dx_m / self.scales.parallel_at(rows)
         if not self.geographic:
             return np.full(rows.shape, self.dx_m)
         phi = np.radians(np.clip(self.lat0 + self.dlat * rows, -89.999, 89.999))
@@ -375,6 +399,9 @@ class GroundRows:
 
 def ground_rows(crs_wkt: str, transform, cell: GroundCell) -> GroundRows:
     """The :class:`GroundRows` of a north-up raster whose reference cell is ``cell``."""
+    if cell.scales is not None:
+        return GroundRows(cell.dx_m, cell.dy_m, scales=cell.scales,
+                          map_dx_m=cell.dx_m * cell.scales.parallel)
     if not cell.geographic:
         return GroundRows(cell.dx_m, cell.dy_m)
     from pyproj import CRS
