@@ -25,7 +25,8 @@ def coastal_dem(path: Path, rows: int = 320, cols: int = 360) -> Path:
     """An island (a rough dome up to about 900 m) in a flat sea at exactly 0, 30 m pixels;
     the sea covers about three quarters of the raster."""
     y, x = np.mgrid[0:rows, 0:cols]
-    dome = 900.0 * np.exp(-(((y - rows / 2) / (rows / 5)) ** 2 + ((x - cols / 2) / (cols / 5)) ** 2))
+    dome = 900.0 * np.exp(-(((y - rows / 2) / (rows / 5)) ** 2
+                            + ((x - cols / 2) / (cols / 5)) ** 2))
     z = dome + 0.4 * (fractal_terrain(rows, cols, seed=21, relief=400.0) - 200.0) - 150.0
     z = np.where(z > 0, z, 0.0).astype(np.float32)
     return write_dem(path, z, transform=from_origin(500000.0, 5200000.0, 30.0, 30.0),

@@ -367,3 +367,62 @@ def test_utm_near_its_central_meridian_is_unchanged(tmp_path, small_dem):
     proc = obscurance("run", small_dem, tmp_path / "o.tif")
     assert proc.returncode == 0, proc.stderr
     assert ground_pixel(proc) == (10.0, 10.0) and "projection scale" not in proc.stderr
+
+
+# -------------------------------------------- 5. the halo reported, the first run's memory
+def test_the_reported_halo_is_never_larger_than_the_raster(tmp_path, small_dem):
+    proc = obscurance("run", small_dem, tmp_path / "o.tif", "--method", "horizon", "--radius",
+                      "1e9")
+    assert proc.returncode == 0, proc.stderr
+    halo = report_line(proc, "halo ").split("halo ")[1].split(" px")[0]
+    hx, hy = (int(v) for v in halo.split(" x "))
+    assert (hx, hy) == (120, 90)  # the raster: no window reads beyond it
+    shadows = obscurance("relief", small_dem, tmp_path / "r.tif", "--shadows",
+                         "--shadow-length", "100km")
+    halo = report_line(shadows, "cast shadows").split("halo ")[1].split(" px")[0]
+    assert all(int(v) <= 120 for v in halo.split(" x ")), shadows.stderr
+
+
+PEAK_RSS = ("import resource, subprocess, sys; "
+            "done = subprocess.run(sys.argv[1:], capture_output=True); "
+            "print(done.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
+def peak_rss_mb(*args, env) -> float:
+    """Exit status and peak resident memory (MB) of the largest process of a command."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", PEAK_RSS, sys.executable, "-m", "obscurance",
+                           *map(str, args)], capture_output=True, text=True, env=env,
+                          timeout=900)
+    status, kilobytes = done.stdout.split()
+    assert status == "0", done
+    return int(kilobytes) / 1024.0
+
+
+def test_the_compiling_first_run_stays_within_the_memory_limit(tmp_path):
+    """numba compiles the kernels at a first run (an empty cache): its peak memory stays
+    within a warm tiny run's plus --memory-limit plus 20 MB (the compilation happens in a
+    child process whose memory is given back before the run's windows take theirs)."""
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+    env.pop("OBSCURANCE_NO_PRECOMPILE", None)
+    big = write_dem(tmp_path / "big.tif", fractal_terrain(2401, 1201, seed=51, relief=900.0),
+                    units="m")
+    tiny = write_dem(tmp_path / "tiny.tif", fractal_terrain(40, 40, seed=52), units="m")
+    args = ["--method", "horizon", "--radius", "1e9", "--memory-limit", "137MB", "-q",
+            "--overwrite"]
+    first = peak_rss_mb("run", big, tmp_path / "big_o.tif", *args, env=env)
+    peak_rss_mb("run", tiny, tmp_path / "tiny_o.tif", *args, env=env)
+    fixed = peak_rss_mb("run", tiny, tmp_path / "tiny_o.tif", *args, env=env)
+    assert first <= fixed + 137 + 20, (first, fixed)
+
+
+def test_the_docs_table_of_method_options_is_the_codes():
+    from obscurance.optiontable import markdown_table
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "options.md").read_text()
+    generated = page.split("<!-- generated: python -m obscurance.optiontable -->\n")[1]
+    assert generated.split("<!-- end generated -->")[0] == markdown_table()

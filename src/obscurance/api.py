@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 from .outputpaths import check_not_input, check_output_path, same_file
 from .planning import DTYPES, check_dtype, default_jobs, plan_outputs, resolve_product
-from .reading import describe_dem, with_z_factor
+from .inputchecks import with_z_factor
+from .reading import describe_dem
 from .sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution
 from .errors import OutputError, ParameterError

@@ -44,7 +44,8 @@ from .geotiff import OutputSpec
 from .outputpaths import check_not_input, check_output_path, remove_quietly
 from .planning import plan_outputs, resolve_product
 from .mosaic import MosaicInfo
-from .reading import GDAL_ENV, DemInfo, describe_dem, with_z_factor
+from .inputchecks import with_z_factor
+from .reading import GDAL_ENV, DemInfo, describe_dem
 from .sideoutputs import sidecar_path, write_qml
 from .vrt import merged_statistics, write_vrt
 from .methods import Method

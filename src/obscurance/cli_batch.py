@@ -10,8 +10,8 @@ from . import __version__
 from .api import WriteOptions
 from .batch import BatchOptions, plan_batch, run_batch
 from .batch_inputs import all_nodata
-from .cli_options import (batch_publish_options, click_error, echo, io_options,
-                          method_options, progress_callback, relief_options)
+from .cli_options import (batch_publish_options, click_error, compile_kernels_first, echo,
+                          io_options, method_options, progress_callback, relief_options)
 from .errors import ObscuranceError
 from .params import MethodOptions, ReliefOptions
 
@@ -75,6 +75,9 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
             where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
             echo(f"  {len(plan.todo)} to compute, windows of {plan.block_size} px, {where}, "
                   f"output {write.dtype}")
+        if plan.todo and not scheduler:
+            compile_kernels_first(method_opts, relief if product == "relief" else None,
+                                  write.dtype, quiet)
         progress = progress_callback(quiet, product)
         summary = run_batch(plan, progress)
     except ObscuranceError as exc:

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import sys
 
 import click
@@ -73,7 +74,8 @@ def method_options(function):
                           "integral itself, by horizon marching."),
         click.option("--piece-size", type=LengthParam(HORIZONTAL_UNITS), metavar="LENGTH",
                      help="The ground scale S (spline: the piece edge): 32px, 500m, 1600ft, "
-                          "0.01deg; a bare number is pixels (as for every length). [default: S = 32 px of ground; "
+                          "0.01deg; a bare number is pixels (as for every length). "
+                          "[default: S = 32 px of ground; "
                           "spline pieces S/2]"),
         click.option("--offset", type=LengthParam(VERTICAL_UNITS, positive=False),
                      metavar="LENGTH",
@@ -232,6 +234,22 @@ def nodata_note(info) -> str:  # noqa: ANN001 - a DemInfo
     if info.uses_mask_band:
         values.append("the mask band")
     return f", nodata {', '.join(values)}" if values else ""
+
+
+def compile_kernels_first(method_opts: MethodOptions, relief: ReliefOptions | None,
+                          dtype: str, quiet: bool) -> None:
+    """Before a run whose kernels are not compiled yet: compile them in a child process (see
+    :mod:`obscurance.precompile`), saying so unless ``quiet``."""
+    from .planning import check_dtype
+    from .precompile import NO_PRECOMPILE, compile_first, kernels_cached
+
+    numpy_dtype = check_dtype(dtype)
+    if os.environ.get(NO_PRECOMPILE) or kernels_cached(method_opts.method, relief is not None,
+                                                       numpy_dtype):
+        return
+    if not quiet:
+        echo("  compiling the kernels first, in a separate process (cached for later runs)")
+    compile_first(method_opts, relief, numpy_dtype)
 
 
 def echo(message: str) -> None:

@@ -6,8 +6,9 @@ import click
 
 from . import __version__
 from .api import WriteOptions, plan_file, run_planned
-from .cli_options import (click_error, echo, nodata_note, io_options, method_options, progress_callback,
-                          publish_options, relief_options)
+from .cli_options import (click_error, compile_kernels_first, echo, io_options,
+                          method_options, nodata_note, progress_callback, publish_options,
+                          relief_options)
 from .errors import ObscuranceError
 from .params import MethodOptions, ReliefOptions
 
@@ -47,6 +48,7 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
             for line in resolution.report:
                 echo(f"  {line}")
             echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")
+        compile_kernels_first(method_opts, relief, write.dtype, quiet)
         summary, extras = run_planned(plan, write, progress_callback(quiet, label))
     except ObscuranceError as exc:
         raise click_error(exc) from None

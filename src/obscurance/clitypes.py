@@ -154,7 +154,7 @@ class CrsParam(click.ParamType):
     name = "CRS"
 
     def convert(self, value, param, ctx):  # noqa: ANN001
-        from .reading import check_crs
+        from .inputchecks import check_crs
 
         try:
             check_crs(str(value))

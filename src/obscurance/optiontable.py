@@ -48,3 +48,19 @@ def check_method_options(options: Any) -> None:
         raise ParameterError(f"{option} is used by {methods_taking(option)} only, not by "
                              f"--method {options.method} (drop it, or choose a method that "
                              "uses it)")
+
+
+def markdown_table() -> str:
+    """The Markdown table of which method takes which option (docs/options.md holds it;
+    ``python -m obscurance.optiontable`` prints it)."""
+    methods = ("multiscale", "spline", "horizon")
+    lines = ["| option | " + " | ".join(f"`{m}`" for m in methods) + " |",
+             "|---|" + "---|" * len(methods)]
+    for option, users in METHOD_OPTION_USERS.items():
+        marks = " | ".join("yes" if m in users else "refused" for m in methods)
+        lines.append(f"| `{option}` | {marks} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover - the docs' table
+    print(markdown_table(), end="")

@@ -302,7 +302,10 @@ def _resolve_horizon(options: MethodOptions, info: DemInfo, cell: GroundCell, z_
         raise ParameterError(f"--horizon-algorithm {algorithm}: use pyramid or exact")
     rows = ground_rows(info.crs_wkt, info.transform, cell)
     dx_min = float(np.min(rows.dx_at(np.array([0, max(info.height - 1, 0)]))))
-    halo = horizon_halo_px(radius_m, dx_min, cell.dy_m, algorithm)
+    # No window reads beyond the raster: a halo wider than it is the raster (the report and
+    # the memory planning say what is read)
+    hx, hy = horizon_halo_px(radius_m, dx_min, cell.dy_m, algorithm)
+    halo = (min(hx, max(info.width, 1)), min(hy, max(info.height, 1)))
     params = HorizonParams(directions=directions, radius_m=radius_m, decay_per_m=decay_m,
                            z_to_m=z_m, algorithm=algorithm)
     lines = [f"method: horizon ({algorithm}); {directions} directions, radius "
@@ -461,6 +464,7 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
         details.append(f"gradient: dx per row, {_fmt(float(dx_rows.max()))}.."
                       f"{_fmt(float(dx_rows.min()))} m")
     if options.shadows:
-        hx, hy = method.halo()
+        hx, hy = method.halo()  # reads stop at the raster's edges: that is the halo read
+        hx, hy = min(hx, max(info.width, 1)), min(hy, max(info.height, 1))
         details.append(f"cast shadows: up to {_fmt(length_m)} m ({how}); halo {hx} x {hy} px")
     return replace(resolution, method=method, details=tuple(details))

@@ -12,12 +12,10 @@ The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
 
 from __future__ import annotations
 
-import contextlib
-import logging
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,7 +25,8 @@ from rasterio.errors import RasterioError, RasterioIOError
 from rasterio.windows import Window
 
 from .blockcache import BlockCache
-from .errors import BandError, InputError, ParameterError
+from .inputchecks import check_crs, damaged_header, gdal_messages, has_tiff_signature
+from .errors import BandError, InputError
 
 #: GDAL settings for every dataset we open: a bounded block cache (8 MiB: rasterio passes an
 #: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression.
@@ -103,27 +102,8 @@ def _same_value(a: float, b: float) -> bool:
     return a == b or (np.isnan(a) and np.isnan(b))
 
 
-def with_z_factor(info: DemInfo, z_factor: float | None) -> DemInfo:
-    """``info`` whose heights are multiplied by ``z_factor`` as they are read (a vertical
-    exaggeration, as ``gdaldem -z``): folded into the band's scale and offset, so that every
-    read (windows, elevation bounds, statistics) sees the multiplied heights."""
-    if z_factor is None or z_factor == 1.0:
-        return info
-    return replace(info, scale=info.scale * float(z_factor),
-                   offset=info.offset * float(z_factor))
-
-
 def is_local(path: str) -> bool:
     return not (path.startswith("/vsi") or "://" in path)
-
-
-def _tiff_signature(path: str) -> bool:
-    """Whether the file starts as a TIFF does (so GDAL's failing to read it means damage)."""
-    try:
-        with open(path, "rb") as handle:
-            return handle.read(4) in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
-    except OSError:
-        return False
 
 
 def open_dataset(path: str):
@@ -139,61 +119,12 @@ def open_dataset(path: str):
         message = str(exc).splitlines()[0] if str(exc) else "unreadable"
         if is_local(path) and not os.access(path, os.R_OK):
             raise InputError(f"{path}: permission denied") from None
-        if is_local(path) and _tiff_signature(path):
+        if is_local(path) and has_tiff_signature(path):
             raise InputError(f"{path}: truncated or unreadable TIFF: not a raster GDAL can "
                              f"read ({message})") from None
         raise InputError(f"{path}: not a raster GDAL can read ({message})") from None
     except RasterioError as exc:  # pragma: no cover - other GDAL failures
         raise InputError(f"{path}: {exc}") from None
-
-class _Messages(logging.Handler):
-    """Collects GDAL's warnings and errors (rasterio logs them) while a file is opened."""
-
-    def __init__(self) -> None:
-        super().__init__(logging.WARNING)
-        self.lines: list[str] = []
-
-    def emit(self, record: logging.LogRecord) -> None:
-        text = record.getMessage()
-        self.lines.append(text.split(": ", 1)[-1] if text.startswith("CPLE_") else text)
-
-
-@contextlib.contextmanager
-def gdal_messages() -> Iterator[list[str]]:
-    """The list GDAL's warnings and errors are added to while the block runs."""
-    handler = _Messages()
-    logger = logging.getLogger("rasterio._env")
-    logger.addHandler(handler)
-    try:
-        yield handler.lines
-    finally:
-        logger.removeHandler(handler)
-
-
-def _damaged_header(messages: list[str]) -> str | None:
-    """GDAL's first complaint about reading a header (a truncated download), if any."""
-    for message in messages:
-        lowered = message.lower()
-        if "io error" in lowered or "cannot read" in lowered or "truncat" in lowered:
-            return message
-    return None
-
-
-def check_crs(crs: str) -> str:
-    """The WKT of a CRS a user gave (``EPSG:26910``, WKT, PROJ), as rasterio reads it.
-
-    Raises
-    ------
-    ParameterError
-    """
-    from rasterio.crs import CRS
-    from rasterio.errors import CRSError
-
-    try:
-        return CRS.from_user_input(crs).to_wkt()
-    except (CRSError, ValueError) as exc:
-        raise ParameterError(f"--crs {crs}: not a CRS ({str(exc).splitlines()[0]})") from None
-
 
 def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | None = None,
                  crs: str | None = None) -> DemInfo:
@@ -225,7 +156,7 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
     """
     crs_wkt = check_crs(crs) if crs is not None else None
     with rasterio.Env(**GDAL_ENV), gdal_messages() as messages, open_dataset(path) as src:
-        damaged = _damaged_header(messages)
+        damaged = damaged_header(messages)
         if damaged is not None and (src.crs is None or src.transform.is_identity):
             raise InputError(f"{path}: truncated or unreadable: GDAL cannot read its header "
                              f"({damaged})")
