@@ -133,8 +133,8 @@ def provider_run(tmp_path_factory):
             "DECAY": "0.02/m", "DIRECTIONS": 8, "RADIUS": "20px",
             "Z_UNIT": enum_index("run", "--z-unit", "ft"),
             "DTYPE": enum_index("run", "--dtype", other_choice("run", "--dtype", "float32")),
-            "JOBS": 2, "BLOCK_SIZE": 160},
-            ["run", "--method", method, "--piece-size", "2000m", "--decay", "0.02/m", "--directions", "8", "--radius", "20px", "--z-unit", "ft",
+            "JOBS": 2, "BLOCK_SIZE": 160, "Z_FACTOR": 2.0},
+            ["run", "--method", method, "--piece-size", "2000m", "--decay", "0.02/m", "--directions", "8", "--radius", "20px", "--z-unit", "ft", "--z-factor", "2.0",
              "--dtype", other_choice("run", "--dtype", "float32"), "--jobs", "2",
              "--block-size", "160"]),
         "relief_default": ("obscurance:relief", {}, ["relief"]),
@@ -382,12 +382,13 @@ def test_toolbox_loads_the_output_with_its_style(provider_run):
     (mosaic,) = provider_run["result"]["loaded"]["batch"]["layers"]
     assert mosaic["source"] == str(work / "loaded_batch" / "mosaic.vrt")
     assert mosaic["renderer"] == "singlebandgray" and mosaic["multiply"]
-    lows, highs = [], []
-    for tile in (work / "loaded_batch").glob("*.tif"):
-        with rasterio.open(tile) as t:
-            lows.append(float(t.tags(1)["OBSCURANCE_DISPLAY_MIN"]))
-            highs.append(float(t.tags(1)["OBSCURANCE_DISPLAY_MAX"]))
-    assert (mosaic["minimum"], mosaic["maximum"]) == (min(lows), max(highs))
+    # one display range for the whole batch: every tile's style holds it, the mosaic shows it
+    ranges = set()
+    for style in (work / "loaded_batch").glob("*.qml"):
+        text = style.read_text()
+        ranges.add((float(text.split("<minValue>")[1].split("<")[0]),
+                    float(text.split("<maxValue>")[1].split("<")[0])))
+    assert len(ranges) == 1 and (mosaic["minimum"], mosaic["maximum"]) == ranges.pop()
 
 
 def test_the_provider_setting_chooses_the_executable(provider_run):
