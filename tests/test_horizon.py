@@ -140,11 +140,14 @@ def pit_closed_form(R, D, k):
 @pytest.mark.parametrize("k", [0.0, 0.01, 0.05, 0.2])
 def test_cylindrical_pit_centre(k, algorithm):
     """The pixelated rim lies between R - 1/2 and R + 1 from the centre (beyond the
-    pyramid's exact samples: its far cells hold the rim's nearest pixel)."""
+    pyramid's exact samples: its far cells hold the rim's nearest pixel, so the horizon is
+    the same). The pyramid places a far hit on the straight terrain between two far samples,
+    which at 32-64 px are 8 px apart: a wall's foot up to 8 px early."""
     R, D = 40, 40
     dem, c = pit(R, D)
     W = float(run(dem, radius=1.5 * R, directions=32, decay=k, algorithm=algorithm)[c, c])
-    lo, hi = sorted((pit_closed_form(R - 0.5, D, k), pit_closed_form(R + 1.0, D, k)))
+    early = 8.0 if algorithm == "pyramid" else 0.0
+    lo, hi = sorted((pit_closed_form(R - 0.5 - early, D, k), pit_closed_form(R + 1.0, D, k)))
     assert lo - 1e-4 <= W <= hi + 1e-4
     assert W == pytest.approx(pit_closed_form(R, D, k), abs=0.015)
 

@@ -145,19 +145,34 @@ def flush(n, pix, r0, rdt, rs, rp, rd, rdp, decay, dbuf, dacc):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def split_band(n, t0, t1, s, tp, d, dp, r0, rdt, rs, rp, rd, rdp):
-    """Buffer the band ``(t0, t1]`` as pieces of equal angle, at most ``SUB`` rad."""
+    """Buffer the band ``(t0, t1]`` as pieces of equal angle, at most ``SUB`` rad.
+
+    The band's rays cross the terrain segment from the previous sample (distance ``dp``,
+    tangent ``tp``) to the current one (``d``, tangent ``t1``). :func:`band_deficit` takes
+    the top of its band for the current sample's tangent, so a piece ``(tl, tr]`` is given
+    the part of that segment below the ray of tangent ``tr``: from the previous sample to
+    the point where that ray crosses the segment (horizontal distance ``xr``; ``d`` for the
+    last piece, and when the previous sample is not terrain).
+    """
     dal = math.atan2(t1 - t0, 1.0 + t0 * t1)  # angle of the band, in (0, pi)
     nsub = int(math.ceil(dal / SUB))
     tau = math.tan(dal / nsub)
+    terrain_before = tp > -np.inf  # (NaN or -inf: not terrain)
     tl = t0
     for j in range(nsub):
         # tan(a + step) by the addition formula; the last piece ends at t1 exactly
         tr = t1 if j == nsub - 1 else (tl + tau) / (1.0 - tl * tau)
+        xr = d
+        if terrain_before and j < nsub - 1:
+            g0 = (tr - tp) * dp  # the previous sample below the ray tr, the current one above
+            g1 = (t1 - tr) * d
+            if g0 + g1 > 0.0:
+                xr = dp + (d - dp) * (g0 / (g0 + g1))
         r0[n] = tl
         rdt[n] = tr - tl
         rs[n] = s
         rp[n] = tp
-        rd[n] = d
+        rd[n] = xr
         rdp[n] = dp
         n += 1
         tl = tr
