@@ -393,12 +393,12 @@ def test_int_dem_and_z_scale():
 
 
 def test_halo():
-    assert horizon_halo_px(100.0, 1.0, 1.0, "exact") == (101, 101)
-    assert horizon_halo_px(10.0, 0.3, 2.0, "exact") == (35, 6)
+    assert horizon_halo_px(100.0, 1.0, 1.0, "exact") == (100, 100)
+    assert horizon_halo_px(10.0, 0.3, 2.0, "exact") == (34, 5)
     assert horizon_halo_px(0.0, 1.0, 1.0) == (1, 1)
     # the pyramid reads up to two cells of its top level (16 px at 100 px) beyond
     assert horizon_halo_px(100.0, 1.0, 1.0) == (133, 133)
-    assert horizon_halo_px(10.0, 1.0, 1.0) == (11, 11)  # within the exact samples
+    assert horizon_halo_px(10.0, 1.0, 1.0) == (10, 10)  # within the exact samples
     with pytest.raises(ValueError):
         horizon_halo_px(10.0, 1.0, 1.0, "fast")
     with pytest.raises(ValueError):

@@ -109,8 +109,8 @@ that cell there), then a byte per pixel where it rises above the running maximum
 band of rays between the old and the new maximum is buffered, and the buffer is evaluated
 in a vectorised loop. Only the rows and columns asked for (``crop``) are computed; the rest
 of the array is context. Rows are spread over threads (the kernels release the GIL). Each
-pixel depends only on pixels within ``radius_m`` (plus the footprint of the farthest
-pyramid cells, plus one for the gradient and the interpolation) and on ``dx_m`` of its own
+pixel depends only on pixels within ``ceil(radius_m)`` pixels (plus the footprint of the
+farthest pyramid cells; at least the gradient's one) and on ``dx_m`` of its own
 row, and is computed the same way whatever its neighbours, the thread count or the buffer
 state, so windows with the halo from :func:`horizon_halo_px` reproduce the whole-array
 result bit for bit.
@@ -188,18 +188,21 @@ def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: st
     -------
     tuple of int
         ``(halo_x, halo_y)``: columns and rows of context needed on each side.
-        A ray never samples further than ``ceil(radius / spacing)`` pixels from
-        its origin plus one pixel for the linear interpolation; the gradient
-        needs one pixel, which the same margin covers. The pyramid's farthest samples
-        read two cells of their level around the ray: ``2 * 2**level`` pixels more.
+        An exact sample lies at most ``radius / spacing`` pixels from its origin along
+        the ray's major axis (on a whole pixel there), and the two pixels it interpolates
+        across the other axis at most ``ceil(radius / spacing)`` from it: that is the
+        halo, and exactly the reach (a peak that far along an axis is sampled, one pixel
+        further is not), at least the gradient's one pixel. The pyramid's farthest
+        samples read two cells of their level around the ray: ``2 * 2**level + 1``
+        pixels more.
     """
     if not (radius_m >= 0 and math.isfinite(radius_m) and dx_m_min > 0 and dy_m > 0):
         raise ValueError("radius_m must be finite and >= 0, cell sizes > 0")
     near = _near(algorithm, near_px)
     level = _pyramid_levels(radius_m / min(dx_m_min, dy_m), near, _coarse(near, per_octave))
-    extra = (2 << level) if level else 0
-    hx = int(math.ceil(radius_m / dx_m_min)) + 1 + extra
-    hy = int(math.ceil(radius_m / dy_m)) + 1 + extra
+    extra = (2 << level) + 1 if level else 0
+    hx = max(1, int(math.ceil(radius_m / dx_m_min)) + extra)
+    hy = max(1, int(math.ceil(radius_m / dy_m)) + extra)
     return hx, hy
 
 
