@@ -52,7 +52,7 @@ def test_every_sample_dem_has_a_checksum():
 
 def _float_output(dem: Path, out: Path, *options: str) -> np.ndarray:
     result = CliRunner().invoke(main, ["run", str(dem), str(out), "-q", "--dtype", "float32",
-                                       "--jobs", "2", *options])
+                                       "--jobs", "2", "--overwrite", *options])
     assert result.exit_code == 0, result.output
     with rasterio.open(out) as f:
         return f.read(1, masked=True).astype(np.float64).filled(np.nan)
@@ -62,7 +62,7 @@ def _float_output(dem: Path, out: Path, *options: str) -> np.ndarray:
 #: r = 0.91-0.99 (median 0.97) on the real DEMs: 0.95 for the real sample (measured 0.983),
 #: 0.90 for the committed synthetic terrains (measured 0.951, 0.924), 0.85 for generated
 #: power-law terrain, rough at every scale unlike any DEM of the calibration (measured
-#: 0.909). The paper's spline heuristic measures 0.64-0.69 on them: the default must beat
+#: 0.911; python tests/golden/correlations.py). The paper's spline heuristic measures 0.65-0.69 on them: the default must beat
 #: it by 0.15.
 FLOORS = {"jacksboro.tif": 0.95, "synthetic_voids.tif": 0.90, "synthetic_feet.tif": 0.90,
           "generated_fractal.tif": 0.85}
