@@ -11,7 +11,8 @@ pixel short fails here, where tiled == untiled tests on generic terrain pass.
 * horizon, exact (and the pyramid within its exact samples): an exact sample lies on a whole
   pixel along the ray's major axis, so a peak ``ceil(radius)`` pixels away along an axis is
   sampled and one pixel further is not; the halo is ``ceil(radius / spacing)``.
-* spline (piece p): a pivot missing for want of data is filled from its neighbours in two
+* spline (piece p; also down the columns of a raster whose rows and columns snap to the
+  lattice differently): a pivot missing for want of data is filled from its neighbours in two
   rounds, so with three void pieces beside P's (P alone valid in its piece), P's patch
   reaches the third piece over, whose last column is 3 p from P at the end of its piece:
   the halo, three pieces.
@@ -29,19 +30,22 @@ import numpy as np
 import pytest
 import rasterio
 from click.testing import CliRunner
+from rasterio.transform import from_origin
 
 from conftest import write_dem
 from obscurance import MethodOptions, WriteOptions
 from obscurance.api import plan_file
 from obscurance.cli import main
 from obscurance.params import ReliefOptions
+from obscurance.tiling import global_origin
 
 NODATA = -9999.0
 
 
 def _run(tmp_path: Path, z: np.ndarray, command: str, options: list[str],
-         block: int = 4096) -> np.ndarray:
-    dem = write_dem(tmp_path / "dem.tif", z.astype(np.float32), nodata=NODATA, units="m")
+         block: int = 4096, transform=None) -> np.ndarray:
+    dem = write_dem(tmp_path / "dem.tif", z.astype(np.float32), nodata=NODATA, units="m",
+                    transform=transform)
     out = tmp_path / "out.tif"
     result = CliRunner().invoke(main, [command, str(dem), str(out), "-q", "--dtype", "float32",
                                        "--overwrite", "--block-size", str(block), "--jobs", "2",
@@ -59,18 +63,24 @@ def _declared_halo(tmp_path: Path, z: np.ndarray, method: MethodOptions,
     return tuple(resolution.method.halo())
 
 
-def _check_reach(tmp_path, z, p, halo, bump, command, options, block=None):
-    """W(P) changes when column ``P + halo`` is raised by ``bump``, not when ``P + halo + 1``
-    is; and with P on a window's last column, the tiled run equals the untiled one."""
-    base = _run(tmp_path, z, command, options)[p]
+def _check_reach(tmp_path, z, p, halo, bump, command, options, block=None, down=False,
+                 transform=None):
+    """W(P) changes when column ``P + halo`` (``down``: row) is raised by ``bump``, not when
+    ``P + halo + 1`` is; and with P on a window's last column (row), the tiled run equals
+    the untiled one."""
+    def run(dem, block=4096):
+        return _run(tmp_path, dem, command, options, block=block, transform=transform)
+
+    axis = 0 if down else 1
+    base = run(z)[p]
     at, beyond = z.copy(), z.copy()
-    at[:, p[1] + halo] += bump
-    beyond[:, p[1] + halo + 1] += bump
-    w_at = _run(tmp_path, at, command, options)
-    w_beyond = _run(tmp_path, beyond, command, options)
+    np.moveaxis(at, axis, 0)[p[axis] + halo] += bump
+    np.moveaxis(beyond, axis, 0)[p[axis] + halo + 1] += bump
+    w_at = run(at)
+    w_beyond = run(beyond)
     assert w_at[p] != base, f"terrain at the declared halo ({halo} px) does not reach P"
     assert w_beyond[p] == base, f"terrain {halo + 1} px away reaches P: the halo is too short"
-    tiled = _run(tmp_path, at, command, options, block=block or p[1] + 1)
+    tiled = run(at, block=block or p[axis] + 1)
     assert tiled[p] == w_at[p], "a window misses terrain at its halo's edge"
     np.testing.assert_array_equal(tiled, w_at)
 
@@ -107,15 +117,17 @@ def test_horizon_pyramid_halo_covers_its_far_cells(tmp_path):
 
 
 # ------------------------------------------------------------------- spline and multiscale
-def _voided(piece: int, pieces: int = 10, first_void: int = 4):
+def _voided(piece: int, pieces: int = 10, first_void: int = 4, shift: int = 0):
     """Terrain in columns of pieces, pieces ``first_void`` .. ``first_void + 2`` void but
     for P, the last pixel of the first void piece (in the right half of its piece, so its
-    patch uses the pivots of its piece and the next)."""
+    patch uses the pivots of its piece and the next); the lattice's lines at columns
+    ``shift`` mod ``piece``."""
     rows, cols = 3 * piece, pieces * piece
     y, x = np.mgrid[0:rows, 0:cols].astype(np.float64)
     z = 100.0 + 0.3 * x + 0.2 * y + 5.0 * np.sin(x / 3.0) * np.cos(y / 4.0)
-    z[:, first_void * piece:(first_void + 3) * piece] = NODATA
-    p = (rows // 2, first_void * piece + piece - 1)
+    start = first_void * piece + shift
+    z[:, start:start + 3 * piece] = NODATA
+    p = (rows // 2, start + piece - 1)
     z[p] = 100.0 + 0.3 * p[1]
     return z, p
 
@@ -127,6 +139,20 @@ def test_spline_halo_is_tight(tmp_path):
     assert halo == (3 * piece, 3 * piece)
     _check_reach(tmp_path, z, p, halo[0], 50.0, "run",
                  ["--method", "spline", "--piece-size", "8px"])
+
+
+def test_spline_halo_is_tight_down_a_shifted_lattice(tmp_path):
+    """The same down the columns, on a raster whose corner is 3 px west and 6 px south of the
+    CRS origin: the global row and column of its first pixel (6 and -3) differ modulo the
+    lattice, so rows and columns snap differently."""
+    piece = 8
+    shifted = from_origin(-10.0 * 3, -10.0 * 6, 10.0, 10.0)
+    row0, col0 = global_origin(shifted)
+    assert row0 % piece != col0 % piece
+    z, p = _voided(piece, shift=-row0 % piece)  # the lattice's lines where the rows have them
+    z, p = np.ascontiguousarray(z.T), (p[1], p[0])
+    _check_reach(tmp_path, z, p, 3 * piece, 50.0, "run",
+                 ["--method", "spline", "--piece-size", "8px"], down=True, transform=shifted)
 
 
 def test_multiscale_halo_is_tight(tmp_path):
