@@ -140,11 +140,14 @@ def pit_closed_form(R, D, k):
 @pytest.mark.parametrize("k", [0.0, 0.01, 0.05, 0.2])
 def test_cylindrical_pit_centre(k, algorithm):
     """The pixelated rim lies between R - 1/2 and R + 1 from the centre (beyond the
-    pyramid's exact samples: its far cells hold the rim's nearest pixel)."""
+    pyramid's exact samples: its far cells hold the rim's nearest pixel, so the horizon is
+    the same). The pyramid places a far hit on the straight terrain between two far samples,
+    which at 32-64 px are 8 px apart: a wall's foot up to 8 px early."""
     R, D = 40, 40
     dem, c = pit(R, D)
     W = float(run(dem, radius=1.5 * R, directions=32, decay=k, algorithm=algorithm)[c, c])
-    lo, hi = sorted((pit_closed_form(R - 0.5, D, k), pit_closed_form(R + 1.0, D, k)))
+    early = 8.0 if algorithm == "pyramid" else 0.0
+    lo, hi = sorted((pit_closed_form(R - 0.5 - early, D, k), pit_closed_form(R + 1.0, D, k)))
     assert lo - 1e-4 <= W <= hi + 1e-4
     assert W == pytest.approx(pit_closed_form(R, D, k), abs=0.015)
 
@@ -390,12 +393,12 @@ def test_int_dem_and_z_scale():
 
 
 def test_halo():
-    assert horizon_halo_px(100.0, 1.0, 1.0, "exact") == (101, 101)
-    assert horizon_halo_px(10.0, 0.3, 2.0, "exact") == (35, 6)
+    assert horizon_halo_px(100.0, 1.0, 1.0, "exact") == (100, 100)
+    assert horizon_halo_px(10.0, 0.3, 2.0, "exact") == (34, 5)
     assert horizon_halo_px(0.0, 1.0, 1.0) == (1, 1)
     # the pyramid reads up to two cells of its top level (16 px at 100 px) beyond
     assert horizon_halo_px(100.0, 1.0, 1.0) == (133, 133)
-    assert horizon_halo_px(10.0, 1.0, 1.0) == (11, 11)  # within the exact samples
+    assert horizon_halo_px(10.0, 1.0, 1.0) == (10, 10)  # within the exact samples
     with pytest.raises(ValueError):
         horizon_halo_px(10.0, 1.0, 1.0, "fast")
     with pytest.raises(ValueError):
