@@ -5,6 +5,11 @@
 ``uint8``, relief shading
     ``1 + round(254 I)`` (1..255), 0 = nodata, like ``gdaldem hillshade``; the band's GDAL
     scale and offset (1/254, −1/254) give I back.
+``uint8``, sky light S (``obscurance sky``): the *sky tone*
+    ``1 + round(127 S)`` for S in [0, 2] (1..255; S = 1, a flat open plain, is 128), 0 =
+    nodata; ``S = (DN − 1) / 127`` is recorded in the metadata (``OBSCURANCE_VALUE_FROM_DN``).
+    ``float32`` sky light
+    is S itself, clipped to [0, :data:`SKY_MAX`] (sun-facing slopes under a clear sky exceed 1).
 ``uint8``, obscurance W: the *obscurance tone*
     One fixed mapping for every file (tiles of a batch agree pixel for pixel). W of real
     terrain lies mostly in 0.9–1 and what matters to the eye is the occlusion ``A = −ln W``
@@ -44,7 +49,9 @@ TONE_SPAN = math.log1p(TONE_CEILING / TONE_FLOOR)
 FLOAT_BINS = 4097
 #: Percentiles of the display range (QGIS's default cumulative count cut).
 DISPLAY_PERCENTILES = (2.0, 98.0)
-PRODUCTS = ("obscurance", "relief")
+PRODUCTS = ("obscurance", "relief", "sky")
+#: The largest S a sky output holds (the sky tone's top, 255, and float32's clip).
+SKY_MAX = 2.0
 
 
 def w_from_tone(dn: np.ndarray) -> np.ndarray:
@@ -57,6 +64,10 @@ def w_from_tone(dn: np.ndarray) -> np.ndarray:
 
 def byte_encoding_tags(product: str) -> dict[str, str]:
     """Dataset metadata that documents how a byte output's DN encode the value."""
+    if product == "sky":
+        return {"OBSCURANCE_BYTE_ENCODING": "sky tone: DN = 1 + round(127 min(S, 2)), "
+                "0 = nodata",
+                "OBSCURANCE_VALUE_FROM_DN": "S = (DN - 1) / 127"}
     if product == "relief":
         return {"OBSCURANCE_BYTE_ENCODING": "linear: DN = 1 + round(254 I), 0 = nodata",
                 "OBSCURANCE_VALUE_FROM_DN": "I = (DN - 1) / 254"}
@@ -83,6 +94,8 @@ class BandStatistics:
     maximum: float = float("-inf")
     cells: int = 0
     histogram: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: The value of a float histogram's last bin (its bins span [0, histogram_top]).
+    histogram_top: float = 1.0
 
     def merge(self, other: BandStatistics) -> None:
         """Add another window's statistics."""
@@ -95,6 +108,7 @@ class BandStatistics:
         if other.histogram.size:
             if self.histogram.size == 0:
                 self.histogram = other.histogram.copy()
+                self.histogram_top = other.histogram_top
             elif self.histogram.size == other.histogram.size:
                 self.histogram = self.histogram + other.histogram
 
@@ -118,7 +132,7 @@ class BandStatistics:
             return None
         valid = counts.copy()
         levels = (np.arange(valid.size, dtype=np.float64) if valid.size == 256
-                  else np.linspace(0.0, 1.0, valid.size))
+                  else np.linspace(0.0, self.histogram_top, valid.size))
         if valid.size == 256:
             valid[0] = 0  # nodata
         cumulative = np.cumsum(valid)
@@ -174,9 +188,9 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
     w : ndarray
         Values in [0, 1] (values outside are clipped); NaN where there is no data.
     dtype : {"uint8", "float32"}
-    product : {"obscurance", "relief"}
-        Bytes of obscurance take the obscurance tone, bytes of relief the linear mapping
-        (see the module docstring).
+    product : {"obscurance", "relief", "sky"}
+        Bytes of obscurance take the obscurance tone, bytes of relief the linear mapping,
+        bytes of sky light the sky tone (see the module docstring).
 
     Returns
     -------
@@ -189,11 +203,15 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
     if product not in PRODUCTS:
         raise ValueError(f"unknown product {product!r}")
     w = np.ascontiguousarray(w, dtype=np.float32)
+    top = 1.0
+    if product == "sky":  # S / SKY_MAX: exact (a power of two), then as relief's [0, 1]
+        w = w * np.float32(1.0 / SKY_MAX)
+        top = SKY_MAX
     flat = w.reshape(1, -1) if w.ndim != 2 else w
     if dtype == "uint8":
         out = np.empty(flat.shape, dtype=np.uint8)
         histogram = np.zeros(256, dtype=np.int64)
-        if product == "relief":
+        if product in ("relief", "sky"):
             to_byte(flat, out, histogram)
         else:
             codes, steps = tone_lookup_table()
@@ -210,8 +228,12 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
         sums = np.array([0.0, 0.0, 0.0, np.inf, -np.inf])
         histogram = np.zeros(FLOAT_BINS, dtype=np.int64)
         to_float(flat, out, np.float32(NODATA["float32"]), sums, histogram)
+        if top != 1.0:  # back to S (exact: a power of two)
+            valid = out != np.float32(NODATA["float32"])
+            out[valid] *= np.float32(top)
+            sums *= np.array([1.0, top, top * top, top, top])
         stats = BandStatistics(int(sums[0]), float(sums[1]), float(sums[2]), float(sums[3]),
-                               float(sums[4]), w.size, histogram)
+                               float(sums[4]), w.size, histogram, histogram_top=top)
     else:
         raise ValueError(f"unknown output dtype {dtype!r}")
     return out.reshape(w.shape), stats
