@@ -18,12 +18,13 @@ from .planning import DTYPES, check_dtype, default_jobs, plan_outputs, resolve_p
 from .reading import describe_dem
 from .sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution
+from .params_sky import SkyOptions
 from .errors import OutputError, ParameterError
 from .pipeline import DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, plan_run, run
 
 __all__ = ["DTYPES", "GEOTIFF_EXTENSIONS", "WriteOptions", "check_dtype", "check_extra_outputs",
            "check_output_extension", "default_jobs", "obscurance_file", "plan_file",
-           "relief_file", "run_planned", "write_extra_outputs"]
+           "relief_file", "run_planned", "sky_file", "write_extra_outputs"]
 
 
 @dataclass(frozen=True)
@@ -78,8 +79,8 @@ class WriteOptions:
 
 
 def plan_file(input_path: str, output_path: str, method: MethodOptions,
-              write: WriteOptions, relief: ReliefOptions | None = None
-              ) -> tuple[RunPlan, Resolution]:
+              write: WriteOptions, relief: ReliefOptions | None = None,
+              sky: SkyOptions | None = None) -> tuple[RunPlan, Resolution]:
     """Check the input, output and parameters and return the plan of a run (nothing written).
 
     With ``relief``, the product is relief shading (:class:`ReliefMethod` wrapping the W
@@ -96,7 +97,7 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     check_not_input(output_path, [input_path])
     check_extra_outputs(output_path, write, [input_path])
     info = describe_dem(input_path, band=write.band, nodata=write.nodata)
-    resolution = resolve_product(method, relief, info)
+    resolution = resolve_product(method, relief, info, sky=sky)
     spec = outputs.spec(output_path, resolution, input_path)
     plan = plan_run(info, resolution.method, spec, block_size=write.block_size,
                     jobs=outputs.jobs, memory_limit=write.memory_limit, engine=write.engine)
@@ -148,6 +149,31 @@ def relief_file(input_path: str, output_path: str, method: MethodOptions | None 
     write = write or WriteOptions()
     plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write,
                         relief or ReliefOptions())
+    return run_planned(plan, write, progress)[0]
+
+
+def sky_file(input_path: str, output_path: str, sky: SkyOptions | None = None,
+             method: MethodOptions | None = None, write: WriteOptions | None = None,
+             progress: ProgressCallback | None = None) -> RunSummary:
+    """The sky light S of a DEM file (``obscurance sky``), written as a GeoTIFF.
+
+    Parameters
+    ----------
+    input_path, output_path : str
+    sky : SkyOptions, optional
+        The sky model and its sun.
+    method : MethodOptions, optional
+        The horizon's ``directions``, ``radius``, ``horizon_algorithm`` and ``z_unit``.
+    write : WriteOptions, optional
+    progress : callable, optional
+
+    Returns
+    -------
+    RunSummary
+    """
+    write = write or WriteOptions()
+    plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write, None,
+                        sky or SkyOptions())
     return run_planned(plan, write, progress)[0]
 
 

@@ -41,6 +41,7 @@ from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .batch_inputs import ensure_output_folder, expand_inputs, output_paths
 from .geotiff import OutputSpec
 from .outputpaths import check_not_input, check_output_path, remove_quietly
+from .params_sky import SkyOptions
 from .planning import plan_outputs, resolve_product
 from .mosaic import MosaicInfo
 from .reading import GDAL_ENV, DemInfo, describe_dem
@@ -56,14 +57,16 @@ from .units import METRES_PER_UNIT
 DEFAULT_SUFFIX = "_obscurance"
 #: Default output suffix of ``--product relief``.
 RELIEF_SUFFIX = "_relief"
-PRODUCTS = ("obscurance", "relief")
+#: Default output suffix of ``--product sky``.
+SKY_SUFFIX = "_sky"
+PRODUCTS = ("obscurance", "relief", "sky")
 
 
 def default_suffix(product: str) -> str:
-    """The output name suffix of a product: ``_obscurance`` or ``_relief``."""
+    """The output name suffix of a product: ``_obscurance``, ``_relief`` or ``_sky``."""
     if product not in PRODUCTS:
         raise ParameterError(f"unknown product {product!r}; use one of {', '.join(PRODUCTS)}")
-    return RELIEF_SUFFIX if product == "relief" else DEFAULT_SUFFIX
+    return {"relief": RELIEF_SUFFIX, "sky": SKY_SUFFIX}.get(product, DEFAULT_SUFFIX)
 
 
 @dataclass(frozen=True)
@@ -229,13 +232,13 @@ def build_mosaic(tiles: list[DemInfo], z_unit: str | None = None
 
 
 def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
-               options: BatchOptions, relief: ReliefOptions | None = None
-               ) -> tuple[BatchPlan, Resolution]:
+               options: BatchOptions, relief: ReliefOptions | None = None,
+               sky: SkyOptions | None = None) -> tuple[BatchPlan, Resolution]:
     """Expand inputs, name outputs, open the tiles and resolve the method (nothing written).
 
     Inputs that cannot be opened are recorded in ``plan.failed`` and left out of the mosaic.
     With ``relief``, the product is relief shading (resolved against the whole mosaic) instead
-    of W. ``write.cog``, ``write.overviews`` and ``write.qml`` apply to every output;
+    of W; with ``sky``, the sky light S (``obscurance sky``). ``write.cog``, ``write.overviews`` and ``write.qml`` apply to every output;
     ``write.preview`` is refused (one quick-look per batch has no single raster to show).
 
     Raises
@@ -245,7 +248,8 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     """
     suffix = options.suffix
     if suffix is None:
-        suffix = default_suffix("relief" if relief is not None else "obscurance")
+        suffix = default_suffix("relief" if relief is not None else
+                                "sky" if sky is not None else "obscurance")
         options = replace(options, suffix=suffix)
     if write.preview:
         raise ParameterError("a preview PNG is for one output; batch writes one per tile "
@@ -278,7 +282,7 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     # The mosaic's grid and elevation range: every tile gets the same method. The tiles'
     # common unit is reported as where it came from (not as if given by --z-unit).
     resolution = replace(resolve_product(replace(method, z_unit=z_unit), relief, mosaic.info,
-                                         mosaic), z_unit_source=z_source)
+                                         mosaic, sky), z_unit_source=z_source)
     ensure_output_folder(options.out_dir)
     specs = []
     todo = []

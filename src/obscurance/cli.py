@@ -1,7 +1,7 @@
 """The command line: the ``obscurance`` command group and ``rio obscurance``.
 
 One module per command: :mod:`obscurance.cli_run` (``run``, ``relief``),
-:mod:`obscurance.cli_batch` (``batch``), :mod:`obscurance.cli_calibrate` (``calibrate``),
+:mod:`obscurance.cli_sky` (``sky``), :mod:`obscurance.cli_batch` (``batch``), :mod:`obscurance.cli_calibrate` (``calibrate``),
 :mod:`obscurance.cli_qgis` (``qgis-plugin``); the options they share are in
 :mod:`obscurance.cli_options`, the option types in :mod:`obscurance.clitypes`. Each command
 parses, validates and calls the API.
@@ -35,6 +35,7 @@ from .cli_batch import batch_command  # noqa: E402
 from .cli_calibrate import calibrate_command  # noqa: E402
 from .cli_qgis import qgis_plugin_command  # noqa: E402
 from .cli_run import relief_command, run_command  # noqa: E402
+from .cli_sky import sky_command  # noqa: E402
 from .signals import exit_status, terminate_as_interrupt  # noqa: E402
 
 __all__ = ["main", "rio_obscurance"]
@@ -86,6 +87,7 @@ def main() -> None:
 main.add_command(run_command)
 main.add_command(batch_command)
 main.add_command(relief_command)
+main.add_command(sky_command)
 main.add_command(calibrate_command)
 main.add_command(qgis_plugin_command)
 

@@ -12,20 +12,27 @@ from .batch import BatchOptions, plan_batch, run_batch
 from .cli_options import (batch_publish_options, click_error, echo, io_options,
                           method_options, progress_callback, relief_options)
 from .errors import ObscuranceError
+from .methods.sky import MODELS
 from .params import MethodOptions, ReliefOptions
+from .params_sky import DEFAULT_MODEL, SkyOptions
 
 
 @click.command(name="batch")
 @click.argument("inputs", metavar="INPUTS...", nargs=-1, required=True)
 @click.option("--out-dir", "-o", required=True, type=click.Path(file_okay=False),
               help="Folder for the outputs (created if missing).")
-@click.option("--product", type=click.Choice(["obscurance", "relief"]), default="obscurance",
-              show_default=True,
+@click.option("--product", type=click.Choice(["obscurance", "relief", "sky"]),
+              default="obscurance", show_default=True,
               help="obscurance: W, as `obscurance run`; relief: relief shading, as "
-                   "`obscurance relief` (with the lighting options).")
+                   "`obscurance relief` (with the lighting options); sky: the sky light S, "
+                   "as `obscurance sky` (--model, --sun, --directions, --radius).")
+@click.option("--model", type=click.Choice(list(MODELS)),
+              help=f"--product sky: the sky model. [default: {DEFAULT_MODEL}]")
+@click.option("--sun", metavar="AZ,ALT",
+              help="--product sky, --model clear: the sun (degrees). [default: 315,45]")
 @click.option("--suffix",
               help="Output name: NAME + SUFFIX + .tif for an input NAME.ext. "
-                   "[default: _obscurance; _relief for --product relief]")
+                   "[default: _obscurance; _relief, _sky for --product relief, sky]")
 @click.option("--vrt", "vrt_path", type=click.Path(dir_okay=False),
               help="Also write a GDAL VRT of all outputs (one layer in QGIS); replaced if it "
                    "exists.")
@@ -36,7 +43,8 @@ from .params import MethodOptions, ReliefOptions
 @relief_options
 @io_options
 @batch_publish_options
-def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: str | None,
+def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: str | None,
+                  sun: str | None, suffix: str | None,
                   vrt_path: str | None, scheduler: str | None, method_opts: MethodOptions,
                   relief: ReliefOptions, write: WriteOptions, quiet: bool) -> None:
     """Shade many adjacent DEM tiles without seams: one output per tile in --out-dir.
@@ -49,18 +57,25 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, suffix: s
 
     --product relief writes relief shading instead (the lighting options of `obscurance
     relief`), resolved for the whole mosaic: mosaicking the outputs equals `obscurance relief`
-    on the mosaic. --cog, --overviews and --qml apply to each output.
+    on the mosaic. --product sky writes the sky light S (`obscurance sky`), likewise.
+    --cog, --overviews and --qml apply to each output.
     """
     if product != "relief" and relief != ReliefOptions():
         raise click.UsageError("the lighting options (--light, --multidirectional, --ambient, "
                                "--diffuse, --shadows, --shadow-length) need --product relief")
+    if product != "sky" and (model is not None or sun is not None):
+        raise click.UsageError("--model and --sun need --product sky")
+    sky = SkyOptions(model=model or DEFAULT_MODEL, sun=sun) if product == "sky" else None
+    if sky is not None and method_opts.method != "multiscale":
+        raise click.UsageError("--product sky takes the horizon's options (--directions, "
+                               "--radius, --horizon-algorithm), not --method")
     options = BatchOptions(out_dir=out_dir, suffix=suffix, vrt=vrt_path, scheduler=scheduler)
     try:
         plan, resolution = plan_batch(list(inputs), method_opts, write, options,
-                                      relief if product == "relief" else None)
+                                      relief if product == "relief" else None, sky)
         m = plan.mosaic.info
         if not quiet:
-            what = " relief" if product == "relief" else ""
+            what = f" {product}" if product != "obscurance" else ""
             echo(f"obscurance {__version__}{what}: batch of {len(plan.inputs)} input(s) -> "
                   f"{out_dir}")
             echo(f"  mosaic: {len(plan.mosaic.tiles)} tiles, {m.width} x {m.height} px")

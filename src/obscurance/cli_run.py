@@ -10,6 +10,7 @@ from .cli_options import (click_error, echo, io_options, method_options, progres
                           publish_options, relief_options)
 from .errors import ObscuranceError
 from .params import MethodOptions, ReliefOptions
+from .params_sky import SkyOptions
 
 
 @click.command(name="run")
@@ -29,12 +30,12 @@ def run_command(input_path: str, output_path: str, method_opts: MethodOptions,
 
 def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
              write: WriteOptions, relief: ReliefOptions | None, quiet: bool,
-             label: str) -> None:
+             label: str, sky: SkyOptions | None = None) -> None:
     """Plan, report, run with a progress bar, write the side outputs, report."""
     try:
-        plan, resolution = plan_file(input_path, output_path, method_opts, write, relief)
+        plan, resolution = plan_file(input_path, output_path, method_opts, write, relief, sky)
         if not quiet:
-            product = " relief" if relief is not None else ""
+            product = " relief" if relief is not None else " sky" if sky is not None else ""
             echo(f"obscurance {__version__}{product}: {input_path} -> {output_path}")
             echo(f"  raster: {plan.dem.width} x {plan.dem.height} px, {plan.dem.dtype}")
             for line in resolution.report:

@@ -174,7 +174,8 @@ def halo_option(method: Method) -> str:
     inner = getattr(method, "inner", None)
     if inner is not None:
         method = inner
-    return "--radius" if type(method).__name__ == "HorizonMethod" else "--piece-size"
+    return ("--radius" if type(method).__name__ in ("HorizonMethod", "SkyMethod")
+            else "--piece-size")
 
 
 @dataclass

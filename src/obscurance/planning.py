@@ -19,6 +19,7 @@ from .encoding import byte_encoding_tags
 from .errors import ParameterError
 from .geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
+from .params_sky import SkyOptions, resolve_sky
 from .mosaic import MosaicInfo, elevation_limits
 from .reading import DemInfo
 
@@ -50,7 +51,8 @@ def check_dtype(dtype: str) -> str:
 
 
 def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: DemInfo,
-                    heights: DemInfo | MosaicInfo | None = None) -> Resolution:
+                    heights: DemInfo | MosaicInfo | None = None,
+                    sky: SkyOptions | None = None) -> Resolution:
     """W's method resolved for the raster ``info`` describes; with ``relief``, the relief
     method wrapping it.
 
@@ -65,11 +67,15 @@ def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: D
         gives its mosaic, so that every tile gets the same method): from the bands' exact
         statistics when they have them (then every window checks its heights against them,
         see :func:`~obscurance.methods.relief.check_heights`), else read whole.
+    sky : SkyOptions, optional
+        The product is the sky light S (``obscurance sky``) instead (``relief`` is None).
 
     Raises
     ------
     ParameterError
     """
+    if sky is not None:
+        return resolve_sky(sky, method, info)
     resolution = resolve(method, info)
     if relief is None:
         return resolution

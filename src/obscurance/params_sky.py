@@ -1,0 +1,96 @@
+"""Resolving ``obscurance sky``'s options (and ``relief --sky``'s horizon) for a raster.
+
+The horizon is resolved exactly as ``--method horizon`` resolves it (:func:`~.params.resolve`
+with the horizon method): ``--directions``, ``--radius`` (pixels or a length, default
+3 x the ground scale S, clamped to one pixel past the raster's diagonal),
+``--horizon-algorithm`` and the vertical unit mean the same, with the same defaults and halo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from .errors import ParameterError
+from .io import DemInfo
+from .methods.horizon import HorizonMethod
+from .methods.sky import MODELS, SkyMethod, SkyParams
+from .params import MethodOptions, Resolution, parse_light, resolve
+
+#: The sky of ``obscurance sky`` when ``--model`` is not given.
+DEFAULT_MODEL = "overcast"
+#: The clear sky's sun when ``--sun`` is not given (as ``--light``'s default light).
+DEFAULT_SUN = (315.0, 45.0)
+
+
+@dataclass(frozen=True)
+class SkyOptions:
+    """``obscurance sky``'s own options as the user wrote them.
+
+    Attributes
+    ----------
+    model : str
+        ``uniform``, ``overcast`` or ``clear``.
+    sun : str, optional
+        ``AZIMUTH,ALTITUDE`` in degrees (as ``--light``), for the clear sky.
+    """
+
+    model: str = DEFAULT_MODEL
+    sun: str | None = None
+
+
+def parse_sun(text: str | None) -> tuple[float, float]:
+    """``AZIMUTH,ALTITUDE`` (degrees, as ``--light``) as a pair; the default sun for None."""
+    if text is None:
+        return DEFAULT_SUN
+    if len(str(text).split(",")) != 2:
+        raise ParameterError(f"--sun {text}: use AZIMUTH,ALTITUDE in degrees, e.g. 315,45")
+    try:
+        light = parse_light(text)
+    except ParameterError as exc:
+        raise ParameterError(str(exc).replace("--light", "--sun", 1)) from None
+    return light.azimuth, light.altitude
+
+
+def resolve_horizon(method: MethodOptions, info: DemInfo) -> Resolution:
+    """The horizon's directions, radius, algorithm and halo, as ``--method horizon``'s.
+
+    Raises
+    ------
+    ParameterError
+        For options the horizon does not take (``--offset``, ``--decay``, ``--method``
+        other than the default or horizon, ``--piece-size`` is taken as the ground scale).
+    """
+    if method.offset is not None or method.decay is not None:
+        raise ParameterError("--offset and --decay are the obscurance's; the sky light has "
+                             "neither")
+    resolution = resolve(replace(method, method="horizon"), info)
+    if not isinstance(resolution.method, HorizonMethod):  # pragma: no cover - resolve's
+        raise ParameterError("the sky's horizon could not be resolved")
+    return resolution
+
+
+def resolve_sky(options: SkyOptions, method: MethodOptions, info: DemInfo) -> Resolution:
+    """The :class:`~obscurance.methods.sky.SkyMethod` for the raster ``info`` describes.
+
+    Raises
+    ------
+    ParameterError
+    """
+    if options.model not in MODELS:
+        raise ParameterError(f"--model {options.model}: use one of {', '.join(MODELS)}")
+    sun = parse_sun(options.sun)
+    if options.sun is not None and options.model != "clear":
+        raise ParameterError("--sun is the clear sky's (--model clear)")
+    horizon = resolve_horizon(method, info)
+    hp = horizon.method.params
+    params = SkyParams(model=options.model, directions=hp.directions, radius_m=hp.radius_m,
+                       z_to_m=hp.z_to_m, sun=sun, algorithm=hp.algorithm)
+    # the horizon method's halo (sky_halo_px: the same samples, the same context)
+    rows, halo = horizon.method.rows, horizon.method.halo_px
+    sky = SkyMethod(params=params, rows=rows, halo_px=(int(halo[0]), int(halo[1])))
+    first = horizon.details[0].replace("method: horizon", "horizon")
+    model = options.model + (f" (sun {sun[0]:g},{sun[1]:g})" if options.model == "clear"
+                             else "")
+    details = (f"sky: {model}; S = sky seen above the horizon and the tangent plane, "
+               "relative to a flat open plain", first)
+    return replace(horizon, method=sky, details=details)
