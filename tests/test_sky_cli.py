@@ -102,3 +102,47 @@ def test_batch_sky_tiles_equal_sky_on_the_mosaic(tmp_path):
     assert_outputs_match(out, reference, transform, 4, suffix="_sky")
     bad = invoke("batch", TILES, "--out-dir", out, "--model", "clear")
     assert bad.exit_code == 2 and "--product sky" in bad.output
+
+
+def test_relief_without_the_new_options_is_unchanged_and_sky_uniform_is_the_same(tmp_path, dem):
+    base = ["--dtype", "float32", "-q", "--light", "135,20"]
+    outs = {}
+    for name, extra in [("plain", []), ("uniform", ["--sky", "uniform"]),
+                        ("hard", ["--shadows"]), ("zero", ["--shadows", "--sun-size", "0"])]:
+        out = tmp_path / f"{name}.tif"
+        result = invoke("relief", dem, out, *base, *extra)
+        assert result.exit_code == 0, result.output
+        outs[name] = read(out)[0]
+    assert np.array_equal(outs["plain"], outs["uniform"])
+    assert np.array_equal(outs["hard"], outs["zero"])
+
+
+def test_relief_sky_and_soft_shadows_tile_bit_for_bit(tmp_path, dem):
+    opts = ["--sky", "clear", "--light", "135,15", "--shadows", "--sun-size", "4",
+            "--radius", "50px", "--directions", "8", "--dtype", "float32", "-q"]
+    got = []
+    for i, (block, jobs) in enumerate([(None, 1), (53, 2)]):
+        out = tmp_path / f"r{i}.tif"
+        extra = ["--block-size", block] if block else []
+        result = invoke("relief", dem, out, *opts, "-j", jobs, *extra)
+        assert result.exit_code == 0, result.output
+        got.append(read(out))
+    assert np.array_equal(got[0][0], got[1][0])
+    tags = got[0][1]["tags"]
+    assert tags["OBSCURANCE_SKY_MODEL"] == "clear" and tags["OBSCURANCE_SUN_SIZE_DEG"] == "4"
+    plain = tmp_path / "p.tif"
+    assert invoke("relief", dem, plain, "--light", "135,15", "--shadows", "--dtype",
+                  "float32", "-q").exit_code == 0
+    hard = read(plain)[0]
+    ok = hard != -9999.0
+    assert np.mean(np.abs(got[0][0][ok] - hard[ok])) > 1e-3  # the sky and the penumbrae
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--sun-size", "2"], "--shadows"),
+    (["--sky", "clear", "--multidirectional"], "--multidirectional"),
+    (["--shadows", "--sun-size", "40"], "sun-size"),
+])
+def test_relief_bad_sky_options(tmp_path, dem, args, message):
+    result = invoke("relief", dem, tmp_path / "x.tif", *args)
+    assert result.exit_code == 2 and message in result.output, result.output

@@ -62,7 +62,8 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: st
     """
     if product != "relief" and relief != ReliefOptions():
         raise click.UsageError("the lighting options (--light, --multidirectional, --ambient, "
-                               "--diffuse, --shadows, --shadow-length) need --product relief")
+                               "--diffuse, --shadows, --shadow-length, --sun-size, --sky) need "
+                               "--product relief")
     if product != "sky" and (model is not None or sun is not None):
         raise click.UsageError("--model and --sun need --product sky")
     sky = SkyOptions(model=model or DEFAULT_MODEL, sun=sun) if product == "sky" else None

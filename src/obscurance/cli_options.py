@@ -36,7 +36,8 @@ def _collect(function, names: tuple[str, ...], into: str, factory):
 
 _METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directions", "radius",
                   "horizon_algorithm")
-_RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length")
+_RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length",
+                  "sky", "sun_size")
 _WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "engine",
                  "memory_limit",
                  "band", "nodata", "cog", "overviews", "qml", "preview")
@@ -197,6 +198,14 @@ def relief_options(function):
                      help="How far to look for blocking terrain: 2km, 500m, 100px; a bare "
                           "number is map units; beyond the raster's diagonal it is the "
                           "diagonal. [default: relief / tan(altitude), at most 1024 px]"),
+        click.option("--sun-size", type=click.FloatRange(0.0, 30.0), metavar="DEG",
+                     help="Soft shadows: each light is a disc of this angular diameter, lit "
+                          "by the fraction of it above the horizon (0: hard shadows; the real "
+                          "sun is 0.53). [default: 0]"),
+        click.option("--sky", type=click.Choice(["uniform", "overcast", "clear"]),
+                     help="Light the ambient term by this sky (`obscurance sky`, its horizon "
+                          "from --directions and --radius): W * S / S_uniform; clear: the "
+                          "sun of the first --light. [default: uniform, W alone]"),
     ]
     for option in reversed(options):
         function = option(function)

@@ -353,6 +353,10 @@ class ReliefOptions:
         Cast shadows.
     shadow_length : str, optional
         e.g. ``2km``, ``500m``, ``100px``; a bare number is in map units (the CRS's unit).
+    sky : str, optional
+        A sky model lighting the ambient term (see :mod:`obscurance.params_sky`).
+    sun_size : float, optional
+        Soft shadows: the lights' angular diameter in degrees (0: hard shadows).
     """
 
     lights: tuple[str, ...] = ()
@@ -361,6 +365,8 @@ class ReliefOptions:
     diffuse: float | None = None
     shadows: bool = False
     shadow_length: str | None = None
+    sky: str | None = None
+    sun_size: float | None = None
 
 
 def parse_light(text: str) -> Light:
@@ -463,11 +469,16 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
             length_m, how = reach_m, how + "; clamped: one pixel past the raster's diagonal"
         if length_m >= min(reach_m, MAX_DEFAULT_SHADOW_PX * min(cell.dx_m, cell.dy_m)):
             heights_within = None  # a wider range would give this length too: nothing to check
-    elif options.shadow_length is not None:
-        raise ParameterError("--shadow-length needs --shadows")
+    elif options.shadow_length is not None or options.sun_size:
+        raise ParameterError(f"--{'sun-size' if options.sun_size else 'shadow-length'} needs "
+                             "--shadows")
+    sun_size = float(options.sun_size or 0.0)
+    if not 0.0 <= sun_size <= 30.0:
+        raise ParameterError(f"--sun-size {sun_size:g}: give 0 to 30 degrees")
     params = ReliefParams(lights=lights, multidirectional=options.multidirectional,
                           ambient=ambient, diffuse=diffuse, shadows=options.shadows,
-                          shadow_length_m=length_m, z_to_m=z_m, heights_within=heights_within)
+                          shadow_length_m=length_m, z_to_m=z_m, heights_within=heights_within,
+                          sun_size=sun_size)
     method = ReliefMethod(inner=resolution.method, params=params, rows=rows, dx_m_min=dx_m_min)
     shown = params.effective_lights()
     details = list(resolution.details) + [
@@ -482,5 +493,7 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
                       f"{_fmt(float(dx_rows.min()))} m")
     if options.shadows:
         hx, hy = method.halo()
-        details.append(f"cast shadows: up to {_fmt(length_m)} m ({how}); halo {hx} x {hy} px")
+        soft = f"; soft: a sun disc of {sun_size:g} deg" if sun_size else ""
+        details.append(f"cast shadows: up to {_fmt(length_m)} m ({how}); halo {hx} x {hy} px"
+                       + soft)
     return replace(resolution, method=method, details=tuple(details))

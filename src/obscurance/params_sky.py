@@ -14,7 +14,8 @@ from .errors import ParameterError
 from .io import DemInfo
 from .methods.horizon import HorizonMethod
 from .methods.sky import MODELS, SkyMethod, SkyParams
-from .params import MethodOptions, Resolution, parse_light, resolve
+from .methods.relief import ReliefMethod
+from .params import MethodOptions, ReliefOptions, Resolution, parse_light, resolve
 
 #: The sky of ``obscurance sky`` when ``--model`` is not given.
 DEFAULT_MODEL = "overcast"
@@ -94,3 +95,41 @@ def resolve_sky(options: SkyOptions, method: MethodOptions, info: DemInfo) -> Re
     details = (f"sky: {model}; S = sky seen above the horizon and the tangent plane, "
                "relative to a flat open plain", first)
     return replace(horizon, method=sky, details=details)
+
+
+def resolve_relief_sky(resolution: Resolution, options: ReliefOptions, method: MethodOptions,
+                       info: DemInfo) -> Resolution:
+    """``relief --sky MODEL``: the relief's ambient term lit by the sky (see
+    :mod:`obscurance.methods.sky_relief`), its horizon as ``--method horizon``'s (its
+    ``--directions``, ``--radius``); the clear sky's sun is the first light. Without
+    ``--sky``, ``resolution`` unchanged.
+
+    Raises
+    ------
+    ParameterError
+    """
+    relief = resolution.method
+    if options.sky is None or not isinstance(relief, ReliefMethod):
+        return resolution
+    if options.sky not in MODELS:
+        raise ParameterError(f"--sky {options.sky}: use one of {', '.join(MODELS)}")
+    if relief.params.multidirectional:
+        raise ParameterError("--sky takes its clear sky's sun from --light; it does not go "
+                             "with --multidirectional")
+    horizon_method = replace(method, method="horizon", decay=None, offset=None,
+                             piece_size=method.piece_size)
+    horizon = resolve_horizon(horizon_method, info)
+    hp = horizon.method.params
+    params = replace(relief.params, sky=options.sky, sky_directions=hp.directions,
+                     sky_radius_m=hp.radius_m, sky_algorithm=hp.algorithm)
+    method_out = replace(relief, params=params)
+    light = params.effective_lights()[0]
+    sun = f" (sun: the first light, {light.azimuth:g},{light.altitude:g})" \
+        if options.sky == "clear" else ""
+    hx, hy = method_out.halo()
+    details = tuple(resolution.details) + (
+        f"sky: ambient term lit by the {options.sky} sky{sun}: I = ambient * W * "
+        "S / S_uniform + diffuse * direct light",
+        horizon.details[0].replace("method: horizon", "sky horizon")
+        .split(" (halo")[0] + f" (halo {hx} x {hy} px)")
+    return replace(resolution, method=method_out, details=details)

@@ -19,7 +19,7 @@ from .encoding import byte_encoding_tags
 from .errors import ParameterError
 from .geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
-from .params_sky import SkyOptions, resolve_sky
+from .params_sky import SkyOptions, resolve_relief_sky, resolve_sky
 from .mosaic import MosaicInfo, elevation_limits
 from .reading import DemInfo
 
@@ -79,14 +79,16 @@ def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: D
     resolution = resolve(method, info)
     if relief is None:
         return resolution
-    if not (relief.shadows and relief.shadow_length is None):
-        return resolve_relief(relief, resolution, info)
-    limits = elevation_limits(heights if heights is not None else info)
+    limits = None
+    if relief.shadows and relief.shadow_length is None:
+        limits = elevation_limits(heights if heights is not None else info)
     if limits is None:
-        return resolve_relief(relief, resolution, info)
-    if limits.from_statistics:  # checked against every height read (they may be stale)
-        return resolve_relief(relief, resolution, info, stated_limits=(limits.low, limits.high))
-    return resolve_relief(relief, resolution, info, limits.range)
+        shaded = resolve_relief(relief, resolution, info)
+    elif limits.from_statistics:  # checked against every height read (they may be stale)
+        shaded = resolve_relief(relief, resolution, info, stated_limits=(limits.low, limits.high))
+    else:
+        shaded = resolve_relief(relief, resolution, info, limits.range)
+    return resolve_relief_sky(shaded, relief, method, info)
 
 
 @dataclass(frozen=True)

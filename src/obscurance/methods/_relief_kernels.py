@@ -84,7 +84,7 @@ def _line_height(z, r, f, c):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
-                        lit):  # pragma: no cover - compiled
+                        lit, margin):  # pragma: no cover - compiled
     """Cast shadows by sweeps along the light, for the columns-dominant case.
 
     Sweep line ``j`` is the line ``row = j + q * col`` in global pixel coordinates
@@ -98,8 +98,10 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
     of ``g = h - u drop``, ``u = sc * global column``, plus ``u(c) drop``. Pixel ``(r, c)``
     lies between lines ``j = row + K(c)`` (``f`` below it) and ``j + 1``; it is in shadow when
     ``(1 - f) M_j(c) + f M_{j+1}(c)`` rises above its height, and then ``lit[r - r0, c - c0]``
-    is cleared (it is never set).
+    is cleared (it is never set). Unless ``margin`` is empty, ``margin[r - r0, c - c0]`` gets
+    that height above the pixel's (``-inf``: none; left as it was where not computed).
     """
+    fill = margin.shape[0] > 0
     rows, cols = z.shape
     if r1 <= r0 or c1 <= c0:
         return
@@ -199,13 +201,16 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
                     t = ma + f * (mb - ma)
                 if t > zp:
                     lit[r - r0, c - c0] = False
+                if fill:
+                    margin[r - r0, c - c0] = t - zp
         m_prev, m_cur = m_cur, m_prev
         prev_lo, prev_hi = cur_lo, cur_hi
 
 
 @numba.njit(cache=True, nogil=True)
 def relief_kernel(z, dx_m, dy_m, r0, r1, c0, c1, sin_az, cos_az, sin_alt, cos_alt, intensity,
-                  multi_towards, lit, use_lit, w, ambient, diffuse, out):  # pragma: no cover
+                  multi_towards, lit, use_lit, w, ambient, diffuse, out, soft, use_soft,
+                  sky_ratio, use_sky):  # pragma: no cover
     """``clip(ambient W + diffuse I_S, 0, 1)`` for the crop ``[r0, r1) x [c0, c1)`` of ``z``.
 
     The same formulas as :func:`..relief.relief_shading` (Horn's gradient with missing
@@ -213,6 +218,9 @@ def relief_kernel(z, dx_m, dy_m, r0, r1, c0, c1, sin_az, cos_az, sin_alt, cos_al
     weights when ``multi_towards`` holds each light's direction angle, cast shadows from
     ``lit[light]`` when ``use_lit``), in one pass and only where the result is kept.
     ``w`` is W on the crop (ignored when ``ambient == 0``); NaN where ``z`` or W is NaN.
+    ``use_soft``: each light's term is weighted by the visible fraction ``soft[light]`` of its
+    disc (soft shadows) instead; ``use_sky``: W is multiplied by ``sky_ratio`` (the ambient
+    term under a sky model). Without them the arithmetic is that of hard shadows and W alone.
     """
     rows, cols = z.shape
     nl = sin_az.shape[0]
@@ -250,13 +258,20 @@ def relief_kernel(z, dx_m, dy_m, r0, r1, c0, c1, sin_az, cos_az, sin_alt, cos_al
             for k in range(nl):
                 if use_lit and not lit[k, r - r0, c - c0]:
                     continue
+                fraction = soft[k, r - r0, c - c0] if use_soft else 1.0
+                if fraction <= 0.0:
+                    continue
                 ci = (sin_alt[k] - cos_alt[k] * (de * sin_az[k] + dn * cos_az[k])) * norm
                 if ci <= 0.0:
                     continue
                 term = ci * intensity[k]
+                if use_soft:
+                    term = term * fraction
                 if multi:
                     cw = math.cos(aspect - multi_towards[k])
                     term = term * (0.5 * cw * cw)
                 total += term
+            if use_sky:
+                wv = wv * sky_ratio[r - r0, c - c0]
             v = diffuse * total + ambient * wv
             out[r - r0, c - c0] = min(max(v, 0.0), 1.0)

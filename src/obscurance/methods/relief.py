@@ -109,6 +109,12 @@ class ReliefParams:
         The heights (DEM unit) the shadow length was derived from, when they came from the
         band's statistics: :meth:`ReliefMethod.compute` checks the heights of every window
         against them (:func:`check_heights`).
+    sky : str, optional
+        The sky model lighting the ambient term (:mod:`.sky_relief`); None: uniform, as W.
+    sky_directions, sky_radius_m, sky_algorithm
+        The sky's horizon (as ``--method horizon``'s).
+    sun_size : float
+        Angular diameter (degrees) of the lights' discs for soft shadows; 0: hard shadows.
     """
 
     lights: tuple[Light, ...] = (Light(),)
@@ -119,6 +125,11 @@ class ReliefParams:
     shadow_length_m: float = 0.0
     z_to_m: float = 1.0
     heights_within: tuple[float, float] | None = None
+    sky: str | None = None
+    sky_directions: int = 16
+    sky_radius_m: float = 0.0
+    sky_algorithm: str = "pyramid"
+    sun_size: float = 0.0
 
     def effective_lights(self) -> tuple[Light, ...]:
         """The lights used: ``lights`` or the multidirectional set."""
@@ -191,7 +202,8 @@ def multidirectional_weights(dz_de: np.ndarray, dz_dn: np.ndarray
 
 def cast_shadows(z: np.ndarray, dx_m: np.ndarray | float, dy_m: float, light: Light,
                  max_length_m: float, crop: tuple[slice, slice] | None = None,
-                 origin: tuple[int, int] = (0, 0), dx_ref_m: float | None = None) -> np.ndarray:
+                 origin: tuple[int, int] = (0, 0), dx_ref_m: float | None = None,
+                 margin: np.ndarray | None = None) -> np.ndarray:
     """Whether ``light`` is visible from each pixel (True = lit; NaN pixels are True).
 
     One sweep per light along its azimuth, constant work per pixel whatever the shadow
@@ -215,6 +227,8 @@ def cast_shadows(z: np.ndarray, dx_m: np.ndarray | float, dy_m: float, light: Li
         so windows of one raster agree bit for bit.
     dx_ref_m : float, optional
         The pixel width of the sweep (pass one value for all windows of a raster).
+    margin : ndarray (float64, the crop's shape), optional: gets how high (m) the terrain
+        reaches above the light's ray (-inf: nowhere)
 
     Returns
     -------
@@ -225,6 +239,7 @@ def cast_shadows(z: np.ndarray, dx_m: np.ndarray | float, dy_m: float, light: Li
     (r0, r1, _), (c0, c1, _) = ((crop[0].indices(rows), crop[1].indices(cols)) if crop
                                 else ((0, rows, 1), (0, cols, 1)))
     lit = np.ones((max(r1 - r0, 0), max(c1 - c0, 0)), dtype=np.bool_)
+    fill = margin if margin is not None else np.empty((0, 0))
     if lit.size == 0 or max_length_m <= 0:
         return lit
     dx = float(np.mean(dx_m)) if dx_ref_m is None else float(dx_ref_m)
@@ -241,7 +256,7 @@ def cast_shadows(z: np.ndarray, dx_m: np.ndarray | float, dy_m: float, light: Li
         sc = 1 if sin_az > 0 else -1
         n = int(max_length_m / step_m + 1e-9)
         shadow_sweep_kernel(np.ascontiguousarray(z), origin[0], origin[1], q, sc,
-                            step_m * tan_alt, n, r0, r1, c0, c1, lit)
+                            step_m * tan_alt, n, r0, r1, c0, c1, lit, fill)
     else:  # one row per step: the same sweep on the transposed raster
         step_m = dy_m / abs(cos_az)
         q = -dy_m * sin_az / (dx * cos_az)
@@ -249,7 +264,7 @@ def cast_shadows(z: np.ndarray, dx_m: np.ndarray | float, dy_m: float, light: Li
         n = int(max_length_m / step_m + 1e-9)
         # transposed views, not copies (a sweep line's neighbour reuses its cache lines)
         shadow_sweep_kernel(np.ascontiguousarray(z).T, origin[1], origin[0], q, sc,
-                            step_m * tan_alt, n, c0, c1, r0, r1, lit.T)
+                            step_m * tan_alt, n, c0, c1, r0, r1, lit.T, fill.T)
     return lit
 
 
@@ -355,11 +370,17 @@ def check_heights(dem: np.ndarray, valid: np.ndarray, limits: tuple[float, float
 
 
 def relief_halo_px(params: ReliefParams, rows: GroundRows, dx_m_min: float) -> tuple[int, int]:
-    """Context in pixels the direct light needs: 1 for the gradient, or the shadow length."""
-    if not params.shadows or params.shadow_length_m <= 0:
-        return 1, 1
-    hx = int(math.ceil(params.shadow_length_m / dx_m_min)) + 2
-    hy = int(math.ceil(params.shadow_length_m / rows.dy_m)) + 2
+    """Context in pixels the direct light needs: 1 for the gradient, or the shadow length;
+    the sky's horizon with ``--sky``."""
+    from .sky import sky_halo_px
+
+    hx = hy = 1
+    if params.shadows and params.shadow_length_m > 0:
+        hx = int(math.ceil(params.shadow_length_m / dx_m_min)) + 2
+        hy = int(math.ceil(params.shadow_length_m / rows.dy_m)) + 2
+    if params.sky is not None:
+        sx, sy = sky_halo_px(params.sky_radius_m, dx_m_min, rows.dy_m, params.sky_algorithm)
+        hx, hy = max(hx, sx), max(hy, sy)
     return hx, hy
 
 
@@ -386,9 +407,16 @@ class ReliefMethod:
         # (3 B), the float32 result: 32 B (27 B allocated besides the dem and mask, measured
         # with tracemalloc on a 1000² window and a light sweeping rows; 22 B for one sweeping
         # columns); one byte of shadow per light is kept.
-        lights = len(self.params.effective_lights()) if self.params.shadows else 0
+        # in turn, W kept (4 B): --sky's horizon, two S, their ratio (8 B, kept); soft shadows'
+        # z in metres (8 B), two sweeps' margins and the horizon (24 B, 16 B of temporaries)
+        from .sky import sky_bytes_per_pixel
+        p = self.params
+        lights = len(p.effective_lights()) if p.shadows else 0
         inner = float(getattr(self.inner, "bytes_per_pixel", 96.0))
-        return max(inner + 4.0, 32.0) + lights
+        kept = (8.0 if p.sky else 0.0) + (8.0 * lights if p.shadows and p.sun_size > 0 else 0.0)
+        sky = sky_bytes_per_pixel(p.sky_directions, 2) + 12.0 if p.sky else 0.0
+        soft = 5.0 + 4.0 + kept + 8.0 + 41.0 if p.shadows and p.sun_size > 0 else 0.0
+        return max(inner + 4.0, 32.0 + lights + kept, sky, soft)
 
     def halo(self) -> tuple[int, int]:
         hx, hy = self.inner.halo()
@@ -424,7 +452,20 @@ class ReliefMethod:
         lights = p.effective_lights()
         use_lit = bool(p.shadows and p.shadow_length_m > 0)
         lit = np.ones((len(lights), 0, 0), np.bool_)
-        if use_lit:
+        soft = np.ones((len(lights), 0, 0))
+        use_soft = use_lit and p.sun_size > 0
+        ratio = np.ones((0, 0))
+        if p.sky is not None and p.ambient:
+            from .sky_relief import sky_ratio
+            ratio = sky_ratio(dem, valid, dx, self.rows.dy_m, p.z_to_m, p.sky_radius_m,
+                              p.sky_directions, p.sky, (lights[0].azimuth, lights[0].altitude),
+                              crop, lattice_origin, p.sky_algorithm)
+        if use_soft:
+            from .sky_relief import soft_shadows
+            soft = soft_shadows(cast_shadows, z_m, dx, self.rows.dy_m, lights, p.sun_size,
+                                p.shadow_length_m, crop, lattice_origin, self.rows.dx_m)
+            use_lit = False
+        elif use_lit:
             lit = np.stack([cast_shadows(z_m, dx, self.rows.dy_m, light, p.shadow_length_m,
                                          crop=crop, origin=lattice_origin,
                                          dx_ref_m=self.rows.dx_m) for light in lights])
@@ -437,7 +478,7 @@ class ReliefMethod:
                       r0, r1, c0, c1, np.sin(az), np.cos(az), np.sin(alt), np.cos(alt),
                       np.array([x.intensity for x in lights], np.float64), towards, lit,
                       use_lit, w, float(p.ambient), float(p.diffuse),
-                      out)
+                      out, soft, use_soft, ratio, ratio.size > 0)
         return out
 
     def metadata(self) -> dict[str, str]:
@@ -449,4 +490,10 @@ class ReliefMethod:
         tags["OBSCURANCE_AMBIENT"] = f"{p.ambient:g}"
         tags["OBSCURANCE_DIFFUSE"] = f"{p.diffuse:g}"
         tags["OBSCURANCE_SHADOW_LENGTH_M"] = f"{p.shadow_length_m:g}" if p.shadows else "none"
+        if p.shadows and p.sun_size > 0:
+            tags["OBSCURANCE_SUN_SIZE_DEG"] = f"{p.sun_size:g}"
+        if p.sky is not None:
+            tags["OBSCURANCE_SKY_MODEL"] = p.sky
+            tags["OBSCURANCE_SKY_DIRECTIONS"] = str(p.sky_directions)
+            tags["OBSCURANCE_SKY_RADIUS_M"] = f"{p.sky_radius_m:.10g}"
         return tags
