@@ -150,6 +150,16 @@ def provider_run(tmp_path_factory):
              "--light", "300,40", "--light", "45,30,0.5",
              "--ambient", "0.3", "--diffuse", "0.8", "--shadows", "--shadow-length", "3km",
              "--dtype", other_choice("relief", "--dtype", "float32")]),
+        "sky_options": ("obscurance:sky", {
+            "MODEL": enum_index("sky", "--model", "clear"), "SUN": "120,30",
+            "DIRECTIONS": 8, "RADIUS": "20px",
+            "DTYPE": enum_index("sky", "--dtype", "float32")},
+            ["sky", "--model", "clear", "--sun", "120,30", "--directions", "8",
+             "--radius", "20px", "--dtype", "float32"]),
+        "relief_sky": ("obscurance:relief", {
+            "SKY": enum_index("relief", "--sky", "overcast"), "SHADOWS": True,
+            "SUN_SIZE": 3.0},
+            ["relief", "--shadows", "--sun-size", "3.0", "--sky", "overcast"]),
         "bad_piece_size": ("obscurance:obscurance", {"PIECE_SIZE": "12 parsecs"},
                            ["run", "--piece-size", "12 parsecs"]),
         "bad_light": ("obscurance:relief", {"LIGHTS": "315,95"}, ["relief", "--light", "315,95"]),
@@ -233,28 +243,33 @@ def test_plugin_starts_and_registers_the_provider(provider_run):
     assert result["available"] and result["started"]
     assert result["has_processing_provider"] == "yes"
     assert result["provider"] == {"name": "Obscurance", "algorithms": [
-        "obscurance:batch", "obscurance:obscurance", "obscurance:relief"]}
+        "obscurance:batch", "obscurance:obscurance", "obscurance:relief", "obscurance:sky"]}
     assert result["unloaded"] and result["registered_headless"]
 
 
 @pytest.mark.parametrize("algorithm, command", [("obscurance:obscurance", "run"),
                                                 ("obscurance:relief", "relief"),
+                                                ("obscurance:sky", "sky"),
                                                 ("obscurance:batch", "batch")])
 def test_parameters_have_the_cli_defaults(provider_run, algorithm, command):
     described = provider_run["result"]["parameters"][algorithm]
     params = described["params"]
-    assert "Illumination model for landscapes" in described["help"]
+    assert ("Illumination model for landscapes" in described["help"]
+            or "sky light" in described["help"])
     expected = {"obscurance:obscurance": {"INPUT", "OUTPUT", "METHOD", "PIECE_SIZE", "OFFSET",
                                           "DECAY", "DIRECTIONS", "RADIUS", "Z_UNIT", "DTYPE",
                                           "JOBS"},
                 "obscurance:relief": {"LIGHTS", "MULTIDIRECTIONAL", "AMBIENT", "DIFFUSE",
-                                      "SHADOWS", "SHADOW_LENGTH"},
+                                      "SHADOWS", "SHADOW_LENGTH", "SUN_SIZE", "SKY"},
+                "obscurance:sky": {"INPUT", "OUTPUT", "MODEL", "SUN", "DIRECTIONS", "RADIUS",
+                                   "DTYPE"},
                 "obscurance:batch": {"INPUTS", "OUTPUT", "VRT", "PRODUCT"}}[algorithm]
     assert expected <= set(params)
     flags = {"METHOD": "--method", "DTYPE": "--dtype", "Z_UNIT": "--z-unit",
              "PRODUCT": "--product", "PIECE_SIZE": "--piece-size", "DECAY": "--decay",
              "OFFSET": "--offset", "DIRECTIONS": "--directions", "JOBS": "--jobs",
-             "AMBIENT": "--ambient", "SHADOWS": "--shadows"}
+             "AMBIENT": "--ambient", "SHADOWS": "--shadows", "MODEL": "--model",
+             "SKY": "--sky", "SUN_SIZE": "--sun-size"}
     for name, flag in flags.items():
         if name not in params:
             continue
@@ -277,7 +292,7 @@ def test_parameters_have_the_cli_defaults(provider_run, algorithm, command):
 
 
 @pytest.mark.parametrize("name", ["obscurance_default", "obscurance_options", "relief_default",
-                                  "relief_options"])
+                                  "relief_options", "sky_options", "relief_sky"])
 def test_outputs_are_the_cli_outputs(provider_run, name):
     run = provider_run["result"]["runs"][name]
     assert run["ok"], run

@@ -30,7 +30,7 @@ PLUGIN_FOLDER = "obscurance_qgis"
 PLUGIN_FILES = ("__init__.py", "plugin.py", "provider.py", "algorithms.py", "config.py",
                 "runner.py", "icon.svg", "icon.png")
 #: Commands that become Processing algorithms.
-PLUGIN_COMMANDS = ("run", "relief", "batch")
+PLUGIN_COMMANDS = ("run", "relief", "sky", "batch")
 QGIS_MINIMUM_VERSION = "3.16"
 _DEFAULT_RE = re.compile(r"\[default: ([^\]]*)\]")
 _FALLBACK_AUTHOR = "obscurance developers"
@@ -227,7 +227,8 @@ def write_zip(path: Path, files: dict[str, bytes], overwrite: bool) -> Path:
 def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
                         executable: str | None, overwrite: bool) -> None:
     """Write the QGIS plugin DIR/obscurance_qgis (a Processing provider: the algorithms
-    obscurance:obscurance, obscurance:relief and obscurance:batch run this command line).
+    obscurance:obscurance, obscurance:relief, obscurance:sky and obscurance:batch run this
+    command line).
 
     DIR may be a QGIS profile's python/plugins folder (then enable "Obscurance" in Plugins >
     Manage and Install Plugins). The plugin records the path of this obscurance executable

@@ -163,7 +163,8 @@ def main():
     RESULT["registered_headless"] = registry.addProvider(ObscuranceProvider())
 
     RESULT["parameters"] = {}
-    for algorithm_id in ("obscurance:obscurance", "obscurance:relief", "obscurance:batch"):
+    for algorithm_id in ("obscurance:obscurance", "obscurance:relief", "obscurance:sky",
+                         "obscurance:batch"):
         algorithm = registry.algorithmById(algorithm_id)
         RESULT["parameters"][algorithm_id] = {
             "help": algorithm.shortHelpString(),

@@ -1,5 +1,6 @@
-"""The Processing algorithms ``obscurance:obscurance``, ``obscurance:relief`` and
-``obscurance:batch``: each runs the ``obscurance`` executable (``run``, ``relief``, ``batch``).
+"""The Processing algorithms ``obscurance:obscurance``, ``obscurance:relief``,
+``obscurance:sky`` and ``obscurance:batch``: each runs the ``obscurance`` executable (``run``,
+``relief``, ``sky``, ``batch``).
 
 Parameters mirror the command line's options. Their choices and defaults are the command
 line's, as recorded in ``obscurance.json`` when the plugin was written; a parameter left unset,
@@ -135,6 +136,16 @@ RELIEF_OPTIONS = [
     CliOption("SHADOWS", "--shadows", "flag", "Cast shadows"),
     CliOption("SHADOW_LENGTH", "--shadow-length", "text",
               "Shadow length (2km, 500m, 100px; number: map units)"),
+    CliOption("SUN_SIZE", "--sun-size", "float",
+              "Soft shadows: sun disc diameter (degrees; 0: hard shadows)", minimum=0.0),
+    CliOption("SKY", "--sky", "choice", "Sky lighting the ambient term"),
+]
+SKY_OPTIONS = [
+    CliOption("MODEL", "--model", "choice", "Sky model"),
+    CliOption("SUN", "--sun", "text", "Clear sky's sun: AZIMUTH,ALTITUDE in degrees"),
+    CliOption("DIRECTIONS", "--directions", "int", "Horizon: directions", minimum=1),
+    CliOption("RADIUS", "--radius", "text", "Horizon: search radius (100m; number: pixels)"),
+    CliOption("Z_UNIT", "--z-unit", "choice", "Vertical unit of the DEM"),
 ]
 OUTPUT_OPTIONS = [
     CliOption("DTYPE", "--dtype", "choice", "Output data type"),
@@ -321,10 +332,37 @@ class ReliefAlgorithm(_SingleRasterAlgorithm):
         return "Relief shading"
 
 
+class SkyAlgorithm(_SingleRasterAlgorithm):
+    command = "sky"
+    options = SKY_OPTIONS + OUTPUT_OPTIONS
+    output_label = "Sky light"
+    help_text = (
+        "<p>The sky light S of a DEM: the sky each pixel sees above its horizon and its "
+        "tangent plane, weighted by the sky's radiance and the cosine to the surface normal, "
+        "relative to a flat open plain under the same sky (open flat ground is 1). Skies: "
+        "uniform, the CIE standard overcast sky (brighter towards the zenith) or the CIE "
+        "clear sky (brightest around the sun: sun-facing slopes exceed 1). The horizon is "
+        "searched as by the horizon method (directions, radius). The output has the DEM's "
+        "grid and loads grey, stretched, with multiply blending.</p>")
+
+    def name(self):
+        return "sky"
+
+    def displayName(self):  # noqa: N802
+        return "Sky light"
+
+    def shortHelpString(self):
+        return (self.help_text + f"<p>Runs <code>obscurance sky</code> (obscurance "
+                f"{CONFIG.get('version', '')}); every parameter's help is the command "
+                "line's.</p>")
+
+
 class BatchAlgorithm(CliAlgorithm):
     command = "batch"
-    options = ([CliOption("PRODUCT", "--product", "choice", "Product")] + METHOD_OPTIONS
-               + RELIEF_OPTIONS + OUTPUT_OPTIONS
+    options = ([CliOption("PRODUCT", "--product", "choice", "Product"),
+                CliOption("MODEL", "--model", "choice", "Sky model (product sky)"),
+                CliOption("SUN", "--sun", "text", "Clear sky's sun (product sky)")]
+               + METHOD_OPTIONS + RELIEF_OPTIONS + OUTPUT_OPTIONS
                + [CliOption("SUFFIX", "--suffix", "text", "Output name suffix"),
                   CliOption("OVERWRITE", "--overwrite", "flag",
                             "Overwrite existing outputs (else they are skipped)"),
@@ -336,7 +374,8 @@ class BatchAlgorithm(CliAlgorithm):
         "edges: mosaicking the outputs equals the single-raster algorithm on the mosaic. "
         "Existing outputs are skipped unless Overwrite; a failing tile is reported and the "
         "others go on. VRT writes mosaic.vrt of all outputs in the folder and loads it.</p>"
-        "<p>The lighting parameters need Product relief.</p>")
+        "<p>The lighting parameters need Product relief; the sky model and sun, Product "
+        "sky.</p>")
 
     def name(self):
         return "batch"

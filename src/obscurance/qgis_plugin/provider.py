@@ -12,7 +12,7 @@ import shutil
 from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
-from .algorithms import BatchAlgorithm, ObscuranceAlgorithm, ReliefAlgorithm
+from .algorithms import BatchAlgorithm, ObscuranceAlgorithm, ReliefAlgorithm, SkyAlgorithm
 from .config import CONFIG
 
 #: The Processing setting (Settings > Options > Processing > Providers > Obscurance).
@@ -97,5 +97,6 @@ class ObscuranceProvider(QgsProcessingProvider):
             config.removeSetting(EXECUTABLE_SETTING)
 
     def loadAlgorithms(self):  # noqa: N802
-        for algorithm in (ObscuranceAlgorithm(), ReliefAlgorithm(), BatchAlgorithm()):
+        for algorithm in (ObscuranceAlgorithm(), ReliefAlgorithm(), SkyAlgorithm(),
+                          BatchAlgorithm()):
             self.addAlgorithm(algorithm)
