@@ -185,9 +185,11 @@ def gradient(z, r, c, dxr, dy):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def sky_rows(z, zscale, dx_m, dy, tangents, r0, r_first, r1, c0, c1, sin_a, cos_a, tables,
-             norm, out):
-    """S of the rows ``[r_first, r1)`` and columns ``[c0, c1)`` of ``z`` into
-    ``out[k, r - r0, c - c0]`` for each sky ``k`` of ``tables``.
+             norm, total, last, out):
+    """The shares of the azimuths ``sin_a, cos_a`` in S of the rows ``[r_first, r1)`` and
+    columns ``[c0, c1)`` of ``z``, added to ``total[k, r - r0, c - c0]`` for each sky ``k`` of
+    ``tables``; with ``last``, S (float32) into ``out`` (the sum over the flat plain's
+    ``norm[k]`` and the normal's length).
 
     ``tangents[a, r - r0, c - c0]``: the horizon elevation tangents; ``tables[k, a, j, m]``
     for ``m = 0, 1, 2``: the sky's integrals over azimuth ``a``'s sector of ``L sin e cos e``,
@@ -204,7 +206,6 @@ def sky_rows(z, zscale, dx_m, dy, tangents, r0, r_first, r1, c0, c1, sin_a, cos_
     gx = np.empty(ncol)
     gy = np.empty(ncol)
     inv_n = np.empty(ncol)
-    total = np.empty(ncol)
     ftop = np.float64(top)
     for r in range(r_first, r1):
         dxr = dx_m[r]
@@ -220,7 +221,7 @@ def sky_rows(z, zscale, dx_m, dy, tangents, r0, r_first, r1, c0, c1, sin_a, cos_
                 gy[i] = 0.0
                 inv_n[i] = np.nan
         for k in range(nk):
-            total[:] = 0.0
+            acc = total[k, r - r0]
             for a in range(nd):
                 sa = sin_a[a]
                 ca = cos_a[a]
@@ -238,9 +239,10 @@ def sky_rows(z, zscale, dx_m, dy, tangents, r0, r_first, r1, c0, c1, sin_a, cos_
                     ts = tab[j, 1] + f * (tab[j + 1, 1] - tab[j, 1])
                     tc = tab[j, 2] + f * (tab[j + 1, 2] - tab[j, 2])
                     v = t1 - gx[i] * ts - gy[i] * tc
-                    total[i] += v if v > 0.0 else 0.0
-            for i in range(ncol):
-                out[k, r - r0, i] = np.float32(total[i] * inv_n[i] / norm[k])
+                    acc[i] += v if v > 0.0 else 0.0
+            if last:
+                for i in range(ncol):
+                    out[k, r - r0, i] = np.float32(acc[i] * inv_n[i] / norm[k])
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")

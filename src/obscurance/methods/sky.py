@@ -48,8 +48,8 @@ elevations evenly spaced in :math:`u = \tan e / (1 + \tan e)` and interpolated l
 
 The horizon (:func:`horizon_tangents`)
 --------------------------------------
-The one place the terrain is sampled: the elevation tangent of the horizon per pixel and
-azimuth, from the horizon method's sample schedule and pyramid of maximum heights (exact
+The one place the terrain is sampled (:class:`HorizonSampler`): the elevation tangent of the
+horizon per pixel and azimuth, from the horizon method's sample schedule and pyramid of maximum heights (exact
 samples for the first 16 steps, 4 per octave of distance beyond, from the pyramid's cells:
 cost logarithmic in the radius; ``algorithm="exact"``: one sample per pixel step, the
 reference). Everything else is a function of those tangents and the gradient.
@@ -69,7 +69,7 @@ from rasterio.windows import Window
 from ..units import GroundRows
 from .horizon import DEFAULT_NEAR_PX, DEFAULT_PER_OCTAVE, horizon_halo_px
 
-__all__ = ["MODELS", "SkyMethod", "SkyParams", "horizon_tangents", "sky_halo_px",
+__all__ = ["MODELS", "HorizonSampler", "SkyMethod", "SkyParams", "horizon_tangents", "sky_halo_px",
            "sky_illumination", "sky_tables", "sun_disc_fraction"]
 
 #: The sky models.
@@ -79,6 +79,8 @@ TABLE_NODES = 1025
 #: Fewest azimuths around the circle of the clear sky's quadrature.
 CLEAR_AZIMUTHS = 256
 _ROWS_PER_BLOCK = 8
+#: Azimuths whose tangents are held at once (4 B per pixel each).
+DIRECTIONS_AT_A_TIME = 8
 
 
 # ---------------------------------------------------------------- the skies
@@ -243,59 +245,76 @@ def _crop(crop: tuple[slice, slice] | None, shape: tuple[int, int]) -> tuple[int
     return r0, max(r0, r1), c0, max(c0, c1)
 
 
-def horizon_tangents(z: np.ndarray, dx_m: np.ndarray, dy_m: float, z_to_m: float,
-                     radius_m: float, sin_a: np.ndarray, cos_a: np.ndarray,
-                     crop: tuple[slice, slice] | None = None, origin: tuple[int, int] = (0, 0),
-                     algorithm: str = "pyramid", threads: int | None = None) -> np.ndarray:
-    """The elevation tangent of each pixel's horizon in each azimuth.
+class HorizonSampler:
+    """The one place the terrain is sampled for the sky: horizon elevation tangents of a
+    window's pixels in any azimuths (see the module docstring, "The horizon").
+
+    Built once per window (the pyramid of maxima, the far field's cells), then asked for
+    tangents a few azimuths at a time (:meth:`tangents`), so that the tangents of all
+    azimuths are never held at once.
 
     Parameters
     ----------
     z : ndarray (rows, cols) of float64
-        Heights in units of ``1 / z_to_m`` metres, nodata = ``-inf``.
+        Heights in units of ``1 / z_to_m`` metres, nodata = ``-inf`` (not modified).
     dx_m : ndarray (rows,)
         Column spacing per row, metres.
     dy_m, z_to_m, radius_m : float
         Row spacing (m), metres per unit, the ground distance searched.
-    sin_a, cos_a : ndarray (N,)
-        The azimuths (clockwise from north: ``sin`` east, ``cos`` north).
-    crop : (slice, slice), optional
-        The pixels wanted (default all); the rest is context.
     origin : (int, int)
         Global (row, column) of ``z[0, 0]``: the pyramid's cells are anchored to the global
         grid, so windows agree bit for bit.
     algorithm : {"pyramid", "exact"}
         The horizon method's far field (see :mod:`.horizon`), or one sample per pixel step.
     threads : int, optional
-
-    Returns
-    -------
-    ndarray (N, crop rows, crop cols) of float32
-        ``max_k (h_k - h_P) / d_k`` over the samples of the ray; ``-inf`` where no sample is
-        terrain or P is nodata. Depends only on data within
-        :func:`sky_halo_px` of each pixel.
     """
-    from ._horizon_kernels import build_pyramid
-    from ._sky_kernels import tangent_rows
 
-    r0, r1, c0, c1 = _crop(crop, z.shape)
-    out = np.empty((sin_a.shape[0], r1 - r0, c1 - c0), np.float32)
-    if out.size == 0:
+    def __init__(self, z: np.ndarray, dx_m: np.ndarray, dy_m: float, z_to_m: float,
+                 radius_m: float, origin: tuple[int, int] = (0, 0),
+                 algorithm: str = "pyramid", threads: int | None = None) -> None:
+        from ._horizon_kernels import build_pyramid
+
+        self.z, self.dx = z, np.ascontiguousarray(dx_m, dtype=np.float64)
+        self.dy_m, self.z_to_m, self.radius_m = float(dy_m), float(z_to_m), float(radius_m)
+        self.origin = (int(origin[0]), int(origin[1]))
+        self.threads = threads
+        self.near = _near(algorithm)
+        self.coarse = _coarse(self.near)
+        levels = _levels(self.radius_m / min(float(self.dx.min()), self.dy_m), self.near,
+                         self.coarse)
+        self.pyramid = build_pyramid(z, self.origin[0], self.origin[1], levels)
+
+    def tangents(self, sin_a: np.ndarray, cos_a: np.ndarray,
+                 crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        """``max_k (h_k - h_P) / d_k`` over the samples of each pixel's ray in each azimuth
+        (clockwise from north: ``sin`` east, ``cos`` north), float32 ``(N, crop rows, crop
+        cols)``; ``-inf`` where no sample is terrain or P is nodata. Depends only on data
+        within :func:`sky_halo_px` of each pixel."""
+        from ._sky_kernels import tangent_rows
+
+        r0, r1, c0, c1 = _crop(crop, self.z.shape)
+        out = np.empty((len(sin_a), r1 - r0, c1 - c0), np.float32)
+        if out.size == 0:
+            return out
+        sa = np.ascontiguousarray(sin_a, dtype=np.float64)
+        ca = np.ascontiguousarray(cos_a, dtype=np.float64)
+
+        def job(first: int, end: int) -> None:
+            tangent_rows(self.z, self.z_to_m, self.dx, self.dy_m, self.radius_m, sa, ca,
+                         self.near, self.coarse, self.pyramid, self.origin[0], self.origin[1],
+                         r0, first, end, c0, c1, out)
+
+        _rows_on_threads(r0, r1, self.threads, job)
         return out
-    dx = np.ascontiguousarray(dx_m, dtype=np.float64)
-    near = _near(algorithm)
-    coarse = _coarse(near)
-    levels = _levels(radius_m / min(float(dx.min()), float(dy_m)), near, coarse)
-    pyramid = build_pyramid(z, int(origin[0]), int(origin[1]), levels)
-    sa = np.ascontiguousarray(sin_a, dtype=np.float64)
-    ca = np.ascontiguousarray(cos_a, dtype=np.float64)
 
-    def job(first: int, end: int) -> None:
-        tangent_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sa, ca, near, coarse,
-                     pyramid, int(origin[0]), int(origin[1]), r0, first, end, c0, c1, out)
 
-    _rows_on_threads(r0, r1, threads, job)
-    return out
+def horizon_tangents(z: np.ndarray, dx_m: np.ndarray, dy_m: float, z_to_m: float,
+                     radius_m: float, sin_a: np.ndarray, cos_a: np.ndarray,
+                     crop: tuple[slice, slice] | None = None, origin: tuple[int, int] = (0, 0),
+                     algorithm: str = "pyramid", threads: int | None = None) -> np.ndarray:
+    """:meth:`HorizonSampler.tangents` of a sampler built for these arguments."""
+    return HorizonSampler(z, dx_m, dy_m, z_to_m, radius_m, origin, algorithm,
+                          threads).tangents(sin_a, cos_a, crop)
 
 
 def sky_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str = "pyramid"
@@ -336,14 +355,19 @@ def sky_illumination(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_m:
     out = np.empty((len(models), r1 - r0, c1 - c0), np.float32)
     if out[0].size == 0:
         return out
-    tangents = horizon_tangents(z, dx, dy_m, z_to_m, radius_m, sin_a, cos_a, crop, origin,
-                                algorithm, threads)
+    sampler = HorizonSampler(z, dx, dy_m, z_to_m, radius_m, origin, algorithm, threads)
+    total = np.zeros(out.shape)  # the sectors' shares so far
+    nd = int(directions)
+    for a0 in range(0, nd, DIRECTIONS_AT_A_TIME):
+        a1 = min(nd, a0 + DIRECTIONS_AT_A_TIME)
+        tangents = sampler.tangents(sin_a[a0:a1], cos_a[a0:a1], crop)
+        last = a1 == nd
 
-    def job(first: int, end: int) -> None:
-        sky_rows(z, float(z_to_m), dx, float(dy_m), tangents, r0, first, end, c0, c1, sin_a,
-                 cos_a, tables, norm, out)
+        def job(first: int, end: int) -> None:
+            sky_rows(z, float(z_to_m), dx, float(dy_m), tangents, r0, first, end, c0, c1,
+                     sin_a[a0:a1], cos_a[a0:a1], tables[:, a0:a1], norm, total, last, out)
 
-    _rows_on_threads(r0, r1, threads, job)
+        _rows_on_threads(r0, r1, threads, job)
     return out
 
 
@@ -386,9 +410,10 @@ class SkyParams:
 
 def sky_bytes_per_pixel(directions: int, skies: int = 1) -> float:
     """Peak working bytes per read pixel: the DEM as read and its mask (5 B), the float64
-    copy (8 B), the pyramid (15 B while built), the tangents (4 B per direction), the
-    results (4 B per sky) and slack (8 B)."""
-    return 36.0 + 4.0 * directions + 4.0 * skies
+    copy (8 B), the pyramid (15 B while built), the tangents of up to
+    :data:`DIRECTIONS_AT_A_TIME` directions (4 B each), per sky the running sum (8 B) and the
+    result (4 B), and slack (8 B)."""
+    return 36.0 + 4.0 * min(directions, DIRECTIONS_AT_A_TIME) + 12.0 * skies
 
 
 @dataclass(frozen=True)
