@@ -69,7 +69,7 @@ def main() -> None:
     rvt = "RVT sky_illumination (overcast), whole command, 100 px"
     if not args.no_rvt:
         try:
-            import rvt.vis  # noqa: F401
+            import rvt.vis as _rvt_vis  # noqa: F401
             cases[rvt] = [sys.executable, str(HERE / "peer_rvt_sky.py"), args.dem,
                           str(tmp / "rvt.tif"), "--model", "overcast", "--directions",
                           str(DIRECTIONS), "--radius-px", str(RADIUS_PX)]

@@ -73,12 +73,22 @@ def test_sky_bytes_are_the_sky_tone(tmp_path, dem):
     (["--sun", "100,30"], "--model clear"),
     (["--radius", "-3"], "radius"),
     (["--directions", "0"], "directions"),
-    (["--memory-limit", "16MB", "--radius", "2000px", "--directions", "256"], "--radius"),
 ])
 def test_bad_options_are_one_line_errors(tmp_path, dem, args, message):
     result = invoke("sky", dem, tmp_path / "x.tif", *args)
     assert result.exit_code == 2 and message in result.output, result.output
     assert "Traceback" not in result.output and not (tmp_path / "x.tif").exists()
+
+
+def test_the_memory_limit_is_honoured(tmp_path):
+    dem = write_dem(tmp_path / "big.tif", fractal_terrain(700, 650, seed=5), units="m")
+    result = invoke("sky", dem, tmp_path / "x.tif", "--memory-limit", "16MB", "--radius",
+                    "2000px")
+    assert result.exit_code == 2 and "--radius" in result.output, result.output
+    assert not (tmp_path / "x.tif").exists()
+    ok = invoke("sky", dem, tmp_path / "y.tif", "--memory-limit", "16MB", "--radius", "100px",
+                "-q")
+    assert ok.exit_code == 0, ok.output
 
 
 def test_existing_output_needs_overwrite(tmp_path, dem):

@@ -25,8 +25,8 @@ def tangent_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, near, coarse, pyrami
     """Horizon elevation tangents of the rows ``[r_first, r1)`` and columns ``[c0, c1)`` of
     ``z`` (``zscale`` metres per unit, nodata = -inf) into ``out[a, r - r0, c - c0]``.
 
-    The tangent is the largest ``(h_k - h_P) / d_k`` over the samples ``k`` of the ray of
-    azimuth ``a`` (the horizon method's samples: exact near P, the pyramid's cells beyond
+    The tangent is the largest ``(h_k - h_P) / d_k`` (single precision) over the samples
+    ``k`` of the ray of azimuth ``a`` (the horizon method's samples: exact near P, the pyramid's cells beyond
     ``near`` steps); ``-inf`` where no sample is terrain (the ray leaves the data at once, or
     P is nodata). A sample interpolated from a nodata pixel never raises the horizon.
     """
@@ -37,7 +37,6 @@ def tangent_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, near, coarse, pyrami
     if ncol <= 0:
         return
     ninf = np.float32(-np.inf)
-    tcur = np.empty(ncol, np.float32)
     bmax = np.empty(ncol, np.float32)
     zp = np.empty(ncol)
     zp32 = np.empty(ncol, np.float32)
@@ -84,10 +83,13 @@ def tangent_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, near, coarse, pyrami
                     za_row = z[ia, c0 + lo + ja:c0 + hi + ja]
                     zb_row = z[ib, c0 + lo + jb:c0 + hi + jb]
                     zp_s = zp[lo:hi]
-                    t_s = tcur[lo:hi]
+                    bm_s = bmax[lo:hi]
+                    # the running maximum in the same pass (NaN: a sample from nodata, never
+                    # raises it); the tangent rounded to single precision as the horizon's
                     for i in range(np.uint64(hi - lo)):
                         za = za_row[i]
-                        t_s[i] = ((za + w * (zb_row[i] - za)) - zp_s[i]) * iv
+                        t = np.float32(((za + w * (zb_row[i] - za)) - zp_s[i]) * iv)
+                        bm_s[i] = t if t > bm_s[i] else bm_s[i]
                 else:
                     # the highest pixel of the level-lev cell the ray passes through here, at
                     # its own distance from P (as the horizon method's far samples)
@@ -131,7 +133,7 @@ def tangent_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, near, coarse, pyrami
                     mc2_s = cell_mc2[lo:hi]
                     zp_r = zp32[lo:hi]
                     jf_r = colf[lo:hi]
-                    t_r = tcur[lo:hi]
+                    bm_r = bmax[lo:hi]
                     for j in range(np.uint64(hi - lo)):
                         dh = h_s[j] - zp_r[j]
                         fj = jf_r[j]
@@ -144,12 +146,8 @@ def tangent_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, near, coarse, pyrami
                         dnear = da if lt else db
                         dfar = db if lt else da
                         d2 = dnear if dh >= np.float32(0.0) else dfar
-                        t_r[j] = dh * (zs32 / np.sqrt(d2))
-                bm_s = bmax[lo:hi]
-                t_s = tcur[lo:hi]
-                for i in range(np.uint64(hi - lo)):
-                    t = t_s[i]
-                    bm_s[i] = t if t > bm_s[i] else bm_s[i]  # (NaN: nodata, never raises)
+                        t = dh * (zs32 / np.sqrt(d2))
+                        bm_r[j] = t if t > bm_r[j] else bm_r[j]
             for i in range(ncol):
                 out[a, r - r0, i] = bmax[i]
 
