@@ -59,10 +59,21 @@ def test_sky_bytes_are_the_sky_tone(tmp_path, dem):
     s, _ = read(f32)
     dn, profile = read(b8)
     ok = s != -9999.0
-    half = (s[ok] * np.float32(0.5)).astype(np.float64)
-    assert np.array_equal(dn[ok], (1 + np.rint(254.0 * np.minimum(half, 1.0))).astype(np.uint8))
-    assert np.all(dn[~ok] == 0)
-    assert profile["tags"]["OBSCURANCE_VALUE_FROM_DN"] == "S = (DN - 1) / 127"
+    # the sky tone written out from its documented formula
+    a = -np.log(s[ok].astype(np.float64))
+    g = np.sign(a) * np.minimum(1.0, np.log1p(np.abs(a) / 0.002) / np.log1p(np.log(2) / 0.002))
+    assert np.array_equal(dn[ok], (128 - np.rint(127 * g)).astype(np.uint8))
+    assert np.all(dn[~ok] == 0) and dn[ok].min() >= 1
+    assert "A = -ln S" in profile["tags"]["OBSCURANCE_BYTE_ENCODING"]
+    from obscurance.encoding import s_from_sky_tone, sky_tone
+
+    back = s_from_sky_tone(dn[ok])
+    # half a step of the tone: dA / dDN = (|A| + A0) ln(1 + A1 / A0) / 127
+    inside = np.abs(a) < np.log(2)  # beyond, the tone saturates (1 or 255)
+    err = np.abs(np.log(back) - np.log(s[ok]))
+    assert np.all(err[inside] <= 0.024 * (np.abs(a[inside]) + 0.002) + 1e-6)
+    assert sky_tone(np.array([1.0, 0.5, 2.0, 3.0, 0.1, np.nan])).tolist() == [128, 1, 255, 255,
+                                                                              1, 0]
     assert (tmp_path / "b.qml").exists()
 
 

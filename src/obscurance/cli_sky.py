@@ -58,8 +58,9 @@ def sky_command(input_path: str, output_path: str, model: str, sun: str | None,
     a flat open plain under the same sky (flat open ground is 1; a sun-facing slope under a
     clear sky can exceed 1).
 
-    OUTPUT (byte: the sky tone DN = 1 + round(127 S), S <= 2, 0 = nodata; or float32: S)
-    has INPUT's grid and appears only when complete.
+    OUTPUT (byte: the sky tone, logarithmic in -ln S on both sides of S = 1 at DN 128,
+    recorded in the band's metadata, 0 = nodata; or float32: S) has INPUT's grid and
+    appears only when complete.
     """
     method = MethodOptions(method="horizon", directions=directions, radius=radius,
                            horizon_algorithm=horizon_algorithm, z_unit=z_unit)

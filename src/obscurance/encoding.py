@@ -6,8 +6,15 @@
     ``1 + round(254 I)`` (1..255), 0 = nodata, like ``gdaldem hillshade``; the band's GDAL
     scale and offset (1/254, −1/254) give I back.
 ``uint8``, sky light S (``obscurance sky``): the *sky tone*
-    ``1 + round(127 S)`` for S in [0, 2] (1..255; S = 1, a flat open plain, is 128), 0 =
-    nodata; ``S = (DN − 1) / 127`` is recorded in the metadata (``OBSCURANCE_VALUE_FROM_DN``).
+    S of real terrain lies mostly within a few percent of 1 (a flat open plain), below it
+    where the sky is hidden, above it (a clear sky) on sun-facing slopes; like the obscurance
+    tone, the byte is logarithmic in ``A = −ln S`` above a floor, on both sides of 1::
+
+        g  = sign(A) min(1, ln(1 + |A| / A0) / ln(1 + A1 / A0)),  A0 = 0.002,  A1 = ln 2
+        DN = 128 − round(127 g)            (S = 1 → 128; S ≤ 1/2 → 1; S ≥ 2 → 255)
+
+    and back ``S = exp(−sign(128 − DN) A0 (exp(|128 − DN| / 127 · ln(1 + A1 / A0)) − 1))``,
+    recorded in the metadata (``OBSCURANCE_VALUE_FROM_DN``); 0 = nodata.
     ``float32`` sky light
     is S itself, clipped to [0, :data:`SKY_MAX`] (sun-facing slopes under a clear sky exceed 1).
 ``uint8``, obscurance W: the *obscurance tone*
@@ -52,6 +59,10 @@ DISPLAY_PERCENTILES = (2.0, 98.0)
 PRODUCTS = ("obscurance", "relief", "sky")
 #: The largest S a sky output holds (the sky tone's top, 255, and float32's clip).
 SKY_MAX = 2.0
+#: The sky tone's floor and ceiling of |A|, A = -ln S.
+SKY_TONE_FLOOR = 0.002
+SKY_TONE_CEILING = math.log(SKY_MAX)
+SKY_TONE_SPAN = math.log1p(SKY_TONE_CEILING / SKY_TONE_FLOOR)
 
 
 def w_from_tone(dn: np.ndarray) -> np.ndarray:
@@ -62,12 +73,33 @@ def w_from_tone(dn: np.ndarray) -> np.ndarray:
     return np.where(dn == 0, np.nan, w)
 
 
+def sky_tone(s: np.ndarray) -> np.ndarray:
+    """The sky tone of S (uint8; 0 where NaN): see the module docstring."""
+    s = np.asarray(s, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = -np.log(np.clip(s, 1e-300, None))
+        g = np.sign(a) * np.minimum(1.0, np.log1p(np.abs(a) / SKY_TONE_FLOOR) / SKY_TONE_SPAN)
+    dn = 128.0 - np.rint(127.0 * g)
+    return np.where(np.isnan(s), 0, dn).astype(np.uint8)
+
+
+def s_from_sky_tone(dn: np.ndarray) -> np.ndarray:
+    """S from sky-tone bytes (the inverse up to the rounding; NaN where DN is 0)."""
+    d = 128.0 - np.asarray(dn, dtype=np.float64)
+    s = np.exp(-np.sign(d) * SKY_TONE_FLOOR * np.expm1(np.abs(d) / 127.0 * SKY_TONE_SPAN))
+    return np.where(np.asarray(dn) == 0, np.nan, s)
+
+
 def byte_encoding_tags(product: str) -> dict[str, str]:
     """Dataset metadata that documents how a byte output's DN encode the value."""
     if product == "sky":
-        return {"OBSCURANCE_BYTE_ENCODING": "sky tone: DN = 1 + round(127 min(S, 2)), "
+        return {"OBSCURANCE_BYTE_ENCODING":
+                f"sky tone: DN = 128 - round(127 g), g = sign(A) min(1, ln(1 + |A| / "
+                f"{SKY_TONE_FLOOR:g}) / ln(1 + ln(2) / {SKY_TONE_FLOOR:g})), A = -ln S, "
                 "0 = nodata",
-                "OBSCURANCE_VALUE_FROM_DN": "S = (DN - 1) / 127"}
+                "OBSCURANCE_VALUE_FROM_DN":
+                f"S = exp(-sign(128 - DN) * {SKY_TONE_FLOOR:g} * (exp(|128 - DN| / 127 * "
+                f"ln(1 + ln(2) / {SKY_TONE_FLOOR:g})) - 1))"}
     if product == "relief":
         return {"OBSCURANCE_BYTE_ENCODING": "linear: DN = 1 + round(254 I), 0 = nodata",
                 "OBSCURANCE_VALUE_FROM_DN": "I = (DN - 1) / 254"}
@@ -204,14 +236,17 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
         raise ValueError(f"unknown product {product!r}")
     w = np.ascontiguousarray(w, dtype=np.float32)
     top = 1.0
-    if product == "sky":  # S / SKY_MAX: exact (a power of two), then as relief's [0, 1]
+    if product == "sky" and dtype == "float32":  # S / SKY_MAX: exact (a power of two)
         w = w * np.float32(1.0 / SKY_MAX)
         top = SKY_MAX
     flat = w.reshape(1, -1) if w.ndim != 2 else w
     if dtype == "uint8":
         out = np.empty(flat.shape, dtype=np.uint8)
         histogram = np.zeros(256, dtype=np.int64)
-        if product in ("relief", "sky"):
+        if product == "sky":
+            out[...] = sky_tone(flat)
+            histogram += np.bincount(out.ravel(), minlength=256)
+        elif product == "relief":
             to_byte(flat, out, histogram)
         else:
             codes, steps = tone_lookup_table()
