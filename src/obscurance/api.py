@@ -19,12 +19,13 @@ from .inputchecks import with_z_factor
 from .reading import describe_dem
 from .sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution
+from .params_sky import SkyOptions
 from .errors import OutputError, ParameterError
 from .pipeline import DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, plan_run, run
 
 __all__ = ["DTYPES", "GEOTIFF_EXTENSIONS", "WriteOptions", "check_dtype", "check_extra_outputs",
            "check_output_extension", "default_jobs", "obscurance_file", "plan_file",
-           "relief_file", "run_planned", "write_extra_outputs"]
+           "relief_file", "run_planned", "sky_file", "write_extra_outputs"]
 
 
 @dataclass(frozen=True)
@@ -83,8 +84,8 @@ class WriteOptions:
 
 
 def plan_file(input_path: str, output_path: str, method: MethodOptions,
-              write: WriteOptions, relief: ReliefOptions | None = None
-              ) -> tuple[RunPlan, Resolution]:
+              write: WriteOptions, relief: ReliefOptions | None = None,
+              sky: SkyOptions | None = None) -> tuple[RunPlan, Resolution]:
     """Check the input, output and parameters and return the plan of a run (nothing written).
 
     With ``relief``, the product is relief shading (:class:`ReliefMethod` wrapping the W
@@ -103,7 +104,7 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     info = with_z_factor(describe_dem(input_path, band=write.band, nodata=write.nodata,
                                       crs=write.crs),
                          method.z_factor)
-    resolution = resolve_product(method, relief, info)
+    resolution = resolve_product(method, relief, info, sky=sky)
     spec = outputs.spec(output_path, resolution, input_path)
     plan = plan_run(info, resolution.method, spec, block_size=write.block_size,
                     jobs=outputs.jobs, memory_limit=write.memory_limit, engine=write.engine)
@@ -155,6 +156,31 @@ def relief_file(input_path: str, output_path: str, method: MethodOptions | None 
     write = write or WriteOptions()
     plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write,
                         relief or ReliefOptions())
+    return run_planned(plan, write, progress)[0]
+
+
+def sky_file(input_path: str, output_path: str, sky: SkyOptions | None = None,
+             method: MethodOptions | None = None, write: WriteOptions | None = None,
+             progress: ProgressCallback | None = None) -> RunSummary:
+    """The sky light S of a DEM file (``obscurance sky``), written as a GeoTIFF.
+
+    Parameters
+    ----------
+    input_path, output_path : str
+    sky : SkyOptions, optional
+        The sky model and its sun.
+    method : MethodOptions, optional
+        The horizon's ``directions``, ``radius``, ``horizon_algorithm`` and ``z_unit``.
+    write : WriteOptions, optional
+    progress : callable, optional
+
+    Returns
+    -------
+    RunSummary
+    """
+    write = write or WriteOptions()
+    plan, _ = plan_file(input_path, output_path, method or MethodOptions(), write, None,
+                        sky or SkyOptions())
     return run_planned(plan, write, progress)[0]
 
 

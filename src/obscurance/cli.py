@@ -1,7 +1,7 @@
 """The command line: the ``obscurance`` command group and ``rio obscurance``.
 
 One module per command: :mod:`obscurance.cli_run` (``run``, ``relief``),
-:mod:`obscurance.cli_batch` (``batch``), :mod:`obscurance.cli_calibrate` (``calibrate``),
+:mod:`obscurance.cli_sky` (``sky``), :mod:`obscurance.cli_batch` (``batch``), :mod:`obscurance.cli_calibrate` (``calibrate``),
 :mod:`obscurance.cli_qgis` (``qgis-plugin``); the options they share are in
 :mod:`obscurance.cli_options`, the option types in :mod:`obscurance.clitypes`. Each command
 parses, validates and calls the API.
@@ -36,6 +36,7 @@ from .cli_batch import batch_command  # noqa: E402
 from .cli_calibrate import calibrate_command  # noqa: E402
 from .cli_qgis import qgis_plugin_command  # noqa: E402
 from .cli_run import relief_command, run_command  # noqa: E402
+from .cli_sky import sky_command  # noqa: E402
 from .signals import exit_status, terminate_as_interrupt  # noqa: E402
 from .stderrfold import folded_stderr  # noqa: E402
 
@@ -99,6 +100,7 @@ _quiet_gdal()
 main.add_command(run_command)
 main.add_command(batch_command)
 main.add_command(relief_command)
+main.add_command(sky_command)
 main.add_command(calibrate_command)
 main.add_command(qgis_plugin_command)
 

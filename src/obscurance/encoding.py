@@ -5,6 +5,18 @@
 ``uint8``, relief shading
     ``1 + round(254 I)`` (1..255), 0 = nodata, like ``gdaldem hillshade``; the band's GDAL
     scale and offset (1/254, −1/254) give I back.
+``uint8``, sky light S (``obscurance sky``): the *sky tone*
+    S of real terrain lies mostly within a few percent of 1 (a flat open plain), below it
+    where the sky is hidden, above it (a clear sky) on sun-facing slopes; like the obscurance
+    tone, the byte is logarithmic in ``A = −ln S`` above a floor, on both sides of 1::
+
+        g  = sign(A) min(1, ln(1 + |A| / A0) / ln(1 + A1 / A0)),  A0 = 0.002,  A1 = ln 2
+        DN = 128 − round(127 g)            (S = 1 → 128; S ≤ 1/2 → 1; S ≥ 2 → 255)
+
+    and back ``S = exp(−sign(128 − DN) A0 (exp(|128 − DN| / 127 · ln(1 + A1 / A0)) − 1))``,
+    recorded in the metadata (``OBSCURANCE_VALUE_FROM_DN``); 0 = nodata.
+    ``float32`` sky light
+    is S itself, clipped to [0, :data:`SKY_MAX`] (sun-facing slopes under a clear sky exceed 1).
 ``uint8``, obscurance W: the *obscurance tone*
     One fixed mapping for every file (tiles of a batch agree pixel for pixel). W of real
     terrain lies mostly in 0.9–1 and what matters to the eye is the occlusion ``A = −ln W``
@@ -50,7 +62,13 @@ DISPLAY_CLIP_SHARE = 0.02
 #: The terrain's pixels (not flat) must be at least this share of the valid ones for the
 #: display range to be taken from them alone (else from all valid pixels).
 MIN_TERRAIN_SHARE = 0.001
-PRODUCTS = ("obscurance", "relief")
+PRODUCTS = ("obscurance", "relief", "sky")
+#: The largest S a sky output holds (the sky tone's top, 255, and float32's clip).
+SKY_MAX = 2.0
+#: The sky tone's floor and ceiling of |A|, A = -ln S.
+SKY_TONE_FLOOR = 0.002
+SKY_TONE_CEILING = math.log(SKY_MAX)
+SKY_TONE_SPAN = math.log1p(SKY_TONE_CEILING / SKY_TONE_FLOOR)
 
 
 def w_from_tone(dn: np.ndarray) -> np.ndarray:
@@ -61,8 +79,33 @@ def w_from_tone(dn: np.ndarray) -> np.ndarray:
     return np.where(dn == 0, np.nan, w)
 
 
+def sky_tone(s: np.ndarray) -> np.ndarray:
+    """The sky tone of S (uint8; 0 where NaN): see the module docstring."""
+    s = np.asarray(s, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = -np.log(np.clip(s, 1e-300, None))
+        g = np.sign(a) * np.minimum(1.0, np.log1p(np.abs(a) / SKY_TONE_FLOOR) / SKY_TONE_SPAN)
+    dn = 128.0 - np.rint(127.0 * g)
+    return np.where(np.isnan(s), 0, dn).astype(np.uint8)
+
+
+def s_from_sky_tone(dn: np.ndarray) -> np.ndarray:
+    """S from sky-tone bytes (the inverse up to the rounding; NaN where DN is 0)."""
+    d = 128.0 - np.asarray(dn, dtype=np.float64)
+    s = np.exp(-np.sign(d) * SKY_TONE_FLOOR * np.expm1(np.abs(d) / 127.0 * SKY_TONE_SPAN))
+    return np.where(np.asarray(dn) == 0, np.nan, s)
+
+
 def byte_encoding_tags(product: str) -> dict[str, str]:
     """Dataset metadata that documents how a byte output's DN encode the value."""
+    if product == "sky":
+        return {"OBSCURANCE_BYTE_ENCODING":
+                f"sky tone: DN = 128 - round(127 g), g = sign(A) min(1, ln(1 + |A| / "
+                f"{SKY_TONE_FLOOR:g}) / ln(1 + ln(2) / {SKY_TONE_FLOOR:g})), A = -ln S, "
+                "0 = nodata",
+                "OBSCURANCE_VALUE_FROM_DN":
+                f"S = exp(-sign(128 - DN) * {SKY_TONE_FLOOR:g} * (exp(|128 - DN| / 127 * "
+                f"ln(1 + ln(2) / {SKY_TONE_FLOOR:g})) - 1))"}
     if product == "relief":
         return {"OBSCURANCE_BYTE_ENCODING": "linear: DN = 1 + round(254 I), 0 = nodata",
                 "OBSCURANCE_VALUE_FROM_DN": "I = (DN - 1) / 254"}
@@ -92,6 +135,8 @@ class BandStatistics:
     cells: int = 0
     histogram: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     terrain: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: The value of a float histogram's last bin (its bins span [0, histogram_top]).
+    histogram_top: float = 1.0
 
     def merge(self, other: BandStatistics) -> None:
         """Add another window's statistics."""
@@ -104,6 +149,7 @@ class BandStatistics:
         if other.histogram.size:
             if self.histogram.size == 0:
                 self.histogram = other.histogram.copy()
+                self.histogram_top = other.histogram_top
             elif self.histogram.size == other.histogram.size:
                 self.histogram = self.histogram + other.histogram
         if other.terrain.size:
@@ -132,7 +178,7 @@ class BandStatistics:
             return None
         valid = counts.copy()
         levels = (np.arange(valid.size, dtype=np.float64) if valid.size == 256
-                  else np.linspace(0.0, 1.0, valid.size))
+                  else np.linspace(0.0, self.histogram_top, valid.size))
         if valid.size == 256:
             valid[0] = 0  # nodata
         cumulative = np.cumsum(valid)
@@ -164,6 +210,8 @@ class BandStatistics:
         shown = clipped_range(counts, DISPLAY_CLIP_SHARE)
         if shown is None:
             return None
+        if counts.size != 256 and self.histogram_top != 1.0:  # float bins span [0, top]
+            shown = (shown[0] * self.histogram_top, shown[1] * self.histogram_top)
         return shown if shown[1] > shown[0] else (self.minimum, self.maximum)
 
     def tags(self) -> dict[str, str]:
@@ -230,9 +278,9 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
     w : ndarray
         Values in [0, 1] (values outside are clipped); NaN where there is no data.
     dtype : {"uint8", "float32"}
-    product : {"obscurance", "relief"}
-        Bytes of obscurance take the obscurance tone, bytes of relief the linear mapping
-        (see the module docstring).
+    product : {"obscurance", "relief", "sky"}
+        Bytes of obscurance take the obscurance tone, bytes of relief the linear mapping,
+        bytes of sky light the sky tone (see the module docstring).
     dem : ndarray, optional
         The heights W was computed from (NaN = nodata), whose pixel ``dem_origin`` is
         ``w``'s pixel (0, 0): the statistics then also count the terrain's pixels alone
@@ -250,11 +298,18 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
     if product not in PRODUCTS:
         raise ValueError(f"unknown product {product!r}")
     w = np.ascontiguousarray(w, dtype=np.float32)
+    top = 1.0
+    if product == "sky" and dtype == "float32":  # S / SKY_MAX: exact (a power of two)
+        w = w * np.float32(1.0 / SKY_MAX)
+        top = SKY_MAX
     flat = w.reshape(1, -1) if w.ndim != 2 else w
     if dtype == "uint8":
         out = np.empty(flat.shape, dtype=np.uint8)
         histogram = np.zeros(256, dtype=np.int64)
-        if product == "relief":
+        if product == "sky":
+            out[...] = sky_tone(flat)
+            histogram += np.bincount(out.ravel(), minlength=256)
+        elif product == "relief":
             to_byte(flat, out, histogram)
         else:
             codes, steps = tone_lookup_table()
@@ -271,8 +326,12 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
         sums = np.array([0.0, 0.0, 0.0, np.inf, -np.inf])
         histogram = np.zeros(FLOAT_BINS, dtype=np.int64)
         to_float(flat, out, np.float32(NODATA["float32"]), sums, histogram)
+        if top != 1.0:  # back to S (exact: a power of two)
+            valid = out != np.float32(NODATA["float32"])
+            out[valid] *= np.float32(top)
+            sums *= np.array([1.0, top, top * top, top, top])
         stats = BandStatistics(int(sums[0]), float(sums[1]), float(sums[2]), float(sums[3]),
-                               float(sums[4]), w.size, histogram)
+                               float(sums[4]), w.size, histogram, histogram_top=top)
     else:
         raise ValueError(f"unknown output dtype {dtype!r}")
     if dem is not None and w.ndim == 2:
@@ -284,6 +343,9 @@ def encode_with_statistics(w: np.ndarray, dtype: str, product: str = "obscurance
         if dtype == "uint8":
             terrain_counts_byte(out, heights, r0, c0, terrain)
         else:
-            terrain_counts_float(out, np.float32(NODATA["float32"]), heights, r0, c0, terrain)
+            # binned over [0, 1] as the histogram: S of a sky output over its histogram_top
+            scaled = out if top == 1.0 else out / np.float32(top)
+            terrain_counts_float(scaled, np.float32(NODATA["float32"] / top), heights, r0, c0,
+                                 terrain)
         stats.terrain = terrain
     return out.reshape(w.shape), stats

@@ -11,7 +11,7 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from . import __version__
@@ -19,6 +19,7 @@ from .encoding import byte_encoding_tags
 from .errors import ParameterError
 from .geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
+from .params_sky import SkyOptions, resolve_relief_sky, resolve_sky
 from .mosaic import MosaicInfo, elevation_limits
 from .reading import DemInfo
 
@@ -50,7 +51,8 @@ def check_dtype(dtype: str) -> str:
 
 
 def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: DemInfo,
-                    heights: DemInfo | MosaicInfo | None = None) -> Resolution:
+                    heights: DemInfo | MosaicInfo | None = None,
+                    sky: SkyOptions | None = None) -> Resolution:
     """W's method resolved for the raster ``info`` describes; with ``relief``, the relief
     method wrapping it.
 
@@ -65,22 +67,32 @@ def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: D
         gives its mosaic, so that every tile gets the same method): from the bands' exact
         statistics when they have them (then every window checks its heights against them,
         see :func:`~obscurance.methods.relief.check_heights`), else read whole.
+    sky : SkyOptions, optional
+        The product is the sky light S (``obscurance sky``) instead (``relief`` is None).
 
     Raises
     ------
     ParameterError
     """
-    resolution = resolve(method, info)
+    if sky is not None:
+        return resolve_sky(sky, method, info)
+    shading = method
+    if relief is not None and relief.sky is not None and method.method != "horizon":
+        # --directions, --radius and --horizon-algorithm are the sky's horizon's here
+        shading = replace(method, directions=None, radius=None, horizon_algorithm=None)
+    resolution = resolve(shading, info)
     if relief is None:
         return resolution
-    if not (relief.shadows and relief.shadow_length is None):
-        return resolve_relief(relief, resolution, info)
-    limits = elevation_limits(heights if heights is not None else info)
+    limits = None
+    if relief.shadows and relief.shadow_length is None:
+        limits = elevation_limits(heights if heights is not None else info)
     if limits is None:
-        return resolve_relief(relief, resolution, info)
-    if limits.from_statistics:  # checked against every height read (they may be stale)
-        return resolve_relief(relief, resolution, info, stated_limits=(limits.low, limits.high))
-    return resolve_relief(relief, resolution, info, limits.range)
+        shaded = resolve_relief(relief, resolution, info)
+    elif limits.from_statistics:  # checked against every height read (they may be stale)
+        shaded = resolve_relief(relief, resolution, info, stated_limits=(limits.low, limits.high))
+    else:
+        shaded = resolve_relief(relief, resolution, info, limits.range)
+    return resolve_relief_sky(shaded, relief, method, info)
 
 
 @dataclass(frozen=True)

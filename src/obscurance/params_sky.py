@@ -1,0 +1,135 @@
+"""Resolving ``obscurance sky``'s options (and ``relief --sky``'s horizon) for a raster.
+
+The horizon is resolved exactly as ``--method horizon`` resolves it (:func:`~.params.resolve`
+with the horizon method): ``--directions``, ``--radius`` (pixels or a length, default
+3 x the ground scale S, clamped to one pixel past the raster's diagonal),
+``--horizon-algorithm`` and the vertical unit mean the same, with the same defaults and halo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from .errors import ParameterError
+from .io import DemInfo
+from .methods.horizon import HorizonMethod
+from .methods.sky import MODELS, SkyMethod, SkyParams
+from .methods.relief import ReliefMethod
+from .params import MethodOptions, ReliefOptions, Resolution, parse_light, resolve
+
+#: The sky of ``obscurance sky`` when ``--model`` is not given.
+DEFAULT_MODEL = "overcast"
+#: The clear sky's sun when ``--sun`` is not given (as ``--light``'s default light).
+DEFAULT_SUN = (315.0, 45.0)
+
+
+@dataclass(frozen=True)
+class SkyOptions:
+    """``obscurance sky``'s own options as the user wrote them.
+
+    Attributes
+    ----------
+    model : str
+        ``uniform``, ``overcast`` or ``clear``.
+    sun : str, optional
+        ``AZIMUTH,ALTITUDE`` in degrees (as ``--light``), for the clear sky.
+    """
+
+    model: str = DEFAULT_MODEL
+    sun: str | None = None
+
+
+def parse_sun(text: str | None) -> tuple[float, float]:
+    """``AZIMUTH,ALTITUDE`` (degrees, as ``--light``) as a pair; the default sun for None."""
+    if text is None:
+        return DEFAULT_SUN
+    if len(str(text).split(",")) != 2:
+        raise ParameterError(f"--sun {text}: use AZIMUTH,ALTITUDE in degrees, e.g. 315,45")
+    try:
+        light = parse_light(text)
+    except ParameterError as exc:
+        raise ParameterError(str(exc).replace("--light", "--sun", 1)) from None
+    return light.azimuth, light.altitude
+
+
+def resolve_horizon(method: MethodOptions, info: DemInfo) -> Resolution:
+    """The horizon's directions, radius, algorithm and halo, as ``--method horizon``'s.
+
+    Raises
+    ------
+    ParameterError
+        For options the horizon does not take (``--offset``, ``--decay``, ``--method``
+        other than the default or horizon, ``--piece-size`` is taken as the ground scale).
+    """
+    if method.offset is not None or method.decay is not None:
+        raise ParameterError("--offset and --decay are the obscurance's; the sky light has "
+                             "neither")
+    resolution = resolve(replace(method, method="horizon"), info)
+    if not isinstance(resolution.method, HorizonMethod):  # pragma: no cover - resolve's
+        raise ParameterError("the sky's horizon could not be resolved")
+    return resolution
+
+
+def resolve_sky(options: SkyOptions, method: MethodOptions, info: DemInfo) -> Resolution:
+    """The :class:`~obscurance.methods.sky.SkyMethod` for the raster ``info`` describes.
+
+    Raises
+    ------
+    ParameterError
+    """
+    if options.model not in MODELS:
+        raise ParameterError(f"--model {options.model}: use one of {', '.join(MODELS)}")
+    sun = parse_sun(options.sun)
+    if options.sun is not None and options.model != "clear":
+        raise ParameterError("--sun is the clear sky's (--model clear)")
+    horizon = resolve_horizon(method, info)
+    hp = horizon.method.params
+    params = SkyParams(model=options.model, directions=hp.directions, radius_m=hp.radius_m,
+                       z_to_m=hp.z_to_m, sun=sun, algorithm=hp.algorithm)
+    # the horizon method's halo (sky_halo_px: the same samples, the same context)
+    rows, halo = horizon.method.rows, horizon.method.halo_px
+    sky = SkyMethod(params=params, rows=rows, halo_px=(int(halo[0]), int(halo[1])))
+    first = horizon.details[0].replace("method: horizon", "horizon")
+    model = options.model + (f" (sun {sun[0]:g},{sun[1]:g})" if options.model == "clear"
+                             else "")
+    details = (f"sky: {model}; S = sky seen above the horizon and the tangent plane, "
+               "relative to a flat open plain", first)
+    return replace(horizon, method=sky, details=details)
+
+
+def resolve_relief_sky(resolution: Resolution, options: ReliefOptions, method: MethodOptions,
+                       info: DemInfo) -> Resolution:
+    """``relief --sky MODEL``: the relief's ambient term lit by the sky (see
+    :mod:`obscurance.methods.sky_relief`), its horizon as ``--method horizon``'s (its
+    ``--directions``, ``--radius``); the clear sky's sun is the first light. Without
+    ``--sky``, ``resolution`` unchanged.
+
+    Raises
+    ------
+    ParameterError
+    """
+    relief = resolution.method
+    if options.sky is None or not isinstance(relief, ReliefMethod):
+        return resolution
+    if options.sky not in MODELS:
+        raise ParameterError(f"--sky {options.sky}: use one of {', '.join(MODELS)}")
+    if relief.params.multidirectional:
+        raise ParameterError("--sky takes its clear sky's sun from --light; it does not go "
+                             "with --multidirectional")
+    horizon_method = replace(method, method="horizon", decay=None, offset=None,
+                             piece_size=method.piece_size)
+    horizon = resolve_horizon(horizon_method, info)
+    hp = horizon.method.params
+    params = replace(relief.params, sky=options.sky, sky_directions=hp.directions,
+                     sky_radius_m=hp.radius_m, sky_algorithm=hp.algorithm)
+    method_out = replace(relief, params=params)
+    light = params.effective_lights()[0]
+    sun = f" (sun: the first light, {light.azimuth:g},{light.altitude:g})" \
+        if options.sky == "clear" else ""
+    hx, hy = method_out.halo()
+    details = tuple(resolution.details) + (
+        f"sky: ambient term lit by the {options.sky} sky{sun}: I = ambient * W * "
+        "S / S_uniform + diffuse * direct light",
+        horizon.details[0].replace("method: horizon", "sky horizon")
+        .split(" (halo")[0] + f" (halo {hx} x {hy} px)")
+    return replace(resolution, method=method_out, details=details)
