@@ -8,9 +8,11 @@ mosaicking the outputs equals ``obscurance run`` on the mosaic of the inputs, pi
 * :func:`build_mosaic` checks that tiles share CRS, pixel size and grid and builds the
   :class:`~obscurance.io.MosaicInfo` (vertical units converted to one).
 * :func:`plan_batch` checks everything and returns a :class:`BatchPlan` (nothing written).
-* :func:`run_batch` computes all windows of all tiles with one pool (or a dask cluster) and
-  writes each output atomically (:func:`~obscurance.pipeline.compute_and_write`, the loop of
-  ``run``, once per pass).
+* :func:`run_batch` computes the windows of the mosaic that hold tiles to do (planned over
+  the mosaic, not tile by tile: :mod:`obscurance.batchwindows`), each once, with one pool (or
+  a dask cluster), and the single writer cuts each window into the tiles it covers and
+  writes each output atomically (:mod:`obscurance.tilewriters` in
+  :func:`~obscurance.pipeline.compute_and_write`, the loop of ``run``, once per pass).
 
 Reference latitude: for a geographic CRS the default piece size in pixels is derived at the
 *mosaic's* centre latitude, so it is the same for every tile of a batch (and equals ``run`` on
@@ -48,9 +50,11 @@ from .sideoutputs import sidecar_path, write_qml
 from .vrt import merged_statistics, write_vrt
 from .methods import Method
 from .params import MethodOptions, ReliefOptions, Resolution, resolve_z_unit
+from .batchwindows import BatchWindows, plan_batch_windows, tiles_near
 from .pipeline import (ProgressCallback, WindowTask, cache_budget, check_engine,
-                       compute_and_write, plan_tasks, plan_windows)
-from .tiling import grid_offset, mosaic_extent, output_windows, same_pixel_size
+                       compute_and_write, plan_windows)
+from .tilewriters import TileWriters
+from .tiling import grid_offset, mosaic_extent, same_pixel_size
 from .units import METRES_PER_UNIT
 
 DEFAULT_SUFFIX = "_obscurance"
@@ -113,8 +117,11 @@ class BatchPlan:
         Also write a QGIS style beside each output written.
     overwrite : bool
     tasks : tuple of WindowTask
-        Every window of the tiles to do, tile by tile (so few outputs are open at once), each
-        with the window of the mosaic to read for it (see :func:`batch_tasks`).
+        The windows of the mosaic that compute the tiles to do, each once, with the window
+        to read for it (``windows.tasks``).
+    windows : BatchWindows
+        Those windows and how many of them hold each tile to do (see
+        :func:`~obscurance.batchwindows.plan_batch_windows`).
     """
 
     mosaic: MosaicInfo
@@ -131,6 +138,7 @@ class BatchPlan:
     qml: bool = False
     overwrite: bool = False
     tasks: tuple[WindowTask, ...] = ()
+    windows: BatchWindows | None = None
 
 
 @dataclass
@@ -302,26 +310,22 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
                                   write.memory_limit, outputs.jobs, mosaic.info.width,
                                   mosaic.info.height)
     jobs = min(outputs.jobs, workers)
+    windows = plan_batch_windows(mosaic, resolution.method, todo, block)
     plan = BatchPlan(mosaic=mosaic, method=resolution.method, outputs=tuple(specs),
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),
                      qml=write.qml, overwrite=write.overwrite,
                      engine=check_engine(write.engine),
-                     tasks=tuple(batch_tasks(mosaic, resolution.method, todo, block)))
+                     tasks=windows.tasks, windows=windows)
     return plan, resolution
 
 
 def batch_tasks(mosaic: MosaicInfo, method: Method, todo: list[int] | tuple[int, ...],
                 block: int) -> list[WindowTask]:
-    """All windows of the tiles ``todo``, tile by tile (so few outputs are open at once), each
-    with the window of the mosaic to read for it."""
-    tasks = []
-    for index in todo:
-        tile = mosaic.tiles[index]
-        tasks.extend(plan_tasks(mosaic.info, method,
-                                output_windows(tile.width, tile.height, block), index,
-                                mosaic.offsets[index]))
-    return tasks
+    """The windows computing the tiles ``todo`` (see
+    :func:`~obscurance.batchwindows.plan_batch_windows`), each with the window of the mosaic
+    to read for it."""
+    return list(plan_batch_windows(mosaic, method, todo, block).tasks)
 
 
 class _Passes:
@@ -331,34 +335,39 @@ class _Passes:
         self.failed: dict[int, str] = {}
         self.statistics: dict[int, dict[str, str]] = {}
         self.max_open = 0
+        self.windows = 0
 
 
-def _compute_in_passes(plan: BatchPlan, tasks: list[WindowTask], counts: dict[int, int],
-                       jobs: int, progress: ProgressCallback | None) -> _Passes:
-    """Compute and write ``tasks``; a tile found unreadable becomes a gap and its neighbours
-    are computed again.
+def _compute_in_passes(plan: BatchPlan, jobs: int, progress: ProgressCallback | None
+                       ) -> _Passes:
+    """Compute the windows of the plan and write their tiles; a tile found unreadable becomes
+    a gap and the tiles that read it are computed again.
 
     A tile that fails to read (a damaged block met part-way through) is reported failed and
     joins ``mosaic.gaps``: from then on it is read as nodata, as if it had been absent. The
-    outputs whose windows read it (written or failed meanwhile) are computed again in another
-    pass, so that every output equals what a batch without that tile gives.
+    outputs within one halo of it, and those that shared a window with it (written or failed
+    meanwhile), are computed again in another pass, so that every output equals what a batch
+    without that tile gives.
     """
     mosaic = plan.mosaic
-    done, total = 0, len(tasks)
+    windows = plan.windows or plan_batch_windows(mosaic, plan.method, plan.todo,
+                                                 plan.block_size)
+    done, total = 0, len(windows.tasks)
     passes = _Passes()
     rewrite: set[int] = set()  # outputs this run wrote and must replace
-    while tasks:
-        keys = sorted({int(task.key) for task in tasks})  # type: ignore[call-overload]
+    while windows.tasks:
         specs = {i: (replace(plan.outputs[i], overwrite=True) if i in rewrite
-                     else plan.outputs[i], mosaic.tiles[i], counts[i]) for i in keys}
-        writers = compute_and_write(mosaic, plan.method, tasks, specs, jobs,
-                                    engine=plan.engine, cache_bytes=cache_budget(plan.memory_limit),
-                                    scheduler=plan.options.scheduler, keep_going=True,
-                                    progress=progress, done=done, total=total)
-        done += len(tasks)
+                     else plan.outputs[i]) for i in windows.tiles}
+        writers = TileWriters(mosaic, specs, windows.counts, windows.tiles)
+        compute_and_write(mosaic, plan.method, list(windows.tasks), {}, jobs,
+                          engine=plan.engine, cache_bytes=cache_budget(plan.memory_limit),
+                          scheduler=plan.options.scheduler, keep_going=True,
+                          progress=progress, done=done, total=total, writers=writers)
+        done += len(windows.tasks)
+        passes.windows += len(windows.tasks)
         bad = writers.unreadable
         passes.max_open = max(passes.max_open, writers.max_open)
-        for key in keys:
+        for key in windows.tiles:
             passes.failed.pop(key, None)
             passes.statistics.pop(key, None)
         passes.failed.update(writers.failed)  # type: ignore[arg-type]
@@ -371,32 +380,18 @@ def _compute_in_passes(plan: BatchPlan, tasks: list[WindowTask], counts: dict[in
             if tile in passes.statistics:  # written before the damage was met: withdraw it
                 remove_quietly(plan.outputs[tile].path)
                 passes.statistics.pop(tile)
-        again = _reading(plan, set(bad)) - mosaic.gaps
+        again = ((tiles_near(mosaic, plan.method, bad) | writers.failed_reading)
+                 & set(plan.todo)) - mosaic.gaps
         rewrite |= again & set(passes.statistics)
-        tasks = [task for task in plan.tasks if task.key in again]
-        total += len(tasks)
+        windows = plan_batch_windows(mosaic, plan.method, again, plan.block_size)
+        total += len(windows.tasks)
     return passes
 
 
-def _reading(plan: BatchPlan, tiles: set[int]) -> set[int]:
-    """The outputs to compute whose windows read any of ``tiles``."""
-    keys = set()
-    for task in plan.tasks:
-        if task.key in keys:
-            continue
-        if any(index in tiles for index, _, _ in plan.mosaic.tile_parts(task.read)):
-            keys.add(int(task.key))  # type: ignore[call-overload]
-    return keys
-
-
-def _output_statistics(output: str, written: dict[int, dict[str, str]],
-                       index_of: dict[str, int], outcomes: list[TileOutcome]) -> dict[str, str]:
+def _output_statistics(output: str, written: dict[str, str] | None) -> dict[str, str]:
     """An output's STATISTICS_* tags: as written by this run, else read from the file."""
-    for outcome in outcomes:
-        if outcome.output == output and outcome.input in index_of:
-            tags = written.get(index_of[outcome.input])
-            if tags is not None:
-                return tags
+    if written is not None:
+        return written
     try:
         with rasterio.Env(**GDAL_ENV), rasterio.open(output) as src:
             return dict(src.tags(1))
@@ -419,13 +414,10 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
         Per input: written, skipped (its output existed) or failed (with the reason).
     """
     start = time.perf_counter()
-    tasks = list(plan.tasks)
-    jobs = max(1, min(plan.jobs, len(tasks)))
-    counts: dict[int, int] = {}
-    for task in tasks:
-        counts[task.key] = counts.get(task.key, 0) + 1  # type: ignore[index]
+    jobs = max(1, min(plan.jobs, len(plan.tasks)))
+    todo = set(plan.todo)
     mosaic = plan.mosaic
-    writers = _compute_in_passes(plan, tasks, counts, jobs, progress)
+    writers = _compute_in_passes(plan, jobs, progress)
     if plan.qml:
         for key, statistics in writers.statistics.items():
             try:
@@ -440,7 +432,7 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
             continue
         i = index_of[path]
         out = plan.outputs[i].path
-        if i not in counts:
+        if i not in todo:
             outcomes.append(TileOutcome(path, out, "skipped", "output exists"))
         elif i in writers.failed:
             outcomes.append(TileOutcome(path, out, "failed", writers.failed[i]))
@@ -448,15 +440,17 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
             outcomes.append(TileOutcome(path, out, "written"))
     vrt = None
     if plan.options.vrt:
-        present = [(t.output, mosaic.tile_window(index_of[t.input])) for t in outcomes
-                   if t.status != "failed" and t.output and os.path.exists(t.output)]
+        kept = [(t.output, index_of[t.input]) for t in outcomes
+                if t.status != "failed" and t.output and os.path.exists(t.output)]
+        present = [(path, mosaic.tile_window(i)) for path, i in kept]
         if present:
-            parts = [(_output_statistics(path, writers.statistics, index_of, outcomes),
-                      int(window.width) * int(window.height)) for path, window in present]
+            parts = [(_output_statistics(path, writers.statistics.get(i)),
+                      int(mosaic.tiles[i].width) * int(mosaic.tiles[i].height))
+                     for path, i in kept]
             write_vrt(plan.options.vrt, mosaic.info, present, plan.outputs[0].dtype,
                       merged_statistics(parts, mosaic.info.width * mosaic.info.height))
             vrt = plan.options.vrt
-    summary = BatchSummary(tiles=outcomes, windows=len(tasks), jobs=jobs,
+    summary = BatchSummary(tiles=outcomes, windows=writers.windows, jobs=jobs,
                            seconds=time.perf_counter() - start, vrt=vrt,
                            max_open_outputs=writers.max_open)
     for t in outcomes:

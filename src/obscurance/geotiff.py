@@ -193,6 +193,8 @@ class AtomicGeoTIFF:
     def write(self, window: Window, values: np.ndarray,
               statistics: BandStatistics | None = None) -> None:
         """Write one window of encoded values (with their statistics, if already known)."""
+        if self._dst.closed:
+            self.resume()
         try:
             with rasterio.Env(**GDAL_ENV):
                 self._dst.write(values, 1, window=window)
@@ -202,6 +204,27 @@ class AtomicGeoTIFF:
             self.statistics.add(values, self.spec.nodata)
         else:
             self.statistics.merge(statistics)
+
+    def suspend(self) -> None:
+        """Close the temporary file for now, incomplete (to bound the files open at once);
+        :meth:`resume` (or the next :meth:`write`) reopens it."""
+        if self._dst.closed:
+            return
+        try:
+            with rasterio.Env(**GDAL_ENV):
+                self._dst.close()
+        except (RasterioError, OSError) as exc:
+            raise OutputError(f"{self.spec.path}: cannot write ({self._why(exc)})") from None
+
+    def resume(self) -> None:
+        """Reopen the temporary file closed by :meth:`suspend` (for update)."""
+        if not self._dst.closed:
+            return
+        try:
+            with rasterio.Env(**GDAL_ENV):
+                self._dst = rasterio.open(self.temp_path, "r+")
+        except (RasterioError, OSError) as exc:
+            raise OutputError(f"{self.spec.path}: cannot reopen ({self._why(exc)})") from None
 
     def _finish_metadata(self) -> None:
         dst = self._dst
@@ -221,8 +244,10 @@ class AtomicGeoTIFF:
         try:
             with rasterio.Env(**GDAL_ENV):
                 if exc_type is None:
+                    self.resume()
                     self._finish_metadata()
-                self._dst.close()
+                if not self._dst.closed:
+                    self._dst.close()
                 if exc_type is None:
                     self._check_complete()
                     self._publish()

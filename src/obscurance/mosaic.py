@@ -74,27 +74,84 @@ class MosaicInfo:
         return Window(col, row, tile.width, tile.height)
 
     @functools.cached_property
-    def _extents(self) -> np.ndarray:
-        """(row0, col0, row1, col1) of every tile in the mosaic's grid (for :meth:`tile_parts`;
-        a mosaic may have thousands of tiles)."""
-        return np.array([(r, c, r + t.height, c + t.width)
-                         for (r, c), t in zip(self.offsets, self.tiles)],
-                        dtype=np.int64).reshape(-1, 4)
+    def _index(self) -> TileIndex:
+        """The tiles' extents in a grid of buckets (for :meth:`tile_parts`; a mosaic may have
+        millions of tiles)."""
+        return TileIndex([(r, c, r + t.height, c + t.width)
+                          for (r, c), t in zip(self.offsets, self.tiles)])
 
     def tile_parts(self, window: Window) -> list[tuple[int, Window, Window]]:
         """The tiles ``window`` (of the mosaic) touches, in priority order: (index, the part
         in the mosaic's grid, the same part in the tile's grid)."""
         r0, c0 = int(window.row_off), int(window.col_off)
         r1, c1 = r0 + int(window.height), c0 + int(window.width)
-        e = self._extents
-        hits = np.flatnonzero((e[:, 0] < r1) & (e[:, 2] > r0) & (e[:, 1] < c1) & (e[:, 3] > c0))
+        index = self._index
         parts = []
-        for index in hits.tolist():
-            tr0, tc0, tr1, tc1 = (int(v) for v in e[index])
+        for tile in index.query(r0, c0, r1, c1):
+            tr0, tc0, tr1, tc1 = index.extents[tile]
             top, left = max(r0, tr0), max(c0, tc0)
             inner = Window(left, top, min(c1, tc1) - left, min(r1, tr1) - top)
-            parts.append((index, inner, Window(left - tc0, top - tr0, inner.width, inner.height)))
+            parts.append((tile, inner, Window(left - tc0, top - tr0, inner.width, inner.height)))
         return parts
+
+
+#: A rectangle of a :class:`TileIndex` in more buckets than this is kept aside (checked by
+#: every query) rather than bucketed.
+MAX_BUCKETS = 64
+
+
+class TileIndex:
+    """Rectangles (row0, col0, row1, col1) in a grid of square buckets about the size of the
+    typical one: built in time linear in their number; a query costs the buckets it covers
+    and the rectangles found.
+
+    Parameters
+    ----------
+    extents : list of (int, int, int, int)
+        Half-open (row0, col0, row1, col1) of each rectangle (tile), in priority order.
+    """
+
+    def __init__(self, extents: list[tuple[int, int, int, int]]):
+        self.extents = [tuple(int(v) for v in e) for e in extents]
+        sides = sorted(max(r1 - r0, c1 - c0, 1) for r0, c0, r1, c1 in self.extents)
+        self.cell = sides[len(sides) // 2] if sides else 1
+        self._buckets: dict[tuple[int, int], list[int]] = {}
+        #: Rectangles spanning more than :data:`MAX_BUCKETS` buckets: met by every query.
+        self._large: list[int] = []
+        cell = self.cell
+        for number, (r0, c0, r1, c1) in enumerate(self.extents):
+            if r1 <= r0 or c1 <= c0:
+                continue
+            if ((r1 - 1) // cell - r0 // cell + 1) * ((c1 - 1) // cell - c0 // cell + 1) \
+                    > MAX_BUCKETS:
+                self._large.append(number)
+                continue
+            for br in range(r0 // cell, (r1 - 1) // cell + 1):
+                for bc in range(c0 // cell, (c1 - 1) // cell + 1):
+                    self._buckets.setdefault((br, bc), []).append(number)
+
+    def query(self, r0: int, c0: int, r1: int, c1: int) -> list[int]:
+        """Indices (ascending: priority order) of the rectangles meeting (r0, c0, r1, c1)."""
+        if r1 <= r0 or c1 <= c0:
+            return []
+        cell = self.cell
+        rows = range(r0 // cell, (r1 - 1) // cell + 1)
+        cols = range(c0 // cell, (c1 - 1) // cell + 1)
+        if len(rows) * len(cols) > 4 * len(self._buckets):  # larger than the mosaic: scan
+            keys = [key for key in self._buckets
+                    if rows.start <= key[0] < rows.stop and cols.start <= key[1] < cols.stop]
+        else:
+            keys = [(br, bc) for br in rows for bc in cols if (br, bc) in self._buckets]
+        found: set[int] = set()
+        extents = self.extents
+        for key in [None] + keys:
+            for number in self._buckets[key] if key is not None else self._large:
+                if number in found:
+                    continue
+                tr0, tc0, tr1, tc1 = extents[number]
+                if tr0 < r1 and tr1 > r0 and tc0 < c1 and tc1 > c0:
+                    found.add(number)
+        return sorted(found)
 
 
 class MosaicReader:

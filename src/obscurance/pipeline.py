@@ -20,6 +20,7 @@ import math
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
+from typing import Any
 
 from .blockcache import cache_unit
 from .engines import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
@@ -268,7 +269,7 @@ def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[
                       engine: str = "threads", cache_bytes: int = DEFAULT_CACHE_BYTES,
                       scheduler: str | None = None, keep_going: bool = False,
                       progress: ProgressCallback | None = None, done: int = 0,
-                      total: int | None = None) -> OutputWriters:
+                      total: int | None = None, writers: Any = None) -> Any:
     """The one write loop of ``run`` and ``batch``: compute ``tasks`` (:func:`compute_tasks`)
     and write each result as it comes into its output (:class:`OutputWriters`).
 
@@ -291,6 +292,11 @@ def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[
         ``progress(done, total)`` after each window written.
     done, total : int
         The progress count before these tasks and its total (default ``done + len(tasks)``).
+    writers : optional
+        The writer to give the results to instead of an :class:`OutputWriters` of
+        ``outputs`` (its interface; e.g. a batch's :class:`~obscurance.tilewriters.TileWriters`,
+        which cuts windows of the mosaic into tiles; with ``outputs`` empty, its ``dtype`` is
+        the encoding).
 
     Returns
     -------
@@ -304,8 +310,10 @@ def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[
         Unless ``keep_going``, the first window that failed.
     """
     total = done + len(tasks) if total is None else total
-    dtype = next(iter(outputs.values()))[0].dtype if outputs else "uint8"
-    writers = OutputWriters(outputs)
+    dtype = (next(iter(outputs.values()))[0].dtype if outputs
+             else getattr(writers, "dtype", "uint8"))
+    if writers is None:
+        writers = OutputWriters(outputs)
     results = compute_tasks(source, method, dtype, tasks, jobs, scheduler, engine, cache_bytes)
     with terminate_as_interrupt() as signals, writers:
         try:
