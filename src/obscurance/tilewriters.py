@@ -39,20 +39,20 @@ class TileWriters:
         Tile index -> the number of windows holding a part of it.
     tiles : collection of int
         The tiles to write: parts of other tiles in a window are not written.
-    max_open : int
-        Most outputs open at once.
+    max_open : int, optional
+        Most outputs open at once; default :data:`MAX_OPEN_OUTPUTS`.
     """
 
     def __init__(self, mosaic: MosaicInfo, specs: dict[int, OutputSpec],
                  counts: dict[int, int], tiles: Collection[int],
-                 max_open: int = MAX_OPEN_OUTPUTS):
+                 max_open: int | None = None):
         self._mosaic = mosaic
         self._specs = specs
         #: The outputs' encoding (what the workers encode to).
         self.dtype = next(iter(specs.values())).dtype if specs else "uint8"
         self._left = dict(counts)
         self._tiles = frozenset(tiles)
-        self._max_open = max(1, max_open)
+        self._max_open = max(1, MAX_OPEN_OUTPUTS if max_open is None else max_open)
         self._open: OrderedDict[int, AtomicGeoTIFF] = OrderedDict()
         self._active: set[int] = set()  # open, not suspended
         self.failed: dict[Hashable, str] = {}
