@@ -53,7 +53,7 @@ from .params import MethodOptions, ReliefOptions, Resolution, resolve_z_unit
 from .batchwindows import BatchWindows, plan_batch_windows, tiles_near
 from .pipeline import (ProgressCallback, WindowTask, cache_budget, check_engine,
                        compute_and_write, plan_windows)
-from .tilewriters import TileWriters
+from .tilewriters import OutputBlocks, TileWriters
 from .tiling import grid_offset, mosaic_extent, same_pixel_size
 from .units import METRES_PER_UNIT
 
@@ -290,9 +290,13 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     ensure_output_folder(options.out_dir)
     specs = []
     todo = []
+    blocks = OutputBlocks(outputs.creation_options, write.creation_options)
     for index, (tile, out) in enumerate(zip(tiles, tile_outputs)):
-        specs.append(outputs.spec(out, resolution, tile.path,
-                                  {"OBSCURANCE_MOSAIC_TILES": str(len(tiles))}))
+        spec = outputs.spec(out, resolution, tile.path,
+                            {"OBSCURANCE_MOSAIC_TILES": str(len(tiles))})
+        if index == 0:
+            first = spec
+        specs.append(replace(spec, creation_options=blocks.options(tile.width, tile.height)))
         if os.path.exists(out) and not write.overwrite:
             continue
         check_output_path(out, write.overwrite)
@@ -306,7 +310,7 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
         vrt_folder = os.path.dirname(os.path.abspath(options.vrt))
         if not os.path.isdir(vrt_folder):
             raise OutputError(f"{options.vrt}: folder {vrt_folder} does not exist")
-    block, workers = plan_windows(write.block_size, specs[0], resolution.method,
+    block, workers = plan_windows(write.block_size, first, resolution.method,
                                   write.memory_limit, outputs.jobs, mosaic.info.width,
                                   mosaic.info.height)
     jobs = min(outputs.jobs, workers)

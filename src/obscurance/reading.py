@@ -27,9 +27,11 @@ from .blockcache import BlockCache
 from .errors import BandError, InputError
 
 #: GDAL settings for every dataset we open: a bounded block cache (8 MiB: rasterio passes an
-#: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression.
+#: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression, side-car files found by
+#: probing their names rather than by listing the folder (a batch opens thousands of files in
+#: folders of thousands: listing at every open would cost time quadratic in their number).
 GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8 * 2 ** 20, "GDAL_NUM_THREADS": "ALL_CPUS",
-                            "GDAL_PAM_ENABLED": "NO"}
+                            "GDAL_PAM_ENABLED": "NO", "GDAL_DISABLE_READDIR_ON_OPEN": "TRUE"}
 #: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
 #: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
 READER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_NUM_THREADS": "1"}

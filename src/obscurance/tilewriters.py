@@ -13,17 +13,60 @@ tiling whose tiles straddle many windows still keeps few files open.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Collection, Hashable
+from collections.abc import Collection, Hashable, Mapping
+
+import rasterio
 
 from .engines import WindowResult
 from .errors import ObscuranceError
 from .geotiff import AtomicGeoTIFF, OutputSpec
 from .mosaic import MosaicInfo
 from .outputpaths import remove_quietly, temporary_path
+from .reading import GDAL_ENV
 from .tiling import crop_slices
 
 #: Default bound of the outputs a batch keeps open (file handles and GDAL datasets).
 MAX_OPEN_OUTPUTS = 64
+
+
+#: TIFF tile edges are multiples of this.
+TIFF_TILE_MULTIPLE = 16
+
+
+class OutputBlocks:
+    """Each output's creation options: our default tile size shrunk to an output smaller than
+    one tile (a 64 px output in 512 px tiles would compress 64 times its pixels), unless the
+    user gave ``BLOCKXSIZE``/``BLOCKYSIZE``. The values are the same either way.
+
+    Parameters
+    ----------
+    options : dict
+        The outputs' creation options (ours under the user's).
+    user : mapping
+        The user's ``--co``.
+    """
+
+    def __init__(self, options: dict[str, str], user: Mapping[str, object]):
+        given = {key.upper() for key in user}
+        tiled = options.get("TILED", "NO").upper() in ("YES", "TRUE", "1")
+        self._options = options
+        self._edge = (int(options.get("BLOCKXSIZE", 0)) if tiled and not
+                      given & {"BLOCKXSIZE", "BLOCKYSIZE"} and
+                      options.get("BLOCKXSIZE") == options.get("BLOCKYSIZE") else 0)
+        self._shrunk: dict[int, dict[str, str]] = {}
+
+    def options(self, width: int, height: int) -> dict[str, str]:
+        """The creation options of a ``width`` x ``height`` output (shared between outputs
+        of one tile size)."""
+        m = TIFF_TILE_MULTIPLE
+        edge = -(-max(width, height, 1) // m) * m
+        if not self._edge or edge >= self._edge:
+            return self._options
+        shrunk = self._shrunk.get(edge)
+        if shrunk is None:
+            shrunk = self._shrunk[edge] = {**self._options, "BLOCKXSIZE": str(edge),
+                                           "BLOCKYSIZE": str(edge)}
+        return shrunk
 
 
 class TileWriters:
@@ -77,6 +120,10 @@ class TileWriters:
         """Write one computed window into the outputs of the tiles it covers (an error result
         fails them all; one that could not read a tile also records it in
         :attr:`unreadable`)."""
+        with rasterio.Env(**GDAL_ENV):  # once for all the outputs' calls (theirs nest)
+            self._write(result)
+
+    def _write(self, result: WindowResult) -> None:
         parts = self._tiles_of(result)
         if result.bad_tile is not None or result.error is not None or result.values is None:
             message = result.error or "unreadable"
