@@ -71,9 +71,11 @@ def assert_tiles_equal(out_dir: Path, paths: list[Path], boxes, expected: np.nda
 
 # ------------------------------------------------------------------ planning, pure
 def test_cuts_follow_tile_edges_and_skip_gaps():
-    assert cuts([(0, 64), (64, 128), (128, 192)], 100) == [0, 64, 128, 192]
+    assert cuts([(0, 64), (64, 128), (128, 192)], 128) == [0, 128, 192]
+    assert cuts([(0, 64), (64, 128), (128, 192)], 100) == [0, 100, 192]  # fewest pieces
     assert cuts([(0, 1000), (1000, 2000)], 512) == [0, 512, 1000, 1512, 2000]
     assert cuts([(0, 30), (500, 530)], 64) == [0, 30, 500, 530]
+    assert cuts([(0, 13 * n + 13) for n in range(6)], 32) == [0, 26, 52, 78]
 
 
 def test_tile_index_finds_what_a_scan_finds():
@@ -123,8 +125,14 @@ def test_windows_partition_the_tiles_to_do(tmp_path):
                 int(w.col_off):int(w.col_off + w.width)] += 1
         assert w.width <= 32 and w.height <= 32
     assert (painted == 1).all()
-    # cut at tile edges: no tile straddles two windows
-    assert set(plan.windows.counts.values()) == {1}
+    assert len(plan.tasks) == 3 * 3  # as few windows as 32 px allows
+
+
+def test_regular_tiles_are_cut_between_tiles(tmp_path):
+    z = fractal_terrain(60, 100, seed=4)
+    paths = cut_dem(tmp_path / "in", z, grid_boxes(60, 100, 10))
+    plan = _plan(tmp_path, paths, block_size=32)
+    assert set(plan.windows.counts.values()) == {1}  # no tile straddles two windows
 
 
 def test_windows_skip_empty_space_and_finished_tiles(tmp_path):

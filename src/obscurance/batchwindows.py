@@ -5,9 +5,10 @@ each computed window into the tiles it covers (:mod:`obscurance.tilewriters`). P
 windows would compute every tile's halo again: with the default halo of 192 px, tiles of
 64 px would cost 45 times a run over the merged mosaic.
 
-* :func:`cuts` splits one axis of the mosaic into intervals of at most ``block`` px, cut at
-  tile edges where it can (so that a regular tiling is cut between tiles, and each tile is
-  finished within one window).
+* :func:`cuts` splits one axis of the mosaic into as few intervals of at most ``block`` px
+  as it can, cut at tile edges where that needs no more of them (so that a regular tiling
+  whose tiles divide the window edge is cut between tiles, and each tile is finished within
+  one window).
 * :func:`plan_batch_windows` makes the windows of the tiles to do (:class:`BatchWindows`): the
   cells of those cuts that hold such tiles, each shrunk to the tiles' parts in it, and split
   further where the tiles leave the cell partly empty and computing the empty part would
@@ -62,8 +63,9 @@ class BatchWindows:
 
 def cuts(intervals: Iterable[tuple[int, int]], block: int) -> list[int]:
     """Cut positions along one axis: every stretch covered by ``intervals`` (the tiles'
-    [start, end) on this axis) is cut into pieces of at most ``block`` px, at the farthest
-    tile edge within reach, else ``block`` px on.
+    [start, end) on this axis) is cut into as few pieces of at most ``block`` px as it needs
+    (the pixels read along an axis are its length plus a halo per piece), each cut at the
+    farthest tile edge that keeps that number, else ``block`` px on.
 
     Returns
     -------
@@ -83,15 +85,15 @@ def cuts(intervals: Iterable[tuple[int, int]], block: int) -> list[int]:
             merged.append([start, end])
     positions: list[int] = []
     for start, end in merged:
-        if positions and positions[-1] == start:
-            pass
-        else:
+        if not positions or positions[-1] != start:
             positions.append(start)
         pos = start
         while pos < end:
+            pieces = -(-(end - pos) // block)
+            lowest = max(pos + 1, end - (pieces - 1) * block)  # the rest fits in pieces - 1
             reach = min(pos + block, end)
             at = bisect.bisect_right(edges, reach) - 1
-            nxt = edges[at] if at >= 0 and edges[at] > pos else reach
+            nxt = edges[at] if at >= 0 and edges[at] >= lowest else reach
             positions.append(nxt)
             pos = nxt
     return positions
