@@ -352,16 +352,19 @@ def test_unreachable_scheduler_is_a_clean_error(tmp_path):
     assert time.perf_counter() - start < 15
 
 
-def test_few_outputs_open_at_once(tmp_path):
+def test_few_outputs_open_at_once(tmp_path, monkeypatch):
     from obscurance import MethodOptions, WriteOptions
     from obscurance.batch import BatchOptions, plan_batch, run_batch
+    import obscurance.tilewriters as tilewriters
+
+    monkeypatch.setattr(tilewriters, "MAX_OPEN_OUTPUTS", 2)  # tiles straddle windows of 64
 
     plan, _ = plan_batch([str(TILES)], MethodOptions(piece_size="16px"),
                          WriteOptions(jobs=2, block_size=64), BatchOptions(str(tmp_path / "o")))
     seen = []
     summary = run_batch(plan, lambda done, total: seen.append((done, total)))
     assert summary.counts == {"written": 4} and seen[-1] == (summary.windows,) * 2
-    assert summary.windows > 40 and 1 <= summary.max_open_outputs <= 3
+    assert summary.windows > 40 and 1 <= summary.max_open_outputs <= 2
 
 
 def test_mosaic_reader_evicts_tiles_in_any_order(tmp_path):

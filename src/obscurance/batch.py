@@ -273,12 +273,13 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     tiles: list[DemInfo] = []
     tile_outputs: list[str] = []
     failed: dict[str, str] = {}
-    for path, out in zip(paths, outs):
-        try:
-            tiles.append(describe_dem(path, band=write.band, nodata=write.nodata))
-            tile_outputs.append(out)
-        except InputError as exc:
-            failed[path] = str(exc)
+    with rasterio.Env(**GDAL_ENV):  # once for all tiles (describe_dem's nests)
+        for path, out in zip(paths, outs):
+            try:
+                tiles.append(describe_dem(path, band=write.band, nodata=write.nodata))
+                tile_outputs.append(out)
+            except InputError as exc:
+                failed[path] = str(exc)
     if not tiles:
         raise InputError(f"none of the {len(paths)} inputs can be read "
                          f"(first: {next(iter(failed.values()))})")

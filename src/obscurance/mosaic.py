@@ -18,13 +18,14 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
+import rasterio
 from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
 from .blockcache import BlockCache
 from .errors import InputError
-from .reading import (DemInfo, DemReader, elevation_bounds, gdal_message, no_data_window,
-                      statistics_bounds)
+from .reading import (READER_ENV, DemInfo, DemReader, elevation_bounds, gdal_message,
+                      no_data_window, statistics_bounds)
 
 
 class TileReadError(InputError):
@@ -179,7 +180,8 @@ class MosaicReader:
             return reader
         while len(self._readers) >= self._max_open:
             self._readers.popitem(last=False)[1].close()
-        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._cache, index)
+        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._cache, index,
+                                                  lazy=True)
         return reader
 
     def close(self) -> None:
@@ -208,6 +210,10 @@ class MosaicReader:
             A tile cannot be read; the message names it. Tiles in ``mosaic.gaps`` are not
             read (they are nodata).
         """
+        with rasterio.Env(**READER_ENV):  # once for all tiles (the readers' calls nest)
+            return self._read(window)
+
+    def _read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
         rows, cols = int(window.height), int(window.width)
         parts = self.mosaic.tile_parts(window)
         dem = valid = None

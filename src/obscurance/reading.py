@@ -207,19 +207,28 @@ class DemReader:
     blocks under overlapping halos are decoded once.
     """
 
-    def __init__(self, info: DemInfo, cache: BlockCache | None = None, cache_key: Any = 0):
+    def __init__(self, info: DemInfo, cache: BlockCache | None = None, cache_key: Any = 0,
+                 lazy: bool = False):
         self.info = info
         self._cache = cache
         self._cache_key = cache_key
+        self._src: Any = None
+        if not lazy:  # lazy: opened at the first block not in the cache
+            self._open()
+
+    def _open(self) -> Any:
         # The GDAL environment is entered around each call, not held: a MosaicReader keeps
         # many readers and closes them in any order, and rasterio environments must nest.
-        with rasterio.Env(**READER_ENV):
-            self._src = open_dataset(info.path)
+        if self._src is None:
+            with rasterio.Env(**READER_ENV):
+                self._src = open_dataset(self.info.path)
+        return self._src
 
     def close(self) -> None:
         """Close the dataset."""
-        with rasterio.Env(**READER_ENV):
-            self._src.close()
+        if self._src is not None:
+            with rasterio.Env(**READER_ENV):
+                self._src.close()
 
     def __enter__(self) -> DemReader:
         return self
@@ -261,10 +270,11 @@ class DemReader:
     def _decode(self, inner: Window) -> tuple[np.ndarray, np.ndarray]:
         """Read ``inner`` (inside the raster): float32 heights, NaN where not valid."""
         info = self.info
+        src = self._open()
         try:
             with rasterio.Env(**READER_ENV):
-                data = self._src.read(info.band, window=inner)
-                masks = (self._src.read_masks(info.band, window=inner)
+                data = src.read(info.band, window=inner)
+                masks = (src.read_masks(info.band, window=inner)
                          if info.uses_mask_band else None)
         except RasterioError as exc:
             r0, c0 = int(inner.row_off), int(inner.col_off)
