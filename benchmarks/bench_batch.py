@@ -3,7 +3,8 @@
 One command (from the repository root, with the package installed)::
 
     python benchmarks/bench_batch.py [--size 4096] [--tiles 1000,512,256,128,64]
-        [--baseline REV] [--repeat 1] [--relief] [--planning 100]
+        [--baseline REV] [--baseline-tiles SIZES] [--relief-baseline-tiles SIZES]
+        [--repeat 1] [--relief] [--planning 100]
 
 On the benchmark's synthetic fractal DEM (``bench_support.make_fractal_dem``, 10 m pixels),
 cut into tiles of each size (float32 GeoTIFFs, DEFLATE; the last row and column of tiles
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -95,6 +97,62 @@ def env_for(src: Path | None) -> dict[str, str]:
     return env
 
 
+def cpu_children() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, float, float]:
+    """(wall s, CPU s of the process tree, peak RSS MB) of one whole command."""
+    before = cpu_children()
+    wall, rss, _ = timed_run(cmd, env)
+    return wall, cpu_children() - before, rss
+
+
+def warm_up(py: list[str], env: dict[str, str], relief: bool) -> None:
+    """Run a tiny batch once so that numba's caches (next to the sources) are compiled."""
+    tiles = REPO / "sample_dems" / "synthetic_tiles"
+    out = WORK / "warm"
+    variants = [[]] + ([["--product", "relief", "--shadows"]] if relief else [])
+    for extra in variants:
+        subprocess.run(py + ["batch", str(tiles), "-o", str(out), "--overwrite", "-q", *extra],
+                       env=env, check=True, capture_output=True)
+        subprocess.run(py + ["relief" if extra else "run", str(tiles / "tile_r0_c0.tif"),
+                             str(out / "one.tif"), "--overwrite", "-q",
+                             *(["--shadows"] if extra else [])],
+                       env=env, check=True, capture_output=True)
+
+
+def file_floor(folder: Path, out: Path) -> tuple[float, float]:
+    """(wall s, CPU s) of the per-file work alone, in this process: open and read each tile,
+    create its output with our creation options, write, close, reopen (as the batch checks
+    a written file): what no batch over these files can avoid."""
+    import numpy as np
+    import rasterio
+
+    from obscurance.geotiff import creation_options
+    from obscurance.reading import GDAL_ENV
+    from obscurance.tilewriters import OutputBlocks
+
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    blocks = OutputBlocks(creation_options({}, "uint8"), {})
+    wall, cpu = time.perf_counter(), time.process_time()
+    with rasterio.Env(**GDAL_ENV):
+        for path in sorted(folder.glob("*.tif")):
+            with rasterio.open(path) as src:
+                data = src.read(1)
+                profile = dict(driver="GTiff", width=src.width, height=src.height, count=1,
+                               dtype="uint8", crs=src.crs, transform=src.transform, nodata=0,
+                               **blocks.options(src.width, src.height))
+            target = out / path.name
+            with rasterio.open(target, "w", **profile) as dst:
+                dst.write((data > 0).astype(np.uint8) + 1, 1)
+            with rasterio.open(target) as check:
+                check.get_tag_item("BLOCK_OFFSET_0_0", "TIFF", bidx=1)
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
 def same_raster(a: Path, b: Path) -> bool:
     import numpy as np
     import rasterio
@@ -157,6 +215,8 @@ def main() -> None:
     parser.add_argument("--baseline", help="git revision of the batch to compare with")
     parser.add_argument("--baseline-tiles", help="tile sizes to time the baseline on "
                         "(default: all)")
+    parser.add_argument("--relief-baseline-tiles", help="the same for the relief commands "
+                        "(default: as --baseline-tiles)")
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--relief", action="store_true",
                         help="also relief --shadows and batch --product relief --shadows")
@@ -169,11 +229,16 @@ def main() -> None:
     base = baseline_source(args.baseline) if args.baseline else None
     base_sizes = ([int(s) for s in args.baseline_tiles.split(",")] if args.baseline_tiles
                   else sizes)
+    relief_base_sizes = ([int(s) for s in args.relief_baseline_tiles.split(",")]
+                         if args.relief_baseline_tiles else base_sizes)
     py = [sys.executable, "-m", "obscurance"]
     products = [("obscurance", [], ["run"], "")] + (
         [("relief --shadows", ["--product", "relief", "--shadows"], ["relief", "--shadows"],
           "r")] if args.relief else [])
     counts = {size: cut_tiles(dem, size, WORK / f"tiles_{args.size}_{size}") for size in sizes}
+    warm_up(py, env_for(None), args.relief)
+    if base is not None:
+        warm_up(py, env_for(base), args.relief)
     lines = [f"Batch vs run on a {args.size}^2 fractal DEM (defaults, --vrt), whole commands, "
              f"median of {args.repeat}; {os.cpu_count()} cores.", ""]
     for product, batch_extra, run_cmd, tag in products:
@@ -183,7 +248,8 @@ def main() -> None:
                               *run_cmd[1:]], env_for(None))
         for size in sizes:
             for label, src in (("new", None), ("old", base)):
-                if label == "old" and (base is None or size not in base_sizes):
+                timed_sizes = relief_base_sizes if tag else base_sizes
+                if label == "old" and (base is None or size not in timed_sizes):
                     continue
                 out = WORK / f"out{tag}_{size}_{label}"
                 cases[f"{size} {label}"] = (
@@ -191,29 +257,50 @@ def main() -> None:
                           "--vrt", str(out) + ".vrt", "--overwrite", *batch_extra],
                     env_for(src))
         times: dict[str, list[float]] = {k: [] for k in cases}
+        cpus: dict[str, list[float]] = {k: [] for k in cases}
         peaks: dict[str, float] = {k: 0.0 for k in cases}
         for _ in range(args.repeat):
             for key, (cmd, env) in cases.items():
-                wall, rss, _ = timed_run(cmd, env)
+                wall, cpu, rss = timed(cmd, env)
                 times[key].append(wall)
+                cpus[key].append(cpu)
                 peaks[key] = max(peaks[key], rss)
-                print(f"{product} {key}: {wall:.2f} s, {rss:.0f} MB", flush=True)
-        run_s = statistics.median(times["run"])
-        lines += [f"`{' '.join(run_cmd)}`: run {run_s:.2f} s, peak RSS {peaks['run']:.0f} MB",
-                  "", "| tiles | batch | ratio to run | peak RSS | VRT == run |"
-                  + (" before | ratio before |" if base else ""),
-                  "|---|---:|---:|---:|---|" + ("---:|---:|" if base else "")]
+                print(f"{product} {key}: {wall:.2f} s, CPU {cpu:.2f} s, {rss:.0f} MB",
+                      flush=True)
+        run_s, run_cpu = statistics.median(times["run"]), statistics.median(cpus["run"])
+        lines += [f"`{' '.join(run_cmd)}` on the whole DEM: {run_s:.2f} s (CPU {run_cpu:.2f} s), "
+                  f"peak RSS {peaks['run']:.0f} MB", "",
+                  "| tiles | batch | ratio to run | CPU ratio | peak RSS | VRT == run |"
+                  + (" before | ratio before | CPU ratio before |" if base else ""),
+                  "|---|---:|---:|---:|---:|---|" + ("---:|---:|---:|" if base else "")]
         for size in sizes:
             t = statistics.median(times[f"{size} new"])
+            c = statistics.median(cpus[f"{size} new"])
             equal = same_raster(WORK / f"out{tag}_{size}_new.vrt", whole)
             row = (f"| {counts[size]} x {size} px | {t:.2f} s | {t / run_s:.2f}x | "
-                   f"{peaks[f'{size} new']:.0f} MB | {'yes' if equal else 'NO'} |")
+                   f"{c / run_cpu:.2f}x | {peaks[f'{size} new']:.0f} MB | "
+                   f"{'yes' if equal else 'NO'} |")
             if base:
                 old = times.get(f"{size} old")
-                row += (f" {statistics.median(old):.2f} s | {statistics.median(old) / run_s:.2f}x |"
-                        if old else " - | - |")
+                if old:
+                    o, oc = statistics.median(old), statistics.median(cpus[f"{size} old"])
+                    equal_old = same_raster(WORK / f"out{tag}_{size}_old.vrt", whole)
+                    row += (f" {o:.2f} s | {o / run_s:.2f}x | {oc / run_cpu:.2f}x"
+                            f"{'' if equal_old else ' (VRT differs)'} |")
+                else:
+                    row += " - | - | - |"
             lines.append(row)
         lines.append("")
+        if not tag:
+            floor_rows = []
+            for size in sizes:
+                wall, cpu = file_floor(WORK / f"tiles_{args.size}_{size}", WORK / "floor")
+                floor_rows.append(f"| {counts[size]} x {size} px | {wall:.2f} s | "
+                                  f"{wall / run_s:.2f}x | {cpu:.2f} s | {cpu / run_cpu:.2f}x |")
+            lines += ["The per-file floor (in one process: open and read each tile, create, "
+                      "write, close and reopen its output; no computation), against the same "
+                      "run:", "", "| tiles | floor | ratio to run | floor CPU | CPU ratio |",
+                      "|---|---:|---:|---:|---:|", *floor_rows, ""]
     if args.planning:
         lines += ["Planning (`plan_batch`: open every tile, index the mosaic, plan windows; "
                   "nothing computed), tiles of 32 px:", "",
