@@ -29,9 +29,11 @@ from .inputchecks import check_crs, damaged_header, gdal_messages, has_tiff_sign
 from .errors import BandError, InputError
 
 #: GDAL settings for every dataset we open: a bounded block cache (8 MiB: rasterio passes an
-#: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression.
+#: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression, side-car files found by
+#: probing their names rather than by listing the folder (a batch opens thousands of files in
+#: folders of thousands: listing at every open would cost time quadratic in their number).
 GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8 * 2 ** 20, "GDAL_NUM_THREADS": "ALL_CPUS",
-                            "GDAL_PAM_ENABLED": "NO"}
+                            "GDAL_PAM_ENABLED": "NO", "GDAL_DISABLE_READDIR_ON_OPEN": "TRUE"}
 #: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
 #: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
 READER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_NUM_THREADS": "1"}
@@ -258,19 +260,28 @@ class DemReader:
     blocks under overlapping halos are decoded once.
     """
 
-    def __init__(self, info: DemInfo, cache: BlockCache | None = None, cache_key: Any = 0):
+    def __init__(self, info: DemInfo, cache: BlockCache | None = None, cache_key: Any = 0,
+                 lazy: bool = False):
         self.info = info
         self._cache = cache
         self._cache_key = cache_key
+        self._src: Any = None
+        if not lazy:  # lazy: opened at the first block not in the cache
+            self._open()
+
+    def _open(self) -> Any:
         # The GDAL environment is entered around each call, not held: a MosaicReader keeps
         # many readers and closes them in any order, and rasterio environments must nest.
-        with rasterio.Env(**READER_ENV):
-            self._src = open_dataset(info.path)
+        if self._src is None:
+            with rasterio.Env(**READER_ENV):
+                self._src = open_dataset(self.info.path)
+        return self._src
 
     def close(self) -> None:
         """Close the dataset."""
-        with rasterio.Env(**READER_ENV):
-            self._src.close()
+        if self._src is not None:
+            with rasterio.Env(**READER_ENV):
+                self._src.close()
 
     def __enter__(self) -> DemReader:
         return self
@@ -312,10 +323,11 @@ class DemReader:
     def _decode(self, inner: Window) -> tuple[np.ndarray, np.ndarray]:
         """Read ``inner`` (inside the raster): float32 heights, NaN where not valid."""
         info = self.info
+        src = self._open()
         try:
             with rasterio.Env(**READER_ENV):
-                data = self._src.read(info.band, window=inner)
-                masks = (self._src.read_masks(info.band, window=inner)
+                data = src.read(info.band, window=inner)
+                masks = (src.read_masks(info.band, window=inner)
                          if info.uses_mask_band else None)
         except RasterioError as exc:
             r0, c0 = int(inner.row_off), int(inner.col_off)
