@@ -134,10 +134,10 @@ __all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "HorizonMethod
 #: ``pyramid``: exact near P, maximum-height pyramid far away (the default); ``exact``: the
 #: march with one sample per pixel all the way (the reference).
 ALGORITHMS = ("pyramid", "exact")
-#: Exact samples before the pyramid takes over.
-DEFAULT_NEAR_PX = 16
+#: Exact samples before the far field takes over.
+DEFAULT_NEAR_PX = 32
 #: Far samples per octave of distance (a power of two, at most half of ``near_px``).
-DEFAULT_PER_OCTAVE = 4
+DEFAULT_PER_OCTAVE = 16
 #: Most rows a thread takes at a time.
 _ROWS_PER_BLOCK = 8
 
@@ -156,14 +156,13 @@ def _coarse(near: int, per_octave: int) -> int:
     return coarse
 
 
-def _pyramid_levels(radius_px: float, near: int, coarse: int) -> int:
-    """Highest pyramid level a ray of ``radius_px`` pixels (of its step) reaches."""
-    if near <= 0:
-        return 0
-    octave = 0
-    while octave + coarse < 24 and (near << octave) + (1 << (octave + 1 + coarse)) <= radius_px:
-        octave += 1
-    return octave + coarse if octave else 0
+def _far_levels(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str, near_px: int,
+                per_octave: int) -> int:
+    """The far field's highest level (0: none) at this radius."""
+    from ._horizon_sampler import far_levels
+
+    near = _near(algorithm, near_px)
+    return far_levels(radius_m / min(dx_m_min, dy_m), near, _coarse(near, per_octave))
 
 
 def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str = "pyramid",
@@ -195,9 +194,9 @@ def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: st
     """
     if not (radius_m >= 0 and math.isfinite(radius_m) and dx_m_min > 0 and dy_m > 0):
         raise ValueError("radius_m must be finite and >= 0, cell sizes > 0")
-    near = _near(algorithm, near_px)
-    level = _pyramid_levels(radius_m / min(dx_m_min, dy_m), near, _coarse(near, per_octave))
-    extra = (2 << level) if level else 0
+    from ._horizon_sampler import far_reach_px
+
+    extra = far_reach_px(_far_levels(radius_m, dx_m_min, dy_m, algorithm, near_px, per_octave))
     hx = int(math.ceil(radius_m / dx_m_min)) + 1 + extra
     hy = int(math.ceil(radius_m / dy_m)) + 1 + extra
     return hx, hy
@@ -261,7 +260,8 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     (see :func:`horizon_halo_px`).
     """
     from .._jit import numba
-    from ._horizon_kernels import build_pyramid, horizon_rows
+    from ._horizon_kernels import horizon_rows
+    from ._horizon_sampler import build_far_field
 
     dem = np.asarray(dem)
     valid = np.asarray(valid, dtype=bool)
@@ -306,14 +306,14 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
         sin_a[nd // 2:] = -sin_a[: nd // 2]
         cos_a[nd // 2:] = -cos_a[: nd // 2]
     coarse = _coarse(near, per_octave)
-    levels = _pyramid_levels(radius_m / min(float(dx.min()), float(dy_m)), near, coarse)
-    pyramid = build_pyramid(z, int(origin[0]), int(origin[1]), levels)
+    far = build_far_field(z, _far_levels(radius_m, float(dx.min()), float(dy_m), algorithm,
+                                         near_px, per_octave))
     n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
 
-    def rows_of(first: int, end: int) -> None:
+    def rows_of(row_first: int, row_end: int) -> None:
         horizon_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
-                     float(decay_per_m), near, coarse, pyramid, int(origin[0]), int(origin[1]),
-                     r0, first, end, c0, c1, out)
+                     float(decay_per_m), near, coarse, far, r0, row_first, row_end,
+                     c0, c1, out)
 
     if n == 1:
         rows_of(r0, r1)
@@ -390,11 +390,21 @@ class HorizonMethod:
     halo_px: tuple[int, int]
     name: str = "horizon"
     product: str = "obscurance"
-    #: the DEM as read (float32) and its mask (5 B), the float64 copy (8 B), the pyramid
-    #: (a third of a pixel's cells of 44 B while it is built: 15 B), the float32 result and
-    #: the temporaries: 37 B per read pixel measured (tracemalloc, 1000² window, radius
-    #: 100 px).
-    bytes_per_pixel: float = 37.5
+    @property
+    def bytes_per_pixel(self) -> float:
+        """Bytes per read pixel: the DEM as read (float32) and its mask (5 B), the float64
+        copy (8 B), the float32 result (4 B), 4 B of temporaries, and 20.6 B per level of
+        the far field (a float32 maximum and four int16 offset pairs, with its margin):
+        levels 1-2 at the default radius (62 B), 1-5 at 30 S (124 B)."""
+        p = self.params
+        if p.algorithm == "exact":
+            return 21.0
+        from ._horizon_sampler import far_levels
+
+        near = _near(p.algorithm, DEFAULT_NEAR_PX)
+        reach = max(self.halo_px)  # (the radius in pixels and a little more: an upper bound)
+        return 21.0 + 20.6 * far_levels(reach, near, _coarse(near, DEFAULT_PER_OCTAVE))
+
     #: one window's rows are spread over threads (see :func:`horizon_obscurance`)
     threaded: bool = True
 
