@@ -61,11 +61,14 @@ def test_crop_is_the_crop_of_the_whole():
 
 
 def test_cost_grows_slowly_with_radius():
-    """Sample counts (the work per pixel and direction): logarithmic beyond the near field."""
+    """Sample counts (the work per pixel and direction) with the defaults (32 exact samples,
+    16 per octave beyond): logarithmic beyond the near field, under 2x for 8x the radius."""
     from obscurance.methods._horizon_kernels import sample_steps
+    from obscurance.methods.horizon import DEFAULT_NEAR_PX, DEFAULT_PER_OCTAVE
 
-    counts = {r: sample_steps(r, 16, 1)[0].shape[0] for r in (96, 800, 8000)}
-    assert counts[96] <= 30 and counts[800] <= 45 and counts[8000] <= 60
+    assert (DEFAULT_NEAR_PX, DEFAULT_PER_OCTAVE) == (32, 16)  # levels from 1: near / 2 each
+    counts = {r: sample_steps(r, 32, 0)[0].shape[0] for r in (96, 768, 8000)}
+    assert counts[96] <= 60 and counts[768] <= 2 * counts[96] and counts[8000] <= 160
     steps, levels = sample_steps(800, 16, 1)
     assert (np.diff(steps) > 0).all() and steps[-1] <= 800 and (np.diff(levels) >= 0).all()
     assert list(steps[:16]) == list(range(1, 17))
@@ -90,8 +93,8 @@ def _dem(name, window=None):
 @pytest.mark.parametrize("radius_factor", [1, 10])
 def test_pyramid_matches_the_exact_march_on_real_dems(name, dx, dy, z_to_m, window,
                                                       radius_factor):
-    """Issue 10's accuracy: mean |dW| <= 0.003 and r >= 0.995 at the default radius (3 x a
-    32 px piece) and at 10 times it, default decay (1 / piece)."""
+    """Issues 10 and 22's accuracy: mean |dW| <= 0.003 and r >= 0.995 at the default radius
+    (3 S, S a 32 px piece) and at 10 times it (30 S), default decay (1 / piece)."""
     z, valid = _dem(name, window)
     piece = 32 * math.sqrt(dx * dy)
     args = (z, valid, np.full(z.shape[0], dx), dy, z_to_m, 3 * piece * radius_factor, 16,
