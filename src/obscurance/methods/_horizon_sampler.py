@@ -4,8 +4,8 @@ there; see :mod:`.horizon` ("Far field") for what it computes.
 A kernel that marches rays the way the horizon integral does (the obscurance row kernel in
 :mod:`._horizon_kernels`; a per-direction horizon-angle kernel) calls, per raster:
 
-1. :func:`far_levels` (how many levels a radius needs) and :func:`build_far_field` (the
-   sliding-window maxima of ``z``, with where each maximum is);
+1. :func:`far_levels` (how many levels a radius needs), :func:`far_field_arrays` and
+   :func:`build_far_field` (the sliding-window maxima of ``z``, with where each maximum is);
 
 then per row ``r`` of ``z`` (column spacing ``dxr``):
 
@@ -166,15 +166,32 @@ def _better(e, r, c, br, bc):
     return r > br or (r == br and c < bc)
 
 
+def far_field_arrays(rows: int, cols: int, levels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Empty ``(height, offset)`` arrays for :func:`build_far_field`: float32 heights and the
+    offsets in int8 up to level 8 (windows of 256 px: offsets in [-128, 127]), else int16:
+    ``4 + 8`` or ``4 + 16`` bytes a pixel a level, and the margin."""
+    pad = (1 << (levels - 1)) if levels > 0 else 0
+    shape = (max(levels, 0), rows + 2 * pad, cols + 2 * pad)
+    height = np.full(shape, -np.inf, np.float32)
+    offset = np.zeros(shape + (4, 2), np.int8 if levels <= 8 else np.int16)
+    return height, offset
+
+
+def far_field_bytes_per_pixel(levels: int) -> float:
+    """Bytes a pixel of :func:`far_field_arrays` (without the margin)."""
+    return (12.0 if levels <= 8 else 20.0) * max(levels, 0)
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def build_far_field(z, levels):
-    """Sliding-window maxima of ``z`` (nodata = -inf), and where each maximum is.
+def build_far_field(z, levels, height, offset):
+    """Sliding-window maxima of ``z`` (nodata = -inf), and where each maximum is, into
+    ``height`` and ``offset`` from :func:`far_field_arrays`.
 
     Returns ``(height, offset, pad)``. Level ``l`` (``1 <= l <= levels``) at pixel ``(i, j)``
     of ``z`` is the window of rows ``[i - h, i + h)`` and columns ``[j - h, j + h)``,
     ``h = 2**(l - 1)``, clipped to the array: ``height[l - 1, pad + i, pad + j]`` (float32)
     is its highest height and ``offset[l - 1, pad + i, pad + j, e] = (dr, dc)`` (int16) the
-    offsets from ``(i, j)`` of four pixels of that height: ``e`` = 0 the leftmost, 1 the
+    offsets (int8 or int16) from ``(i, j)`` of four pixels of that height: ``e`` = 0 the leftmost, 1 the
     rightmost, 2 the topmost, 3 the bottommost (a plateau's edge nearest to a pixel looking
     at the window from either side; ties: the smaller other coordinate). The levels are
     stored with ``pad = 2**(levels - 1)`` px of margin on every side (height -inf where a
@@ -187,8 +204,6 @@ def build_far_field(z, levels):
     pad = (1 << (levels - 1)) if levels > 0 else 0
     prow = rows + 2 * pad
     pcol = cols + 2 * pad
-    height = np.full((max(levels, 0), prow, pcol), ninf, np.float32)
-    offset = np.zeros((max(levels, 0), prow, pcol, 4, 2), np.int16)
     ext = np.zeros((4, 2), np.int64)
     for lev in range(1, levels + 1):
         # the windows of level lev - 1 centred q px off (level 1: the pixels [i - 1, i])
@@ -228,8 +243,8 @@ def build_far_field(z, levels):
                         best = v
                 height[lev - 1, i, j] = best
                 for e in range(4):
-                    offset[lev - 1, i, j, e, 0] = ext[e, 0]
-                    offset[lev - 1, i, j, e, 1] = ext[e, 1]
+                    offset[lev - 1, i, j, e, 0] = offset.dtype.type(ext[e, 0])
+                    offset[lev - 1, i, j, e, 1] = offset.dtype.type(ext[e, 1])
     return height, offset, pad
 
 

@@ -261,7 +261,7 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     """
     from .._jit import numba
     from ._horizon_kernels import horizon_rows
-    from ._horizon_sampler import build_far_field
+    from ._horizon_sampler import build_far_field, far_field_arrays
 
     dem = np.asarray(dem)
     valid = np.asarray(valid, dtype=bool)
@@ -306,8 +306,8 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
         sin_a[nd // 2:] = -sin_a[: nd // 2]
         cos_a[nd // 2:] = -cos_a[: nd // 2]
     coarse = _coarse(near, per_octave)
-    far = build_far_field(z, _far_levels(radius_m, float(dx.min()), float(dy_m), algorithm,
-                                         near_px, per_octave))
+    levels = _far_levels(radius_m, float(dx.min()), float(dy_m), algorithm, near_px, per_octave)
+    far = build_far_field(z, levels, *far_field_arrays(rows, cols, levels))
     n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
 
     def rows_of(row_first: int, row_end: int) -> None:
@@ -393,17 +393,18 @@ class HorizonMethod:
     @property
     def bytes_per_pixel(self) -> float:
         """Bytes per read pixel: the DEM as read (float32) and its mask (5 B), the float64
-        copy (8 B), the float32 result (4 B), 4 B of temporaries, and 20.6 B per level of
-        the far field (a float32 maximum and four int16 offset pairs, with its margin):
-        levels 1-2 at the default radius (62 B), 1-5 at 30 S (124 B)."""
+        copy (8 B), the float32 result (4 B), 4 B of temporaries, and 12 B per level of the
+        far field (a float32 maximum and four int8 offset pairs; 20 B beyond level 8), with
+        3 % for its margin: levels 1-2 at the default radius (46 B), 1-5 at 30 S (83 B)."""
         p = self.params
         if p.algorithm == "exact":
             return 21.0
-        from ._horizon_sampler import far_levels
+        from ._horizon_sampler import far_field_bytes_per_pixel, far_levels
 
         near = _near(p.algorithm, DEFAULT_NEAR_PX)
         reach = max(self.halo_px)  # (the radius in pixels and a little more: an upper bound)
-        return 21.0 + 20.6 * far_levels(reach, near, _coarse(near, DEFAULT_PER_OCTAVE))
+        levels = far_levels(reach, near, _coarse(near, DEFAULT_PER_OCTAVE))
+        return 21.0 + 1.03 * far_field_bytes_per_pixel(levels)
 
     #: one window's rows are spread over threads (see :func:`horizon_obscurance`)
     threaded: bool = True
