@@ -87,8 +87,9 @@ def method_options(function):
                           "beyond the raster's diagonal it is the diagonal. "
                           "[default: 3 x piece size]"),
         click.option("--horizon-algorithm", type=click.Choice(["pyramid", "exact"]),
-                     help="horizon: pyramid = exact near each pixel, a maximum-height pyramid "
-                          "beyond (cost logarithmic in the radius); exact = one sample per "
+                     help="horizon: pyramid = exact near each pixel, beyond it the highest "
+                          "pixel of windows (levels of a pyramid) centred on the ray (cost "
+                          "logarithmic in the radius); exact = one sample per "
                           "pixel of radius (the reference). [default: pyramid]"),
         click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
                      help="Vertical unit of the DEM, overriding the file's. [default: the "

@@ -69,48 +69,51 @@ Discretisation
   per-band deficits are single precision (relative error ~1e-7 for a tangent, ~1e-6 for a
   deficit), the sums and the unobstructed weights double precision.
 
-Far field: a pyramid of maximum heights (``algorithm="pyramid"``, the default)
-----------------------------------------------------------------------------
+Far field: sliding-window maxima (``algorithm="pyramid"``, the default)
+---------------------------------------------------------------------
 The exact march above costs one sample per pixel of radius. The default keeps it for the
-first ``near_px`` samples (16) and beyond takes ``per_octave`` samples (4) per octave of
-distance: in octave ``o`` (from ``16 * 2**(o-1)`` to ``16 * 2**o`` steps) one sample every
-``2**l`` steps, ``l = o + 1``, from level ``l`` of a pyramid of *maximum* heights. Cell
-``(I, J)`` of level ``l`` holds the highest height among the pixels with global row in
-``[I 2**l, (I+1) 2**l)`` and column likewise (cells anchored to the raster's global pixel
-grid, so that windows agree), and the positions of the leftmost, rightmost, topmost and
-bottommost pixels of that height. A far sample is the cell the ray passes through there;
-its tangent is that of the cell's highest pixel at its own distance from P (of the two
+first ``near_px`` samples (32) and beyond takes ``per_octave`` samples (16) per octave of
+distance: in octave ``o`` (from ``32 * 2**(o-1)`` to ``32 * 2**o`` steps) one sample every
+``2**l`` steps, ``l = o`` (with other settings ``l = o + coarse``), read from level ``l`` of
+the *far field*: at every pixel, the highest height in the window of ``2**l x 2**l`` pixels
+centred there, and the positions of the leftmost, rightmost, topmost and bottommost pixels
+of that height (:func:`._horizon_sampler.build_far_field`, by doubling: four reads a pixel a
+level). A far sample reads the window centred on the ray's sample point (to half a pixel):
+its tangent is that of the window's highest pixel at its own distance from P (of the two
 extremes facing P along the two axes, the nearer for a point above P, the farther below),
-and its distance along the ray is the sample's. A ray therefore costs
-``16 + 4 log2(R / 16)`` samples instead of ``R``: 26 instead of 96 at the default radius,
-38 instead of 800 at 800 px.
+and its distance along the ray is the sample's. The windows move with P, so the result is
+shift-invariant: there is no grid of cells (a pyramid of cells anchored to the pixel grid
+drew a checker of its cells). A ray costs ``32 + 16 log2(R / 32)`` samples instead of
+``R``: 56 instead of 96 at the default radius, 105 instead of 800 at 800 px.
 
 What is computed: the exact march's records and bands on a profile made of the exact
-samples near P and, farther out, of the highest terrain of cells an eighth to a quarter of
-the distance wide. What it approximates:
+samples near P and, farther out, of the highest terrain of windows a sixteenth to a
+thirty-second of the distance wide around the ray. What it approximates:
 
-* the horizon angle of far terrain: a far peak up to a cell beside the ray counts as on the
-  ray, which raises the horizon a little (W biased low by 1e-4 to 1e-3 on real DEMs);
+* the horizon angle of far terrain: a far peak up to half a window beside the ray counts as
+  on the ray, which raises the horizon a little (W biased low by 1e-5 on real DEMs);
 * the decay term: the distance ``L`` to the first hit of each band of elevations is taken on
   the straight segment between two successive samples, as in the exact march, but far away
-  the samples are a cell apart, so ``L`` is known to an eighth to a quarter of the
-  distance; a band hit at ``L`` has the deficit ``exp(-k L)``, so with the default decay
-  (one over the piece size) the far bands weigh little.
+  the samples are a window apart, so ``L`` is known to a sixteenth of the distance; a band
+  hit at ``L`` has the deficit ``exp(-k L)``, so with the default decay (one over the piece
+  size) the far bands weigh little.
 
-Measured against the exact march on the real DEMs (README, ``tests/test_horizon_pyramid.py``):
-mean ``|dW|`` 1.6e-4 to 1.1e-3 and r >= 0.998 at the default radius and at 10 times it.
-``algorithm="exact"`` is the exact march, the reference.
+Measured against the exact march (``docs/method-horizon.md``, ``tests/test_horizon_artifacts.py``,
+``tests/test_horizon_pyramid.py``): p99 of |dDN| 1 on synthetic landforms and real DEMs at
+the default radius; mean ``|dW|`` below 1e-4 and r >= 0.9996. ``algorithm="exact"`` is the
+exact march, the reference. The far field holds ``12`` bytes a pixel a level (int8 offsets;
+20 beyond level 8): levels 1-2 at the default radius, 1-5 at 30 S.
 
 Implementation: for each row and azimuth, all pixels of the row advance together one
 sample at a time: the ray's elevation tangent at the sample (vectorised loops; for a far
-sample, each cell's maximum and extremes are first spread over the run of pixels that see
-that cell there), then a byte per pixel where it rises above the running maximum
+sample, a contiguous run of the far field's row: :func:`._horizon_sampler.sample_tangents`),
+then a byte per pixel where it rises above the running maximum
 (vectorised), then those pixels, found 64 at a time from the bytes packed into a word: the
 band of rays between the old and the new maximum is buffered, and the buffer is evaluated
 in a vectorised loop. Only the rows and columns asked for (``crop``) are computed; the rest
 of the array is context. Rows are spread over threads (the kernels release the GIL). Each
-pixel depends only on pixels within ``radius_m`` (plus the footprint of the farthest
-pyramid cells, plus one for the gradient and the interpolation) and on ``dx_m`` of its own
+pixel depends only on pixels within ``radius_m`` (plus half the farthest window, plus one
+for the gradient and the interpolation) and on ``dx_m`` of its own
 row, and is computed the same way whatever its neighbours, the thread count or the buffer
 state, so windows with the halo from :func:`horizon_halo_px` reproduce the whole-array
 result bit for bit.
@@ -131,8 +134,9 @@ from ..units import GroundRows
 __all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "HorizonMethod", "HorizonParams",
            "horizon_halo_px", "horizon_obscurance"]
 
-#: ``pyramid``: exact near P, maximum-height pyramid far away (the default); ``exact``: the
-#: march with one sample per pixel all the way (the reference).
+#: ``pyramid``: exact near P, sliding-window maxima far away (the default; the name is kept
+#: from the anchored pyramid it replaced); ``exact``: the march with one sample per pixel all
+#: the way (the reference).
 ALGORITHMS = ("pyramid", "exact")
 #: Exact samples before the far field takes over.
 DEFAULT_NEAR_PX = 32
@@ -189,8 +193,9 @@ def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: st
         ``(halo_x, halo_y)``: columns and rows of context needed on each side.
         A ray never samples further than ``ceil(radius / spacing)`` pixels from
         its origin plus one pixel for the linear interpolation; the gradient
-        needs one pixel, which the same margin covers. The pyramid's farthest samples
-        read two cells of their level around the ray: ``2 * 2**level`` pixels more.
+        needs one pixel, which the same margin covers. The far field's farthest samples
+        read a window of ``2**level`` pixels centred on the ray: half of it and one pixel
+        more.
     """
     if not (radius_m >= 0 and math.isfinite(radius_m) and dx_m_min > 0 and dy_m > 0):
         raise ValueError("radius_m must be finite and >= 0, cell sizes > 0")
@@ -234,10 +239,11 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
         The part of ``dem`` whose W is wanted (default: all of it); the rest is context and
         is not computed.
     origin : (int, int)
-        Global (row, column) of ``dem[0, 0]`` in the raster's pixel grid: the pyramid's
-        cells are anchored to it, so that windows of one raster agree bit for bit.
+        Global (row, column) of ``dem[0, 0]`` in the raster's pixel grid. The result does
+        not depend on it (the far field's windows move with each pixel; kept for callers
+        that pass it).
     algorithm : {"pyramid", "exact"}
-        ``pyramid`` (default): exact samples near P, the maximum-height pyramid beyond;
+        ``pyramid`` (default): exact samples near P, sliding-window maxima beyond;
         ``exact``: one sample per pixel all the way (the reference). See the module
         docstring.
     near_px, per_octave : int
@@ -354,7 +360,7 @@ class HorizonParams:
     z_to_m : float
         Metres per DEM vertical unit.
     algorithm : str
-        ``pyramid`` (exact near each pixel, a maximum-height pyramid far away; the default)
+        ``pyramid`` (exact near each pixel, sliding-window maxima far away; the default)
         or ``exact`` (one sample per pixel of radius: the reference), see
         :mod:`obscurance.methods.horizon`.
     """
@@ -381,7 +387,7 @@ class HorizonMethod:
     """The obscurance integral by horizon marching (:func:`horizon_obscurance`).
 
     ``rows`` gives each raster row's ground pixel width (geographic rasters narrow towards the
-    poles); ``halo_px`` covers the radius (and the pyramid's farthest cells) for the narrowest
+    poles); ``halo_px`` covers the radius (and the far field's farthest windows) for the narrowest
     pixel of the raster. Only the kept pixels (``crop``) are computed.
     """
 
