@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import uniform_filter
+from scipy.ndimage import gaussian_filter
 
 
 def ring_spread(dn: np.ndarray, r_min: float = 12.0, r_max: float | None = None,
@@ -40,8 +40,8 @@ def grid_peak_ratio(diff: np.ndarray, period: int) -> float:
     """How strongly ``diff`` repeats with ``period`` pixels along rows or columns.
 
     The image is cropped (from its first row and column, keeping the phase of a grid
-    anchored there) to a multiple of ``period``, high-passed (less its box mean over
-    ``period`` px, which keeps a pattern of that period) and Hann-windowed. In its power spectrum the
+    anchored there) to a multiple of ``period``, high-passed (less a Gaussian blur of sigma
+    ``period`` px) and Hann-windowed. In its power spectrum the
     period's harmonics lie on a lattice of spacing ``h = size / period`` bins; the power in a
     3 x 3 box around each harmonic is compared with the power in the same boxes halfway
     between harmonics (``h / 2`` bins off along each axis). Returned: the larger of that
@@ -56,9 +56,10 @@ def grid_peak_ratio(diff: np.ndarray, period: int) -> float:
     if rows < 2 * period or cols < 2 * period or period < 2:
         raise ValueError("the image must span at least two periods each way, of 2 px or more")
     d = d[:rows, :cols]
-    # without its smooth part (a box mean of the period's width, which a pattern of that
-    # period averages out of): the ramps and bumps of a smooth difference leak into any bin
-    d = d - uniform_filter(d, size=period, mode="reflect")
+    # without its smooth part (a Gaussian blur of sigma = period: its response is below 1 %
+    # from half the period's frequency up, so the harmonics and the bins between them keep
+    # their power alike): the ramps and bumps of a smooth difference leak into any bin
+    d = d - gaussian_filter(d, sigma=period, mode="reflect")
     window = np.hanning(rows)[:, None] * np.hanning(cols)[None, :]
     power = np.abs(np.fft.fft2(d * window)) ** 2
     hr, hc = rows // period, cols // period

@@ -393,10 +393,10 @@ def test_halo():
     assert horizon_halo_px(100.0, 1.0, 1.0, "exact") == (101, 101)
     assert horizon_halo_px(10.0, 0.3, 2.0, "exact") == (35, 6)
     assert horizon_halo_px(0.0, 1.0, 1.0) == (1, 1)
-    # the far field's windows reach half their width beyond a sample, plus one (level 2,
-    # windows of 4 px, at 100 px)
-    assert horizon_halo_px(100.0, 1.0, 1.0) == (104, 104)
-    assert horizon_halo_px(800.0, 1.0, 1.0) == (801 + 17, 801 + 17)  # level 5: 32 px
+    # the far field's windows reach half their width beyond a sample, plus one (level 3,
+    # windows of 8 px, at 100 px)
+    assert horizon_halo_px(100.0, 1.0, 1.0) == (106, 106)
+    assert horizon_halo_px(800.0, 1.0, 1.0) == (801 + 33, 801 + 33)  # level 6: 64 px
     assert horizon_halo_px(10.0, 1.0, 1.0) == (11, 11)  # within the exact samples
     with pytest.raises(ValueError):
         horizon_halo_px(10.0, 1.0, 1.0, "fast")

@@ -54,11 +54,12 @@ def test_bytes_agree_with_the_exact_march(name):
 
 @pytest.mark.parametrize("name", ["hill", "crater"])
 def test_difference_has_no_peaks_at_the_cell_periods(name):
-    """The spectrum of the difference (W, away from the edges) at the periods of the cells
-    the far field reads at this radius (4, 8 and 16 px): the power at each period's
-    harmonics at most 10 times that between them (the anchored cells: 16-680 times)."""
+    """The spectrum of the difference (W, away from the edges) at the periods of the anchored
+    cells' grid at this radius (its 8 and 16 px cells): the power at each period's harmonics
+    at most 10 times that between them (the anchored cells: 7.6 and 616 on the hill, 488
+    and 103 on the crater)."""
     diff = (shaded(name, "pyramid") - shaded(name, "exact"))[128:-128, 128:-128]
-    for period in (4, 8, 16):
+    for period in (8, 16):
         assert grid_peak_ratio(diff, period) <= 10.0, period
 
 
@@ -80,7 +81,7 @@ def test_far_field_is_shift_invariant():
     (cells anchored to the pixel grid see the cut terrain through other cells)."""
     z = fractal_terrain(300, 290, seed=5, relief=120.0)
     valid = np.ones(z.shape, bool)
-    radius = 150.0  # far levels 1-3 (windows of up to 8 px)
+    radius = 150.0  # far levels 1-3 (windows of up to 8 px; cells of up to 16 before)
     whole = horizon_obscurance(z, valid, np.ones(300), 1.0, 1.0, radius, 12, 1 / 32)
     m = 163  # beyond the radius, the windows' reach and the cut
     for dr, dc in ((1, 0), (0, 3), (5, 6)):
