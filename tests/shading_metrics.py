@@ -94,3 +94,20 @@ def worst_grid_ratio(diff: np.ndarray, periods: tuple[int, ...] = (4, 8, 16, 32,
         if min(diff.shape) >= 2 * period:
             best = max(best, (grid_peak_ratio(diff, period), period))
     return best
+
+
+def fold_zscore(diff: np.ndarray, period: int) -> float:
+    """The largest |z-score| of ``diff``'s means over the ``period x period`` residue classes
+    of (row, column), after the high-pass of :func:`grid_peak_ratio`: a pattern repeating
+    with that period shifts the classes' means apart (many standard errors); without one
+    they stay within a few standard errors of 0. The standard error assumes independent
+    pixels, so a smooth residual inflates it a little."""
+    d = np.asarray(diff, dtype=np.float64)
+    d = np.where(np.isfinite(d), d, 0.0)
+    h = d - gaussian_filter(d, sigma=period, mode="reflect")
+    count = np.array([[h[u::period, v::period].size for v in range(period)]
+                      for u in range(period)])
+    means = np.array([[h[u::period, v::period].mean() for v in range(period)]
+                      for u in range(period)])
+    spread = h.std()
+    return float(np.max(np.abs(means) * np.sqrt(count)) / spread) if spread > 0 else 0.0
