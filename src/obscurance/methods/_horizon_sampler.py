@@ -270,50 +270,68 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     rows, cols = z.shape
     nk, lv, i0, j0, i1, j1, wt, fro, fco, dist = tables
     lev = lv[a, k]
+    ninf = np.float32(-np.inf)
     if lev == 0:
         iv = zscale / dist[a, k]
         ia = r + i0[a, k]
         ib = r + i1[a, k]
-        if min(ia, ib) < 0 or max(ia, ib) >= rows:
-            return lo, lo  # the ray leaves the array; later samples are further out
         ja = j0[a, k]
         jb = j1[a, k]
-        lo = max(lo, -min(ja, jb) - c0)
-        hi = min(hi, cols - max(ja, jb) - c0)
-        if hi <= lo:
-            return lo, hi
+        vlo = max(lo, -min(ja, jb) - c0)
+        vhi = min(hi, cols - max(ja, jb) - c0)
+        if min(ia, ib) < 0 or max(ia, ib) >= rows:
+            vhi = vlo  # the sample is off the array for every pixel
+        if vhi <= vlo or vlo > lo or vhi < hi:
+            if lv[a, nk[a] - 1] == 0:  # no far sample follows: the pixels off the array stop
+                lo = vlo
+                hi = max(vlo, vhi)
+                if hi <= lo:
+                    return lo, hi
+            else:  # a far sample's window may reach back into the array: no terrain here
+                for i in range(lo, hi):
+                    tcur[i] = ninf
+                if vhi <= vlo:
+                    return lo, hi
         w = wt[a, k]
-        za_row = z[ia, c0 + lo + ja:c0 + hi + ja]
-        zb_row = z[ib, c0 + lo + jb:c0 + hi + jb]
-        zp_s = zp[lo:hi]
-        t_s = tcur[lo:hi]
-        for i in range(np.uint64(hi - lo)):  # (unsigned: no negative-index fix-ups)
+        za_row = z[ia, c0 + vlo + ja:c0 + vhi + ja]
+        zb_row = z[ib, c0 + vlo + jb:c0 + vhi + jb]
+        zp_s = zp[vlo:vhi]
+        t_s = tcur[vlo:vhi]
+        for i in range(np.uint64(vhi - vlo)):  # (unsigned: no negative-index fix-ups)
             za = za_row[i]
             t_s[i] = ((za + w * (zb_row[i] - za)) - zp_s[i]) * iv
         return lo, hi
-    # the window's index: the pixel whose window [-h, h) is centred on the sample
+    # the window's index: the pixel whose window [-h, h) is centred on the sample; the far
+    # field's margin holds every window that reaches into the array (beyond it: no terrain)
+    height, offset, pad = far
+    prow = height.shape[1]
+    pcol = height.shape[2]
     wr = int(math.floor(fro[a, k])) + 1
     wc = int(math.floor(fco[a, k])) + 1
-    ri = r + wr
-    if ri < 0 or ri >= rows:
-        return lo, lo
-    lo = max(lo, -wc - c0)
-    hi = min(hi, cols - wc - c0)
-    if hi <= lo:
-        return lo, hi
-    height, offset, pad = far
+    ri = pad + r + wr
+    vlo = max(lo, -(pad + c0 + wc))
+    vhi = min(hi, pcol - (pad + c0 + wc))
+    if ri < 0 or ri >= prow:
+        vhi = vlo
+    if vhi <= vlo or vlo > lo or vhi < hi:
+        for i in range(lo, hi):
+            tcur[i] = ninf
+        if vhi <= vlo:
+            return lo, hi
+    lo_s = vlo
+    hi_s = vhi
     face_c = 0 if sa > 0 else 1  # looking east, the window's leftmost pixel faces P
     face_r = 3 if ca > 0 else 2  # looking north, its bottommost
-    h_s = height[lev - 1, pad + ri, pad + c0 + lo + wc:pad + c0 + hi + wc]
-    o_s = offset[lev - 1, pad + ri, pad + c0 + lo + wc:pad + c0 + hi + wc]
-    zp_r = zp32[lo:hi]
-    t_r = tcur[lo:hi]
+    h_s = height[lev - 1, ri, pad + c0 + lo_s + wc:pad + c0 + hi_s + wc]
+    o_s = offset[lev - 1, ri, pad + c0 + lo_s + wc:pad + c0 + hi_s + wc]
+    zp_r = zp32[lo_s:hi_s]
+    t_r = tcur[lo_s:hi_s]
     zs32 = np.float32(zscale)
     dy32 = np.float32(dy)
     dx32 = np.float32(dxr)
     wr32 = np.float32(wr)
     wc32 = np.float32(wc)
-    for j in range(np.uint64(hi - lo)):
+    for j in range(np.uint64(hi_s - lo_s)):
         dh = h_s[j] - zp_r[j]  # (-inf above an invalid P or over nodata: no record)
         er = (wr32 + np.float32(o_s[j, face_c, 0])) * dy32
         ec = (wc32 + np.float32(o_s[j, face_c, 1])) * dx32
