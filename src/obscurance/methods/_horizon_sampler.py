@@ -271,27 +271,31 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     nk, lv, i0, j0, i1, j1, wt, fro, fco, dist = tables
     lev = lv[a, k]
     ninf = np.float32(-np.inf)
+    height, offset, pad = far
+    # a ray more than ``pad`` (the widest window's half-width) off the array never meets it
+    # again (it moves away from the edge it crossed); closer, a far sample's window may
+    # reach back into it (rays without far samples have pad 0: they stop at the edge)
     if lev == 0:
         iv = zscale / dist[a, k]
         ia = r + i0[a, k]
         ib = r + i1[a, k]
+        if min(ia, ib) < -pad or max(ia, ib) >= rows + pad:
+            return lo, lo
         ja = j0[a, k]
         jb = j1[a, k]
-        vlo = max(lo, -min(ja, jb) - c0)
+        lo = max(lo, -min(ja, jb) - c0 - pad)
+        hi = min(hi, cols + pad - max(ja, jb) - c0)
+        if hi <= lo:
+            return lo, hi
+        vlo = max(lo, -min(ja, jb) - c0)  # the pixels whose sample is on the array
         vhi = min(hi, cols - max(ja, jb) - c0)
         if min(ia, ib) < 0 or max(ia, ib) >= rows:
-            vhi = vlo  # the sample is off the array for every pixel
+            vhi = vlo
         if vhi <= vlo or vlo > lo or vhi < hi:
-            if lv[a, nk[a] - 1] == 0:  # no far sample follows: the pixels off the array stop
-                lo = vlo
-                hi = max(vlo, vhi)
-                if hi <= lo:
-                    return lo, hi
-            else:  # a far sample's window may reach back into the array: no terrain here
-                for i in range(lo, hi):
-                    tcur[i] = ninf
-                if vhi <= vlo:
-                    return lo, hi
+            for i in range(lo, hi):
+                tcur[i] = ninf  # off the array: no terrain
+            if vhi <= vlo:
+                return lo, hi
         w = wt[a, k]
         za_row = z[ia, c0 + vlo + ja:c0 + vhi + ja]
         zb_row = z[ib, c0 + vlo + jb:c0 + vhi + jb]
@@ -302,24 +306,20 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
             t_s[i] = ((za + w * (zb_row[i] - za)) - zp_s[i]) * iv
         return lo, hi
     # the window's index: the pixel whose window [-h, h) is centred on the sample; the far
-    # field's margin holds every window that reaches into the array (beyond it: no terrain)
-    height, offset, pad = far
+    # field's margin holds every window that reaches into the array
     prow = height.shape[1]
     pcol = height.shape[2]
     wr = int(math.floor(fro[a, k])) + 1
     wc = int(math.floor(fco[a, k])) + 1
     ri = pad + r + wr
-    vlo = max(lo, -(pad + c0 + wc))
-    vhi = min(hi, pcol - (pad + c0 + wc))
     if ri < 0 or ri >= prow:
-        vhi = vlo
-    if vhi <= vlo or vlo > lo or vhi < hi:
-        for i in range(lo, hi):
-            tcur[i] = ninf
-        if vhi <= vlo:
-            return lo, hi
-    lo_s = vlo
-    hi_s = vhi
+        return lo, lo
+    lo = max(lo, -(pad + c0 + wc))
+    hi = min(hi, pcol - (pad + c0 + wc))
+    if hi <= lo:
+        return lo, hi
+    lo_s = lo
+    hi_s = hi
     face_c = 0 if sa > 0 else 1  # looking east, the window's leftmost pixel faces P
     face_r = 3 if ca > 0 else 2  # looking north, its bottommost
     h_s = height[lev - 1, ri, pad + c0 + lo_s + wc:pad + c0 + hi_s + wc]
