@@ -17,8 +17,8 @@ with ``algorithm="pyramid"`` (the default) and ``"exact"`` (the reference), on t
   the centre, from 12 px out (``tests/shading_metrics.py``), for both algorithms;
 * ``grid``: the largest ``grid_peak_ratio`` (``tests/shading_metrics.py``) of the difference
   pyramid - exact over the cell sizes 4 to 128 px, and that period, away from the edges (a
-  radius and 40 px, or as much as leaves 256 px): the power at the period's harmonics over the power
-  between them, about 1 when the difference has no periodic pattern; a grid of cells
+  radius and 40 px, or as much as leaves 256 px): the power at the period's harmonics over
+  the power between them, about 1 when the difference has no periodic pattern; a grid of cells
   anchored to the pixel grid gives tens to thousands;
 * kernel seconds of each (in-process, after a warm-up; medians of ``--repeat`` runs).
 

@@ -190,10 +190,10 @@ def build_far_field(z, levels, height, offset):
     Returns ``(height, offset, pad)``. Level ``l`` (``1 <= l <= levels``) at pixel ``(i, j)``
     of ``z`` is the window of rows ``[i - h, i + h)`` and columns ``[j - h, j + h)``,
     ``h = 2**(l - 1)``, clipped to the array: ``height[l - 1, pad + i, pad + j]`` (float32)
-    is its highest height and ``offset[l - 1, pad + i, pad + j, e] = (dr, dc)`` (int16) the
-    offsets (int8 or int16) from ``(i, j)`` of four pixels of that height: ``e`` = 0 the leftmost, 1 the
-    rightmost, 2 the topmost, 3 the bottommost (a plateau's edge nearest to a pixel looking
-    at the window from either side; ties: the smaller other coordinate). The levels are
+    is its highest height and ``offset[l - 1, pad + i, pad + j, e] = (dr, dc)`` the offsets
+    (int8 or int16) from ``(i, j)`` of four pixels of that height: ``e`` = 0 the leftmost,
+    1 the rightmost, 2 the topmost, 3 the bottommost (a plateau's edge nearest to a pixel
+    looking at the window from either side; ties: the smaller other coordinate). The levels are
     stored with ``pad = 2**(levels - 1)`` px of margin on every side (height -inf where a
     window holds no terrain), so that a window of level ``l`` is the four windows of level
     ``l - 1`` around it, clipped by the margin: four reads a pixel a level, and every value
@@ -257,9 +257,13 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     ``far``: :func:`build_far_field`'s ``(height, offset, pad)``;
     ``tables``: :func:`row_tables` of row ``r``; ``sa, ca``: the direction's sine and cosine
     (east, north); ``zp``, ``zp32``: the pixels' own heights (float64, float32; ``inf`` where
-    P is not valid: no sample rises above it), indexed from column ``c0``. Writes ``tcur[lo:hi]`` and returns the new
-    ``(lo, hi)``: the pixels whose ray is still inside the array (``hi <= lo``: none, and
-    none at any later sample).
+    P is not valid: no sample rises above it), indexed from column ``c0``. Writes
+    ``tcur[lo:hi]`` and returns the new ``(lo, hi)``: the pixels whose ray may still meet
+    the array (``hi <= lo``: none, and none at any later sample). A sample off the array
+    has tangent -inf (no terrain) while a far sample's window could still reach back into
+    the array (within ``pad`` px of it); farther off, the ray stops (rays without far
+    samples: at the edge). So a raster padded with nodata gives what the raster alone
+    gives.
 
     Level 0 (near P): the linear interpolation of the two pixels straddling the ray, at the
     sample's distance. Level ``l``: the highest pixel of the window of ``2**l`` px centred

@@ -148,7 +148,8 @@ _ROWS_PER_BLOCK = 8
 
 def _near(algorithm: str, near_px: int) -> int:
     if algorithm not in ALGORITHMS:
-        raise ValueError(f"unknown horizon algorithm {algorithm!r} (one of {', '.join(ALGORITHMS)})")
+        raise ValueError(f"unknown horizon algorithm {algorithm!r} "
+                         f"(one of {', '.join(ALGORITHMS)})")
     return 0 if algorithm == "exact" else max(2, int(near_px))
 
 
