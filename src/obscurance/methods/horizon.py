@@ -69,48 +69,51 @@ Discretisation
   per-band deficits are single precision (relative error ~1e-7 for a tangent, ~1e-6 for a
   deficit), the sums and the unobstructed weights double precision.
 
-Far field: a pyramid of maximum heights (``algorithm="pyramid"``, the default)
-----------------------------------------------------------------------------
+Far field: sliding-window maxima (``algorithm="pyramid"``, the default)
+---------------------------------------------------------------------
 The exact march above costs one sample per pixel of radius. The default keeps it for the
-first ``near_px`` samples (16) and beyond takes ``per_octave`` samples (4) per octave of
-distance: in octave ``o`` (from ``16 * 2**(o-1)`` to ``16 * 2**o`` steps) one sample every
-``2**l`` steps, ``l = o + 1``, from level ``l`` of a pyramid of *maximum* heights. Cell
-``(I, J)`` of level ``l`` holds the highest height among the pixels with global row in
-``[I 2**l, (I+1) 2**l)`` and column likewise (cells anchored to the raster's global pixel
-grid, so that windows agree), and the positions of the leftmost, rightmost, topmost and
-bottommost pixels of that height. A far sample is the cell the ray passes through there;
-its tangent is that of the cell's highest pixel at its own distance from P (of the two
+first ``near_px`` samples (20) and beyond takes ``per_octave`` samples (10) per octave of
+distance: in octave ``o`` (from ``20 * 2**(o-1)`` to ``20 * 2**o`` steps) one sample every
+``2**l`` steps, ``l = o`` (with other settings ``l = o + coarse``), read from level ``l`` of
+the *far field*: at every pixel, the highest height in the window of ``2**l x 2**l`` pixels
+centred there, and the positions of the leftmost, rightmost, topmost and bottommost pixels
+of that height (:func:`._horizon_sampler.build_far_field`, by doubling: four reads a pixel a
+level). A far sample reads the window centred on the ray's sample point (to half a pixel):
+its tangent is that of the window's highest pixel at its own distance from P (of the two
 extremes facing P along the two axes, the nearer for a point above P, the farther below),
-and its distance along the ray is the sample's. A ray therefore costs
-``16 + 4 log2(R / 16)`` samples instead of ``R``: 26 instead of 96 at the default radius,
-38 instead of 800 at 800 px.
+and its distance along the ray is the sample's. The windows move with P, so the result is
+shift-invariant: there is no grid of cells (a pyramid of cells anchored to the pixel grid
+drew a checker of its cells). A ray costs ``20 + 10 log2(R / 20)`` samples instead of
+``R``: 42 instead of 96 at the default radius, 72 instead of 800 at 800 px.
 
 What is computed: the exact march's records and bands on a profile made of the exact
-samples near P and, farther out, of the highest terrain of cells an eighth to a quarter of
-the distance wide. What it approximates:
+samples near P and, farther out, of the highest terrain of windows a tenth to a twentieth
+of the distance wide around the ray. What it approximates:
 
-* the horizon angle of far terrain: a far peak up to a cell beside the ray counts as on the
-  ray, which raises the horizon a little (W biased low by 1e-4 to 1e-3 on real DEMs);
+* the horizon angle of far terrain: a far peak up to half a window beside the ray counts as
+  on the ray, which raises the horizon a little (W biased low by 1e-5 to 1e-4 on real DEMs);
 * the decay term: the distance ``L`` to the first hit of each band of elevations is taken on
   the straight segment between two successive samples, as in the exact march, but far away
-  the samples are a cell apart, so ``L`` is known to an eighth to a quarter of the
-  distance; a band hit at ``L`` has the deficit ``exp(-k L)``, so with the default decay
-  (one over the piece size) the far bands weigh little.
+  the samples are a window apart, so ``L`` is known to a tenth of the distance; a band
+  hit at ``L`` has the deficit ``exp(-k L)``, so with the default decay (one over the piece
+  size) the far bands weigh little.
 
-Measured against the exact march on the real DEMs (README, ``tests/test_horizon_pyramid.py``):
-mean ``|dW|`` 1.6e-4 to 1.1e-3 and r >= 0.998 at the default radius and at 10 times it.
-``algorithm="exact"`` is the exact march, the reference.
+Measured against the exact march (``docs/method-horizon.md``, ``tests/test_horizon_artifacts.py``,
+``tests/test_horizon_pyramid.py``): p99 of |dDN| 1-2 on synthetic landforms and real DEMs
+at the default radius; mean ``|dW|`` below 2e-4 and r >= 0.998. ``algorithm="exact"`` is
+the exact march, the reference. The far field holds 12 bytes a pixel a level (int8
+offsets; 20 beyond level 8): levels 1-3 at the default radius, 1-6 at 30 S.
 
 Implementation: for each row and azimuth, all pixels of the row advance together one
 sample at a time: the ray's elevation tangent at the sample (vectorised loops; for a far
-sample, each cell's maximum and extremes are first spread over the run of pixels that see
-that cell there), then a byte per pixel where it rises above the running maximum
+sample, a contiguous run of the far field's row: :func:`._horizon_sampler.sample_tangents`),
+then a byte per pixel where it rises above the running maximum
 (vectorised), then those pixels, found 64 at a time from the bytes packed into a word: the
 band of rays between the old and the new maximum is buffered, and the buffer is evaluated
 in a vectorised loop. Only the rows and columns asked for (``crop``) are computed; the rest
 of the array is context. Rows are spread over threads (the kernels release the GIL). Each
-pixel depends only on pixels within ``ceil(radius_m)`` pixels (plus the footprint of the
-farthest pyramid cells; at least the gradient's one) and on ``dx_m`` of its own
+pixel depends only on pixels within ``ceil(radius_m)`` pixels (plus half the farthest far-field
+window and one; at least the gradient's one) and on ``dx_m`` of its own
 row, and is computed the same way whatever its neighbours, the thread count or the buffer
 state, so windows with the halo from :func:`horizon_halo_px` reproduce the whole-array
 result bit for bit.
@@ -131,20 +134,22 @@ from ..units import GroundRows
 __all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "HorizonMethod", "HorizonParams",
            "horizon_halo_px", "horizon_obscurance"]
 
-#: ``pyramid``: exact near P, maximum-height pyramid far away (the default); ``exact``: the
-#: march with one sample per pixel all the way (the reference).
+#: ``pyramid``: exact near P, sliding-window maxima far away (the default; the name is kept
+#: from the anchored pyramid it replaced); ``exact``: the march with one sample per pixel all
+#: the way (the reference).
 ALGORITHMS = ("pyramid", "exact")
-#: Exact samples before the pyramid takes over.
-DEFAULT_NEAR_PX = 16
+#: Exact samples before the far field takes over.
+DEFAULT_NEAR_PX = 20
 #: Far samples per octave of distance (a power of two, at most half of ``near_px``).
-DEFAULT_PER_OCTAVE = 4
+DEFAULT_PER_OCTAVE = 10
 #: Most rows a thread takes at a time.
 _ROWS_PER_BLOCK = 8
 
 
 def _near(algorithm: str, near_px: int) -> int:
     if algorithm not in ALGORITHMS:
-        raise ValueError(f"unknown horizon algorithm {algorithm!r} (one of {', '.join(ALGORITHMS)})")
+        raise ValueError(f"unknown horizon algorithm {algorithm!r} "
+                         f"(one of {', '.join(ALGORITHMS)})")
     return 0 if algorithm == "exact" else max(2, int(near_px))
 
 
@@ -156,14 +161,13 @@ def _coarse(near: int, per_octave: int) -> int:
     return coarse
 
 
-def _pyramid_levels(radius_px: float, near: int, coarse: int) -> int:
-    """Highest pyramid level a ray of ``radius_px`` pixels (of its step) reaches."""
-    if near <= 0:
-        return 0
-    octave = 0
-    while octave + coarse < 24 and (near << octave) + (1 << (octave + 1 + coarse)) <= radius_px:
-        octave += 1
-    return octave + coarse if octave else 0
+def _far_levels(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str, near_px: int,
+                per_octave: int) -> int:
+    """The far field's highest level (0: none) at this radius."""
+    from ._horizon_sampler import far_levels
+
+    near = _near(algorithm, near_px)
+    return far_levels(radius_m / min(dx_m_min, dy_m), near, _coarse(near, per_octave))
 
 
 def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str = "pyramid",
@@ -192,15 +196,15 @@ def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: st
         the ray's major axis (on a whole pixel there), and the two pixels it interpolates
         across the other axis at most ``ceil(radius / spacing)`` from it: that is the
         halo, and exactly the reach (a peak that far along an axis is sampled, one pixel
-        further is not), at least the gradient's one pixel. The pyramid's farthest
-        samples read two cells of their level around the ray: ``2 * 2**level + 1``
-        pixels more.
+        further is not), at least the gradient's one pixel. The far field's farthest
+        samples read a window of ``2**level`` pixels centred on the ray: half of it and one
+        pixel more (:func:`._horizon_sampler.far_reach_px`).
     """
     if not (radius_m >= 0 and math.isfinite(radius_m) and dx_m_min > 0 and dy_m > 0):
         raise ValueError("radius_m must be finite and >= 0, cell sizes > 0")
-    near = _near(algorithm, near_px)
-    level = _pyramid_levels(radius_m / min(dx_m_min, dy_m), near, _coarse(near, per_octave))
-    extra = (2 << level) + 1 if level else 0
+    from ._horizon_sampler import far_reach_px
+
+    extra = far_reach_px(_far_levels(radius_m, dx_m_min, dy_m, algorithm, near_px, per_octave))
     hx = max(1, int(math.ceil(radius_m / dx_m_min)) + extra)
     hy = max(1, int(math.ceil(radius_m / dy_m)) + extra)
     return hx, hy
@@ -238,10 +242,11 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
         The part of ``dem`` whose W is wanted (default: all of it); the rest is context and
         is not computed.
     origin : (int, int)
-        Global (row, column) of ``dem[0, 0]`` in the raster's pixel grid: the pyramid's
-        cells are anchored to it, so that windows of one raster agree bit for bit.
+        Global (row, column) of ``dem[0, 0]`` in the raster's pixel grid. The result does
+        not depend on it (the far field's windows move with each pixel; kept for callers
+        that pass it).
     algorithm : {"pyramid", "exact"}
-        ``pyramid`` (default): exact samples near P, the maximum-height pyramid beyond;
+        ``pyramid`` (default): exact samples near P, sliding-window maxima beyond;
         ``exact``: one sample per pixel all the way (the reference). See the module
         docstring.
     near_px, per_octave : int
@@ -264,7 +269,8 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     (see :func:`horizon_halo_px`).
     """
     from .._jit import numba
-    from ._horizon_kernels import build_pyramid, horizon_rows
+    from ._horizon_kernels import horizon_rows
+    from ._horizon_sampler import build_far_field, far_field_arrays
 
     dem = np.asarray(dem)
     valid = np.asarray(valid, dtype=bool)
@@ -309,14 +315,14 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
         sin_a[nd // 2:] = -sin_a[: nd // 2]
         cos_a[nd // 2:] = -cos_a[: nd // 2]
     coarse = _coarse(near, per_octave)
-    levels = _pyramid_levels(radius_m / min(float(dx.min()), float(dy_m)), near, coarse)
-    pyramid = build_pyramid(z, int(origin[0]), int(origin[1]), levels)
+    levels = _far_levels(radius_m, float(dx.min()), float(dy_m), algorithm, near_px, per_octave)
+    far = build_far_field(z, levels, *far_field_arrays(rows, cols, levels))
     n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
 
-    def rows_of(first: int, end: int) -> None:
+    def rows_of(row_first: int, row_end: int) -> None:
         horizon_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
-                     float(decay_per_m), near, coarse, pyramid, int(origin[0]), int(origin[1]),
-                     r0, first, end, c0, c1, out)
+                     float(decay_per_m), near, coarse, far, r0, row_first, row_end,
+                     c0, c1, out)
 
     if n == 1:
         rows_of(r0, r1)
@@ -357,7 +363,7 @@ class HorizonParams:
     z_to_m : float
         Metres per DEM vertical unit.
     algorithm : str
-        ``pyramid`` (exact near each pixel, a maximum-height pyramid far away; the default)
+        ``pyramid`` (exact near each pixel, sliding-window maxima far away; the default)
         or ``exact`` (one sample per pixel of radius: the reference), see
         :mod:`obscurance.methods.horizon`.
     """
@@ -384,7 +390,7 @@ class HorizonMethod:
     """The obscurance integral by horizon marching (:func:`horizon_obscurance`).
 
     ``rows`` gives each raster row's ground pixel width (geographic rasters narrow towards the
-    poles); ``halo_px`` covers the radius (and the pyramid's farthest cells) for the narrowest
+    poles); ``halo_px`` covers the radius (and the far field's farthest windows) for the narrowest
     pixel of the raster. Only the kept pixels (``crop``) are computed.
     """
 
@@ -393,11 +399,23 @@ class HorizonMethod:
     halo_px: tuple[int, int]
     name: str = "horizon"
     product: str = "obscurance"
-    #: the DEM as read (float32) and its mask (5 B), the float64 copy (8 B), the pyramid
-    #: (a third of a pixel's cells of 44 B while it is built: 15 B), the float32 result and
-    #: the temporaries: 37 B per read pixel measured (tracemalloc, 1000² window, radius
-    #: 100 px).
-    bytes_per_pixel: float = 37.5
+    @property
+    def bytes_per_pixel(self) -> float:
+        """Bytes per read pixel: the DEM as read (float32) and its mask (5 B), the float64
+        copy (8 B), the float32 result (4 B), 7 B of temporaries, and 12 B per level of the
+        far field (a float32 maximum and four int8 offset pairs; 20 B beyond level 8), with
+        5 % for its margin: levels 1-3 at the default radius (62 B; 46 B measured, peak RSS,
+        1000 x 1000 px at 100 px), 1-6 at 30 S (100 B; 95 B measured at 800 px)."""
+        p = self.params
+        if p.algorithm == "exact":
+            return 24.0
+        from ._horizon_sampler import far_field_bytes_per_pixel, far_levels
+
+        near = _near(p.algorithm, DEFAULT_NEAR_PX)
+        reach = max(self.halo_px)  # (the radius in pixels and a little more: an upper bound)
+        levels = far_levels(reach, near, _coarse(near, DEFAULT_PER_OCTAVE))
+        return 24.0 + 1.05 * far_field_bytes_per_pixel(levels)
+
     #: one window's rows are spread over threads (see :func:`horizon_obscurance`)
     threaded: bool = True
 
