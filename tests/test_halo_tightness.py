@@ -95,7 +95,7 @@ def test_horizon_halo_is_tight(tmp_path, algorithm, radius):
                algorithm]
     halo = _declared_halo(tmp_path, z, MethodOptions(method="horizon", radius=f"{radius}px",
                                                      horizon_algorithm=algorithm))
-    assert halo == (radius, radius)
+    assert halo == (min(radius, cols), min(radius, rows))  # the halo read: within the raster
     _check_reach(tmp_path, z, p, halo[0], 500.0, "run", options)
 
 
