@@ -16,6 +16,7 @@ from obscurance.methods.multiscale import (DEFAULT_WEIGHTS, DIRECTIONS, DISTANCE
                                            LEVEL_DIRECTIONS, NEAR_AXES_ONLY,
                                            MultiscaleParams, multiscale_halo,
                                            multiscale_lattice, multiscale_obscurance)
+from obscurance.methods.tapered_planes import taper_variance
 from obscurance.tiling import crop_slices
 
 from conftest import read, window_like_pipeline
@@ -47,9 +48,10 @@ def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
 
     Near field: central differences are exact on a quadratic, so the neighbour at offset
     (ox, oy) px rises a ox² + b oy² above P's tangent plane, at a ground distance of
-    |(ox pixel_x, oy pixel_y)|. Levels: a least-squares plane of an nx × ny piece sits
-    δ = a (nx² − 1)/12 + b (ny² − 1)/12 above the paraboloid at the piece's centre with the
-    paraboloid's slopes, so the Hermite surface through the pivots is the paraboloid lifted by
+    |(ox pixel_x, oy pixel_y)|. Levels: the tapered least-squares plane of an nx × ny piece
+    (and its neighbours, weighted (1, 2, 1) / 4 per axis) sits δ = a Var_w(u) + b Var_w(v)
+    above the paraboloid at the piece's centre, with Var_w(u) = (nx² − 1)/12 + nx²/2 the
+    weighted variance of the pixels' offsets, and has the paraboloid's slopes, so the Hermite surface through the pivots is the paraboloid lifted by
     δ (Hermite with zero twist reproduces a quadratic): L = δ everywhere inside, ∇L = 0 (no
     tilt), coverage 1, and tan β = δ / (DISTANCE × piece) in every direction. Each distance
     adds what it hides above the nearer ones (a running maximum of sin² per direction).
@@ -72,7 +74,7 @@ def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
             gains[j] += (share - hidden[k]) / len(looks)
             hidden[k] = share
     for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
-        delta = (a * (piece.piece_x ** 2 - 1) + b * (piece.piece_y ** 2 - 1)) / 12.0
+        delta = a * taper_variance(piece.piece_x) + b * taper_variance(piece.piece_y)
         first = near + 5 * level
         for k in LEVEL_DIRECTIONS:
             share = max(sine2(delta / (DISTANCE * size)), hidden[k])
@@ -99,7 +101,7 @@ def test_paraboloid_interior_closed_form(engine, a, b):
     dem = a * (cols - 80.3) ** 2 + b * (rows - 70.1) ** 2
     w = multiscale_obscurance(dem, PARAMS, lattice_origin=(0, 0), engine=engine)
     largest = PARAMS.pieces()[-1]
-    inner = w[2 * largest.piece_y:-2 * largest.piece_y, 2 * largest.piece_x:-2 * largest.piece_x]
+    inner = w[3 * largest.piece_y:-3 * largest.piece_y, 3 * largest.piece_x:-3 * largest.piece_x]
     expected = _paraboloid_w(a, b, PARAMS)
     assert inner.size > 500
     assert np.allclose(inner, expected, rtol=0, atol=2e-6)
@@ -163,7 +165,7 @@ def test_windows_equal_whole_array(terrain, origin):
     whole = multiscale_obscurance(dem, PARAMS, lattice_origin=origin)
     rows, cols = dem.shape
     halo, lattice = multiscale_halo(PARAMS), multiscale_lattice(PARAMS)
-    assert lattice == (12, 8) and halo == (36, 24)
+    assert lattice == (12, 8) and halo == (48, 32)
     for window in (Window(0, 0, 37, 29), Window(100, 61, 53, 71), Window(290, 180, 27, 23),
                    Window(5, 190, 300, 13)):
         sub, src, lat = window_like_pipeline(dem, window, halo, lattice, origin)

@@ -56,7 +56,8 @@ class CalibrationOptions:
     window : int
         Edge of a sample window in pixels.
     horizon : MethodOptions
-        The reference horizon method's options (method is forced to ``horizon``).
+        The reference horizon method's options (method is forced to ``horizon``); by default
+        the exact march (``horizon_algorithm="exact"``), the integral the others approximate.
     band : int
     nodata : float or None
     max_pixels : int
@@ -68,7 +69,8 @@ class CalibrationOptions:
 
     samples: int = 4
     window: int = 384
-    horizon: MethodOptions = field(default_factory=lambda: MethodOptions(method="horizon"))
+    horizon: MethodOptions = field(default_factory=lambda: MethodOptions(
+        method="horizon", horizon_algorithm="exact"))
     band: int = 1
     nodata: float | None = None
     max_pixels: int = 8000

@@ -24,6 +24,9 @@ from .params import MethodOptions
               help="Horizon reference: search radius.")
 @click.option("--decay", type=RateParam(), metavar="RATE",
               help="Horizon reference: k per metre (or per z unit).")
+@click.option("--horizon-algorithm", type=click.Choice(["exact", "pyramid"]), default="exact",
+              show_default=True,
+              help="Horizon reference: the exact march (one sample per pixel) or the pyramid.")
 @click.option("--z-unit", type=click.Choice(["m", "ft", "us-ft"]),
               help="Vertical unit of the DEMs, overriding the files'.")
 @click.option("--band", type=click.IntRange(min=1), default=1, show_default=True)
@@ -34,7 +37,7 @@ from .params import MethodOptions
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
 def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
                       directions: int | None, radius: str | None, decay: str | None,
-                      z_unit: str | None, band: int, leave_out: str, as_json: bool) -> None:
+                      horizon_algorithm: str, z_unit: str | None, band: int, leave_out: str, as_json: bool) -> None:
     """Score the multiscale and spline heuristics against the horizon integral, out of sample.
 
     On sample windows of each DEM: the horizon method's W (the reference), and for each DEM
@@ -45,7 +48,8 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
     from .calibrate import CalibrationOptions, calibrate
 
     horizon = MethodOptions(method="horizon", directions=directions, radius=radius,
-                            decay=decay, z_unit=z_unit)
+                            decay=decay, z_unit=z_unit,
+                            horizon_algorithm=horizon_algorithm)
     options = CalibrationOptions(samples=samples, window=window_px, horizon=horizon, band=band,
                                  leave_out=leave_out)
     try:

@@ -73,9 +73,9 @@ from dataclasses import dataclass
 import numpy as np
 from rasterio.windows import Window
 
-from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, fit_planes,
-                     lattice_geometry, min_spread_det, min_valid_count, pad_to_lattice,
-                     valid_mask)
+from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, lattice_geometry,
+                     min_spread_det, min_valid_count, pad_to_lattice, valid_mask)
+from .tapered_planes import TAPS, tapered_fit
 
 #: Default number of levels (base × 1, 2).
 DEFAULT_LEVELS = 2
@@ -89,6 +89,9 @@ LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
 #: Near steps before this one look along the axes only (the diagonals of the shortest step
 #: bought 0.0014 in r; README, "Calibration").
 NEAR_AXES_ONLY = 1
+#: The halo in the largest pieces: the Hermite patch's pivots one piece away, two rounds of
+#: filling missing pivots from their neighbours, the tapered planes' neighbours.
+PIECES_OF_HALO = 1 + FILL_PASSES + len(TAPS) // 2
 #: A level's surface is seen from P at this many of its pieces.
 DISTANCE = 0.4
 #: The directions (row step, column step): the grid's axes and diagonals.
@@ -184,11 +187,12 @@ class MultiscaleParams:
 
 
 def multiscale_halo(params: MultiscaleParams) -> tuple[int, int]:
-    """Context (x, y) in pixels: three of the largest pieces, or the largest near step if
-    that is further (either covers ∇Φ's one pixel too)."""
+    """Context (x, y) in pixels: four of the largest pieces (a pixel's Hermite patch, two
+    rounds of filling pivots, and the taper's one piece beside each), or the largest near
+    step if that is further (either covers ∇Φ's one pixel too)."""
     largest = params.pieces()[-1]
-    return (max(3 * largest.piece_x, max(params.near_x) + 1),
-            max(3 * largest.piece_y, max(params.near_y) + 1))
+    return (max(PIECES_OF_HALO * largest.piece_x, max(params.near_x) + 1),
+            max(PIECES_OF_HALO * largest.piece_y, max(params.near_y) + 1))
 
 
 def multiscale_lattice(params: MultiscaleParams) -> tuple[int, int]:
@@ -287,10 +291,8 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
     ex, ey = params.direction_cosines()
     for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
         z_l, m, top, left = pad_to_lattice(dem, mask, piece, lattice_origin)
-        value, slope_x, slope_y, usable = fit_planes(z_l, m, piece)
-        py, px = value.shape
-        counts = m.reshape(py, piece.piece_y, px, piece.piece_x).sum(axis=(1, 3))
-        coverage = counts / float(piece.piece_x * piece.piece_y)
+        value, slope_x, slope_y, usable, coverage = tapered_fit(
+            z_l, m, piece, min_valid_count(piece), min_spread_det(piece))
         value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable,
                                                              piece, FILL_PASSES)
         j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite_with_derivatives(
@@ -342,6 +344,7 @@ def _weights_array(params: MultiscaleParams) -> np.ndarray:
 def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParams,
               lattice_origin: tuple[int, int], bounds: tuple[int, int, int, int]) -> np.ndarray:
     from . import _multiscale_kernels as k
+    from . import _tapered_kernels as t
     from .spline import kernel_mask
 
     dem = np.ascontiguousarray(dem)
@@ -355,31 +358,23 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
     value, slope_x, slope_y = np.empty(total), np.empty(total), np.empty(total)
     known = np.empty(total, dtype=np.bool_)
     coverage = np.empty(total)
-    moments = None
+    taps = np.array(TAPS)
+    moments = np.zeros((0, 0, t.N_MOMENTS))
     for level, (piece, (top, left, py, px)) in enumerate(zip(pieces, geometry)):
         part = slice(offsets[level], offsets[level] + py * px)
-        if level == 0 or moments is None:
-            # The smallest pieces: planes straight from the pixels, and their parents' sums.
-            if len(pieces) > 1:
-                p_top, p_left, p_py, p_px = geometry[1]
-                shift = ((top - p_top) // piece.piece_y, (left - p_left) // piece.piece_x)
-            else:
-                shift, p_py, p_px = (0, 0), 0, 0
-            moments = k.finest_level(dem, mask, top, left, piece.piece_y, piece.piece_x, py, px,
-                                     min_valid_count(piece), min_spread_det(piece),
-                                     value[part], slope_x[part], slope_y[part], known[part],
-                                     coverage[part], shift[0], shift[1], p_py, p_px)
+        if level == 0:
+            moments = t.piece_moments(dem, mask, top, left, piece.piece_y, piece.piece_x, py, px)
         else:
-            if level > 1:
-                fine = pieces[level - 1]
-                f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
-                # Fine piece index of the parent's first child: (J * 2n - top) + f_top over n.
-                moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
-                                            (f_left - left) // fine.piece_x, fine.piece_y,
-                                            fine.piece_x, py, px)
-            k.planes(moments, float(piece.piece_x * piece.piece_y), min_valid_count(piece),
-                     min_spread_det(piece), value[part], slope_x[part], slope_y[part],
-                     known[part], coverage[part])
+            # A piece of 2n is four pieces of n: its sums from the finer level's, never from
+            # the pixels. Fine piece index of the parent's first child: (J 2n - top + f_top) / n.
+            fine = pieces[level - 1]
+            f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
+            moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
+                                        (f_left - left) // fine.piece_x, fine.piece_y,
+                                        fine.piece_x, py, px)
+        t.tapered_planes(moments, taps, piece.piece_y, piece.piece_x, min_valid_count(piece),
+                         min_spread_det(piece), value[part], slope_x[part], slope_y[part],
+                         known[part], coverage[part])
         k.fill_pivots(value[part], slope_x[part], slope_y[part], known[part], py, px,
                       piece.piece_y, piece.piece_x, FILL_PASSES)
     r0, r1, c0, c1 = bounds

@@ -1,0 +1,126 @@
+"""Compiled (numba) kernels of the multiscale method's tapered planes.
+
+* :func:`piece_moments` — one pass over the read window: the nine least-squares moment sums
+  of every piece of the smallest size (u, v from the piece's centre);
+* :func:`tapered_planes` — each piece's plane fitted to its own pixels and its 8
+  neighbours', weighted by :data:`~obscurance.methods.tapered_planes.TAPS` (a separable
+  (1, 2, 1) / 4 taper per axis, piece by piece), from the pieces' moment sums.
+
+The plane of a piece alone is a box filter sampled on the piece lattice: on smooth round
+relief its pivots (and the Hermite surface through them) differ with where the relief lies on
+the lattice, which draws the lattice's square pattern (lobes along the axes) into the shading.
+The taper reaches one piece further each way and weighs the pieces beside it by half and
+those at its corners by a quarter, so the sampled surface is nearly band-limited at the
+lattice's spacing. Every sum is taken in a fixed order whatever the window, so tiled output
+is bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from .._jit import njit
+
+from ._spline_kernels import plane_from_sums
+
+#: Moment sums per piece: count, Σu, Σv, Σu², Σv², Σuv, Σz, Σzu, Σzv (u, v from the centre).
+N_MOMENTS = 9
+
+
+@njit(cache=True, nogil=True)
+def piece_moments(dem, valid, top, left, ny, nx, py, px):
+    """Moment sums (py, px, 9) of the pieces of ``ny`` × ``nx`` pixels: piece ``(j, i)``
+    covers array rows ``[j*ny - top, (j+1)*ny - top)`` and columns ``[i*nx - left,
+    (i+1)*nx - left)``; u, v are pixel-centre offsets from the piece's centre. Pixels that
+    are not valid or not finite are left out."""
+    rows, cols = dem.shape
+    out = np.zeros((py, px, N_MOMENTS))
+    half_x = nx / 2.0
+    half_y = ny / 2.0
+    col_piece = np.empty(cols, dtype=np.int64)
+    col_u = np.empty(cols)
+    for c in range(cols):
+        i = (c + left) // nx
+        col_piece[c] = i
+        col_u[c] = (c + left - i * nx) + 0.5 - half_x
+    for r in range(rows):
+        j = (r + top) // ny
+        if j < 0 or j >= py:
+            continue
+        v = (r + top - j * ny) + 0.5 - half_y
+        for c in range(cols):
+            if not valid[r, c]:
+                continue
+            z = np.float64(dem[r, c])
+            if not math.isfinite(z):
+                continue
+            i = col_piece[c]
+            if i < 0 or i >= px:
+                continue
+            s = out[j, i]
+            u = col_u[c]
+            s[0] += 1.0
+            s[1] += u
+            s[2] += v
+            s[3] += u * u
+            s[4] += v * v
+            s[5] += u * v
+            s[6] += z
+            s[7] += z * u
+            s[8] += z * v
+    return out
+
+
+@njit(cache=True, nogil=True)
+def tapered_planes(m, taps, ny, nx, min_count, min_det, value, slope_x, slope_y, usable,
+                   coverage):
+    """Each piece's plane from the moment sums ``m`` (py, px, 9) of itself and its
+    neighbours, neighbour (a, b) weighted by ``taps[a + 1] * taps[b + 1]`` and its moments
+    moved to the piece's centre (it lies ``a * ny`` rows and ``b * nx`` columns from it).
+
+    Writes value (at the centre), slope_x, slope_y (z per pixel), usable (``min_count``
+    weighted pixels, a weighted covariance determinant of their positions >= ``min_det``)
+    and coverage (the weighted valid fraction: 1 where the piece and its neighbours are
+    whole, with taps that sum to 1) into the flat arrays, row-major.
+    """
+    py, px = m.shape[0], m.shape[1]
+    area = float(nx * ny)
+    half = taps.shape[0] // 2
+    acc = np.zeros(N_MOMENTS)
+    for j in range(py):
+        for i in range(px):
+            acc[:] = 0.0
+            for a in range(-half, half + 1):
+                jj = j + a
+                if jj < 0 or jj >= py:
+                    continue
+                dv = a * ny
+                for b in range(-half, half + 1):
+                    ii = i + b
+                    if ii < 0 or ii >= px:
+                        continue
+                    c = m[jj, ii]
+                    n = c[0]
+                    if n == 0.0:
+                        continue
+                    w = taps[a + half] * taps[b + half]
+                    du = b * nx
+                    acc[0] += w * n
+                    acc[1] += w * (c[1] + du * n)
+                    acc[2] += w * (c[2] + dv * n)
+                    acc[3] += w * (c[3] + 2.0 * du * c[1] + du * du * n)
+                    acc[4] += w * (c[4] + 2.0 * dv * c[2] + dv * dv * n)
+                    acc[5] += w * (c[5] + du * c[2] + dv * c[1] + du * dv * n)
+                    acc[6] += w * c[6]
+                    acc[7] += w * (c[7] + du * c[6])
+                    acc[8] += w * (c[8] + dv * c[6])
+            k = j * px + i
+            coverage[k] = acc[0] / area
+            ok, level, gx, gy = plane_from_sums(acc[0], acc[1], acc[2], acc[3], acc[4],
+                                                acc[5], acc[6], acc[7], acc[8], min_count,
+                                                min_det)
+            value[k] = level
+            slope_x[k] = gx
+            slope_y[k] = gy
+            usable[k] = ok
