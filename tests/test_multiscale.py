@@ -68,7 +68,10 @@ def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
                  if j >= NEAR_AXES_ONLY or d_row == 0 or d_col == 0]
         for k in looks:
             d_row, d_col = DIRECTIONS[k]
-            ox, oy = d_col * sx, d_row * sy
+            if d_row and d_col:  # diagonals at the step over √2, as far as the axes
+                ox, oy = d_col * max(1, round(sx / math.sqrt(2))), d_row * max(1, round(sy / math.sqrt(2)))
+            else:
+                ox, oy = d_col * sx, d_row * sy
             share = max(sine2((a * ox * ox + b * oy * oy)
                               / math.hypot(ox * params.pixel_x, oy * params.pixel_y)), hidden[k])
             gains[j] += (share - hidden[k]) / len(looks)

@@ -390,7 +390,9 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     """W = exp(−Σ_j w_j F_j) for rows r0:r1 and columns c0:c1 of ``dem`` (float32, NaN
     where there is no data): the near steps' terms, then every level's five (``weights``
     in that order: per level the share newly hidden, D, Q, T below Ψ, T above Ψ). Near
-    steps before ``near_axes_only`` look along the axes only.
+    steps before ``near_axes_only`` look along the axes only. Near step j looks in direction k
+    at the pixel offset (``near_y[j, k]`` rows, ``near_x[j, k]`` columns), and in direction
+    k + n_dirs / 2 at its opposite.
 
     Per direction k (row, column steps ``d_rows[k]``, ``d_cols[k]``; ground unit vector
     ``ex[k]``, ``ey[k]``; k and k + n_dirs / 2 are opposite; the levels look along
@@ -437,8 +439,8 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     inv_length = np.empty((n_near, n_dirs))
     for j in range(n_near):
         for k in range(n_dirs):
-            inv_length[j, k] = 1.0 / math.hypot(d_cols[k] * near_x[j] * pixel_x,
-                                                d_rows[k] * near_y[j] * pixel_y)
+            inv_length[j, k] = 1.0 / math.hypot(near_x[j, k] * pixel_x,
+                                                near_y[j, k] * pixel_y)
     a_v = np.zeros(max_px)
     a_x = np.zeros(max_px)
     a_yv = np.zeros(max_px)
@@ -482,8 +484,8 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                     if axes_only and d_rows[k] != 0 and d_cols[k] != 0:
                         continue
                     _near_pair(dem, valid, r, c0 + ca, c0 + cb, phi32[ca:cb],
-                               phi32_x[ca:cb], phi32_y[ca:cb], d_cols[k] * near_x[j],
-                               d_rows[k] * near_y[j], inv_length[j, k], hidden[k, ca:cb],
+                               phi32_x[ca:cb], phi32_y[ca:cb], near_x[j, k],
+                               near_y[j, k], inv_length[j, k], hidden[k, ca:cb],
                                hidden[k + n_dirs // 2, ca:cb], gain[ca:cb])
                 w = weights[j] * (inv_axes if axes_only else inv_dirs)
                 for q in range(ca, cb):

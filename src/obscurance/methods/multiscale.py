@@ -68,6 +68,7 @@ Locality
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,9 +87,9 @@ DEFAULT_NEAR_PER_SCALE = (1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0)
 #: Terms per level: the share it newly hides, its depth D, D's squared sine Q, the tilt
 #: where P lies below Ψ and where it lies above.
 LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
-#: Near steps before this one look along the axes only (the diagonals of the shortest step
-#: bought 0.0014 in r; README, "Calibration").
-NEAR_AXES_ONLY = 1
+#: Near steps before this one look along the axes only (none: four directions cannot be
+#: isotropic; docs/method-default.md).
+NEAR_AXES_ONLY = 0
 #: The halo in the largest pieces: the Hermite patch's pivots one piece away, two rounds of
 #: filling missing pivots from their neighbours, the tapered planes' neighbours.
 PIECES_OF_HALO = 1 + FILL_PASSES + len(TAPS) // 2
@@ -96,10 +97,10 @@ PIECES_OF_HALO = 1 + FILL_PASSES + len(TAPS) // 2
 DISTANCE = 0.4
 #: The directions (row step, column step): the grid's axes and diagonals.
 DIRECTIONS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
-#: The directions (indices into :data:`DIRECTIONS`) the levels look along: the axes (the
-#: diagonals buy nothing measurable there; README, "Calibration"). The second half is
-#: the first half's opposites (index + 4), which the compiled kernel relies on.
-LEVEL_DIRECTIONS = (0, 2, 4, 6)
+#: The directions (indices into :data:`DIRECTIONS`) the levels look along: all eight (the
+#: levels' terms use only L and ∇L at P, so each direction costs a few operations). The
+#: second half is the first half's opposites (index + 4), which the compiled kernel relies on.
+LEVEL_DIRECTIONS = (0, 1, 2, 3, 4, 5, 6, 7)
 #: Default weights, near steps first, then the levels smallest first: fitted to the horizon
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
@@ -108,6 +109,20 @@ DEFAULT_WEIGHTS: tuple[float, ...] = (
     0.2127, 0.01755, 0.0, 0.06446, 0.04712,
     0.169, 0.2298, 0.0, 0.04048, 0.03808,
 )
+
+
+def near_offsets(params: MultiscaleParams) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel offsets (columns, rows), shape (near steps, directions), of the near field's
+    neighbours: along the axes at the step, along the diagonals at the step over √2 (rounded,
+    at least 1 px), so that every direction looks about as far on the ground."""
+    off_x = np.zeros((len(params.near_x), len(DIRECTIONS)), dtype=np.int64)
+    off_y = np.zeros_like(off_x)
+    for j, (step_x, step_y) in enumerate(zip(params.near_x, params.near_y)):
+        for k, (d_row, d_col) in enumerate(DIRECTIONS):
+            diagonal = d_row != 0 and d_col != 0
+            off_x[j, k] = d_col * (max(1, round(step_x / math.sqrt(2.0))) if diagonal else step_x)
+            off_y[j, k] = d_row * (max(1, round(step_y / math.sqrt(2.0))) if diagonal else step_y)
+    return off_x, off_y
 
 
 def near_steps(scale_x: float, scale_y: float) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -275,12 +290,12 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
     hidden = np.zeros((len(DIRECTIONS), r1 - r0, c1 - c0))
     padded = np.full((rows + 2 * r1, cols + 2 * c1), np.nan)  # any step stays inside
     padded[r1:r1 + rows, c1:c1 + cols] = z
-    for j, (step_x, step_y) in enumerate(zip(params.near_x, params.near_y)):
+    off_x, off_y = near_offsets(params)
+    for j in range(len(params.near_x)):
         looks = [k for k in range(len(DIRECTIONS))
                  if j >= NEAR_AXES_ONLY or DIRECTIONS[k][0] == 0 or DIRECTIONS[k][1] == 0]
         for k in looks:
-            d_row, d_col = DIRECTIONS[k]
-            oy, ox = d_row * step_y, d_col * step_x
+            oy, ox = int(off_y[j, k]), int(off_x[j, k])
             neighbour = padded[r1 + r0 + oy:r1 + r1 + oy, c1 + c0 + ox:c1 + c1 + ox]
             inv_length = 1.0 / float(np.hypot(ox * params.pixel_x, oy * params.pixel_y))
             with np.errstate(invalid="ignore"):
@@ -385,8 +400,7 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
                       np.array([p.piece_y for p in pieces], dtype=np.int64),
                       np.array([p.piece_x for p in pieces], dtype=np.int64),
                       np.array(params.piece_sizes()),
-                      np.array(params.near_x, dtype=np.int64),
-                      np.array(params.near_y, dtype=np.int64),
+                      *near_offsets(params),
                       np.array([d[0] for d in DIRECTIONS], dtype=np.int64),
                       np.array([d[1] for d in DIRECTIONS], dtype=np.int64),
                       *params.direction_cosines(),
