@@ -33,7 +33,7 @@ from rasterio.windows import Window
 
 from .errors import InputError
 from .io import DemReader, describe_dem
-from .methods.multiscale import multiscale_features
+from .methods.multiscale import left_out_terms, multiscale_features
 from .methods.spline import SplineParams, spline_depth, spline_pivots
 from .params import DEFAULT_PIECE_PX, MethodOptions, resolve
 from .tiling import crop_slices, global_origin, read_window
@@ -90,6 +90,8 @@ class DemSample:
     spline: np.ndarray
     defaults: dict[str, np.ndarray]
     fit_rows: np.ndarray
+    #: Multiscale terms the model leaves out (weights 0, not fitted).
+    left_out: tuple[int, ...] = ()
 
 
 @dataclass
@@ -225,15 +227,19 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
                      multiscale=np.nan_to_num(np.concatenate(features)),
                      spline=np.nan_to_num(np.concatenate(depths)),
                      defaults={k: np.concatenate(v) for k, v in defaults.items()},
-                     fit_rows=rows)
+                     fit_rows=rows, left_out=tuple(left_out_terms(ms_params)))
 
 
-def fit_multiscale_weights(samples: list[DemSample]) -> np.ndarray:
+def fit_multiscale_weights(samples: list[DemSample],
+                           left_out: tuple[int, ...] | list[int] = ()) -> np.ndarray:
     """Non-negative least squares of ``exp(−X w)`` against the reference, DEMs weighted
-    equally."""
+    equally; the weights of the terms ``left_out`` (indices) are 0."""
     from scipy.optimize import least_squares
 
     x = np.concatenate([s.multiscale[s.fit_rows] for s in samples])
+    fitted = np.ones(x.shape[1], dtype=bool)
+    fitted[[i for i in left_out if i < x.shape[1]]] = False
+    x = x[:, fitted]
     y = np.concatenate([s.target[s.fit_rows] for s in samples])
     sw = np.sqrt(np.concatenate([np.full(s.fit_rows.size, 1.0 / s.fit_rows.size)
                                  for s in samples]))
@@ -242,7 +248,9 @@ def fit_multiscale_weights(samples: list[DemSample]) -> np.ndarray:
         return (np.exp(-x @ w) - y) * sw
 
     fit = least_squares(residual, np.full(x.shape[1], 0.05), bounds=(0.0, np.inf))
-    return fit.x
+    weights = np.zeros(fitted.size)
+    weights[fitted] = fit.x
+    return weights
 
 
 def fit_offset_decay(depth: np.ndarray, target: np.ndarray,
@@ -318,7 +326,8 @@ def calibrate(paths: list[str], options: CalibrationOptions) -> CalibrationRepor
     samples = [sample_dem(path, options) for path in paths]
     if len({s.terms for s in samples}) != 1:
         raise InputError("the DEMs resolve to different numbers of multiscale terms")
-    weights = fit_multiscale_weights(samples)
+    left_out = samples[0].left_out
+    weights = fit_multiscale_weights(samples, left_out)
     spline_fit = fit_spline(samples)
     groups = sorted({s.group for s in samples})
     out_of_sample: dict[str, list[Score | None]] = {"multiscale": [None] * len(samples),
@@ -327,7 +336,7 @@ def calibrate(paths: list[str], options: CalibrationOptions) -> CalibrationRepor
         train = [s for s in samples if s.group != group]
         if not train:
             continue
-        w_fit, s_fit = fit_multiscale_weights(train), fit_spline(train)
+        w_fit, s_fit = fit_multiscale_weights(train, left_out), fit_spline(train)
         for i, s in enumerate(samples):
             if s.group == group:
                 out_of_sample["multiscale"][i] = score(_multiscale_w(s, w_fit), s.target)

@@ -105,10 +105,20 @@ LEVEL_DIRECTIONS = (0, 1, 2, 3, 4, 5, 6, 7)
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
 DEFAULT_WEIGHTS: tuple[float, ...] = (
-    0.8024, 0.7297, 0.6985,
-    0.2127, 0.01755, 0.0, 0.06446, 0.04712,
-    0.169, 0.2298, 0.0, 0.04048, 0.03808,
+    1.113, 0.9361, 0.9766,
+    0.1862, 0.001574, 0.0, 0.0, 0.0,
+    0.01148, 0.0, 0.0, 0.05476, 0.05116,
 )
+#: Terms the default leaves out (their weights are 0 and calibration does not fit them):
+#: the smallest level's tilt, whose Hermite gradient on the piece lattice drew the lattice
+#: into the rings of round landforms (docs/method-default.md); (level, term name).
+LEFT_OUT_TERMS = ((0, "tilt_below"), (0, "tilt_above"))
+
+
+def left_out_terms(params: MultiscaleParams) -> list[int]:
+    """Indices into the weights of :data:`LEFT_OUT_TERMS` (those of levels that exist)."""
+    return [len(params.near_x) + len(LEVEL_TERMS) * level + LEVEL_TERMS.index(name)
+            for level, name in LEFT_OUT_TERMS if level < params.levels]
 
 
 def near_offsets(params: MultiscaleParams) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,129 @@
+"""The default method (multiscale) is isotropic: round landforms give round rings, and a
+rotated DEM gives the rotated shading.
+
+The byte output (the obscurance tone, logarithmic near W = 1) and QGIS's 2-98 % stretch
+magnify any structure along the grid's axes. Both checks compare the default with the
+obscurance integral itself, the horizon method's exact march (``--horizon-algorithm exact``,
+its defaults: 16 directions, radius 3 S, k = 1/S): the integral's own grid effects (16
+directions) are the allowance, nothing is compared with the code under test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rasterio
+from scipy import ndimage
+
+from obscurance import MethodOptions, WriteOptions, obscurance_file
+
+from conftest import REPO, write_dem
+from landforms import cone, crater, gaussian_hill
+
+#: A ring's spread (p98 − p2 of its bytes) may exceed the exact march's by this many DN, and
+#: is always allowed this many (the issue's targets).
+SPREAD_OVER_EXACT = 3.0
+SPREAD_ALWAYS = 6.0
+#: Rings from this many pixels out; up to this far from the raster's edge (the integral's
+#: default radius is 3 S = 96 px).
+RING_FROM = 12
+EDGE_MARGIN = 100
+
+
+def _bytes(tmp_path, dem: np.ndarray, method: MethodOptions, name: str) -> np.ndarray:
+    src = write_dem(tmp_path / f"{name}.tif", dem.astype(np.float32))
+    out = tmp_path / f"{name}_{method.method}_{method.horizon_algorithm or ''}.tif"
+    obscurance_file(str(src), str(out), method, WriteOptions(dtype="uint8", overwrite=True))
+    with rasterio.open(out) as f:
+        return f.read(1).astype(np.float64)
+
+
+def ring_spread(dn: np.ndarray) -> np.ndarray:
+    """p98 − p2 of the bytes on each ring of pixels around the centre pixel (n // 2, n // 2),
+    for rings at RING_FROM … n / 2 − EDGE_MARGIN pixels (rounded distance)."""
+    n = dn.shape[0]
+    offsets = np.arange(n) - n // 2
+    ring = np.rint(np.hypot(offsets[:, None], offsets[None, :])).astype(int)
+    return np.array([np.ptp(np.percentile(dn[ring == r], [2, 98]))
+                     for r in range(RING_FROM, n // 2 - EDGE_MARGIN + 1)])
+
+
+EXACT = MethodOptions(method="horizon", horizon_algorithm="exact")
+
+LANDFORMS = {
+    # 200, 60 px across (4 σ)
+    "hill 200 px": lambda: gaussian_hill(512, 50.0, 300.0),
+    "hill 60 px": lambda: gaussian_hill(512, 15.0, 90.0),
+    # rims of 200, 80 px across
+    "crater 200 px": lambda: crater(512, 100.0, 150.0, 20.0),
+    "crater 80 px": lambda: crater(512, 40.0, 60.0, 8.0),
+    # bases of 200, 80 px across
+    "cone 200 px": lambda: cone(512, 100.0, 300.0),
+    "cone 80 px": lambda: cone(512, 40.0, 120.0),
+}
+
+
+@pytest.mark.parametrize("name", list(LANDFORMS))
+def test_rings_of_round_landforms_are_even(tmp_path, name):
+    """Along every ring around a round landform's centre the default's bytes spread by at most
+    6 DN, or by the exact integral's own spread + 3 DN where that is larger.
+
+    Catches: a direction count too low to be isotropic (the near field or the far levels
+    along the 4 axes only draw 8-fold lobes: 16–36 DN on these rings), pieces' planes fitted
+    to the piece alone (a box filter sampled on the lattice: the surface Ψ, and with it the
+    depth and tilt terms, changes with where the relief lies on the lattice), diagonal
+    neighbours √2 farther than the axial ones.
+    """
+    dem = LANDFORMS[name]()
+    default = ring_spread(_bytes(tmp_path, dem, MethodOptions(), "landform"))
+    exact = ring_spread(_bytes(tmp_path, dem, EXACT, "landform"))
+    allowed = np.maximum(SPREAD_ALWAYS, exact + SPREAD_OVER_EXACT)
+    worst = int(np.argmax(default - allowed))
+    assert np.all(default <= allowed), (
+        f"ring {RING_FROM + worst} px: {default[worst]:.0f} DN, allowed {allowed[worst]:.0f}")
+
+
+def _rotation_r(run, dem: np.ndarray, angle: float) -> float:
+    """Pearson r between the shading of the rotated DEM and the rotated shading (bicubic
+    resampling both ways), inside the circle that stays clear of the corners and of the
+    integral's radius at the edge."""
+    n = dem.shape[0]
+    turned = ndimage.rotate(dem, angle, reshape=False, order=3, mode="nearest")
+    a = ndimage.rotate(run(dem, "a"), angle, reshape=False, order=3, mode="nearest")
+    b = run(turned, "b")
+    offsets = np.arange(n) - (n - 1) / 2.0
+    inside = np.hypot(offsets[:, None], offsets[None, :]) < n / 2.0 - EDGE_MARGIN
+    return float(np.corrcoef(a[inside], b[inside])[0, 1])
+
+
+def _real_crops(shared: bool):
+    jacksboro = REPO / "sample_dems" / "jacksboro.tif"
+    with rasterio.open(jacksboro) as f:
+        yield "jacksboro", f.read(1).astype(np.float64)[:344, 30:374]
+    if shared:
+        from conftest import SHARED_DEMS
+
+        path = SHARED_DEMS / "slo_ptuj_lidar1m_1000.tif"
+        if path.exists():
+            with rasterio.open(path) as f:
+                yield "slo_ptuj", f.read(1, window=((200, 712), (200, 712))).astype(np.float64)
+
+
+@pytest.mark.parametrize("angle", [30.0, 17.0])
+def test_rotated_dem_gives_rotated_shading(tmp_path, angle):
+    """A real DEM rotated by a non-grid angle gives the rotated shading: the default loses no
+    more correlation under rotation than the exact integral does (the bytes, as shown).
+
+    The DEMs are taken as grids of square 10 m pixels (what matters is the grid, not the
+    ground). Catches: directions along the grid only (the lobes turn with the grid, not with
+    the terrain), a lattice-bound surface Ψ.
+    """
+    from conftest import SHARED_DEMS
+
+    for name, dem in _real_crops(SHARED_DEMS.is_dir()):
+        def run(array, tag, method=None):
+            return _bytes(tmp_path, array, method or MethodOptions(), f"{name}_{tag}")
+
+        default = _rotation_r(run, dem, angle)
+        exact = _rotation_r(lambda a, t: run(a, t, EXACT), dem, angle)
+        assert 1.0 - default <= 1.0 - exact, f"{name}: r {default:.4f}, exact {exact:.4f}"
