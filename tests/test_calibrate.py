@@ -46,7 +46,8 @@ def _run(tmp_path, src, name, *args):
 
 def test_calibrate_reports_what_the_commands_compute(tmp_path):
     """The defaults' r and MAE are those of ``obscurance run`` (multiscale and spline) against
-    ``obscurance run --method horizon`` on the sample windows, recomputed here from the CLI's
+    ``obscurance run --method horizon --horizon-algorithm exact`` (the reference by default)
+    on the sample windows, recomputed here from the CLI's
     float32 outputs; the spline fit, given back to the CLI in metres, scores what is reported.
 
     Catches: r or MAE computed on the wrong pixels, the defaults' figures from the wrong
@@ -64,7 +65,8 @@ def test_calibrate_reports_what_the_commands_compute(tmp_path):
         sampled = np.zeros((230, 260), bool)
         for w in sample_windows(260, 230, 2, 128):
             sampled[w.toslices()] = True
-        target = _run(tmp_path, src, f"h{i}", "--method", "horizon")[sampled]
+        target = _run(tmp_path, src, f"h{i}", "--method", "horizon",
+                      "--horizon-algorithm", "exact")[sampled]
 
         def figures(w):
             got = w[sampled]

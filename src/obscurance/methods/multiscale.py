@@ -13,8 +13,8 @@ tangent plane that share is sin²β, and tan β ↦ sin²β = tan²β / (1 + tan
 
 * **near field**, the DEM itself: at steps of ``near`` pixels (by default S/16, S/8, S/4
   with S the ground scale: 2, 4, 8 px), the neighbour's height above P's tangent plane
-  (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j (the
-  shortest step along the axes only);
+  (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j (along
+  the diagonals at the step over √2, so that every direction looks about as far);
 * **far field**, the paper's surfaces: Ψ_l for piece sizes ``s_l = base × 2^l`` (by default
   two levels, S and 2S) seen from P as a surface at a distance ``r_l = DISTANCE × s_l``:
   tan β_l = L_l / r_l + ∇L_l · e, with ∇L_l = ∇Ψ_l − ∇Φ in ground units and e the direction
@@ -22,8 +22,7 @@ tangent plane that share is sin²β, and tan β ↦ sin²β = tan²β / (1 + tan
 
 Going outwards, a distance hides what rises above every nearer one: with B the running
 maximum of sin²β over the nearer distances in direction e, distance j adds
-``max(sin²β_j, B) − B``. Its average over the directions (the 8 for the near field; the 4
-axes for the levels, where the diagonals bought nothing) is the term F_j. Each level also
+``max(sin²β_j, B) − B``. Its average over the 8 directions is the term F_j. Each level also
 keeps the terms of the previous multiscale model, which the fit still uses on DEMs with
 small rasters and long slopes: its relative depth ``D_l = max(L_l, 0) / s_l``,
 ``Q_l = D_l² / (1 + D_l²)`` and the tilt ``T_l = |∇L_l|² / (1 + |∇L_l|²)`` counted with
@@ -46,11 +45,13 @@ Pieces and lattice
     Every size divides the largest: one lattice (the largest piece) serves all levels, and each
     level's pieces start at global multiples of its own size, as in the spline method.
 Planes
+    Each piece's plane is fitted to the piece and its 8 neighbours, weighted (1, 2, 1) / 4
+    per axis (:mod:`obscurance.methods.tapered_planes`): the plane of a piece alone is a box
+    filter sampled on the lattice, and drew the lattice into the rings of round landforms.
     A piece of size 2n is four pieces of size n: the compiled kernel sums the least-squares
-    moments once over the pixels for the smallest pieces (a row of them at a time, handing
-    their sums on to their parents) and builds each coarser level from the finer one's sums.
-    Usability thresholds and the filling of missing pivots are the spline method's
-    (:mod:`obscurance.methods.spline`).
+    moments once over the pixels for the smallest pieces and builds each coarser level from
+    the finer one's sums. Usability thresholds (on the weighted sums) and the filling of
+    missing pivots are the spline method's (:mod:`obscurance.methods.spline`).
 Gradients
     ∇Ψ_l from the Hermite patch analytically; ∇Φ by central differences, one-sided next to
     nodata or the window's edge, zero where both neighbours are missing. Ground units:
@@ -61,8 +62,9 @@ Near field
     open, as in the integral). Steps in pixels per axis (``near_x``, ``near_y``), so a
     diagonal step goes ``near_x`` columns and ``near_y`` rows.
 Locality
-    A pixel depends on pieces within three of the largest pieces and on pixels within the
-    largest near step: the halo is the larger of the two (both cover ∇Φ's one pixel); tiled
+    A pixel depends on pieces within four of the largest pieces (its patch's pivots, two
+    rounds of filling, the taper's neighbours) and on pixels within the largest near step:
+    the halo is the larger of the two (both cover ∇Φ's one pixel); tiled
     output is bit-identical to untiled.
 """
 
@@ -87,8 +89,7 @@ DEFAULT_NEAR_PER_SCALE = (1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0)
 #: Terms per level: the share it newly hides, its depth D, D's squared sine Q, the tilt
 #: where P lies below Ψ and where it lies above.
 LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
-#: Near steps before this one look along the axes only (none: four directions cannot be
-#: isotropic; docs/method-default.md).
+#: Near steps before this one look along the axes only (none: 4 directions are not isotropic).
 NEAR_AXES_ONLY = 0
 #: The halo in the largest pieces: the Hermite patch's pivots one piece away, two rounds of
 #: filling missing pivots from their neighbours, the tapered planes' neighbours.
@@ -97,21 +98,19 @@ PIECES_OF_HALO = 1 + FILL_PASSES + len(TAPS) // 2
 DISTANCE = 0.4
 #: The directions (row step, column step): the grid's axes and diagonals.
 DIRECTIONS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
-#: The directions (indices into :data:`DIRECTIONS`) the levels look along: all eight (the
-#: levels' terms use only L and ∇L at P, so each direction costs a few operations). The
-#: second half is the first half's opposites (index + 4), which the compiled kernel relies on.
+#: The directions (indices into :data:`DIRECTIONS`) the levels look along: all eight (a few
+#: operations each). The second half is the first half's opposites (index + 4).
 LEVEL_DIRECTIONS = (0, 1, 2, 3, 4, 5, 6, 7)
 #: Default weights, near steps first, then the levels smallest first: fitted to the horizon
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
 DEFAULT_WEIGHTS: tuple[float, ...] = (
-    1.113, 0.9361, 0.9766,
-    0.1862, 0.001574, 0.0, 0.0, 0.0,
-    0.01148, 0.0, 0.0, 0.05476, 0.05116,
+    1.112, 0.9258, 0.9986,
+    0.1847, 0.001709, 0.0, 0.0, 0.0,
+    0.002131, 0.0, 0.0, 0.0574, 0.05407,
 )
-#: Terms the default leaves out (their weights are 0 and calibration does not fit them):
-#: the smallest level's tilt, whose Hermite gradient on the piece lattice drew the lattice
-#: into the rings of round landforms (docs/method-default.md); (level, term name).
+#: Terms the default leaves out, (level, name): weights 0, not fitted by calibration. The
+#: smallest level's tilt drew the piece lattice into rings (docs/method-default.md).
 LEFT_OUT_TERMS = ((0, "tilt_below"), (0, "tilt_above"))
 
 
