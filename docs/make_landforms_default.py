@@ -10,8 +10,8 @@ a valley at 30° to the grid; one row each, with the byte output of ``obscurance
 default (the multiscale method), of ``--method horizon`` (its pyramid) and of ``--method
 horizon --horizon-algorithm exact`` (the integral itself), every panel stretched to its
 2-98 % percentiles as QGIS shows it and drawn at 1:1 (one DEM pixel, one image pixel). Also
-writes ``landforms_default_rings.md``: each panel's worst ring spread (p98 − p2 of the bytes
-along a ring around the centre, from 12 px out).
+prints each panel's most uneven ring (p98 − p2 of the bytes along a ring around the centre,
+from 12 px out) as a Markdown table.
 """
 
 from __future__ import annotations
@@ -96,7 +96,6 @@ def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     fig.savefig(OUT / "landforms_default.png", dpi=dpi)
     plt.close(fig)
-    (OUT / "landforms_default_rings.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 
