@@ -1,11 +1,9 @@
 """Compiled (numba) kernels of the multiscale method: moments, planes, pivots, one fused pass.
 
-* :func:`finest_level` — one pass over the read window, one row of the smallest pieces at a
-  time: their nine least-squares moment sums, their planes, and their parents' sums;
+* the smallest pieces' moment sums and every level's tapered planes are in
+  :mod:`obscurance.methods._tapered_kernels`;
 * :func:`coarser_moments` — a piece of size 2n is four pieces of size n: each coarser level's
   sums come from the finer level's (shifted to the parent's centre), never from the pixels;
-* :func:`planes` — each piece's plane (value, slopes at its centre), whether it is usable and
-  its valid fraction, from its sums (the same formulas and thresholds as the spline method);
 * :func:`fill_pivots` — missing pivots filled from their usable 8-neighbours (two rounds);
 * :func:`evaluate` — for each output pixel: the near field's and every level's share of the
   hemisphere newly hidden in each direction (Ψ and its gradient by the bicubic Hermite
@@ -24,88 +22,12 @@ import math
 import numpy as np
 from .._jit import njit
 
-from ._spline_kernels import hermite_interval, plane_from_sums
+from ._spline_kernels import hermite_interval
 
 #: Moment sums per piece: count, Σu, Σv, Σu², Σv², Σuv, Σz, Σzu, Σzv (u, v from the centre).
 N_MOMENTS = 9
 #: Pixels of a row whose running maxima (8 directions, float32) are updated together.
 CHUNK = 256
-
-
-@njit(cache=True, nogil=True)
-def finest_level(dem, valid, top, left, ny, nx, py, px, min_count, min_det, value, slope_x,
-                 slope_y, usable, coverage, shift_y, shift_x, py_parent, px_parent):
-    """The smallest pieces in one pass over the pixels, one row of pieces at a time: their
-    planes (as :func:`planes` writes them) and their parents' moment sums.
-
-    Piece ``(j, i)`` covers array rows ``[j*ny - top, (j+1)*ny - top)`` and columns
-    ``[i*nx - left, (i+1)*nx - left)``; u, v are pixel-centre offsets from the piece's centre.
-    The same sums in the same order as summing every piece, then :func:`planes`, then
-    :func:`coarser_moments`, without holding the smallest pieces' sums: a row of them at a
-    time. Returns the parents' sums (``py_parent``, ``px_parent``, 9).
-    """
-    rows, cols = dem.shape
-    parent = np.zeros((py_parent, px_parent, N_MOMENTS))
-    row_sums = np.zeros((1, px, N_MOMENTS))
-    half_x = nx / 2.0
-    half_y = ny / 2.0
-    area = float(nx * ny)
-    col_piece = np.empty(cols, dtype=np.int64)
-    col_u = np.empty(cols)
-    for c in range(cols):
-        i = (c + left) // nx
-        col_piece[c] = i
-        col_u[c] = (c + left - i * nx) + 0.5 - half_x
-    for j in range(py):
-        row_sums[:] = 0.0
-        for r in range(max(j * ny - top, 0), min((j + 1) * ny - top, rows)):
-            v = (r + top - j * ny) + 0.5 - half_y
-            for c in range(cols):
-                if not valid[r, c]:
-                    continue
-                z = np.float64(dem[r, c])
-                if not math.isfinite(z):
-                    continue
-                i = col_piece[c]
-                u = col_u[c]
-                row_sums[0, i, 0] += 1.0
-                row_sums[0, i, 1] += u
-                row_sums[0, i, 2] += v
-                row_sums[0, i, 3] += u * u
-                row_sums[0, i, 4] += v * v
-                row_sums[0, i, 5] += u * v
-                row_sums[0, i, 6] += z
-                row_sums[0, i, 7] += z * u
-                row_sums[0, i, 8] += z * v
-        planes(row_sums, area, min_count, min_det, value[j * px:(j + 1) * px],
-               slope_x[j * px:(j + 1) * px], slope_y[j * px:(j + 1) * px],
-               usable[j * px:(j + 1) * px], coverage[j * px:(j + 1) * px])
-        # Into the parents, in the order coarser_moments adds children: row a, then column b.
-        jj = (j - shift_y) // 2
-        a = (j - shift_y) - 2 * jj
-        if jj < 0 or jj >= py_parent:
-            continue
-        dv = (a - 0.5) * ny
-        for i in range(px):
-            ii = (i - shift_x) // 2
-            b = (i - shift_x) - 2 * ii
-            if ii < 0 or ii >= px_parent:
-                continue
-            n = row_sums[0, i, 0]
-            if n == 0.0:
-                continue
-            du = (b - 0.5) * nx
-            c1, c2, c6 = row_sums[0, i, 1], row_sums[0, i, 2], row_sums[0, i, 6]
-            parent[jj, ii, 0] += n
-            parent[jj, ii, 1] += c1 + du * n
-            parent[jj, ii, 2] += c2 + dv * n
-            parent[jj, ii, 3] += row_sums[0, i, 3] + 2.0 * du * c1 + du * du * n
-            parent[jj, ii, 4] += row_sums[0, i, 4] + 2.0 * dv * c2 + dv * dv * n
-            parent[jj, ii, 5] += row_sums[0, i, 5] + du * c2 + dv * c1 + du * dv * n
-            parent[jj, ii, 6] += c6
-            parent[jj, ii, 7] += row_sums[0, i, 7] + du * c6
-            parent[jj, ii, 8] += row_sums[0, i, 8] + dv * c6
-    return parent
 
 
 @njit(cache=True, nogil=True)
@@ -145,28 +67,6 @@ def coarser_moments(fine, shift_y, shift_x, ny_fine, nx_fine, py, px):
                     s[7] += c[7] + du * c[6]
                     s[8] += c[8] + dv * c[6]
     return m
-
-
-@njit(cache=True, nogil=True)
-def planes(m, area, min_count, min_det, value, slope_x, slope_y, usable, coverage):
-    """Each piece's least-squares plane from its sums (as the spline method fits it).
-
-    Writes value (at the centre), slope_x, slope_y (z per pixel), usable and coverage (the
-    valid fraction of the piece's ``area`` pixels) into the given flat arrays, row-major.
-    """
-    py, px = m.shape[0], m.shape[1]
-    for j in range(py):
-        for i in range(px):
-            k = j * px + i
-            s = m[j, i]
-            s1 = s[0]
-            coverage[k] = s1 / area
-            ok, level, gx, gy = plane_from_sums(s1, s[1], s[2], s[3], s[4], s[5], s[6], s[7],
-                                                s[8], min_count, min_det)
-            value[k] = level
-            slope_x[k] = gx
-            slope_y[k] = gy
-            usable[k] = ok
 
 
 @njit(cache=True, nogil=True)
