@@ -137,3 +137,22 @@ def test_calibrate_cli(tmp_path):
 def test_calibrate_cli_bad_input(tmp_path):
     result = CliRunner().invoke(main, ["calibrate", str(tmp_path / "missing.tif")])
     assert result.exit_code == 1 and "no such file" in result.output
+
+
+def test_calibrate_reference_algorithm(tmp_path):
+    """``--horizon-algorithm`` chooses the reference: the exact march by default, the pyramid
+    on request (different references give different out-of-sample figures); a bad value is a
+    usage error, not a traceback."""
+    dems = [str(write_dem(tmp_path / f"dem{i}.tif", fractal_terrain(200, 210, seed=7 + i,
+                                                                     relief=300)))
+            for i in range(2)]
+    args = ["calibrate", *dems, "--samples", "1", "--window", "64", "--json"]
+    runs = {}
+    for algorithm in (None, "exact", "pyramid"):
+        extra = ["--horizon-algorithm", algorithm] if algorithm else []
+        result = CliRunner().invoke(main, args + extra)
+        assert result.exit_code == 0, result.output
+        runs[algorithm] = json.loads(result.stdout)["out_of_sample"]["multiscale"]
+    assert runs[None] == runs["exact"] != runs["pyramid"]
+    bad = CliRunner().invoke(main, args + ["--horizon-algorithm", "fast"])
+    assert bad.exit_code == 2 and "Traceback" not in bad.output
