@@ -46,7 +46,8 @@ def _run(tmp_path, src, name, *args):
 
 def test_calibrate_reports_what_the_commands_compute(tmp_path):
     """The defaults' r and MAE are those of ``obscurance run`` (multiscale and spline) against
-    ``obscurance run --method horizon`` on the sample windows, recomputed here from the CLI's
+    ``obscurance run --method horizon --horizon-algorithm exact`` (the reference by default)
+    on the sample windows, recomputed here from the CLI's
     float32 outputs; the spline fit, given back to the CLI in metres, scores what is reported.
 
     Catches: r or MAE computed on the wrong pixels, the defaults' figures from the wrong
@@ -64,7 +65,8 @@ def test_calibrate_reports_what_the_commands_compute(tmp_path):
         sampled = np.zeros((230, 260), bool)
         for w in sample_windows(260, 230, 2, 128):
             sampled[w.toslices()] = True
-        target = _run(tmp_path, src, f"h{i}", "--method", "horizon")[sampled]
+        target = _run(tmp_path, src, f"h{i}", "--method", "horizon",
+                      "--horizon-algorithm", "exact")[sampled]
 
         def figures(w):
             got = w[sampled]
@@ -135,3 +137,22 @@ def test_calibrate_cli(tmp_path):
 def test_calibrate_cli_bad_input(tmp_path):
     result = CliRunner().invoke(main, ["calibrate", str(tmp_path / "missing.tif")])
     assert result.exit_code == 1 and "no such file" in result.output
+
+
+def test_calibrate_reference_algorithm(tmp_path):
+    """``--horizon-algorithm`` chooses the reference: the exact march by default, the pyramid
+    on request (different references give different out-of-sample figures); a bad value is a
+    usage error, not a traceback."""
+    dems = [str(write_dem(tmp_path / f"dem{i}.tif", fractal_terrain(200, 210, seed=7 + i,
+                                                                     relief=300)))
+            for i in range(2)]
+    args = ["calibrate", *dems, "--samples", "1", "--window", "64", "--json"]
+    runs = {}
+    for algorithm in (None, "exact", "pyramid"):
+        extra = ["--horizon-algorithm", algorithm] if algorithm else []
+        result = CliRunner().invoke(main, args + extra)
+        assert result.exit_code == 0, result.output
+        runs[algorithm] = json.loads(result.stdout)["out_of_sample"]["multiscale"]
+    assert runs[None] == runs["exact"] != runs["pyramid"]
+    bad = CliRunner().invoke(main, args + ["--horizon-algorithm", "fast"])
+    assert bad.exit_code == 2 and "Traceback" not in bad.output

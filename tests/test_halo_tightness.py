@@ -156,10 +156,10 @@ def test_spline_halo_is_tight_down_a_shifted_lattice(tmp_path):
 
 
 def test_multiscale_halo_is_tight(tmp_path):
-    scale = 8  # S: pieces of 8 and 16 px, halo three of the largest
+    scale = 8  # S: pieces of 8 and 16 px, halo four of the largest (tapered planes)
     z, p = _voided(2 * scale)
     halo = _declared_halo(tmp_path, z, MethodOptions(piece_size=f"{scale}px"))
-    assert halo == (6 * scale, 6 * scale)
+    assert halo == (8 * scale, 8 * scale)
     _check_reach(tmp_path, z, p, halo[0], 50.0, "run", ["--piece-size", f"{scale}px"])
 
 

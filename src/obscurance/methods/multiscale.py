@@ -13,8 +13,8 @@ tangent plane that share is sin²β, and tan β ↦ sin²β = tan²β / (1 + tan
 
 * **near field**, the DEM itself: at steps of ``near`` pixels (by default S/16, S/8, S/4
   with S the ground scale: 2, 4, 8 px), the neighbour's height above P's tangent plane
-  (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j (the
-  shortest step along the axes only);
+  (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j (along
+  the diagonals at the step over √2, so that every direction looks about as far);
 * **far field**, the paper's surfaces: Ψ_l for piece sizes ``s_l = base × 2^l`` (by default
   two levels, S and 2S) seen from P as a surface at a distance ``r_l = DISTANCE × s_l``:
   tan β_l = L_l / r_l + ∇L_l · e, with ∇L_l = ∇Ψ_l − ∇Φ in ground units and e the direction
@@ -22,8 +22,7 @@ tangent plane that share is sin²β, and tan β ↦ sin²β = tan²β / (1 + tan
 
 Going outwards, a distance hides what rises above every nearer one: with B the running
 maximum of sin²β over the nearer distances in direction e, distance j adds
-``max(sin²β_j, B) − B``. Its average over the directions (the 8 for the near field; the 4
-axes for the levels, where the diagonals bought nothing) is the term F_j. Each level also
+``max(sin²β_j, B) − B``. Its average over the 8 directions is the term F_j. Each level also
 keeps the terms of the previous multiscale model, which the fit still uses on DEMs with
 small rasters and long slopes: its relative depth ``D_l = max(L_l, 0) / s_l``,
 ``Q_l = D_l² / (1 + D_l²)`` and the tilt ``T_l = |∇L_l|² / (1 + |∇L_l|²)`` counted with
@@ -46,11 +45,13 @@ Pieces and lattice
     Every size divides the largest: one lattice (the largest piece) serves all levels, and each
     level's pieces start at global multiples of its own size, as in the spline method.
 Planes
+    Each piece's plane is fitted to the piece and its 8 neighbours, weighted (1, 2, 1) / 4
+    per axis (:mod:`obscurance.methods.tapered_planes`): the plane of a piece alone is a box
+    filter sampled on the lattice, and drew the lattice into the rings of round landforms.
     A piece of size 2n is four pieces of size n: the compiled kernel sums the least-squares
-    moments once over the pixels for the smallest pieces (a row of them at a time, handing
-    their sums on to their parents) and builds each coarser level from the finer one's sums.
-    Usability thresholds and the filling of missing pivots are the spline method's
-    (:mod:`obscurance.methods.spline`).
+    moments once over the pixels for the smallest pieces and builds each coarser level from
+    the finer one's sums. Usability thresholds (on the weighted sums) and the filling of
+    missing pivots are the spline method's (:mod:`obscurance.methods.spline`).
 Gradients
     ∇Ψ_l from the Hermite patch analytically; ∇Φ by central differences, one-sided next to
     nodata or the window's edge, zero where both neighbours are missing. Ground units:
@@ -61,21 +62,23 @@ Near field
     open, as in the integral). Steps in pixels per axis (``near_x``, ``near_y``), so a
     diagonal step goes ``near_x`` columns and ``near_y`` rows.
 Locality
-    A pixel depends on pieces within three of the largest pieces and on pixels within the
-    largest near step: the halo is the larger of the two (both cover ∇Φ's one pixel); tiled
+    A pixel depends on pieces within four of the largest pieces (its patch's pivots, two
+    rounds of filling, the taper's neighbours) and on pixels within the largest near step:
+    the halo is the larger of the two (both cover ∇Φ's one pixel); tiled
     output is bit-identical to untiled.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from rasterio.windows import Window
 
-from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, fit_planes,
-                     lattice_geometry, min_spread_det, min_valid_count, pad_to_lattice,
-                     valid_mask)
+from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, lattice_geometry,
+                     min_spread_det, min_valid_count, pad_to_lattice, valid_mask)
+from .tapered_planes import TAPS, tapered_fit
 
 #: Default number of levels (base × 1, 2).
 DEFAULT_LEVELS = 2
@@ -86,25 +89,49 @@ DEFAULT_NEAR_PER_SCALE = (1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0)
 #: Terms per level: the share it newly hides, its depth D, D's squared sine Q, the tilt
 #: where P lies below Ψ and where it lies above.
 LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
-#: Near steps before this one look along the axes only (the diagonals of the shortest step
-#: bought 0.0014 in r; README, "Calibration").
-NEAR_AXES_ONLY = 1
+#: Near steps before this one look along the axes only (none: 4 directions are not isotropic).
+NEAR_AXES_ONLY = 0
+#: The halo in the largest pieces: the Hermite patch's pivots one piece away, two rounds of
+#: filling missing pivots from their neighbours, the tapered planes' neighbours.
+PIECES_OF_HALO = 1 + FILL_PASSES + len(TAPS) // 2
 #: A level's surface is seen from P at this many of its pieces.
 DISTANCE = 0.4
 #: The directions (row step, column step): the grid's axes and diagonals.
 DIRECTIONS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
-#: The directions (indices into :data:`DIRECTIONS`) the levels look along: the axes (the
-#: diagonals buy nothing measurable there; README, "Calibration"). The second half is
-#: the first half's opposites (index + 4), which the compiled kernel relies on.
-LEVEL_DIRECTIONS = (0, 2, 4, 6)
+#: The directions (indices into :data:`DIRECTIONS`) the levels look along: all eight (a few
+#: operations each). The second half is the first half's opposites (index + 4).
+LEVEL_DIRECTIONS = (0, 1, 2, 3, 4, 5, 6, 7)
 #: Default weights, near steps first, then the levels smallest first: fitted to the horizon
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
 DEFAULT_WEIGHTS: tuple[float, ...] = (
-    0.8024, 0.7297, 0.6985,
-    0.2127, 0.01755, 0.0, 0.06446, 0.04712,
-    0.169, 0.2298, 0.0, 0.04048, 0.03808,
+    1.112, 0.9258, 0.9986,
+    0.1847, 0.001709, 0.0, 0.0, 0.0,
+    0.002131, 0.0, 0.0, 0.0574, 0.05407,
 )
+#: Terms the default leaves out, (level, name): weights 0, not fitted by calibration. The
+#: smallest level's tilt drew the piece lattice into rings (docs/method-default.md).
+LEFT_OUT_TERMS = ((0, "tilt_below"), (0, "tilt_above"))
+
+
+def left_out_terms(params: MultiscaleParams) -> list[int]:
+    """Indices into the weights of :data:`LEFT_OUT_TERMS` (those of levels that exist)."""
+    return [len(params.near_x) + len(LEVEL_TERMS) * level + LEVEL_TERMS.index(name)
+            for level, name in LEFT_OUT_TERMS if level < params.levels]
+
+
+def near_offsets(params: MultiscaleParams) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel offsets (columns, rows), shape (near steps, directions), of the near field's
+    neighbours: along the axes at the step, along the diagonals at the step over √2 (rounded,
+    at least 1 px), so that every direction looks about as far on the ground."""
+    off_x = np.zeros((len(params.near_x), len(DIRECTIONS)), dtype=np.int64)
+    off_y = np.zeros_like(off_x)
+    for j, (step_x, step_y) in enumerate(zip(params.near_x, params.near_y)):
+        for k, (d_row, d_col) in enumerate(DIRECTIONS):
+            diagonal = d_row != 0 and d_col != 0
+            off_x[j, k] = d_col * (max(1, round(step_x / math.sqrt(2.0))) if diagonal else step_x)
+            off_y[j, k] = d_row * (max(1, round(step_y / math.sqrt(2.0))) if diagonal else step_y)
+    return off_x, off_y
 
 
 def near_steps(scale_x: float, scale_y: float) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -184,11 +211,12 @@ class MultiscaleParams:
 
 
 def multiscale_halo(params: MultiscaleParams) -> tuple[int, int]:
-    """Context (x, y) in pixels: three of the largest pieces, or the largest near step if
-    that is further (either covers ∇Φ's one pixel too)."""
+    """Context (x, y) in pixels: four of the largest pieces (a pixel's Hermite patch, two
+    rounds of filling pivots, and the taper's one piece beside each), or the largest near
+    step if that is further (either covers ∇Φ's one pixel too)."""
     largest = params.pieces()[-1]
-    return (max(3 * largest.piece_x, max(params.near_x) + 1),
-            max(3 * largest.piece_y, max(params.near_y) + 1))
+    return (max(PIECES_OF_HALO * largest.piece_x, max(params.near_x) + 1),
+            max(PIECES_OF_HALO * largest.piece_y, max(params.near_y) + 1))
 
 
 def multiscale_lattice(params: MultiscaleParams) -> tuple[int, int]:
@@ -271,12 +299,12 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
     hidden = np.zeros((len(DIRECTIONS), r1 - r0, c1 - c0))
     padded = np.full((rows + 2 * r1, cols + 2 * c1), np.nan)  # any step stays inside
     padded[r1:r1 + rows, c1:c1 + cols] = z
-    for j, (step_x, step_y) in enumerate(zip(params.near_x, params.near_y)):
+    off_x, off_y = near_offsets(params)
+    for j in range(len(params.near_x)):
         looks = [k for k in range(len(DIRECTIONS))
                  if j >= NEAR_AXES_ONLY or DIRECTIONS[k][0] == 0 or DIRECTIONS[k][1] == 0]
         for k in looks:
-            d_row, d_col = DIRECTIONS[k]
-            oy, ox = d_row * step_y, d_col * step_x
+            oy, ox = int(off_y[j, k]), int(off_x[j, k])
             neighbour = padded[r1 + r0 + oy:r1 + r1 + oy, c1 + c0 + ox:c1 + c1 + ox]
             inv_length = 1.0 / float(np.hypot(ox * params.pixel_x, oy * params.pixel_y))
             with np.errstate(invalid="ignore"):
@@ -287,10 +315,8 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
     ex, ey = params.direction_cosines()
     for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
         z_l, m, top, left = pad_to_lattice(dem, mask, piece, lattice_origin)
-        value, slope_x, slope_y, usable = fit_planes(z_l, m, piece)
-        py, px = value.shape
-        counts = m.reshape(py, piece.piece_y, px, piece.piece_x).sum(axis=(1, 3))
-        coverage = counts / float(piece.piece_x * piece.piece_y)
+        value, slope_x, slope_y, usable, coverage = tapered_fit(
+            z_l, m, piece, min_valid_count(piece), min_spread_det(piece))
         value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable,
                                                              piece, FILL_PASSES)
         j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite_with_derivatives(
@@ -342,6 +368,7 @@ def _weights_array(params: MultiscaleParams) -> np.ndarray:
 def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParams,
               lattice_origin: tuple[int, int], bounds: tuple[int, int, int, int]) -> np.ndarray:
     from . import _multiscale_kernels as k
+    from . import _tapered_kernels as t
     from .spline import kernel_mask
 
     dem = np.ascontiguousarray(dem)
@@ -355,31 +382,23 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
     value, slope_x, slope_y = np.empty(total), np.empty(total), np.empty(total)
     known = np.empty(total, dtype=np.bool_)
     coverage = np.empty(total)
-    moments = None
+    taps = np.array(TAPS)
+    moments = np.zeros((0, 0, t.N_MOMENTS))
     for level, (piece, (top, left, py, px)) in enumerate(zip(pieces, geometry)):
         part = slice(offsets[level], offsets[level] + py * px)
-        if level == 0 or moments is None:
-            # The smallest pieces: planes straight from the pixels, and their parents' sums.
-            if len(pieces) > 1:
-                p_top, p_left, p_py, p_px = geometry[1]
-                shift = ((top - p_top) // piece.piece_y, (left - p_left) // piece.piece_x)
-            else:
-                shift, p_py, p_px = (0, 0), 0, 0
-            moments = k.finest_level(dem, mask, top, left, piece.piece_y, piece.piece_x, py, px,
-                                     min_valid_count(piece), min_spread_det(piece),
-                                     value[part], slope_x[part], slope_y[part], known[part],
-                                     coverage[part], shift[0], shift[1], p_py, p_px)
+        if level == 0:
+            moments = t.piece_moments(dem, mask, top, left, piece.piece_y, piece.piece_x, py, px)
         else:
-            if level > 1:
-                fine = pieces[level - 1]
-                f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
-                # Fine piece index of the parent's first child: (J * 2n - top) + f_top over n.
-                moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
-                                            (f_left - left) // fine.piece_x, fine.piece_y,
-                                            fine.piece_x, py, px)
-            k.planes(moments, float(piece.piece_x * piece.piece_y), min_valid_count(piece),
-                     min_spread_det(piece), value[part], slope_x[part], slope_y[part],
-                     known[part], coverage[part])
+            # A piece of 2n is four pieces of n: its sums from the finer level's, never from
+            # the pixels. Fine piece index of the parent's first child: (J 2n - top + f_top) / n.
+            fine = pieces[level - 1]
+            f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
+            moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
+                                        (f_left - left) // fine.piece_x, fine.piece_y,
+                                        fine.piece_x, py, px)
+        t.tapered_planes(moments, taps, piece.piece_y, piece.piece_x, min_valid_count(piece),
+                         min_spread_det(piece), value[part], slope_x[part], slope_y[part],
+                         known[part], coverage[part])
         k.fill_pivots(value[part], slope_x[part], slope_y[part], known[part], py, px,
                       piece.piece_y, piece.piece_x, FILL_PASSES)
     r0, r1, c0, c1 = bounds
@@ -390,8 +409,7 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
                       np.array([p.piece_y for p in pieces], dtype=np.int64),
                       np.array([p.piece_x for p in pieces], dtype=np.int64),
                       np.array(params.piece_sizes()),
-                      np.array(params.near_x, dtype=np.int64),
-                      np.array(params.near_y, dtype=np.int64),
+                      *near_offsets(params),
                       np.array([d[0] for d in DIRECTIONS], dtype=np.int64),
                       np.array([d[1] for d in DIRECTIONS], dtype=np.int64),
                       *params.direction_cosines(),
