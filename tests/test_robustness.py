@@ -64,7 +64,10 @@ def test_a_signal_stops_a_long_kernel_within_two_seconds(tmp_path, command, sig,
     out = tmp_path / "o.tif"
     args = [sys.executable, "-m", "obscurance", command, str(dem), str(out), "--method",
             "horizon", "--directions", "1024", "--jobs", "1"]
-    args += (["--radius", "1e9m", "--block-size", "2048"] if command == "run" else
+    # (the horizon method's far field at the raster's diagonal: 7 levels, 112 B/px, over the
+    # default 128 MB for 1600 x 1600 px)
+    args += (["--radius", "1e9m", "--block-size", "2048", "--memory-limit", "512MB"]
+             if command == "run" else
              ["--radius", "200", "--block-size", "512", "--memory-limit", "512MB"])
     proc = subprocess.Popen(args, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
