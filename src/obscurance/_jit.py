@@ -17,12 +17,23 @@ are made, since each collection would traverse them all. A process that has froz
 start-up objects (``gc.freeze()``, as the command line does) has numba's frozen too, so
 that later collections skip them; any other process is left as it was. Collections during a
 horizon command took 75-105 ms before, 18-28 ms after (``gc.callbacks``).
+
+Where the compiled kernels are kept: a locator put first in numba's list points every kernel
+of this package at the folder :func:`obscurance.kernel_cache.cache_location` chose (keyed by
+the package version and all kernel modules' sources), or compiles them in memory when no
+folder is writable; saving to a folder that fails (a full disk) keeps the compiled kernel
+in memory. A listener on numba's ``numba:compile`` event (sent only when a kernel is not in
+the cache) prints the one-line notice of :func:`obscurance.kernel_cache.notify_compiling`.
 """
 
 from __future__ import annotations
 
 import gc
+import os
 import sys
+from pathlib import Path
+
+from . import kernel_cache
 
 _COLLECTING = gc.isenabled()
 gc.disable()
@@ -40,6 +51,88 @@ except BaseException:
     raise
 
 __all__ = ["njit", "numba", "prange"]
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def _install_cache_locator() -> None:
+    """Put :class:`_KeyedLocator` first in numba's locators, and guard its saves."""
+    from numba.core import caching
+
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
+    location = kernel_cache.cache_location()
+    source_stamp = kernel_cache.cache_key()
+
+    class _KeyedLocator(caching._SourceFileBackedLocatorMixin,  # type: ignore[name-defined]
+                        caching._CacheLocator):  # type: ignore[name-defined]
+        """This package's kernels: cached in the key's folder (one subfolder per package
+        folder), stamped with the key; in memory when there is no folder."""
+
+        def __init__(self, py_func, py_file: str, relative: Path) -> None:
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            folder = location.folder
+            self._in_memory = folder is None
+            self._cache_path = str((folder or Path(os.devnull)) / relative)
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+        def get_source_stamp(self) -> str:
+            return source_stamp
+
+        def ensure_cache_path(self) -> None:
+            if self._in_memory:
+                raise OSError("compiled in memory")
+            super().ensure_cache_path()
+
+        @classmethod
+        def from_function(cls, py_func, py_file):  # noqa: ANN206 - numba's signature
+            try:
+                relative = Path(py_file).resolve().parent.relative_to(_PACKAGE)
+            except (OSError, ValueError):  # not one of ours: numba's own locators
+                return None
+            return cls(py_func, py_file, relative)
+
+    impl._locator_classes.insert(0, _KeyedLocator)
+    saving = caching.Cache.save_overload
+    loading = caching.Cache.load_overload
+
+    def save_overload(self, sig, data):  # noqa: ANN001, ANN202 - numba's signature
+        if not isinstance(getattr(self._impl, "locator", None), _KeyedLocator):
+            return saving(self, sig, data)
+        if self._impl.locator._in_memory:
+            return None
+        try:
+            return saving(self, sig, data)
+        except OSError:  # the folder went away or filled up: the kernel stays in memory
+            return None
+
+    def load_overload(self, sig, target_context):  # noqa: ANN001, ANN202
+        locator = getattr(self._impl, "locator", None)
+        if isinstance(locator, _KeyedLocator) and locator._in_memory:
+            return None
+        return loading(self, sig, target_context)
+
+    caching.Cache.save_overload = save_overload  # type: ignore[method-assign]
+    caching.Cache.load_overload = load_overload  # type: ignore[method-assign]
+
+
+def _install_compile_notice() -> None:
+    """The notice when one of this package's kernels compiles (not when it loads)."""
+    from numba.core import event
+
+    class _CompileNotice(event.Listener):
+        def on_start(self, event: event.Event) -> None:
+            dispatcher = (event.data or {}).get("dispatcher")
+            module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+            if module.startswith(f"{__package__}."):
+                kernel_cache.notify_compiling()
+
+        def on_end(self, event: event.Event) -> None:
+            pass
+
+    event.register("numba:compile", _CompileNotice())
 
 
 def _set_up_without_blas_probe() -> None:
@@ -60,6 +153,8 @@ def _set_up_without_blas_probe() -> None:
 
 
 try:
+    _install_cache_locator()
+    _install_compile_notice()
     _set_up_without_blas_probe()
 finally:
     if gc.get_freeze_count():  # the process froze its start-up: numba's objects too

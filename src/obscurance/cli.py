@@ -2,9 +2,9 @@
 
 One module per command: :mod:`obscurance.cli_run` (``run``, ``relief``),
 :mod:`obscurance.cli_batch` (``batch``), :mod:`obscurance.cli_calibrate` (``calibrate``),
-:mod:`obscurance.cli_qgis` (``qgis-plugin``); the options they share are in
-:mod:`obscurance.cli_options`, the option types in :mod:`obscurance.clitypes`. Each command
-parses, validates and calls the API.
+:mod:`obscurance.cli_qgis` (``qgis-plugin``), :mod:`obscurance.cli_warmup` (``warm-up``);
+the options they share are in :mod:`obscurance.cli_options`, the option types in
+:mod:`obscurance.clitypes`. Each command parses, validates and calls the API.
 
 Errors a user can cause are :class:`~obscurance.errors.ObscuranceError`; they are shown as
 one line (``Error: ...``): a bad option value (:class:`~obscurance.errors.ParameterError`) is
@@ -35,6 +35,7 @@ from .cli_batch import batch_command  # noqa: E402
 from .cli_calibrate import calibrate_command  # noqa: E402
 from .cli_qgis import qgis_plugin_command  # noqa: E402
 from .cli_run import relief_command, run_command  # noqa: E402
+from .cli_warmup import warm_up_command  # noqa: E402
 from .signals import exit_status, terminate_as_interrupt  # noqa: E402
 
 __all__ = ["main", "rio_obscurance"]
@@ -88,6 +89,7 @@ main.add_command(batch_command)
 main.add_command(relief_command)
 main.add_command(calibrate_command)
 main.add_command(qgis_plugin_command)
+main.add_command(warm_up_command)
 
 #: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin.
 rio_obscurance = click.Command(

@@ -20,6 +20,7 @@ from .api import WriteOptions
 from .clitypes import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, MemoryParam,
                        NodataParam, RateParam, WeightParam)
 from .errors import ObscuranceError, ParameterError
+from .kernel_cache import configure_notice
 from .params import PIECE_UNITS, VERTICAL_UNITS, MethodOptions, ReliefOptions
 
 
@@ -129,12 +130,14 @@ def io_options(function):
                           "NUM_THREADS=--jobs); e.g. ZLEVEL=6 for 8 % smaller, slower "
                           "writing. Repeatable."),
         click.option("--overwrite", is_flag=True, help="Replace an existing OUTPUT."),
-        click.option("--quiet", "-q", is_flag=True, help="No report and no progress bar."),
+        click.option("--quiet", "-q", is_flag=True, callback=_remember_quiet,
+                     help="No report and no progress bar."),
         click.option("--progress-format", type=click.Choice(["bar", "lines"]), default="bar",
                      show_default=True, expose_value=False, callback=_remember_progress_format,
                      help="bar: a progress bar when stderr is a terminal; lines: one "
                           "'PROGRESS <done> <total>' line per window on stderr (for programs, "
-                          "e.g. the QGIS plugin; also with --quiet)."),
+                          "e.g. the QGIS plugin; also with --quiet), and 'NOTICE <text>' "
+                          "when the kernels compile."),
     ]
     for option in reversed(options):
         function = option(function)
@@ -216,6 +219,12 @@ def echo(message: str) -> None:
 
 def _remember_progress_format(ctx: click.Context, param: click.Parameter, value: str) -> None:
     ctx.meta["obscurance.progress_format"] = value
+    configure_notice(lines=value == "lines")
+
+
+def _remember_quiet(ctx: click.Context, param: click.Parameter, value: bool) -> bool:
+    configure_notice(quiet=value)
+    return value
 
 
 def _progress_lines(done: int, total: int) -> None:

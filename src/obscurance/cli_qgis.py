@@ -224,8 +224,11 @@ def write_zip(path: Path, files: dict[str, bytes], overwrite: bool) -> Path:
 @click.option("--executable", metavar="PATH",
               help="The obscurance executable the plugin runs. [default: this installation's]")
 @click.option("--overwrite", is_flag=True, help="Replace an existing plugin folder or zip.")
+@click.option("--warm-up/--no-warm-up", "warm", default=True, show_default=True,
+              help="Then compile the kernels (obscurance warm-up), so that the plugin's first "
+                   "run does not wait for them.")
 def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
-                        executable: str | None, overwrite: bool) -> None:
+                        executable: str | None, overwrite: bool, warm: bool) -> None:
     """Write the QGIS plugin DIR/obscurance_qgis (a Processing provider: the algorithms
     obscurance:obscurance, obscurance:relief and obscurance:batch run this command line).
 
@@ -248,3 +251,7 @@ def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
     if zip_path is not None:
         archive = write_zip(zip_path, files, overwrite)
         click.echo(f"wrote {archive} (runs {recorded})", err=True)
+    if warm:
+        from .cli_warmup import report_warm_up
+
+        report_warm_up()

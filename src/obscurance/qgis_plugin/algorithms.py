@@ -237,8 +237,13 @@ class CliAlgorithm(QgsProcessingAlgorithm):
         def progress(done, total):
             feedback.setProgress(100.0 * done / max(total, 1))
 
+        def notice(text):  # e.g. the kernels compile (once): shown while the bar waits
+            feedback.setProgressText(text)
+            feedback.pushInfo(text)
+
         try:
-            run_command(args, progress, feedback.pushConsoleInfo, feedback.isCanceled)
+            run_command(args, progress, feedback.pushConsoleInfo, feedback.isCanceled,
+                        on_notice=notice)
         except CommandCancelled:
             raise QgsProcessingException(
                 "cancelled: obscurance was stopped and wrote no output") from None

@@ -10,6 +10,8 @@ import subprocess
 import threading
 
 _PROGRESS = re.compile(r"^PROGRESS (\d+) (\d+)\s*$")
+#: A status line of the command (e.g. that its kernels compile, once): ``NOTICE <text>``.
+_NOTICE = re.compile(r"^NOTICE (.*?)\s*$")
 #: Variables of QGIS's own Python and GDAL/PROJ that must not leak into the command's (its
 #: rasterio/pyproj wheels bring their own data; QGIS's Windows/macOS builds set these).
 _FOREIGN_VARIABLES = ("PYTHONHOME", "PYTHONPATH", "PYTHONSTARTUP", "GDAL_DATA", "GDAL_DRIVER_PATH",
@@ -68,9 +70,10 @@ def _stop(process):
         process.wait()
 
 
-def run_command(args, on_progress, on_line, is_cancelled, poll_seconds=0.1):
+def run_command(args, on_progress, on_line, is_cancelled, poll_seconds=0.1, on_notice=None):
     """Run ``args`` to completion, calling ``on_progress(done, total)`` for each ``PROGRESS``
-    line and ``on_line(text)`` for every other line of its output (stdout and stderr).
+    line, ``on_notice(text)`` (default ``on_line``) for each ``NOTICE <text>`` line and
+    ``on_line(text)`` for every other line of its output (stdout and stderr).
 
     Raises
     ------
@@ -108,8 +111,12 @@ def run_command(args, on_progress, on_line, is_cancelled, poll_seconds=0.1):
             finished = True
             continue
         match = _PROGRESS.match(text)
+        notice = None if match else _NOTICE.match(text)
         if match:
             on_progress(int(match.group(1)), int(match.group(2)))
+        elif notice:
+            seen.append(notice.group(1))
+            (on_notice or on_line)(notice.group(1))
         else:
             seen.append(text)
             on_line(text)
