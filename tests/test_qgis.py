@@ -209,9 +209,10 @@ def test_zip_is_what_the_plugin_installer_expects(provider_run):
     for required in ("__init__.py", "metadata.txt", "provider.py", "icon.png"):
         assert f"obscurance_qgis/{required}" in names
     general = metadata["general"]
-    for field in ("name", "qgisMinimumVersion", "description", "version", "author", "email",
-                  "about", "repository"):
+    for field in ("name", "qgisMinimumVersion", "description", "version", "author", "about"):
         assert general.get(field, "").strip(), field
+    for field in ("repository", "tracker", "homepage"):  # a real address, or none
+        assert "pypi.org" not in general.get(field, ""), field
     from obscurance import __version__
 
     assert general["version"] == __version__ and recorded["version"] == __version__

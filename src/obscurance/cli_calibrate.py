@@ -42,6 +42,11 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
     DEMs and scored on it (leave one out: Pearson r, mean absolute error); then the current
     defaults' scores, and the fits on all DEMs (relative to the ground scale S and the piece).
     """
+    import importlib.util
+
+    if importlib.util.find_spec("scipy") is None:  # the fits' least squares
+        raise click.ClickException("obscurance calibrate needs scipy: "
+                                   "pip install 'obscurance[calibrate]'")
     from .calibrate import CalibrationOptions, calibrate
 
     horizon = MethodOptions(method="horizon", directions=directions, radius=radius,

@@ -34,30 +34,36 @@ PLUGIN_COMMANDS = ("run", "relief", "batch")
 QGIS_MINIMUM_VERSION = "3.16"
 _DEFAULT_RE = re.compile(r"\[default: ([^\]]*)\]")
 _FALLBACK_AUTHOR = "obscurance developers"
-_FALLBACK_EMAIL = "maintainers@users.noreply.github.com"
-_FALLBACK_REPOSITORY = "https://pypi.org/project/obscurance/"
 
 
 def _package_metadata() -> dict[str, str]:
-    """Author, email and repository from the installed distribution's metadata, with
-    fallbacks (QGIS's installer requires each field)."""
+    """Author, email and repository from the installed distribution's metadata; the author
+    falls back to the project's name for its developers, the others to "" (omitted from the
+    plugin's metadata rather than invented: QGIS needs them only to publish a plugin)."""
     try:
         meta = metadata.metadata("obscurance")
     except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree
         meta = None
-    author = email = repository = ""
+    author = email = repository = tracker = homepage = ""
     if meta is not None:
         author = meta.get("Author") or ""
         email = meta.get("Author-email") or ""
         match = re.match(r"\s*(.*?)\s*<([^>]+)>", email)
         if match:
             author, email = author or match.group(1), match.group(2)
+        elif "@" not in email:
+            email = ""
         for url in meta.get_all("Project-URL") or []:
             label, _, address = url.partition(",")
-            if label.strip().lower() in ("repository", "source", "source code", "homepage"):
+            label = label.strip().lower()
+            if label in ("repository", "source", "source code"):
                 repository = repository or address.strip()
-    return {"author": author or _FALLBACK_AUTHOR, "email": email or _FALLBACK_EMAIL,
-            "repository": repository or _FALLBACK_REPOSITORY}
+            elif label in ("issues", "tracker", "bug tracker"):
+                tracker = tracker or address.strip()
+            elif label in ("homepage", "documentation"):
+                homepage = homepage or address.strip()
+    return {"author": author or _FALLBACK_AUTHOR, "email": email, "repository": repository,
+            "tracker": tracker, "homepage": homepage or repository}
 
 
 def metadata_text() -> str:
@@ -67,7 +73,7 @@ def metadata_text() -> str:
              "landscapes\": the cosine-weighted openness W of the terrain (the paper's O(N) "
              "spline heuristic, the horizon integral, a multi-scale fit), relief shading with "
              "direct light and cast shadows, and seamless batches of tiles. The algorithms "
-             "run the obscurance command line (pip install obscurance), whose path is "
+             "run the obscurance command line (the Python package obscurance), whose path is "
              "recorded when `obscurance qgis-plugin` writes this plugin and can be changed "
              "in Processing's provider settings.")
     fields = {
@@ -81,8 +87,8 @@ def metadata_text() -> str:
         "email": meta["email"],
         "about": about,
         "repository": meta["repository"],
-        "tracker": meta["repository"],
-        "homepage": meta["repository"],
+        "tracker": meta["tracker"],
+        "homepage": meta["homepage"],
         "tags": "dem, relief, shading, hillshade, ambient occlusion, obscurance, openness, "
                 "terrain, raster, processing",
         "category": "Raster",
@@ -91,7 +97,7 @@ def metadata_text() -> str:
         "deprecated": "False",
         "hasProcessingProvider": "yes",
     }
-    return "[general]\n" + "".join(f"{key}={value}\n" for key, value in fields.items())
+    return "[general]\n" + "".join(f"{key}={value}\n" for key, value in fields.items() if value)
 
 
 def _jsonable(value):
