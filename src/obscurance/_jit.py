@@ -73,7 +73,9 @@ def _install_cache_locator() -> None:
             self._lineno = py_func.__code__.co_firstlineno
             folder = location.folder
             self._in_memory = folder is None
-            self._cache_path = str((folder or Path(os.devnull)) / relative)
+            # numba's own version apart: its index holds one version's code at a time
+            self._cache_path = str((folder or Path(os.devnull)) / f"numba-{numba.__version__}"
+                                   / relative)
 
         def get_cache_path(self) -> str:
             return self._cache_path

@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import atexit
 import gc
+import importlib
 import logging
 import os
 import sys
+from collections.abc import Iterator, MutableMapping
 
 if "numpy" not in sys.modules:
     # numpy's OpenBLAS starts its threads (one per further core) when it loads, and they
@@ -31,11 +33,6 @@ if "numpy" not in sys.modules:
 import click  # noqa: E402
 
 from . import __version__  # noqa: E402
-from .cli_batch import batch_command  # noqa: E402
-from .cli_calibrate import calibrate_command  # noqa: E402
-from .cli_qgis import qgis_plugin_command  # noqa: E402
-from .cli_run import relief_command, run_command  # noqa: E402
-from .cli_warmup import warm_up_command  # noqa: E402
 from .signals import exit_status, terminate_as_interrupt  # noqa: E402
 
 __all__ = ["main", "rio_obscurance"]
@@ -51,6 +48,49 @@ def _settle_garbage_collector() -> None:
     gc.freeze()
     atexit.unregister(gc.freeze)  # once, however often main() runs in one process (tests)
     atexit.register(gc.freeze)
+
+
+#: The commands, by name: the module and the name of each, imported when the command is used
+#: (``obscurance --version`` loads no command; ``obscurance run`` only ``cli_run``'s modules).
+COMMAND_MODULES = {
+    "run": ("cli_run", "run_command"),
+    "batch": ("cli_batch", "batch_command"),
+    "relief": ("cli_run", "relief_command"),
+    "calibrate": ("cli_calibrate", "calibrate_command"),
+    "qgis-plugin": ("cli_qgis", "qgis_plugin_command"),
+    "warm-up": ("cli_warmup", "warm_up_command"),
+}
+
+
+class _LazyCommands(MutableMapping):
+    """The group's commands, each imported from its module on first use."""
+
+    def __init__(self, modules: dict[str, tuple[str, str]]) -> None:
+        self._modules = dict(modules)
+        self._loaded: dict[str, click.Command] = {}
+
+    def __getitem__(self, name: str) -> click.Command:
+        if name not in self._loaded:
+            if name not in self._modules:
+                raise KeyError(name)
+            module, attribute = self._modules[name]
+            command = getattr(importlib.import_module(f".{module}", __package__), attribute)
+            self._loaded[name] = command
+        return self._loaded[name]
+
+    def __setitem__(self, name: str, command: click.Command) -> None:
+        self._loaded[name] = command
+
+    def __delitem__(self, name: str) -> None:
+        found = self._modules.pop(name, None) is not None
+        if self._loaded.pop(name, None) is None and not found:
+            raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(dict.fromkeys([*self._modules, *self._loaded]))
+
+    def __len__(self) -> int:
+        return len(set(self._modules) | set(self._loaded))
 
 
 class _Commands(click.Group):
@@ -74,7 +114,8 @@ class _Commands(click.Group):
         os._exit(status)
 
 
-@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_Commands, commands=_LazyCommands(COMMAND_MODULES),
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="obscurance")
 def main() -> None:
     """Obscurance relief shading for DEMs (A. V. Smal, "Illumination model for landscapes")."""
@@ -84,14 +125,16 @@ def main() -> None:
     logging.getLogger("rasterio").addHandler(logging.NullHandler())
 
 
-main.add_command(run_command)
-main.add_command(batch_command)
-main.add_command(relief_command)
-main.add_command(calibrate_command)
-main.add_command(qgis_plugin_command)
-main.add_command(warm_up_command)
 
-#: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin.
-rio_obscurance = click.Command(
-    name="obscurance", callback=run_command.callback, params=run_command.params,
-    help=run_command.help, short_help="Obscurance relief shading of a DEM.")
+
+def __getattr__(name: str) -> click.Command:
+    """``rio_obscurance`` (``rio obscurance``: the same command as ``obscurance run``, as a
+    rasterio CLI plugin), made when rasterio's CLI first asks for it."""
+    if name != "rio_obscurance":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    run_command = main.commands["run"]
+    command = click.Command(
+        name="obscurance", callback=run_command.callback, params=run_command.params,
+        help=run_command.help, short_help="Obscurance relief shading of a DEM.")
+    globals()["rio_obscurance"] = command
+    return command
