@@ -44,7 +44,7 @@ try:
     try:
         from numba.core.registry import cpu_target
     except ImportError:  # pragma: no cover - numba moved it: it sets itself up as usual
-        cpu_target = None
+        cpu_target = None  # type: ignore[assignment]
 except BaseException:
     if _COLLECTING:
         gc.enable()
@@ -59,12 +59,11 @@ def _install_cache_locator() -> None:
     """Put :class:`_KeyedLocator` first in numba's locators, and guard its saves."""
     from numba.core import caching
 
-    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # type: ignore[attr-defined]  # numba < 0.62
     location = kernel_cache.cache_location()
     source_stamp = kernel_cache.cache_key()
 
-    class _KeyedLocator(caching._SourceFileBackedLocatorMixin,  # type: ignore[name-defined]
-                        caching._CacheLocator):  # type: ignore[name-defined]
+    class _KeyedLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
         """This package's kernels: cached in the key's folder (one subfolder per package
         folder), stamped with the key; in memory when there is no folder."""
 

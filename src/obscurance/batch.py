@@ -423,7 +423,7 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
     jobs = max(1, min(plan.jobs, len(tasks)))
     counts: dict[int, int] = {}
     for task in tasks:
-        counts[task.key] = counts.get(task.key, 0) + 1  # type: ignore[index]
+        counts[task.key] = counts.get(task.key, 0) + 1  # type: ignore[index, call-overload]
     mosaic = plan.mosaic
     writers = _compute_in_passes(plan, tasks, counts, jobs, progress)
     if plan.qml:

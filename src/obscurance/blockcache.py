@@ -149,7 +149,7 @@ class BlockCache:
         with self._lock:
             entry = self._entries.get(index)
             owner = entry is None
-            if owner:
+            if entry is None:
                 entry = self._entries[index] = _Entry()
         if not owner:
             entry.ready.wait()

@@ -175,7 +175,7 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
     scale = resolve(MethodOptions(method="horizon", z_unit=z_unit), info)
     z_m = METRES_PER_UNIT[scale.z_unit]
     cell = scale.cell
-    ms_params = multiscale.method.params
+    ms_params = multiscale.method.params  # type: ignore[attr-defined]  # a MultiscaleMethod
     s_m = DEFAULT_PIECE_PX * math.sqrt(cell.dx_m * cell.dy_m)
     nx_s = max(2, round(s_m / cell.dx_m))
     ny_s = max(2, round(s_m / cell.dy_m))
@@ -183,8 +183,8 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
                   for f in PIECE_FACTORS]
     piece_m = [math.sqrt(p.piece_x * cell.dx_m * p.piece_y * cell.dy_m) for p in candidates]
     reach = max(max(3 * p.piece_x, 3 * p.piece_y) for p in candidates)
-    halo = tuple(max(a, b, c, reach) for a, b, c in zip(
-        horizon.method.halo(), multiscale.method.halo(), spline.method.halo()))
+    halos = (horizon.method.halo(), multiscale.method.halo(), spline.method.halo())
+    halo = (max(*(h[0] for h in halos), reach), max(*(h[1] for h in halos), reach))
     origin = global_origin(info.transform)
 
     target, features, depths = [], [], []

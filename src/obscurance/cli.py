@@ -35,7 +35,7 @@ import click  # noqa: E402
 from . import __version__  # noqa: E402
 from .signals import exit_status, terminate_as_interrupt  # noqa: E402
 
-__all__ = ["main", "rio_obscurance"]
+__all__ = ["main", "rio_obscurance"]  # noqa: F822 - made on first use (__getattr__)
 
 
 def _settle_garbage_collector() -> None:

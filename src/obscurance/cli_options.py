@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import sys
+from typing import Any
 
 import click
 
@@ -242,13 +243,14 @@ def progress_callback(quiet: bool, label: str):
         return _progress_lines
     if quiet or not sys.stderr.isatty():
         return None
-    state = {"bar": None, "done": 0}
+    state: dict[str, Any] = {"bar": None, "done": 0}
 
     def advance(done: int, total: int) -> None:
         if state["bar"] is None:
-            state["bar"] = click.progressbar(length=total, label=label, file=sys.stderr,
-                                             show_eta=True, show_percent=True)
-            state["bar"].__enter__()
+            bar = click.progressbar(length=total, label=label, file=sys.stderr,
+                                    show_eta=True, show_percent=True)
+            bar.__enter__()
+            state["bar"] = bar
         state["bar"].update(done - state["done"])
         state["done"] = done
         if done == total:

@@ -20,6 +20,7 @@ import tempfile
 import zipfile
 from importlib import metadata, resources
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -40,6 +41,7 @@ def _package_metadata() -> dict[str, str]:
     """Author, email and repository from the installed distribution's metadata; the author
     falls back to the project's name for its developers, the others to "" (omitted from the
     plugin's metadata rather than invented: QGIS needs them only to publish a plugin)."""
+    meta: Any
     try:
         meta = metadata.metadata("obscurance")
     except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree

@@ -168,7 +168,7 @@ class MosaicReader:
                 values = (values.astype(np.float64) * scale).astype(np.float32)
             if len(parts) == 1 and inner == window:  # one tile covers the window
                 return values, ok
-            if dem is None:
+            if dem is None or valid is None:
                 dem, valid = no_data_window(rows, cols)
             r0 = int(inner.row_off - window.row_off)
             c0 = int(inner.col_off - window.col_off)
@@ -176,7 +176,7 @@ class MosaicReader:
             take = ok & ~valid[target]  # the first tile with a valid value wins
             np.copyto(dem[target], values, where=take)
             valid[target] |= take
-        if dem is None:
+        if dem is None or valid is None:
             return no_data_window(rows, cols)
         return dem, valid
 

@@ -210,6 +210,7 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
     if options.horizon_algorithm is not None and options.method != "horizon":
         raise ParameterError("--horizon-algorithm is the horizon method's (--method horizon)")
+    method: Method
     if options.method == "horizon":
         method, lines = _resolve_horizon(options, info, cell, z_unit, piece_m)
     elif options.method == "multiscale":

@@ -237,6 +237,7 @@ class OutputWriters:
             out = self._open[key] = AtomicGeoTIFF(spec, like, self._creating)
             self._creating = None
             self.max_open = max(self.max_open, len(self._open))
+        assert result.values is not None  # no error: the window's values
         try:
             out.write(result.window, result.values, result.statistics)
         except BaseException as exc:

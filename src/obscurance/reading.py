@@ -148,7 +148,7 @@ def describe_dem(path: str, band: int = 1, nodata: float | None = None) -> DemIn
             z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
             tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
             offset=float(src.offsets[band - 1] or 0.0),
-            block_shape=tuple(int(n) for n in src.block_shapes[band - 1]),
+            block_shape=(int(src.block_shapes[band - 1][0]), int(src.block_shapes[band - 1][1])),
         )
 
 

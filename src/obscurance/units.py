@@ -330,6 +330,7 @@ def ground_rows(crs_wkt: str, transform, cell: GroundCell) -> GroundRows:
     crs = CRS.from_wkt(crs_wkt)
     horizontal = crs.sub_crs_list[0] if crs.is_compound else crs
     ellipsoid = horizontal.ellipsoid
+    assert ellipsoid is not None  # a geographic CRS has its ellipsoid
     a = float(ellipsoid.semi_major_metre)
     b = float(ellipsoid.semi_minor_metre)
     return GroundRows(cell.dx_m, cell.dy_m, True, lat0=transform.f + transform.e / 2.0,

@@ -23,11 +23,20 @@ __all__ = ["HorizonMethod", "HorizonParams", "Method", "MultiscaleMethod", "Mult
 class Method(Protocol):
     """What the tiler needs of an obscurance method."""
 
-    name: str
-    #: What the values are: ``obscurance`` (W) or ``relief`` (I); chooses the byte encoding.
-    product: str
-    #: Peak working memory per read pixel, for choosing window sizes.
-    bytes_per_pixel: float
+    # read-only members (properties), which frozen dataclasses and class attributes satisfy
+
+    @property
+    def name(self) -> str:
+        """The method's name (``--method``)."""
+
+    @property
+    def product(self) -> str:
+        """What the values are: ``obscurance`` (W) or ``relief`` (I); chooses the byte
+        encoding."""
+
+    @property
+    def bytes_per_pixel(self) -> float:
+        """Peak working memory per read pixel, for choosing window sizes."""
 
     def halo(self) -> tuple[int, int]:
         """Context (x, y) in pixels needed on each side of a window."""

@@ -293,7 +293,7 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
         coverage = counts / float(piece.piece_x * piece.piece_y)
         value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable,
                                                              piece, FILL_PASSES)
-        j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite_with_derivatives(
+        j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite_with_derivatives(  # type: ignore[assignment]
             np.arange(r0, r1, dtype=np.float64) + top, piece.piece_y)
         i, t00, t01, t10, t11, u00, u01, u10, u11 = _hermite_with_derivatives(
             np.arange(c0, c1, dtype=np.float64) + left, piece.piece_x)

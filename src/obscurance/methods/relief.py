@@ -54,12 +54,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from rasterio.windows import Window
 
 from ..errors import InputError
 from ..units import GroundRows
+
+if TYPE_CHECKING:
+    from . import Method
 
 #: gdaldem -multidirectional's azimuths.
 MULTIDIRECTIONAL_AZIMUTHS = (225.0, 270.0, 315.0, 360.0)
@@ -371,7 +375,7 @@ class ReliefMethod:
     lattice: the W method's, so that W is computed exactly as ``run`` computes it.
     """
 
-    inner: object
+    inner: Method
     params: ReliefParams
     rows: GroundRows
     dx_m_min: float

@@ -1,0 +1,100 @@
+"""Benchmark: start-up, whole commands on a small DEM, side by side, one run.
+
+One command (from the repository root, with the package installed)::
+
+    python benchmarks/bench_startup.py [--repeat 15]
+
+Whole commands timed in interleaved rounds (the machine's speed drifts; each case's median
+over the rounds), with the compiled kernels already cached (``obscurance warm-up`` runs
+first), outputs in a temporary folder:
+
+* ``python -c pass`` (the interpreter alone);
+* ``obscurance --version``;
+* ``obscurance run sample_dems/jacksboro.tif`` (403 x 344 px, the default method) and the
+  same with ``--method spline``;
+* ``gdaldem hillshade`` on the same DEM, when gdaldem is installed.
+
+Wall time (median, minimum), CPU time of the process (user + system, median) and peak RSS
+(``ru_maxrss`` of the process). Targets (issue 27): ``obscurance --version`` <= 0.3 s and the
+default run of jacksboro <= 0.5 s wall. Results go to stdout as a Markdown table and to
+benchmarks/results-startup.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+DEM = REPO / "sample_dems" / "jacksboro.tif"
+
+
+def _executable(name: str) -> str:
+    beside = Path(sys.executable).parent / name
+    return str(beside) if beside.exists() else (shutil.which(name) or name)
+
+
+def timed(cmd: list[str]) -> tuple[float, float, float]:
+    """Run ``cmd``: (wall s, CPU s of the process, its peak RSS in MB)."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed with status {proc.returncode}")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=15)
+    opts = parser.parse_args()
+    obscurance = _executable("obscurance")
+    subprocess.run([obscurance, "warm-up", "-q"], check=True)
+    with tempfile.TemporaryDirectory(prefix="bench-startup-") as folder:
+        out = Path(folder)
+        cases = {
+            "python -c pass": [sys.executable, "-c", "pass"],
+            "obscurance --version": [obscurance, "--version"],
+            "obscurance run jacksboro.tif (default)": [
+                obscurance, "run", str(DEM), str(out / "w.tif"), "--overwrite", "-q"],
+            "obscurance run jacksboro.tif --method spline": [
+                obscurance, "run", str(DEM), str(out / "s.tif"), "--method", "spline",
+                "--overwrite", "-q"],
+        }
+        if shutil.which("gdaldem"):
+            cases["gdaldem hillshade jacksboro.tif"] = [
+                "gdaldem", "hillshade", "-q", str(DEM), str(out / "h.tif")]
+        for cmd in cases.values():  # once each: files in the page cache
+            timed(cmd)
+        results: dict[str, list[tuple[float, float, float]]] = {name: [] for name in cases}
+        for _ in range(opts.repeat):
+            for name, cmd in cases.items():
+                results[name].append(timed(cmd))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    lines = [f"`python benchmarks/bench_startup.py --repeat {opts.repeat}`: {opts.repeat} "
+             f"interleaved rounds, kernels cached; load average {load:.1f} at the end on "
+             f"{os.cpu_count()} cores.", "",
+             "| command | median wall (s) | min wall (s) | median CPU (s) | peak RSS (MB) |",
+             "|---|---:|---:|---:|---:|"]
+    for name, runs in results.items():
+        walls = [r[0] for r in runs]
+        lines.append(f"| {name} | {statistics.median(walls):.3f} | {min(walls):.3f} | "
+                     f"{statistics.median(r[1] for r in runs):.3f} | "
+                     f"{max(r[2] for r in runs):.0f} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    (HERE / "results-startup.md").write_text("# Start-up\n\n" + text, encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
