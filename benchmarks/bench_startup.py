@@ -35,6 +35,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 DEM = REPO / "sample_dems" / "jacksboro.tif"
+#: as an install runs: with the modules' compiled bytecode (PYTHONDONTWRITEBYTECODE would
+#: make every run compile the package's sources again, about 0.1-0.2 s)
+_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
 def _executable(name: str) -> str:
@@ -45,7 +48,8 @@ def _executable(name: str) -> str:
 def timed(cmd: list[str]) -> tuple[float, float, float]:
     """Run ``cmd``: (wall s, CPU s of the process, its peak RSS in MB)."""
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=_ENV)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -59,7 +63,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=15)
     opts = parser.parse_args()
     obscurance = _executable("obscurance")
-    subprocess.run([obscurance, "warm-up", "-q"], check=True)
+    subprocess.run([obscurance, "warm-up", "-q"], check=True, env=_ENV)
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as folder:
         out = Path(folder)
         cases = {

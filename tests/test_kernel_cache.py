@@ -168,3 +168,23 @@ def test_warm_up_says_what_it_did(args):
     assert done.exit_code == 0, done.output
     if "-q" not in args:
         assert "kernels" in done.output
+
+
+def test_release_files_agree_with_the_package():
+    """One version: CITATION.cff and the QGIS plugin say the package's; the long description
+    of the wheel renders on a package index (no relative links or images)."""
+    import re
+
+    import obscurance
+
+    citation = (REPO / "CITATION.cff").read_text(encoding="utf-8")
+    assert re.search(rf"^version: {re.escape(obscurance.__version__)}$", citation, re.M)
+    assert "Illumination model for landscapes" in citation
+    assert "MIT License" in (REPO / "LICENSE").read_text(encoding="utf-8")
+    description = (REPO / "DESCRIPTION.md").read_text(encoding="utf-8")
+    for target in re.findall(r"\]\(([^)]+)\)", description):
+        assert re.match(r"https?://", target), target
+    pyproject = (REPO / "pyproject.toml").read_text(encoding="utf-8")
+    project = pyproject.split("\n[project]\n", 1)[1].split("\n[", 1)[0]
+    assert 'dynamic = ["version"]' in project and "\nversion =" not in project
+    assert 'version = { attr = "obscurance.__version__" }' in pyproject
