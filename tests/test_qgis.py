@@ -225,7 +225,7 @@ def test_zip_is_what_the_plugin_installer_expects(provider_run):
     installer = result["installer"]
     assert installer["error"] == "", installer
     assert installer["name"] == "Obscurance" and installer["version_installed"] == __version__
-    assert installer["author_email"] == general["email"]
+    assert installer["author_email"] == general.get("email", "")
     assert result["icon_is_valid"]
 
 

@@ -154,8 +154,11 @@ def _set_up_without_blas_probe() -> None:
 
 
 try:
-    _install_cache_locator()
-    _install_compile_notice()
+    try:
+        _install_cache_locator()
+        _install_compile_notice()
+    except (ImportError, AttributeError, TypeError):  # pragma: no cover - numba changed
+        pass  # its own locators (next to the sources, or its per-user folder) and no notice
     _set_up_without_blas_probe()
 finally:
     if gc.get_freeze_count():  # the process froze its start-up: numba's objects too

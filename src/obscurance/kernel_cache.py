@@ -111,13 +111,13 @@ def candidate_roots(environ: dict[str, str] | None = None) -> list[tuple[str, Pa
         root = _user_cache_root(environ)
         if root is not None:
             roots.append(("user", root))
-    temporary = Path(tempfile.gettempdir())
-    try:  # Python falls back to the working folder when no temporary folder is writable
-        in_working_folder = temporary.resolve() == Path.cwd().resolve()
+    try:  # Python falls back to the working folder when no temporary folder is writable,
+        # and raises when none is (not even the working folder: a full disk)
+        temporary = Path(tempfile.gettempdir())
+        if temporary.resolve() != Path.cwd().resolve():
+            roots.append(("temp", _temporary_root()))
     except OSError:
-        in_working_folder = False
-    if not in_working_folder:
-        roots.append(("temp", _temporary_root()))
+        pass
     return roots
 
 
@@ -193,10 +193,14 @@ def cache_location(environ: dict[str, str] | None = None, refresh: bool = False)
     with _location_lock:
         if _location is not None and not refresh and environ is None:
             return _location
-        key = cache_key()
+        try:
+            key = cache_key()
+            roots = candidate_roots(environ)
+        except OSError:  # the sources cannot be read: nothing can be keyed, compile in memory
+            key, roots = "", []
         tried = []
         found = CacheLocation(None, "memory", ())
-        for kind, root in candidate_roots(environ):
+        for kind, root in roots:
             folder = root / "numba" / key
             tried.append(folder)
             existed = folder.is_dir()
