@@ -221,9 +221,10 @@ def test_zip_is_what_the_plugin_installer_expects(provider_run):
     for required in ("__init__.py", "metadata.txt", "provider.py", "icon.png"):
         assert f"obscurance_qgis/{required}" in names
     general = metadata["general"]
-    for field in ("name", "qgisMinimumVersion", "description", "version", "author", "email",
-                  "about", "repository"):
+    for field in ("name", "qgisMinimumVersion", "description", "version", "author", "about"):
         assert general.get(field, "").strip(), field
+    for field in ("repository", "tracker", "homepage"):  # a real address, or none
+        assert "pypi.org" not in general.get(field, ""), field
     from obscurance import __version__
 
     assert general["version"] == __version__ and recorded["version"] == __version__
@@ -236,7 +237,7 @@ def test_zip_is_what_the_plugin_installer_expects(provider_run):
     installer = result["installer"]
     assert installer["error"] == "", installer
     assert installer["name"] == "Obscurance" and installer["version_installed"] == __version__
-    assert installer["author_email"] == general["email"]
+    assert installer["author_email"] == general.get("email", "")
     assert result["icon_is_valid"]
 
 

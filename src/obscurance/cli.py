@@ -1,10 +1,11 @@
 """The command line: the ``obscurance`` command group and ``rio obscurance``.
 
 One module per command: :mod:`obscurance.cli_run` (``run``, ``relief``),
-:mod:`obscurance.cli_sky` (``sky``), :mod:`obscurance.cli_batch` (``batch``), :mod:`obscurance.cli_calibrate` (``calibrate``),
-:mod:`obscurance.cli_qgis` (``qgis-plugin``); the options they share are in
-:mod:`obscurance.cli_options`, the option types in :mod:`obscurance.clitypes`. Each command
-parses, validates and calls the API.
+:mod:`obscurance.cli_sky` (``sky``), :mod:`obscurance.cli_batch` (``batch``),
+:mod:`obscurance.cli_calibrate` (``calibrate``), :mod:`obscurance.cli_qgis` (``qgis-plugin``),
+:mod:`obscurance.cli_warmup` (``warm-up``);
+the options they share are in :mod:`obscurance.cli_options`, the option types in
+:mod:`obscurance.clitypes`. Each command parses, validates and calls the API.
 
 Errors a user can cause are :class:`~obscurance.errors.ObscuranceError`; they are shown as
 one line (``Error: ...``): a bad option value (:class:`~obscurance.errors.ParameterError`) is
@@ -16,10 +17,12 @@ from __future__ import annotations
 
 import atexit
 import gc
+import importlib
 import logging
 import os
 import sys
 import warnings
+from collections.abc import Iterator, MutableMapping
 
 if "numpy" not in sys.modules:
     # numpy's OpenBLAS starts its threads (one per further core) when it loads, and they
@@ -32,15 +35,10 @@ if "numpy" not in sys.modules:
 import click  # noqa: E402
 
 from . import __version__  # noqa: E402
-from .cli_batch import batch_command  # noqa: E402
-from .cli_calibrate import calibrate_command  # noqa: E402
-from .cli_qgis import qgis_plugin_command  # noqa: E402
-from .cli_run import relief_command, run_command  # noqa: E402
-from .cli_sky import sky_command  # noqa: E402
 from .signals import exit_status, terminate_as_interrupt  # noqa: E402
 from .stderrfold import folded_stderr  # noqa: E402
 
-__all__ = ["main", "rio_obscurance"]
+__all__ = ["main", "rio_obscurance"]  # noqa: F822 - made on first use (__getattr__)
 
 
 def _settle_garbage_collector() -> None:
@@ -53,6 +51,50 @@ def _settle_garbage_collector() -> None:
     gc.freeze()
     atexit.unregister(gc.freeze)  # once, however often main() runs in one process (tests)
     atexit.register(gc.freeze)
+
+
+#: The commands, by name: the module and the name of each, imported when the command is used
+#: (``obscurance --version`` loads no command; ``obscurance run`` only ``cli_run``'s modules).
+COMMAND_MODULES = {
+    "run": ("cli_run", "run_command"),
+    "batch": ("cli_batch", "batch_command"),
+    "relief": ("cli_run", "relief_command"),
+    "sky": ("cli_sky", "sky_command"),
+    "calibrate": ("cli_calibrate", "calibrate_command"),
+    "qgis-plugin": ("cli_qgis", "qgis_plugin_command"),
+    "warm-up": ("cli_warmup", "warm_up_command"),
+}
+
+
+class _LazyCommands(MutableMapping):
+    """The group's commands, each imported from its module on first use."""
+
+    def __init__(self, modules: dict[str, tuple[str, str]]) -> None:
+        self._modules = dict(modules)
+        self._loaded: dict[str, click.Command] = {}
+
+    def __getitem__(self, name: str) -> click.Command:
+        if name not in self._loaded:
+            if name not in self._modules:
+                raise KeyError(name)
+            module, attribute = self._modules[name]
+            command = getattr(importlib.import_module(f".{module}", __package__), attribute)
+            self._loaded[name] = command
+        return self._loaded[name]
+
+    def __setitem__(self, name: str, command: click.Command) -> None:
+        self._loaded[name] = command
+
+    def __delitem__(self, name: str) -> None:
+        found = self._modules.pop(name, None) is not None
+        if self._loaded.pop(name, None) is None and not found:
+            raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(dict.fromkeys([*self._modules, *self._loaded]))
+
+    def __len__(self) -> int:
+        return len(set(self._modules) | set(self._loaded))
 
 
 class _Commands(click.Group):
@@ -77,44 +119,47 @@ class _Commands(click.Group):
         os._exit(status)
 
 
-@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_Commands, commands=_LazyCommands(COMMAND_MODULES),
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="obscurance")
 def main() -> None:
     """Obscurance relief shading for DEMs (A. V. Smal, "Illumination model for landscapes")."""
     _settle_garbage_collector()
+    quiet_gdal()
 
 
-def _quiet_gdal() -> None:
+def quiet_gdal() -> None:
     """GDAL's messages reach Python's logging, and rasterio warns when a raster has no
     geotransform; unhandled, they would be printed beside our one-line error (which says
-    what is wrong with the input: no CRS, no geotransform, truncated)."""
+    what is wrong with the input: no CRS, no geotransform, truncated). Called when a command
+    runs (``--version`` loads no rasterio)."""
     logging.getLogger("rasterio").addHandler(logging.NullHandler())
     from rasterio.errors import NotGeoreferencedWarning
 
     warnings.filterwarnings("ignore", category=NotGeoreferencedWarning)
 
 
-_quiet_gdal()
-
-
-main.add_command(run_command)
-main.add_command(batch_command)
-main.add_command(relief_command)
-main.add_command(sky_command)
-main.add_command(calibrate_command)
-main.add_command(qgis_plugin_command)
-
 class _RioCommand(click.Command):
-    """``rio obscurance``: C libraries' messages folded into the error, as ``obscurance``."""
+    """``rio obscurance``: GDAL quietened and C libraries' messages folded into the error, as
+    for ``obscurance``."""
 
     def invoke(self, ctx: click.Context):  # noqa: ANN201 - click's signature
+        quiet_gdal()
         with folded_stderr():
             return super().invoke(ctx)
 
 
-#: ``rio obscurance``: the same command as ``obscurance run``, as a rasterio CLI plugin
-#: (``-h`` is help, as for every rio command).
-rio_obscurance = _RioCommand(
-    name="obscurance", callback=run_command.callback, params=run_command.params,
-    help=run_command.help, short_help="Obscurance relief shading of a DEM.",
-    context_settings={"help_option_names": ["-h", "--help"]})
+
+
+def __getattr__(name: str) -> click.Command:
+    """``rio_obscurance`` (``rio obscurance``: the same command as ``obscurance run``, as a
+    rasterio CLI plugin), made when rasterio's CLI first asks for it."""
+    if name != "rio_obscurance":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    run_command = main.commands["run"]
+    command = _RioCommand(
+        name="obscurance", callback=run_command.callback, params=run_command.params,
+        help=run_command.help, short_help="Obscurance relief shading of a DEM.",
+        context_settings={"help_option_names": ["-h", "--help"]})
+    globals()["rio_obscurance"] = command
+    return command

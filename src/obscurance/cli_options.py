@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+from typing import Any
 
 import click
 
@@ -22,6 +23,7 @@ from .clitypes import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, 
                        NodataParam, RateParam, WeightParam, ZFactorParam,
                        CrsParam)
 from .errors import ObscuranceError, ParameterError
+from .kernel_cache import configure_notice
 from .params import VERTICAL_UNITS, MethodOptions, ReliefOptions
 from .units import HORIZONTAL_UNITS
 
@@ -148,12 +150,14 @@ def io_options(function):
                           "NUM_THREADS=--jobs); e.g. ZLEVEL=6 for 8 % smaller, slower "
                           "writing. Repeatable."),
         click.option("--overwrite", is_flag=True, help="Replace an existing OUTPUT."),
-        click.option("--quiet", "-q", is_flag=True, help="No report and no progress bar."),
+        click.option("--quiet", "-q", is_flag=True, callback=_remember_quiet,
+                     help="No report and no progress bar."),
         click.option("--progress-format", type=click.Choice(["bar", "lines"]), default="bar",
                      show_default=True, expose_value=False, callback=_remember_progress_format,
                      help="bar: a progress bar when stderr is a terminal; lines: one "
                           "'PROGRESS <done> <total>' line per window on stderr (for programs, "
-                          "e.g. the QGIS plugin; also with --quiet)."),
+                          "e.g. the QGIS plugin; also with --quiet), and 'NOTICE <text>' "
+                          "when the kernels compile."),
     ]
     for option in reversed(options):
         function = option(function)
@@ -268,6 +272,12 @@ def echo(message: str) -> None:
 
 def _remember_progress_format(ctx: click.Context, param: click.Parameter, value: str) -> None:
     ctx.meta["obscurance.progress_format"] = value
+    configure_notice(lines=value == "lines")
+
+
+def _remember_quiet(ctx: click.Context, param: click.Parameter, value: bool) -> bool:
+    configure_notice(quiet=value)
+    return value
 
 
 def _progress_lines(done: int, total: int) -> None:
@@ -285,13 +295,14 @@ def progress_callback(quiet: bool, label: str):
         return _progress_lines
     if quiet or not sys.stderr.isatty():
         return None
-    state = {"bar": None, "done": 0}
+    state: dict[str, Any] = {"bar": None, "done": 0}
 
     def advance(done: int, total: int) -> None:
         if state["bar"] is None:
-            state["bar"] = click.progressbar(length=total, label=label, file=sys.stderr,
-                                             show_eta=True, show_percent=True)
-            state["bar"].__enter__()
+            bar = click.progressbar(length=total, label=label, file=sys.stderr,
+                                    show_eta=True, show_percent=True)
+            bar.__enter__()
+            state["bar"] = bar
         state["bar"].update(done - state["done"])
         state["done"] = done
         if done == total:

@@ -20,6 +20,7 @@ import tempfile
 import zipfile
 from importlib import metadata, resources
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -35,30 +36,37 @@ PLUGIN_COMMANDS = ("run", "relief", "sky", "batch")
 QGIS_MINIMUM_VERSION = "3.16"
 _DEFAULT_RE = re.compile(r"\[default: ([^\]]*)\]")
 _FALLBACK_AUTHOR = "obscurance developers"
-_FALLBACK_EMAIL = "maintainers@users.noreply.github.com"
-_FALLBACK_REPOSITORY = "https://pypi.org/project/obscurance/"
 
 
 def _package_metadata() -> dict[str, str]:
-    """Author, email and repository from the installed distribution's metadata, with
-    fallbacks (QGIS's installer requires each field)."""
+    """Author, email and repository from the installed distribution's metadata; the author
+    falls back to the project's name for its developers, the others to "" (omitted from the
+    plugin's metadata rather than invented: QGIS needs them only to publish a plugin)."""
+    meta: Any
     try:
         meta = metadata.metadata("obscurance")
     except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree
         meta = None
-    author = email = repository = ""
+    author = email = repository = tracker = homepage = ""
     if meta is not None:
         author = meta.get("Author") or ""
         email = meta.get("Author-email") or ""
         match = re.match(r"\s*(.*?)\s*<([^>]+)>", email)
         if match:
             author, email = author or match.group(1), match.group(2)
+        elif "@" not in email:
+            email = ""
         for url in meta.get_all("Project-URL") or []:
             label, _, address = url.partition(",")
-            if label.strip().lower() in ("repository", "source", "source code", "homepage"):
+            label = label.strip().lower()
+            if label in ("repository", "source", "source code"):
                 repository = repository or address.strip()
-    return {"author": author or _FALLBACK_AUTHOR, "email": email or _FALLBACK_EMAIL,
-            "repository": repository or _FALLBACK_REPOSITORY}
+            elif label in ("issues", "tracker", "bug tracker"):
+                tracker = tracker or address.strip()
+            elif label in ("homepage", "documentation"):
+                homepage = homepage or address.strip()
+    return {"author": author or _FALLBACK_AUTHOR, "email": email, "repository": repository,
+            "tracker": tracker, "homepage": homepage or repository}
 
 
 def metadata_text() -> str:
@@ -68,7 +76,7 @@ def metadata_text() -> str:
              "landscapes\": the cosine-weighted openness W of the terrain (the paper's O(N) "
              "spline heuristic, the horizon integral, a multi-scale fit), relief shading with "
              "direct light and cast shadows, and seamless batches of tiles. The algorithms "
-             "run the obscurance command line (pip install obscurance), whose path is "
+             "run the obscurance command line (the Python package obscurance), whose path is "
              "recorded when `obscurance qgis-plugin` writes this plugin and can be changed "
              "in Processing's provider settings.")
     fields = {
@@ -82,8 +90,8 @@ def metadata_text() -> str:
         "email": meta["email"],
         "about": about,
         "repository": meta["repository"],
-        "tracker": meta["repository"],
-        "homepage": meta["repository"],
+        "tracker": meta["tracker"],
+        "homepage": meta["homepage"],
         "tags": "dem, relief, shading, hillshade, ambient occlusion, obscurance, openness, "
                 "terrain, raster, processing",
         "category": "Raster",
@@ -92,7 +100,7 @@ def metadata_text() -> str:
         "deprecated": "False",
         "hasProcessingProvider": "yes",
     }
-    return "[general]\n" + "".join(f"{key}={value}\n" for key, value in fields.items())
+    return "[general]\n" + "".join(f"{key}={value}\n" for key, value in fields.items() if value)
 
 
 def _jsonable(value):
@@ -227,8 +235,11 @@ def write_zip(path: Path, files: dict[str, bytes], overwrite: bool) -> Path:
 @click.option("--executable", metavar="PATH",
               help="The obscurance executable the plugin runs. [default: this installation's]")
 @click.option("--overwrite", is_flag=True, help="Replace an existing plugin folder or zip.")
+@click.option("--warm-up/--no-warm-up", "warm", default=True, show_default=True,
+              help="Then compile the kernels (obscurance warm-up), so that the plugin's first "
+                   "run does not wait for them.")
 def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
-                        executable: str | None, overwrite: bool) -> None:
+                        executable: str | None, overwrite: bool, warm: bool) -> None:
     """Write the QGIS plugin DIR/obscurance_qgis (a Processing provider: the algorithms
     obscurance:obscurance, obscurance:relief, obscurance:sky and obscurance:batch run this
     command line).
@@ -252,3 +263,7 @@ def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
     if zip_path is not None:
         archive = write_zip(zip_path, files, overwrite)
         click.echo(f"wrote {archive} (runs {recorded})", err=True)
+    if warm:
+        from .cli_warmup import report_warm_up
+
+        report_warm_up()

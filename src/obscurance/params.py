@@ -209,6 +209,7 @@ def resolve(options: MethodOptions, info: DemInfo) -> Resolution:
         nx = max(2, round(nx * SPLINE_PIECE_PER_SCALE))
         ny = max(2, round(ny * SPLINE_PIECE_PER_SCALE))
     piece_m = math.sqrt(nx * cell.dx_m * ny * cell.dy_m)
+    method: Method
     if options.method == "horizon":
         method, lines = _resolve_horizon(options, info, cell, z_unit, piece_m)
     elif options.method == "multiscale":
