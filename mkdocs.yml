@@ -49,13 +49,14 @@ nav:
   - Getting started: getting-started.md
   - Methods:
       - The methods: methods.md
-      # >>> the lead adds the method pages here: method-default.md, method-horizon.md, sky.md
-      # <<<
+      - The default method: method-default.md
+      - The horizon integral: method-horizon.md
+      - Sky light: sky.md
   - Commands:
       - Using the commands: commands.md
       - Command reference: cli.md
-      # >>> the lead adds the command pages here: batch.md, options.md
-      # <<<
+      - Options: options.md
+      - Batch: batch.md
   - QGIS: qgis.md
   - Units and conventions: units.md
   - Calibration: calibration.md
@@ -63,6 +64,6 @@ nav:
   - Python API: api.md
   - Development:
       - Development: development.md
-      # >>> the lead adds the testing page here: testing.md
-      # <<<
+      - Architecture: architecture.md
+      - Testing: testing.md
   - Changelog: changelog.md
