@@ -60,7 +60,7 @@ def median_run(cmd: list[str], repeat: int, env=None, cleanup: Path | None = Non
 def _floor_plan(src: str, dst: str, jobs: int, values: str | None):
     from obscurance.api import WriteOptions, plan_file
     from obscurance.params import MethodOptions
-    from obscurance.pipeline import plan_run
+    from obscurance.engine.pipeline import plan_run
 
     plan, _ = plan_file(src, dst, MethodOptions(), WriteOptions(jobs=jobs, overwrite=True))
     # The same windows as the default run (no halo: nothing to compute).
@@ -70,7 +70,7 @@ def _floor_plan(src: str, dst: str, jobs: int, values: str | None):
 
 def io_floor_main(src: str, dst: str, jobs: int, values: str | None) -> None:
     """Subprocess entry: the I/O floor through the real pipeline."""
-    from obscurance.pipeline import run
+    from obscurance.engine.pipeline import run
 
     run(_floor_plan(src, dst, jobs, values))
 
@@ -103,7 +103,7 @@ def pipeline_scaling(src: Path, jobs: int, repeat: int) -> dict[str, float]:
 
     from obscurance.api import WriteOptions, plan_file
     from obscurance.params import MethodOptions
-    from obscurance.pipeline import run
+    from obscurance.engine.pipeline import run
 
     def once(workers: int) -> tuple[float, float]:
         plan, _ = plan_file(str(src), str(WORK / "pipeline.tif"), MethodOptions(),
@@ -134,10 +134,11 @@ def stage_times(src: Path, method_name: str) -> dict[str, float]:
 
     from obscurance.api import WriteOptions, plan_file
     from obscurance.encoding import encode_with_statistics
-    from obscurance.io import AtomicGeoTIFF, DemReader
+    from obscurance.io.geotiff import AtomicGeoTIFF
+    from obscurance.io.reading import DemReader
     from obscurance.params import MethodOptions
-    from obscurance.pipeline import cache_budget, shared_block_cache
-    from obscurance.tiling import crop_slices, global_origin
+    from obscurance.engine.pipeline import cache_budget, shared_block_cache
+    from obscurance.engine.tiling import crop_slices, global_origin
 
     out = WORK / "stages.tif"
     plan, _ = plan_file(str(src), str(out), MethodOptions(method=method_name),

@@ -130,9 +130,9 @@ def file_floor(folder: Path, out: Path) -> tuple[float, float]:
     import numpy as np
     import rasterio
 
-    from obscurance.geotiff import creation_options
-    from obscurance.reading import GDAL_ENV
-    from obscurance.tilewriters import OutputBlocks
+    from obscurance.io.geotiff import creation_options
+    from obscurance.io.reading import GDAL_ENV
+    from obscurance.engine.tilewriters import OutputBlocks
 
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)

@@ -40,7 +40,7 @@ import rasterio  # noqa: E402
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file  # noqa: E402
 from obscurance.api import relief_file  # noqa: E402
-from obscurance.sideoutputs import display_range  # noqa: E402
+from obscurance.io.sideoutputs import display_range  # noqa: E402
 from obscurance.params import ReliefOptions  # noqa: E402
 from obscurance.units import METRES_PER_UNIT, normalise_unit  # noqa: E402
 

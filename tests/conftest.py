@@ -91,7 +91,7 @@ def window_like_pipeline(dem: np.ndarray, window, halo, lattice, origin):
 
     Returns (sub-array, source window, lattice origin).
     """
-    from obscurance.tiling import read_window
+    from obscurance.engine.tiling import read_window
 
     rows, cols = dem.shape
     src = read_window(window, halo, lattice, origin)
@@ -126,9 +126,9 @@ def tone_from_w(w: np.ndarray) -> np.ndarray:
 
 
 def cache_for_raster(unit: tuple[int, int], width: int, height: int, windows, max_bytes: int):
-    """A :class:`~obscurance.blockcache.BlockCache` of one raster (key 0) with the planned
+    """A :class:`~obscurance.io.blockcache.BlockCache` of one raster (key 0) with the planned
     reads ``windows``, in order."""
-    from obscurance.blockcache import BlockCache
+    from obscurance.io.blockcache import BlockCache
 
     cache = BlockCache(max_bytes)
     cache.add_raster(0, unit, width, height)

@@ -21,7 +21,9 @@ from rasterio.windows import Window, from_bounds
 from obscurance.batch import output_paths
 from obscurance.cli import main
 from obscurance.errors import InputError, OutputError
-from obscurance.io import MosaicReader, describe_dem, expand_inputs
+from obscurance.io.mosaic import MosaicReader
+from obscurance.io.reading import describe_dem
+from obscurance.io.batch_inputs import expand_inputs
 from obscurance.batch import build_mosaic
 
 from conftest import REPO, read, write_dem
@@ -355,7 +357,7 @@ def test_unreachable_scheduler_is_a_clean_error(tmp_path):
 def test_few_outputs_open_at_once(tmp_path, monkeypatch):
     from obscurance import MethodOptions, WriteOptions
     from obscurance.batch import BatchOptions, plan_batch, run_batch
-    import obscurance.tilewriters as tilewriters
+    import obscurance.engine.tilewriters as tilewriters
 
     monkeypatch.setattr(tilewriters, "MAX_OPEN_OUTPUTS", 2)  # tiles straddle windows of 64
 
@@ -420,7 +422,7 @@ def test_relief_batch_jobs_identical(tmp_path):
 
 
 def test_mosaic_elevation_range_is_the_merged_range(tmp_path):
-    from obscurance.io import elevation_range
+    from obscurance.io.mosaic import elevation_range
 
     tiles = [describe_dem(str(p)) for p in sorted(TILES.glob("*.tif"))]
     mosaic, _, _ = build_mosaic(tiles)

@@ -14,9 +14,9 @@ from rasterio.windows import Window
 
 from obscurance import MethodOptions, WriteOptions
 from obscurance.batch import BatchOptions, plan_batch, run_batch
-from obscurance.batchwindows import cuts
+from obscurance.engine.batchwindows import cuts
 from obscurance.cli import main
-from obscurance.mosaic import TileIndex
+from obscurance.io.mosaic import TileIndex
 
 from conftest import fractal_terrain, read, write_dem
 
@@ -195,7 +195,7 @@ def test_irregular_gapped_overlapping_tiling_equals_run(tmp_path, product):
 
 
 def test_few_open_outputs_when_tiles_straddle_windows(tmp_path, monkeypatch):
-    import obscurance.tilewriters as tilewriters
+    import obscurance.engine.tilewriters as tilewriters
 
     monkeypatch.setattr(tilewriters, "MAX_OPEN_OUTPUTS", 2)
     z = fractal_terrain(60, 60, seed=6)

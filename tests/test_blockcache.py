@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from rasterio.windows import Window
 
-from obscurance.blockcache import BlockCache, cache_unit
+from obscurance.io.blockcache import BlockCache, cache_unit
 
 from conftest import cache_for_raster
 

@@ -96,7 +96,7 @@ def test_the_windows_chosen_fit_the_budget_and_read_no_more_than_the_raster():
     """For any halo, the windows fit the budget, and a halo past the raster reads the raster."""
     from rasterio.windows import Window
 
-    from obscurance.tiling import clamped_read_window, fit_windows, window_bytes
+    from obscurance.engine.tiling import clamped_read_window, fit_windows, window_bytes
 
     rng = np.random.default_rng(7)
     for _ in range(300):
@@ -127,7 +127,7 @@ def test_a_threaded_method_takes_one_window_when_it_reads_less():
     512 px would read 1266² px in all against 1000² for one window. A method that spreads a
     window over the cores itself (the horizon method) takes the one window; a serial one
     keeps two workers (each reads at most 645² px)."""
-    from obscurance.tiling import fit_windows
+    from obscurance.engine.tiling import fit_windows
 
     budget = 96 * 2 ** 20
     assert fit_windows(budget, 37.0, (133, 133), (1, 1), 1000, 1000, 2, threaded=True) \
@@ -144,9 +144,9 @@ def test_a_halo_clamped_to_the_raster_gives_what_the_full_halo_gives(tmp_path, a
     """On a raster smaller than the halo, the CLI's output (windows of 16 px and one window)
     equals the method computed on the whole raster padded with nodata by its full halo."""
     from obscurance.api import WriteOptions, plan_file
-    from obscurance.io import DemReader
+    from obscurance.io.reading import DemReader
     from obscurance.params import MethodOptions, ReliefOptions
-    from obscurance.tiling import crop_slices, global_origin, read_window
+    from obscurance.engine.tiling import crop_slices, global_origin, read_window
     from rasterio.windows import Window
 
     dem = write_dem(tmp_path / "t.tif", fractal_terrain(30, 41, seed=2, relief=60.0),

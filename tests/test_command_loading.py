@@ -8,7 +8,8 @@ import sys
 
 from click.testing import CliRunner
 
-from obscurance.cli import COMMAND_MODULES, main
+from obscurance.cli.main import COMMAND_MODULES
+from obscurance.cli import main
 
 
 def _modules_after(code: str) -> set[str]:
@@ -29,8 +30,8 @@ def test_version_loads_no_numpy_rasterio_or_numba():
 def test_a_command_loads_its_module_only():
     loaded = _modules_after("from obscurance.cli import main\n"
                             "try:\n    main(['warm-up', '--help'])\nexcept SystemExit:\n    pass")
-    assert "obscurance.cli_warmup" in loaded
-    assert not {"obscurance.cli_batch", "obscurance.cli_calibrate", "obscurance.cli_qgis"} & loaded
+    assert "obscurance.cli.warmup" in loaded
+    assert not {"obscurance.cli.batch", "obscurance.cli.calibrate", "obscurance.cli.qgis"} & loaded
     assert "numba" not in loaded
 
 
@@ -44,6 +45,6 @@ def test_every_command_is_listed_and_found():
 
 
 def test_rio_obscurance_is_obscurance_run():
-    from obscurance import cli
+    from obscurance.cli import main as cli
 
     assert cli.rio_obscurance.params == main.commands["run"].params

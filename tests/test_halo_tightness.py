@@ -37,7 +37,7 @@ from obscurance import MethodOptions, WriteOptions
 from obscurance.api import plan_file
 from obscurance.cli import main
 from obscurance.params import ReliefOptions
-from obscurance.tiling import global_origin
+from obscurance.engine.tiling import global_origin
 
 NODATA = -9999.0
 

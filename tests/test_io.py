@@ -9,7 +9,8 @@ import pytest
 from rasterio.windows import Window
 
 from obscurance.errors import InputError, OutputError
-from obscurance.io import AtomicGeoTIFF, DemReader, OutputSpec, creation_options, describe_dem
+from obscurance.io.geotiff import AtomicGeoTIFF, OutputSpec, creation_options
+from obscurance.io.reading import DemReader, describe_dem
 
 from conftest import write_dem
 

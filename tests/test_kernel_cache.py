@@ -18,7 +18,7 @@ PACKAGE = REPO / "src" / "obscurance"
 #: one small kernel: compiles in about a second
 SMALL_KERNEL = """
 import numpy as np
-from obscurance._nodata_kernels import mask_nodata
+from obscurance.io._nodata_kernels import mask_nodata
 data = np.array([[1.0, -5.0], [np.nan, 2.0]], dtype=np.float32)
 ok = np.empty(data.shape, dtype=bool)
 mask_nodata(data, True, np.float32(-5.0), ok)

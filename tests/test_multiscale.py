@@ -17,7 +17,7 @@ from obscurance.methods.multiscale import (DEFAULT_WEIGHTS, DIRECTIONS, DISTANCE
                                            MultiscaleParams, multiscale_halo,
                                            multiscale_lattice, multiscale_obscurance)
 from obscurance.methods.tapered_planes import taper_variance
-from obscurance.tiling import crop_slices
+from obscurance.engine.tiling import crop_slices
 
 from conftest import read, window_like_pipeline
 

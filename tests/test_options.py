@@ -180,7 +180,7 @@ def test_a_truncated_header_is_said_to_be_truncated(tmp_path, small_dem, size, h
 
 
 def test_gdals_lines_are_folded_into_our_error():
-    from obscurance.stderrfold import fold_into
+    from obscurance.cli.stderrfold import fold_into
 
     held = "_tiffWriteProc: No space left on device.\n" * 6 + "_tiffSeekProc: x.\n"
     folded = fold_into("o.tif: cannot write (disk full)", held)
@@ -205,7 +205,7 @@ def test_c_level_messages_on_stderr_are_held_back_and_folded(tmp_path, small_dem
         "        os.write(2, b'_tiffWriteProc: No space left on device.\\n')\n"
         "    from obscurance.errors import OutputError\n"
         "    raise OutputError('o.tif: cannot write (disk full)')\n"
-        "import obscurance.cli_run as cli_run\n"
+        "import obscurance.cli.run as cli_run\n"
         "cli_run.run_planned = failing\n"
         "from obscurance.cli import main\n"
         "sys.argv = ['obscurance', 'run', sys.argv[1], sys.argv[2]]\n"

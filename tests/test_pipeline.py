@@ -8,7 +8,7 @@ import rasterio
 from rasterio.transform import from_origin
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
-from obscurance.tiling import global_origin
+from obscurance.engine.tiling import global_origin
 
 from conftest import encode, read, write_dem
 
@@ -93,7 +93,7 @@ def test_geographic_equals_projected_with_same_ground_pixels(tmp_path, terrain):
     step = 1 / 1200
     geo_t = from_origin(-72.0 + 0.25 * step, 45.0 - 0.25 * step, step, step)
     geo = write_dem(tmp_path / "geo.tif", terrain, crs="EPSG:4326", transform=geo_t)
-    from obscurance.io import describe_dem
+    from obscurance.io.reading import describe_dem
     from obscurance.params import resolve
     res = resolve(MethodOptions(method="spline", piece_size="32px"), describe_dem(str(geo)))
     dx, dy = res.cell.dx_m, res.cell.dy_m
@@ -115,7 +115,7 @@ def test_geographic_piece_is_square_on_the_ground(tmp_path, terrain):
     step = 1 / 1200
     geo = write_dem(tmp_path / "geo.tif", terrain, crs="EPSG:4326",
                     transform=from_origin(10.0, 60.5, step, step))
-    from obscurance.io import describe_dem
+    from obscurance.io.reading import describe_dem
     from obscurance.params import resolve
     params = resolve(MethodOptions(method="spline", piece_size="1000m"), describe_dem(str(geo))).method.params
     # At 60.4 N a 3" pixel is ~46 m wide and ~93 m tall.

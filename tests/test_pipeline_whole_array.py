@@ -22,10 +22,10 @@ from rasterio.windows import Window
 
 from obscurance import MethodOptions, WriteOptions, obscurance_file
 from obscurance.cli import main
-from obscurance.io import describe_dem
+from obscurance.io.reading import describe_dem
 from obscurance.methods.spline import SplineParams
 from obscurance.params import resolve
-from obscurance.tiling import global_origin
+from obscurance.engine.tiling import global_origin
 
 from conftest import fractal_terrain, write_dem
 

@@ -46,7 +46,7 @@ def test_real_dem_block_size_and_jobs_identical(shared_dems, tmp_path):
 
 
 def test_srtm_geographic_pieces_square_on_ground(shared_dems, tmp_path):
-    from obscurance.io import describe_dem
+    from obscurance.io.reading import describe_dem
     from obscurance.params import resolve
 
     res = resolve(MethodOptions(method="spline", piece_size="2km"), describe_dem(str(shared_dems / "N44W072.hgt")))

@@ -15,7 +15,7 @@ from rasterio.transform import from_origin
 
 from obscurance.api import WriteOptions, obscurance_file, relief_file
 from obscurance.cli import main
-from obscurance.io import QGIS_BLEND_MULTIPLY
+from obscurance.io.sideoutputs import QGIS_BLEND_MULTIPLY
 from obscurance.methods.relief import (Light, ReliefParams, cast_shadows, horn_gradient,
                                        relief_shading)
 from obscurance.params import MethodOptions, ReliefOptions

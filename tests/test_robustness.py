@@ -284,7 +284,8 @@ def test_the_api_raises_obscurance_errors(tmp_path, small_dem):
 
 
 def test_elevation_range_applies_the_band_scale_and_offset(tmp_path):
-    from obscurance.io import describe_dem, elevation_range
+    from obscurance.io.reading import describe_dem
+    from obscurance.io.mosaic import elevation_range
 
     raw = np.array([[0, 100], [50, 200]], dtype=np.int16)
     path = write_dem(tmp_path / "scaled.tif", raw)

@@ -10,9 +10,9 @@ import rasterio
 from conftest import fractal_terrain, read, write_dem
 from obscurance.api import WriteOptions, relief_file
 from obscurance.errors import InputError, ObscuranceError
-from obscurance.mosaic import elevation_limits
+from obscurance.io.mosaic import elevation_limits
 from obscurance.params import ReliefOptions
-from obscurance.reading import describe_dem, elevation_bounds, statistics_bounds
+from obscurance.io.reading import describe_dem, elevation_bounds, statistics_bounds
 
 
 def _with_statistics(path, low: float, high: float, approximate: bool = False) -> None:

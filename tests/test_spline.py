@@ -7,7 +7,7 @@ import pytest
 
 from obscurance.methods.spline import (SplineParams, fit_planes, spline_halo, spline_lattice,
                                        spline_obscurance)
-from obscurance.tiling import crop_slices
+from obscurance.engine.tiling import crop_slices
 from rasterio.windows import Window
 
 from conftest import fractal_terrain, window_like_pipeline

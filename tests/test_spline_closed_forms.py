@@ -253,7 +253,7 @@ def test_paraboloid_through_the_cli_in_map_units(tmp_path, unit, metres_per_unit
     from rasterio.transform import from_origin
 
     from obscurance.cli import main
-    from obscurance.tiling import global_origin
+    from obscurance.engine.tiling import global_origin
 
     from conftest import write_dem
 

@@ -74,7 +74,7 @@ import gc, sys
 frozen = sys.argv[1] == "frozen"
 if frozen:
     gc.freeze()
-import obscurance._nodata_kernels
+import obscurance.io._nodata_kernels
 print(gc.isenabled(), gc.get_freeze_count() > 50000 if frozen else gc.get_freeze_count())
 """
     for mode, expected in (("frozen", "True True"), ("plain", "True 0")):

@@ -7,7 +7,8 @@ import pytest
 from rasterio.transform import from_origin
 from rasterio.windows import Window
 
-from obscurance.tiling import block_size_for, crop_slices, global_origin, output_windows, read_window
+from obscurance.engine.tiling import (block_size_for, crop_slices, global_origin, output_windows,
+                                      read_window)
 
 
 def test_output_windows_cover_exactly_once():
@@ -84,7 +85,7 @@ def test_block_size_for_known_values():
 
 
 def test_output_windows_in_stripes_cover_the_raster_once():
-    from obscurance.tiling import output_windows
+    from obscurance.engine.tiling import output_windows
 
     for width, height, block, stripe in [(100, 70, 16, 32), (100, 70, 16, None), (30, 9, 7, 14),
                                          (100, 70, 16, 400)]:

@@ -13,15 +13,16 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from .outputpaths import check_not_input, check_output_path, same_file
+from .io.outputpaths import check_not_input, check_output_path, same_file
 from .planning import DTYPES, check_dtype, default_jobs, plan_outputs, resolve_product
-from .inputchecks import with_z_factor
-from .reading import describe_dem
-from .sideoutputs import sidecar_path, write_preview, write_qml
+from .io.inputchecks import with_z_factor
+from .io.reading import describe_dem
+from .io.sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution
 from .params_sky import SkyOptions
 from .errors import OutputError, ParameterError
-from .pipeline import DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary, plan_run, run
+from .engine.pipeline import (DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary,
+                              plan_run, run)
 
 __all__ = ["DTYPES", "GEOTIFF_EXTENSIONS", "WriteOptions", "check_dtype", "check_extra_outputs",
            "check_output_extension", "default_jobs", "obscurance_file", "plan_file",

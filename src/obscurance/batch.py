@@ -1,18 +1,19 @@
 """Many adjacent tiles in, one output per tile out, without seams: ``obscurance batch``.
 
-The tiles are read as one virtual mosaic (:class:`~obscurance.io.MosaicReader`); each tile's
+The tiles are read as one virtual mosaic (:class:`~obscurance.io.mosaic.MosaicReader`); each tile's
 output has that tile's own grid and is computed with its neighbours' pixels as halo, so
 mosaicking the outputs equals ``obscurance run`` on the mosaic of the inputs, pixel for pixel.
 
 * :func:`output_paths` names the outputs (pure; refuses collisions and escapes).
 * :func:`build_mosaic` checks that tiles share CRS, pixel size and grid and builds the
-  :class:`~obscurance.io.MosaicInfo` (vertical units converted to one).
+  :class:`~obscurance.io.mosaic.MosaicInfo` (vertical units converted to one).
 * :func:`plan_batch` checks everything and returns a :class:`BatchPlan` (nothing written).
 * :func:`run_batch` computes the windows of the mosaic that hold tiles to do (planned over
-  the mosaic, not tile by tile: :mod:`obscurance.batchwindows`), each once, with one pool (or
+  the mosaic, not tile by tile: :mod:`obscurance.engine.batchwindows`), each once, with one pool
+  (or
   a dask cluster), and the single writer cuts each window into the tiles it covers and
-  writes each output atomically (:mod:`obscurance.tilewriters` in
-  :func:`~obscurance.pipeline.compute_and_write`, the loop of ``run``, once per pass).
+  writes each output atomically (:mod:`obscurance.engine.tilewriters` in
+  :func:`~obscurance.engine.pipeline.compute_and_write`, the loop of ``run``, once per pass).
 
 Reference latitude: for a geographic CRS the default piece size in pixels is derived at the
 *mosaic's* centre latitude, so it is the same for every tile of a batch (and equals ``run`` on
@@ -23,7 +24,8 @@ neighbour, which no choice can avoid).
 Relief (``--product relief``): the relief method is resolved against the mosaic too: its
 per-row ground pixel widths come from the mosaic's transform (windows are in mosaic pixels)
 and the default shadow length from the whole mosaic's elevation range
-(:func:`~obscurance.io.elevation_limits` of the :class:`~obscurance.io.MosaicInfo`: the tiles'
+(:func:`~obscurance.io.mosaic.elevation_limits` of the :class:`~obscurance.io.mosaic.MosaicInfo`:
+the tiles'
 exact statistics, checked, or the tiles read whole), so all
 tiles agree and mosaicking the outputs equals ``obscurance relief`` on the merged mosaic.
 """
@@ -40,24 +42,24 @@ from rasterio.errors import RasterioError
 
 from .api import WriteOptions
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
-from .batch_inputs import ensure_output_folder, expand_inputs, output_paths, split_our_outputs
+from .io.batch_inputs import ensure_output_folder, expand_inputs, output_paths, split_our_outputs
 from .encoding import BandStatistics
-from .geotiff import OutputSpec
-from .outputpaths import check_not_input, check_output_path, remove_quietly
+from .io.geotiff import OutputSpec
+from .io.outputpaths import check_not_input, check_output_path, remove_quietly
 from .params_sky import SkyOptions
 from .planning import plan_outputs, resolve_product
-from .mosaic import MosaicInfo
-from .inputchecks import with_z_factor
-from .reading import GDAL_ENV, DemInfo, describe_dem
-from .sideoutputs import sidecar_path, write_qml
-from .vrt import merged_statistics, write_vrt
+from .io.mosaic import MosaicInfo
+from .io.inputchecks import with_z_factor
+from .io.reading import GDAL_ENV, DemInfo, describe_dem
+from .io.sideoutputs import sidecar_path, write_qml
+from .io.vrt import merged_statistics, write_vrt
 from .methods import Method
 from .params import MethodOptions, ReliefOptions, Resolution, resolve_z_unit
-from .batchwindows import BatchWindows, plan_batch_windows, tiles_near
-from .pipeline import (ProgressCallback, WindowTask, cache_budget, check_engine,
-                       compute_and_write, plan_windows)
-from .tilewriters import OutputBlocks, TileWriters
-from .tiling import grid_offset, mosaic_extent, same_pixel_size
+from .engine.batchwindows import BatchWindows, plan_batch_windows, tiles_near
+from .engine.pipeline import (ProgressCallback, WindowTask, cache_budget, check_engine,
+                              compute_and_write, plan_windows)
+from .engine.tilewriters import OutputBlocks, TileWriters
+from .engine.tiling import grid_offset, mosaic_extent, same_pixel_size
 from .units import METRES_PER_UNIT
 
 DEFAULT_SUFFIX = "_obscurance"
@@ -126,7 +128,7 @@ class BatchPlan:
         to read for it (``windows.tasks``).
     windows : BatchWindows
         Those windows and how many of them hold each tile to do (see
-        :func:`~obscurance.batchwindows.plan_batch_windows`).
+        :func:`~obscurance.engine.batchwindows.plan_batch_windows`).
     our_outputs : tuple of str
         Files among the inputs that are outputs of obscurance (by their metadata, or by the
         batch's output name in its output folder): left out, not DEMs.
@@ -351,7 +353,7 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
 def batch_tasks(mosaic: MosaicInfo, method: Method, todo: list[int] | tuple[int, ...],
                 block: int) -> list[WindowTask]:
     """The windows computing the tiles ``todo`` (see
-    :func:`~obscurance.batchwindows.plan_batch_windows`), each with the window of the mosaic
+    :func:`~obscurance.engine.batchwindows.plan_batch_windows`), each with the window of the mosaic
     to read for it."""
     return list(plan_batch_windows(mosaic, method, todo, block).tasks)
 

@@ -32,11 +32,11 @@ import numpy as np
 from rasterio.windows import Window
 
 from .errors import InputError
-from .io import DemReader, describe_dem
+from .io.reading import DemReader, describe_dem
 from .methods.multiscale import left_out_terms, multiscale_features
 from .methods.spline import SplineParams, spline_depth, spline_pivots
 from .params import DEFAULT_PIECE_PX, MethodOptions, resolve
-from .tiling import crop_slices, global_origin, read_window
+from .engine.tiling import crop_slices, global_origin, read_window
 from .units import METRES_PER_UNIT
 
 #: Candidate spline piece sizes, as multiples of the ground scale S.

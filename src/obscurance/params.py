@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import ParameterError
-from .io import DemInfo
+from .io.reading import DemInfo
 from .methods import (HorizonMethod, HorizonParams, Method, MultiscaleMethod, MultiscaleParams,
                       SplineMethod, SplineParams)
 from .optiontable import check_method_options
@@ -70,7 +70,7 @@ class MethodOptions:
         Horizon method: ``pyramid`` (default) or ``exact``.
     z_factor : float, optional
         Vertical exaggeration: the heights are multiplied by it as they are read, before
-        anything is computed (see :func:`~obscurance.reading.with_z_factor`).
+        anything is computed (see :func:`~obscurance.io.reading.with_z_factor`).
     """
 
     method: str = "multiscale"

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from .errors import ParameterError
-from .io import DemInfo
+from .io.reading import DemInfo
 from .methods.horizon import HorizonMethod
 from .methods.sky import MODELS, SkyMethod, SkyParams
 from .methods.relief import ReliefMethod

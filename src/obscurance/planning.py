@@ -5,7 +5,7 @@
   heights of that DEM or of the whole mosaic).
 * :func:`plan_outputs` checks the output encoding and the GDAL creation options and fills in
   the job default, once for all outputs; its :class:`OutputPlan` makes each output's
-  :class:`~obscurance.geotiff.OutputSpec` (:meth:`OutputPlan.spec`).
+  :class:`~obscurance.io.geotiff.OutputSpec` (:meth:`OutputPlan.spec`).
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING
 from . import __version__
 from .encoding import byte_encoding_tags
 from .errors import ParameterError
-from .geotiff import OutputSpec, check_creation_options, creation_options
+from .io.geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
 from .params_sky import SkyOptions, resolve_relief_sky, resolve_sky
-from .mosaic import MosaicInfo, elevation_limits
-from .reading import DemInfo
+from .io.mosaic import MosaicInfo, elevation_limits
+from .io.reading import DemInfo
 
 if TYPE_CHECKING:  # pragma: no cover - WriteOptions is the API's (api imports this module)
     from .api import WriteOptions

@@ -24,7 +24,7 @@ NO_PRECOMPILE = "OBSCURANCE_NO_PRECOMPILE"
 #: Edge of the synthetic DEM the child shades (pixels).
 PRIMER_SIZE = 72
 
-_ALWAYS = ("obscurance._nodata_kernels",)
+_ALWAYS = ("obscurance.io._nodata_kernels",)
 _BY_METHOD = {
     "spline": ("obscurance.methods._spline_kernels",),
     "multiscale": ("obscurance.methods._spline_kernels",
@@ -97,9 +97,9 @@ def compile_in_this_process(payload: bytes) -> None:
 
     import numpy as np
 
-    from ._nodata_kernels import mask_nodata
-    from .engines import compute_with, plan_tasks
-    from .tiling import output_windows
+    from .io._nodata_kernels import mask_nodata
+    from .engine.workers import compute_with, plan_tasks
+    from .engine.tiling import output_windows
 
     info, method, dtype = pickle.loads(payload)
     sample = np.ones((4, 4), dtype=np.float32)
@@ -116,7 +116,7 @@ def primer_info():  # noqa: ANN201 - a DemInfo
     from rasterio.crs import CRS
     from rasterio.transform import from_origin
 
-    from .reading import DemInfo
+    from .io.reading import DemInfo
 
     return DemInfo(path="<kernels' primer>", band=1, width=PRIMER_SIZE, height=PRIMER_SIZE,
                    dtype="float32", crs_wkt=CRS.from_epsg(32633).to_wkt(),

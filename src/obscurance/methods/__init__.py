@@ -50,7 +50,7 @@ class Method(Protocol):
         """W (float32, NaN where invalid) for ``dem[crop]``, ``dem`` read at ``window``.
 
         ``window`` is in raster pixels; ``lattice_origin`` is the global (row, column) index
-        of ``dem[0, 0]`` (:func:`obscurance.tiling.global_origin` plus the window offset);
+        of ``dem[0, 0]`` (:func:`obscurance.engine.tiling.global_origin` plus the window offset);
         ``crop`` selects the part of ``dem`` whose W is wanted (default: all of it).
         """
 

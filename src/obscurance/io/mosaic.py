@@ -2,7 +2,7 @@
 
 * :class:`MosaicInfo` describes the tiles as one raster (their offsets in its grid, the
   factors to one vertical unit, the tiles found unreadable during a run).
-* :class:`MosaicReader` reads windows of the mosaic as :class:`~obscurance.reading.DemReader`
+* :class:`MosaicReader` reads windows of the mosaic as :class:`~obscurance.io.reading.DemReader`
   reads a DEM's, straight from the tiles (each through its own ``DemReader``).
 * :func:`open_reader` opens a reader for a DEM or a mosaic; :func:`elevation_limits` are the
   lowest and highest valid heights of either (from exact band statistics, or read),
@@ -23,7 +23,7 @@ from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
 from .blockcache import BlockCache
-from .errors import InputError
+from ..errors import InputError
 from .reading import (READER_ENV, DemInfo, DemReader, elevation_bounds, gdal_message,
                       no_data_window, statistics_bounds)
 
@@ -280,8 +280,8 @@ def elevation_limits(source: DemInfo | MosaicInfo,
     Heights are the band's values with its scale and offset applied (for a
     :class:`MosaicInfo`, over all its tiles, in the mosaic's vertical unit; a tile that cannot
     be read is left out: the run reports it and reads it as a gap). A band with exact
-    statistics (:func:`~obscurance.reading.statistics_bounds`) is not read when
-    ``use_statistics``; any other is read whole (:func:`~obscurance.reading.elevation_bounds`),
+    statistics (:func:`~obscurance.io.reading.statistics_bounds`) is not read when
+    ``use_statistics``; any other is read whole (:func:`~obscurance.io.reading.elevation_bounds`),
     so that the limits hold every pixel.
     """
     tiles = ([(source, 1.0)] if not isinstance(source, MosaicInfo)

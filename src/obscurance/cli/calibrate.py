@@ -6,11 +6,11 @@ import os
 
 import click
 
-from .cli_options import click_error, echo
-from .clitypes import MAX_DIRECTIONS, LengthParam, RateParam
-from .errors import ObscuranceError
-from .params import MethodOptions
-from .units import HORIZONTAL_UNITS
+from .options import click_error, echo
+from .types import MAX_DIRECTIONS, LengthParam, RateParam
+from ..errors import ObscuranceError
+from ..params import MethodOptions
+from ..units import HORIZONTAL_UNITS
 
 
 @click.command(name="calibrate")
@@ -51,7 +51,7 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
     if importlib.util.find_spec("scipy") is None:  # the fits' least squares
         raise click.ClickException("obscurance calibrate needs scipy: "
                                    "pip install 'obscurance[calibrate]'")
-    from .calibrate import CalibrationOptions, calibrate
+    from ..calibrate import CalibrationOptions, calibrate
 
     horizon = MethodOptions(method="horizon", directions=directions, radius=radius,
                             decay=decay, z_unit=z_unit,

@@ -24,8 +24,8 @@ from typing import Any
 
 import click
 
-from . import __version__
-from .optiontable import METHOD_OPTION_USERS
+from .. import __version__
+from ..optiontable import METHOD_OPTION_USERS
 
 PLUGIN_FOLDER = "obscurance_qgis"
 #: The template files of the plugin, in :mod:`obscurance.qgis_plugin`.
@@ -254,7 +254,7 @@ def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
         executable = str(Path(executable).expanduser().resolve())
         if not Path(executable).is_file():
             raise click.ClickException(f"--executable {executable}: no such file")
-    from .cli import main as group  # the commands the plugin's algorithms run
+    from .main import main as group  # the commands the plugin's algorithms run
     files = plugin_files(group, executable if executable is not None else find_executable())
     recorded = json.loads(files["obscurance.json"])["executable"] or "(none: PATH at run time)"
     if directory is not None:
@@ -264,6 +264,6 @@ def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
         archive = write_zip(zip_path, files, overwrite)
         click.echo(f"wrote {archive} (runs {recorded})", err=True)
     if warm:
-        from .cli_warmup import report_warm_up
+        from .warmup import report_warm_up
 
         report_warm_up()

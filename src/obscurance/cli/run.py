@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import click
 
-from . import __version__
-from .api import WriteOptions, plan_file, run_planned
-from .cli_options import (click_error, compile_kernels_first, echo, io_options,
-                          method_options, nodata_note, progress_callback, publish_options,
-                          relief_options)
-from .errors import ObscuranceError
-from .params import MethodOptions, ReliefOptions
-from .params_sky import SkyOptions
+from .. import __version__
+from ..api import WriteOptions, plan_file, run_planned
+from .options import (click_error, compile_kernels_first, echo, io_options,
+                      method_options, nodata_note, progress_callback, publish_options,
+                      relief_options)
+from ..errors import ObscuranceError
+from ..params import MethodOptions, ReliefOptions
+from ..params_sky import SkyOptions
 
 
 #: Above this share of pixels clipped to white, relief shading warns (its weights saturate).

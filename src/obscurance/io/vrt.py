@@ -7,8 +7,8 @@ import os
 
 from rasterio.windows import Window
 
-from .encoding import NODATA
-from .errors import OutputError
+from ..encoding import NODATA
+from ..errors import OutputError
 from .reading import DemInfo
 from .outputpaths import remove_quietly, temporary_path
 

@@ -13,7 +13,7 @@ import rasterio
 from rasterio._err import CPLE_BaseError  # what a PNG's close raises (not a RasterioError)
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
-from .errors import OutputError
+from ..errors import OutputError
 from .reading import GDAL_ENV
 from .outputpaths import check_output_path, remove_quietly, temporary_path
 

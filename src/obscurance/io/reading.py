@@ -7,7 +7,7 @@
   threads); :func:`statistics_bounds` takes them from the band's exact statistics instead.
 
 The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
-:mod:`obscurance.mosaic`.
+:mod:`obscurance.io.mosaic`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from rasterio.windows import Window
 
 from .blockcache import BlockCache
 from .inputchecks import check_crs, damaged_header, gdal_messages, has_tiff_signature
-from .errors import BandError, InputError
+from ..errors import BandError, InputError
 
 #: GDAL settings for every dataset we open: a bounded block cache (8 MiB: rasterio passes an
 #: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression, side-car files found by

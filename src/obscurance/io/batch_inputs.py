@@ -7,7 +7,7 @@ import glob
 import os
 from collections.abc import Callable, Iterable
 
-from .errors import InputError, OutputError, ParameterError
+from ..errors import InputError, OutputError, ParameterError
 from .reading import is_local
 
 #: Extensions a folder given as batch input is searched for (case-insensitive).

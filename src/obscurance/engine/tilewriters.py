@@ -1,10 +1,11 @@
 """The batch's single writer: cuts each computed window of the mosaic into the tiles it
 covers and writes each part into that tile's own output.
 
-:class:`TileWriters` has the interface :func:`~obscurance.pipeline.compute_and_write` expects
+:class:`TileWriters` has the interface :func:`~obscurance.engine.pipeline.compute_and_write`
+expects
 of its writers (``write``, ``fail``, ``failed``, ``unreadable``, ``statistics``,
 ``max_open``; a context manager). Each output is an
-:class:`~obscurance.geotiff.AtomicGeoTIFF`, created at its first part and committed when its
+:class:`~obscurance.io.geotiff.AtomicGeoTIFF`, created at its first part and committed when its
 last window has been written. At most ``max_open`` are open at once: beyond that the least
 recently written is suspended (its temporary file closed, reopened at its next part), so a
 tiling whose tiles straddle many windows still keeps few files open.
@@ -17,13 +18,13 @@ from collections.abc import Collection, Hashable, Mapping
 
 import rasterio
 
-from .engines import WindowResult
-from .encoding import BandStatistics
-from .errors import ObscuranceError
-from .geotiff import AtomicGeoTIFF, OutputSpec
-from .mosaic import MosaicInfo
-from .outputpaths import remove_quietly, temporary_path
-from .reading import GDAL_ENV
+from .workers import WindowResult
+from ..encoding import BandStatistics
+from ..errors import ObscuranceError
+from ..io.geotiff import AtomicGeoTIFF, OutputSpec
+from ..io.mosaic import MosaicInfo
+from ..io.outputpaths import remove_quietly, temporary_path
+from ..io.reading import GDAL_ENV
 from .tiling import crop_slices
 
 #: Default bound of the outputs a batch keeps open (file handles and GDAL datasets).

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import uuid
 
-from .errors import OutputError
+from ..errors import OutputError
 
 #: Suffix of every temporary file beside an output (hidden: its name starts with a dot).
 PARTIAL_SUFFIX = ".partial"

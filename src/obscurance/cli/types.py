@@ -8,10 +8,10 @@ import re
 
 import click
 
-from .errors import ParameterError
-from .params import VERTICAL_UNITS
-from .pipeline import MIN_MEMORY_LIMIT
-from .units import parse_length, parse_rate
+from ..errors import ParameterError
+from ..params import VERTICAL_UNITS
+from ..engine.pipeline import MIN_MEMORY_LIMIT
+from ..units import parse_length, parse_rate
 
 
 class LengthParam(click.ParamType):
@@ -95,7 +95,7 @@ MAX_DIRECTIONS = 1024
 
 class MemoryParam(click.ParamType):
     """A memory size: ``512MB``, ``2G``; a bare number is MiB. At least
-    :data:`~obscurance.pipeline.MIN_MEMORY_LIMIT`."""
+    :data:`~obscurance.engine.pipeline.MIN_MEMORY_LIMIT`."""
 
     name = "SIZE"
 
@@ -154,7 +154,7 @@ class CrsParam(click.ParamType):
     name = "CRS"
 
     def convert(self, value, param, ctx):  # noqa: ANN001
-        from .inputchecks import check_crs
+        from ..io.inputchecks import check_crs
 
         try:
             check_crs(str(value))

@@ -5,16 +5,16 @@ from __future__ import annotations
 
 import click
 
-from .cli_options import echo
-from .errors import ObscuranceError
+from .options import echo
+from ..errors import ObscuranceError
 
 __all__ = ["report_warm_up", "warm_up_command"]
 
 
 def report_warm_up(quiet: bool = False) -> None:
     """Warm up and say in one line what was done (the compile notice comes before it)."""
-    from .kernel_cache import configure_notice
-    from .warmup import warm_up
+    from ..kernel_cache import configure_notice
+    from ..warmup import warm_up
 
     configure_notice(quiet=quiet)
     try:

@@ -22,8 +22,8 @@ from rasterio.enums import ColorInterp
 from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
-from .encoding import NODATA, BandStatistics
-from .errors import OutputError, ParameterError
+from ..encoding import NODATA, BandStatistics
+from ..errors import OutputError, ParameterError
 from .reading import GDAL_ENV, DemInfo
 from .sideoutputs import build_overviews, convert_to_cog
 from .outputpaths import OVERWRITE_HINT, check_output_path, remove_quietly, temporary_path

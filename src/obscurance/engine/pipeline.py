@@ -1,4 +1,5 @@
-"""File to file: plan the windows, compute them (:mod:`obscurance.engines`), write atomically.
+"""File to file: plan the windows, compute them (:mod:`obscurance.engine.workers`), write
+atomically.
 
 The machinery is shared by ``obscurance run`` (one output) and ``obscurance batch`` (one output
 per tile of a mosaic):
@@ -7,7 +8,7 @@ per tile of a mosaic):
   :func:`plan_run` plans a run once (:class:`RunPlan`: the edge, the workers and the window
   tasks with their read windows); windows are visited in vertical stripes
   (:data:`STRIPE_WIDTH`) to keep the decoded-block cache small.
-* :class:`OutputWriters` writes results into one :class:`~obscurance.geotiff.AtomicGeoTIFF` per
+* :class:`OutputWriters` writes results into one :class:`~obscurance.io.geotiff.AtomicGeoTIFF` per
   key, opened at the key's first result and committed at its last, so that with tasks ordered
   key by key only a few outputs are open at once.
 * :func:`compute_and_write` is the one write loop (results to writers, progress, signals) of
@@ -22,16 +23,16 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any
 
-from .blockcache import cache_unit
-from .encoding import BandStatistics
-from .engines import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
+from ..io.blockcache import cache_unit
+from ..encoding import BandStatistics
+from .workers import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
                       compute_tasks, compute_with, plan_tasks, shared_block_cache)
-from .errors import ObscuranceError, ParameterError
-from .geotiff import AtomicGeoTIFF, OutputSpec, output_block_shape
-from .outputpaths import remove_quietly, temporary_path
-from .methods import Method
-from .mosaic import MosaicInfo
-from .reading import DemInfo
+from ..errors import ObscuranceError, ParameterError
+from ..io.geotiff import AtomicGeoTIFF, OutputSpec, output_block_shape
+from ..io.outputpaths import remove_quietly, temporary_path
+from ..methods import Method
+from ..io.mosaic import MosaicInfo
+from ..io.reading import DemInfo
 from .signals import terminate_as_interrupt
 from .tiling import SMALL_BLOCKS, fit_windows, output_windows, window_bytes
 
@@ -301,7 +302,8 @@ def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[
         The progress count before these tasks and its total (default ``done + len(tasks)``).
     writers : optional
         The writer to give the results to instead of an :class:`OutputWriters` of
-        ``outputs`` (its interface; e.g. a batch's :class:`~obscurance.tilewriters.TileWriters`,
+        ``outputs`` (its interface; e.g. a batch's
+        :class:`~obscurance.engine.tilewriters.TileWriters`,
         which cuts windows of the mosaic into tiles; with ``outputs`` empty, its ``dtype`` is
         the encoding).
 

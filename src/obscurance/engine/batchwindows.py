@@ -1,7 +1,7 @@
 """The compute windows of a batch: planned over the virtual mosaic, not tile by tile.
 
 A batch computes large windows of the mosaic, each once with one halo, and the writer cuts
-each computed window into the tiles it covers (:mod:`obscurance.tilewriters`). Per-tile
+each computed window into the tiles it covers (:mod:`obscurance.engine.tilewriters`). Per-tile
 windows would compute every tile's halo again: with the default halo of 192 px, tiles of
 64 px would cost 45 times a run over the merged mosaic.
 
@@ -16,7 +16,7 @@ windows would compute every tile's halo again: with the default halo of 192 px, 
 * :func:`tiles_near` are the tiles whose outputs read a given tile (within one halo).
 
 Pure planning: nothing here opens a file. Time and memory grow linearly with the number of
-tiles (the mosaic's :class:`~obscurance.mosaic.TileIndex` answers the queries).
+tiles (the mosaic's :class:`~obscurance.io.mosaic.TileIndex` answers the queries).
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from rasterio.windows import Window
 
-from .engines import WindowTask, plan_tasks
-from .methods import Method
-from .mosaic import MosaicInfo
+from .workers import WindowTask, plan_tasks
+from ..methods import Method
+from ..io.mosaic import MosaicInfo
 from .tiling import clamped_read_window, global_origin, read_window
 
 #: Windows are visited in vertical stripes about this wide (pixels), as in ``run``, so that

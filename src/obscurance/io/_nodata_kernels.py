@@ -5,7 +5,7 @@ Kept apart so that describing inputs and planning a run do not load numba.
 
 import math
 
-from ._jit import njit
+from .._jit import njit
 
 
 @njit(cache=True, nogil=True)

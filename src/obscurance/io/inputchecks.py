@@ -1,6 +1,6 @@
 """What describing an input checks beyond what it reads: GDAL's complaints while a file is
 opened (a truncated header), a TIFF's signature, a CRS the user gives, and the vertical
-exaggeration folded into a band's scale (used by :mod:`obscurance.reading`)."""
+exaggeration folded into a band's scale (used by :mod:`obscurance.io.reading`)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from collections.abc import Iterator
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover - reading imports this module
     from .reading import DemInfo

@@ -18,14 +18,14 @@ from typing import Any
 
 import click
 
-from .api import WriteOptions
-from .clitypes import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, MemoryParam,
-                       NodataParam, RateParam, WeightParam, ZFactorParam,
-                       CrsParam)
-from .errors import ObscuranceError, ParameterError
-from .kernel_cache import configure_notice
-from .params import VERTICAL_UNITS, MethodOptions, ReliefOptions
-from .units import HORIZONTAL_UNITS
+from ..api import WriteOptions
+from .types import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, MemoryParam,
+                    NodataParam, RateParam, WeightParam, ZFactorParam,
+                    CrsParam)
+from ..errors import ObscuranceError, ParameterError
+from ..kernel_cache import configure_notice
+from ..params import VERTICAL_UNITS, MethodOptions, ReliefOptions
+from ..units import HORIZONTAL_UNITS
 
 
 def _collect(function, names: tuple[str, ...], into: str, factory):
@@ -254,8 +254,8 @@ def compile_kernels_first(method_opts: MethodOptions, relief: ReliefOptions | No
                           dtype: str, quiet: bool) -> None:
     """Before a run whose kernels are not compiled yet: compile them in a child process (see
     :mod:`obscurance.precompile`), saying so unless ``quiet``."""
-    from .planning import check_dtype
-    from .precompile import NO_PRECOMPILE, compile_first, kernels_cached
+    from ..planning import check_dtype
+    from ..precompile import NO_PRECOMPILE, compile_first, kernels_cached
 
     numpy_dtype = check_dtype(dtype)
     if os.environ.get(NO_PRECOMPILE) or kernels_cached(method_opts.method, relief is not None,

@@ -1,11 +1,11 @@
 """The command line: the ``obscurance`` command group and ``rio obscurance``.
 
-One module per command: :mod:`obscurance.cli_run` (``run``, ``relief``),
-:mod:`obscurance.cli_sky` (``sky``), :mod:`obscurance.cli_batch` (``batch``),
-:mod:`obscurance.cli_calibrate` (``calibrate``), :mod:`obscurance.cli_qgis` (``qgis-plugin``),
-:mod:`obscurance.cli_warmup` (``warm-up``);
-the options they share are in :mod:`obscurance.cli_options`, the option types in
-:mod:`obscurance.clitypes`. Each command parses, validates and calls the API.
+One module per command: :mod:`obscurance.cli.run` (``run``, ``relief``),
+:mod:`obscurance.cli.sky` (``sky``), :mod:`obscurance.cli.batch` (``batch``),
+:mod:`obscurance.cli.calibrate` (``calibrate``), :mod:`obscurance.cli.qgis` (``qgis-plugin``),
+:mod:`obscurance.cli.warmup` (``warm-up``);
+the options they share are in :mod:`obscurance.cli.options`, the option types in
+:mod:`obscurance.cli.types`. Each command parses, validates and calls the API.
 
 Errors a user can cause are :class:`~obscurance.errors.ObscuranceError`; they are shown as
 one line (``Error: ...``): a bad option value (:class:`~obscurance.errors.ParameterError`) is
@@ -34,8 +34,8 @@ if "numpy" not in sys.modules:
 
 import click  # noqa: E402
 
-from . import __version__  # noqa: E402
-from .signals import exit_status, terminate_as_interrupt  # noqa: E402
+from .. import __version__  # noqa: E402
+from ..engine.signals import exit_status, terminate_as_interrupt  # noqa: E402
 from .stderrfold import folded_stderr  # noqa: E402
 
 __all__ = ["main", "rio_obscurance"]  # noqa: F822 - made on first use (__getattr__)
@@ -54,15 +54,15 @@ def _settle_garbage_collector() -> None:
 
 
 #: The commands, by name: the module and the name of each, imported when the command is used
-#: (``obscurance --version`` loads no command; ``obscurance run`` only ``cli_run``'s modules).
+#: (``obscurance --version`` loads no command; ``obscurance run`` only ``cli.run``'s modules).
 COMMAND_MODULES = {
-    "run": ("cli_run", "run_command"),
-    "batch": ("cli_batch", "batch_command"),
-    "relief": ("cli_run", "relief_command"),
-    "sky": ("cli_sky", "sky_command"),
-    "calibrate": ("cli_calibrate", "calibrate_command"),
-    "qgis-plugin": ("cli_qgis", "qgis_plugin_command"),
-    "warm-up": ("cli_warmup", "warm_up_command"),
+    "run": ("run", "run_command"),
+    "batch": ("batch", "batch_command"),
+    "relief": ("run", "relief_command"),
+    "sky": ("sky", "sky_command"),
+    "calibrate": ("calibrate", "calibrate_command"),
+    "qgis-plugin": ("qgis", "qgis_plugin_command"),
+    "warm-up": ("warmup", "warm_up_command"),
 }
 
 

@@ -6,16 +6,16 @@ import os
 
 import click
 
-from . import __version__
-from .api import WriteOptions
-from .batch import BatchOptions, plan_batch, run_batch
-from .batch_inputs import all_nodata
-from .cli_options import (batch_publish_options, click_error, compile_kernels_first, echo,
-                          io_options, method_options, progress_callback, relief_options)
-from .errors import ObscuranceError
-from .methods.sky import MODELS
-from .params import MethodOptions, ReliefOptions
-from .params_sky import DEFAULT_MODEL, SkyOptions
+from .. import __version__
+from ..api import WriteOptions
+from ..batch import BatchOptions, plan_batch, run_batch
+from ..io.batch_inputs import all_nodata
+from .options import (batch_publish_options, click_error, compile_kernels_first, echo,
+                      io_options, method_options, progress_callback, relief_options)
+from ..errors import ObscuranceError
+from ..methods.sky import MODELS
+from ..params import MethodOptions, ReliefOptions
+from ..params_sky import DEFAULT_MODEL, SkyOptions
 
 
 @click.command(name="batch")

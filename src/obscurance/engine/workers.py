@@ -8,7 +8,7 @@ SIGTERM while a long kernel runs; in-process when called from another thread), b
 worker threads (the compiled kernels and GDAL release the GIL, so threads compute in
 parallel without copying results, and the process is loaded once) or by dask.
 
-The readers share a :class:`~obscurance.blockcache.BlockCache` planned from the task list, so
+The readers share a :class:`~obscurance.io.blockcache.BlockCache` planned from the task list, so
 the input blocks under overlapping halos are decoded once.
 
 * :class:`WindowTask` names one output window: which output (``key``), the window in that
@@ -32,13 +32,13 @@ import numpy as np
 from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
-from ._allocator import limit_malloc_arenas
-from .blockcache import BlockCache, cache_unit
-from .encoding import BandStatistics, encode_with_statistics
-from .errors import ObscuranceError
-from .methods import Method
-from .mosaic import TileReadError, open_reader
-from .reading import DemInfo
+from .allocator import limit_malloc_arenas
+from ..io.blockcache import BlockCache, cache_unit
+from ..encoding import BandStatistics, encode_with_statistics
+from ..errors import ObscuranceError
+from ..methods import Method
+from ..io.mosaic import TileReadError, open_reader
+from ..io.reading import DemInfo
 from .signals import in_main_thread, interrupted
 from .tiling import clamped_read_window, crop_slices, global_origin
 
@@ -322,7 +322,7 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
     Parameters
     ----------
     source : DemInfo or MosaicInfo
-        What to read (see :func:`obscurance.io.open_reader`).
+        What to read (see :func:`obscurance.io.mosaic.open_reader`).
     method : Method
     dtype : str
         Output encoding, see :func:`~obscurance.encoding.encode_with_statistics`.

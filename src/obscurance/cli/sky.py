@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import click
 
-from .api import WriteOptions
-from .cli_options import io_options, publish_options
-from .cli_run import run_file
-from .clitypes import MAX_DIRECTIONS, LengthParam
-from .params import MethodOptions
-from .params_sky import DEFAULT_MODEL, SkyOptions
-from .methods.sky import MODELS
+from ..api import WriteOptions
+from .options import io_options, publish_options
+from .run import run_file
+from .types import MAX_DIRECTIONS, LengthParam
+from ..params import MethodOptions
+from ..params_sky import DEFAULT_MODEL, SkyOptions
+from ..methods.sky import MODELS
 
 
 def horizon_options(function):
