@@ -11,77 +11,21 @@ Example
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
 
 from .io.outputpaths import check_not_input, check_output_path, same_file
-from .planning import DTYPES, check_dtype, default_jobs, plan_outputs, resolve_product
+from .planning import (DTYPES, WriteOptions, check_dtype, default_jobs, plan_outputs,
+                       resolve_product)
 from .io.inputchecks import with_z_factor
 from .io.reading import describe_dem
 from .io.sideoutputs import sidecar_path, write_preview, write_qml
 from .params import MethodOptions, ReliefOptions, Resolution
 from .params_sky import SkyOptions
 from .errors import OutputError, ParameterError
-from .engine.pipeline import (DEFAULT_MEMORY_LIMIT, ProgressCallback, RunPlan, RunSummary,
-                              plan_run, run)
+from .engine.pipeline import ProgressCallback, RunPlan, RunSummary, plan_run, run
 
 __all__ = ["DTYPES", "GEOTIFF_EXTENSIONS", "WriteOptions", "check_dtype", "check_extra_outputs",
            "check_output_extension", "default_jobs", "obscurance_file", "plan_file",
            "relief_file", "run_planned", "sky_file", "write_extra_outputs"]
-
-
-@dataclass(frozen=True)
-class WriteOptions:
-    """How to process and write (none of it changes the values computed).
-
-    Attributes
-    ----------
-    dtype : str
-        ``byte`` (1..255, 0 = nodata, like gdaldem hillshade) or ``float32`` (W in [0, 1],
-        nodata -9999).
-    creation_options : dict
-        GDAL creation options over our defaults.
-    overwrite : bool
-        Replace an existing output.
-    block_size : int, optional
-        Processing window edge in pixels; default from ``memory_limit``.
-    jobs : int, optional
-        Workers (and GDAL compression threads); default all cores. 1 runs on one core.
-    engine : {"threads"}
-        What the workers are: threads of this process (the kernels and GDAL release the GIL,
-        nothing is copied between workers); ``"processes"``, retired, runs threads.
-    memory_limit : int
-        Bytes for the working arrays of all windows in flight.
-    band : int
-        Input band (1-based).
-    nodata : float or tuple of float, optional
-        Values that are nodata in addition to the input's own nodata (and mask).
-    cog : bool
-        Write a Cloud-Optimized GeoTIFF (implies overviews).
-    overviews : bool
-        Internal overviews (average resampling, nodata excluded).
-    qml : bool
-        Also write a QGIS style ``OUTPUT.qml`` (gray, min/max stretch, multiply blending).
-    preview : str, optional
-        Also write a downsampled PNG quick-look here.
-    crs : str, optional
-        The input's CRS (``EPSG:26910``, WKT, PROJ) instead of the file's own, or where it has
-        none (as ``gdal_edit.py -a_srs``; the input is not changed); the outputs carry it.
-    """
-
-    dtype: str = "byte"
-    creation_options: dict[str, str] = field(default_factory=dict)
-    overwrite: bool = False
-    block_size: int | None = None
-    jobs: int | None = None
-    engine: str = "threads"
-    memory_limit: int = DEFAULT_MEMORY_LIMIT
-    band: int = 1
-    nodata: float | tuple[float, ...] | None = None
-    cog: bool = False
-    overviews: bool = False
-    qml: bool = False
-    preview: str | None = None
-    crs: str | None = None
 
 
 def plan_file(input_path: str, output_path: str, method: MethodOptions,

@@ -40,14 +40,13 @@ import rasterio
 from rasterio.crs import CRS
 from rasterio.errors import RasterioError
 
-from .api import WriteOptions
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
 from .io.batch_inputs import ensure_output_folder, expand_inputs, output_paths, split_our_outputs
 from .encoding import BandStatistics
 from .io.geotiff import OutputSpec
 from .io.outputpaths import check_not_input, check_output_path, remove_quietly
 from .params_sky import SkyOptions
-from .planning import plan_outputs, resolve_product
+from .planning import WriteOptions, plan_outputs, resolve_product
 from .io.mosaic import MosaicInfo
 from .io.inputchecks import with_z_factor
 from .io.reading import GDAL_ENV, DemInfo, describe_dem

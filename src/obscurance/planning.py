@@ -1,5 +1,7 @@
 """What ``run`` and ``batch`` plan alike: the product's method and how every output is written.
 
+* :class:`WriteOptions`: how to process and write, as the user gave it (the API's and the
+  command line's; :mod:`obscurance.api` hands it on).
 * :func:`resolve_product` resolves the W method for a raster (one DEM, or a batch's mosaic)
   and, for relief shading, wraps it in the relief method (the default shadow length from the
   heights of that DEM or of the whole mosaic).
@@ -11,11 +13,12 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 from . import __version__
 from .encoding import byte_encoding_tags
+from .engine.pipeline import DEFAULT_MEMORY_LIMIT
 from .errors import ParameterError
 from .io.geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
@@ -23,11 +26,63 @@ from .params_sky import SkyOptions, resolve_relief_sky, resolve_sky
 from .io.mosaic import MosaicInfo, elevation_limits
 from .io.reading import DemInfo
 
-if TYPE_CHECKING:  # pragma: no cover - WriteOptions is the API's (api imports this module)
-    from .api import WriteOptions
-
 #: ``--dtype`` names and the numpy dtype of the output.
 DTYPES = {"byte": "uint8", "uint8": "uint8", "float32": "float32"}
+
+
+@dataclass(frozen=True)
+class WriteOptions:
+    """How to process and write (none of it changes the values computed).
+
+    Attributes
+    ----------
+    dtype : str
+        ``byte`` (1..255, 0 = nodata, like gdaldem hillshade) or ``float32`` (W in [0, 1],
+        nodata -9999).
+    creation_options : dict
+        GDAL creation options over our defaults.
+    overwrite : bool
+        Replace an existing output.
+    block_size : int, optional
+        Processing window edge in pixels; default from ``memory_limit``.
+    jobs : int, optional
+        Workers (and GDAL compression threads); default all cores. 1 runs on one core.
+    engine : {"threads"}
+        What the workers are: threads of this process (the kernels and GDAL release the GIL,
+        nothing is copied between workers); ``"processes"``, retired, runs threads.
+    memory_limit : int
+        Bytes for the working arrays of all windows in flight.
+    band : int
+        Input band (1-based).
+    nodata : float or tuple of float, optional
+        Values that are nodata in addition to the input's own nodata (and mask).
+    cog : bool
+        Write a Cloud-Optimized GeoTIFF (implies overviews).
+    overviews : bool
+        Internal overviews (average resampling, nodata excluded).
+    qml : bool
+        Also write a QGIS style ``OUTPUT.qml`` (gray, min/max stretch, multiply blending).
+    preview : str, optional
+        Also write a downsampled PNG quick-look here.
+    crs : str, optional
+        The input's CRS (``EPSG:26910``, WKT, PROJ) instead of the file's own, or where it has
+        none (as ``gdal_edit.py -a_srs``; the input is not changed); the outputs carry it.
+    """
+
+    dtype: str = "byte"
+    creation_options: dict[str, str] = field(default_factory=dict)
+    overwrite: bool = False
+    block_size: int | None = None
+    jobs: int | None = None
+    engine: str = "threads"
+    memory_limit: int = DEFAULT_MEMORY_LIMIT
+    band: int = 1
+    nodata: float | tuple[float, ...] | None = None
+    cog: bool = False
+    overviews: bool = False
+    qml: bool = False
+    preview: str | None = None
+    crs: str | None = None
 
 
 def default_jobs() -> int:
