@@ -254,7 +254,9 @@ def qgis_plugin_command(directory: Path | None, zip_path: Path | None,
         executable = str(Path(executable).expanduser().resolve())
         if not Path(executable).is_file():
             raise click.ClickException(f"--executable {executable}: no such file")
-    from .main import main as group  # the commands the plugin's algorithms run
+    group = click.get_current_context().find_root().command  # the commands the plugin runs
+    if not isinstance(group, click.Group):
+        raise click.UsageError("qgis-plugin runs as a command of the obscurance group")
     files = plugin_files(group, executable if executable is not None else find_executable())
     recorded = json.loads(files["obscurance.json"])["executable"] or "(none: PATH at run time)"
     if directory is not None:
