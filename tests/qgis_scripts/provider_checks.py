@@ -205,7 +205,7 @@ def main():
         save()
 
     # the provider's setting overrides the recorded executable
-    from obscurance_qgis.provider import EXECUTABLE_SETTING
+    from obscurance_qgis.config import EXECUTABLE_SETTING
     from processing.core.ProcessingConfig import ProcessingConfig
 
     RESULT["setting_default"] = ProcessingConfig.getSetting(EXECUTABLE_SETTING)

@@ -23,7 +23,7 @@ from qgis.core import (QgsProcessing, QgsProcessingAlgorithm, QgsProcessingConte
                        QgsRasterLayer)
 from qgis.PyQt.QtGui import QIcon
 
-from .config import CONFIG, option
+from .config import CONFIG, executable_candidates, find_executable, option
 from .runner import CommandCancelled, CommandFailed, run_command
 
 _HERE = os.path.dirname(__file__)
@@ -261,8 +261,6 @@ class CliAlgorithm(QgsProcessingAlgorithm):
 
     def execute(self, arguments, feedback):
         """Run ``obscurance`` with ``arguments``; progress, log, Cancel and errors to QGIS."""
-        from .provider import executable_candidates, find_executable
-
         executable = find_executable()
         if executable is None:
             tried = ", ".join(c for c in executable_candidates() if c) or "nothing"

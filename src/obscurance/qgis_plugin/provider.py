@@ -7,48 +7,14 @@ Importable without a QGIS interface, so a headless script can register it::
 """
 
 import os
-import shutil
 
 from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
 from .algorithms import BatchAlgorithm, ObscuranceAlgorithm, ReliefAlgorithm, SkyAlgorithm
-from .config import CONFIG
+from .config import CONFIG, EXECUTABLE_SETTING, processing_config
 
-#: The Processing setting (Settings > Options > Processing > Providers > Obscurance).
-EXECUTABLE_SETTING = "OBSCURANCE_EXECUTABLE"
 _HERE = os.path.dirname(__file__)
-
-
-def _processing_config():
-    """Processing's ProcessingConfig and Setting, or (None, None) outside the Processing
-    plugin (a bare ``QgsApplication`` without ``processing`` importable)."""
-    try:
-        from processing.core.ProcessingConfig import ProcessingConfig, Setting
-    except ImportError:
-        return None, None
-    return ProcessingConfig, Setting
-
-
-def _is_executable(path):
-    return bool(path) and os.path.isfile(path) and os.access(path, os.X_OK)
-
-
-def executable_candidates():
-    """Where to look for ``obscurance``, in order: the provider's setting, the path recorded
-    when ``obscurance qgis-plugin`` wrote this plugin, ``obscurance`` on PATH."""
-    config, _ = _processing_config()
-    setting = (config.getSetting(EXECUTABLE_SETTING) if config is not None else None) or ""
-    on_path = shutil.which("obscurance") or ""
-    return [str(setting).strip(), CONFIG.get("executable") or "", on_path]
-
-
-def find_executable():
-    """The first existing ``obscurance`` of :func:`executable_candidates`, or None."""
-    for candidate in executable_candidates():
-        if _is_executable(candidate):
-            return candidate
-    return None
 
 
 class ObscuranceProvider(QgsProcessingProvider):
@@ -80,7 +46,7 @@ class ObscuranceProvider(QgsProcessingProvider):
         return "tif"
 
     def load(self):
-        config, setting = _processing_config()
+        config, setting = processing_config()
         if config is not None:
             config.settingIcons[self.name()] = self.icon()
             config.addSetting(setting(
@@ -92,7 +58,7 @@ class ObscuranceProvider(QgsProcessingProvider):
         return True
 
     def unload(self):
-        config, _ = _processing_config()
+        config, _ = processing_config()
         if config is not None and EXECUTABLE_SETTING in config.settings:
             config.removeSetting(EXECUTABLE_SETTING)
 
