@@ -174,15 +174,12 @@ def test_interrupted_run_leaves_no_output(tmp_path, sig, delay):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.tif", "o.tif"]
 
 
-def test_retired_processes_engine_still_runs_and_says_so(tmp_path, dem_path):
-    """Scripts that name ``--engine processes`` keep working: worker threads run instead,
-    with the same output, and the run says so once."""
-    threads, processes = tmp_path / "t.tif", tmp_path / "p.tif"
-    assert invoke("run", dem_path, threads, "-j", "2", "-q").exit_code == 0
-    result = invoke("run", dem_path, processes, "-j", "2", "-q", "--engine", "processes")
-    assert result.exit_code == 0, result.output
-    assert result.output.count("--engine processes is retired") == 1
-    assert np.array_equal(read(threads)[0], read(processes)[0])
+def test_engine_is_no_option(tmp_path, dem_path):
+    """``--engine`` (one live choice, threads, in the unreleased 0.1) is gone: a usage error."""
+    out = tmp_path / "o.tif"
+    result = invoke("run", dem_path, out, "-q", "--engine", "threads")
+    assert result.exit_code == 2, result.output
+    assert "No such option '--engine'" in result.output and not out.exists()
 
 
 def test_report_gives_feet_values_in_metres_and_feet(tmp_path, dem_path):

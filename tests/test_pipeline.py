@@ -24,19 +24,10 @@ def run_to(tmp_path, src, name, method=METHOD, **write):
 @pytest.mark.parametrize("dtype", ["byte", "float32"])
 def test_block_size_and_jobs_do_not_change_output(tmp_path, dem_path, dtype):
     reference, _ = read(run_to(tmp_path, dem_path, "ref.tif", dtype=dtype, jobs=1))
-    for block, jobs, engine in [(64, 1, "threads"), (100, 2, "threads"), (37, 3, "threads"),
-                                (203, 1, "threads"), (1000, 2, "threads"),
-                                (100, 3, "processes")]:
-        got, _ = read(run_to(tmp_path, dem_path, f"b{block}j{jobs}{engine}.tif", dtype=dtype,
-                             block_size=block, jobs=jobs, engine=engine))
-        assert np.array_equal(got, reference), (block, jobs, engine)
-
-
-def test_unknown_engine_is_refused(tmp_path, dem_path):
-    from obscurance.errors import ObscuranceError
-
-    with pytest.raises(ObscuranceError, match="unknown engine"):
-        run_to(tmp_path, dem_path, "o.tif", engine="fibres")
+    for block, jobs in [(64, 1), (100, 2), (37, 3), (203, 1), (1000, 2), (100, 3)]:
+        got, _ = read(run_to(tmp_path, dem_path, f"b{block}j{jobs}.tif", dtype=dtype,
+                             block_size=block, jobs=jobs))
+        assert np.array_equal(got, reference), (block, jobs)
 
 
 def test_georeferencing_and_metadata_kept(tmp_path, dem_path):

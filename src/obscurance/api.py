@@ -52,7 +52,7 @@ def plan_file(input_path: str, output_path: str, method: MethodOptions,
     resolution = resolve_product(method, relief, info, sky=sky)
     spec = outputs.spec(output_path, resolution, input_path)
     plan = plan_run(info, resolution.method, spec, block_size=write.block_size,
-                    jobs=outputs.jobs, memory_limit=write.memory_limit, engine=write.engine)
+                    jobs=outputs.jobs, memory_limit=write.memory_limit)
     return plan, resolution
 
 

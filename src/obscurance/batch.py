@@ -55,7 +55,7 @@ from .io.vrt import merged_statistics, write_vrt
 from .methods import Method
 from .params import MethodOptions, ReliefOptions, Resolution, resolve_z_unit
 from .engine.batchwindows import BatchWindows, plan_batch_windows, tiles_near
-from .engine.pipeline import (ProgressCallback, WindowTask, cache_budget, check_engine,
+from .engine.pipeline import (ProgressCallback, WindowTask, cache_budget,
                               compute_and_write, plan_windows)
 from .engine.tilewriters import OutputBlocks, TileWriters
 from .engine.tiling import grid_offset, mosaic_extent, same_pixel_size
@@ -114,7 +114,7 @@ class BatchPlan:
         Indices of the tiles to compute; the others are skipped (outputs exist).
     failed : dict
         Inputs that could not join the mosaic: path -> message.
-    block_size, jobs, memory_limit, engine :
+    block_size, jobs, memory_limit :
         As for ``run``: the window edge and the workers within the memory limit.
     options : BatchOptions
     inputs : tuple of str
@@ -142,7 +142,6 @@ class BatchPlan:
     jobs: int
     memory_limit: int
     options: BatchOptions
-    engine: str = "threads"
     inputs: tuple[str, ...] = ()
     qml: bool = False
     overwrite: bool = False
@@ -344,7 +343,6 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
                      todo=tuple(todo), failed=failed, block_size=block, jobs=jobs,
                      memory_limit=write.memory_limit, options=options, inputs=tuple(paths),
                      qml=write.qml, overwrite=write.overwrite,
-                     engine=check_engine(write.engine),
                      tasks=windows.tasks, windows=windows, our_outputs=tuple(ours))
     return plan, resolution
 
@@ -390,7 +388,7 @@ def _compute_in_passes(plan: BatchPlan, jobs: int, progress: ProgressCallback | 
                      else plan.outputs[i]) for i in windows.tiles}
         writers = TileWriters(mosaic, specs, windows.counts, windows.tiles)
         compute_and_write(mosaic, plan.method, list(windows.tasks), {}, jobs,
-                          engine=plan.engine, cache_bytes=cache_budget(plan.memory_limit),
+                          cache_bytes=cache_budget(plan.memory_limit),
                           scheduler=plan.options.scheduler, keep_going=True,
                           progress=progress, done=done, total=total, writers=writers)
         done += len(windows.tasks)

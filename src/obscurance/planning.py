@@ -46,10 +46,7 @@ class WriteOptions:
     block_size : int, optional
         Processing window edge in pixels; default from ``memory_limit``.
     jobs : int, optional
-        Workers (and GDAL compression threads); default all cores. 1 runs on one core.
-    engine : {"threads"}
-        What the workers are: threads of this process (the kernels and GDAL release the GIL,
-        nothing is copied between workers); ``"processes"``, retired, runs threads.
+        Worker threads (and GDAL compression threads); default all cores. 1 runs on one core.
     memory_limit : int
         Bytes for the working arrays of all windows in flight.
     band : int
@@ -74,7 +71,6 @@ class WriteOptions:
     overwrite: bool = False
     block_size: int | None = None
     jobs: int | None = None
-    engine: str = "threads"
     memory_limit: int = DEFAULT_MEMORY_LIMIT
     band: int = 1
     nodata: float | tuple[float, ...] | None = None

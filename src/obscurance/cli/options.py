@@ -43,17 +43,9 @@ _METHOD_FIELDS = ("method", "piece_size", "offset", "decay", "z_unit", "directio
                   "horizon_algorithm", "z_factor")
 _RELIEF_FIELDS = ("lights", "multidirectional", "ambient", "diffuse", "shadows", "shadow_length",
                   "sky", "sun_size")
-_WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "engine",
-                 "memory_limit",
+_WRITE_FIELDS = ("dtype", "creation_options", "overwrite", "block_size", "jobs", "memory_limit",
                  "band", "nodata", "cog", "overviews", "qml", "preview", "crs")
 
-
-def _retired_engine_note(ctx: click.Context, param: click.Parameter, value: str) -> str:
-    """Say once that a retired engine runs threads (scripts that name it keep working)."""
-    if value == "processes":
-        click.echo("obscurance: --engine processes is retired: worker threads run instead "
-                   "(as fast or faster, half the memory)", err=True)
-    return value
 
 
 def _write_options(creation_options: tuple = (), nodata: tuple = (), **kwargs) -> WriteOptions:
@@ -140,10 +132,6 @@ def io_options(function):
         click.option("--jobs", "-j", type=click.IntRange(min=1),
                      help="Workers, and GDAL compression threads; 1 uses one core. "
                           "[default: all cores]"),
-        click.option("--engine", type=click.Choice(["threads", "processes"]), default="threads",
-                     show_default=True, callback=_retired_engine_note,
-                     help="Workers are threads of one process (the kernels release the GIL); "
-                          "'processes' is retired and runs threads."),
         click.option("--co", "creation_options", type=CreationOption(), multiple=True,
                      help="GDAL creation option over our defaults (TILED=YES, 512x512 blocks, "
                           "COMPRESS=DEFLATE, ZLEVEL=1, PREDICTOR, BIGTIFF=IF_SAFER, "

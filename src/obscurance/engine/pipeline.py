@@ -25,8 +25,8 @@ from typing import Any
 
 from ..io.blockcache import cache_unit
 from ..encoding import BandStatistics
-from .workers import (DEFAULT_CACHE_BYTES, ENGINES, WindowResult, WindowTask, check_engine,
-                      compute_tasks, compute_with, plan_tasks, shared_block_cache)
+from .workers import (DEFAULT_CACHE_BYTES, WindowResult, WindowTask, compute_tasks,
+                      compute_with, plan_tasks, shared_block_cache)
 from ..errors import ObscuranceError, ParameterError
 from ..io.geotiff import AtomicGeoTIFF, OutputSpec, output_block_shape
 from ..io.outputpaths import remove_quietly, temporary_path
@@ -36,9 +36,9 @@ from ..io.reading import DemInfo
 from .signals import terminate_as_interrupt
 from .tiling import SMALL_BLOCKS, fit_windows, output_windows, window_bytes
 
-__all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "MIN_MEMORY_LIMIT", "ENGINES",
+__all__ = ["DEFAULT_CACHE_BYTES", "DEFAULT_MEMORY_LIMIT", "MIN_MEMORY_LIMIT",
            "OutputWriters", "ProgressCallback", "RunPlan", "RunSummary", "STRIPE_WIDTH",
-           "WindowResult", "WindowTask", "cache_budget", "check_engine", "compute_and_write",
+           "WindowResult", "WindowTask", "cache_budget", "compute_and_write",
            "compute_tasks", "compute_with", "plan_run", "plan_tasks", "plan_windows", "run",
            "shared_block_cache", "stripe_width"]
 
@@ -73,8 +73,6 @@ class RunPlan:
     memory_limit : int
         Bytes for the working arrays of all windows in flight and the decoded-block cache
         (see :func:`cache_budget`).
-    engine : {"threads"}
-        What the workers are (see :data:`ENGINES`).
     tasks : tuple of WindowTask
         The windows in the order they are computed, each with the window to read for it.
     """
@@ -85,13 +83,11 @@ class RunPlan:
     block_size: int
     jobs: int
     memory_limit: int
-    engine: str
     tasks: tuple[WindowTask, ...]
 
 
 def plan_run(dem: DemInfo, method: Method, output: OutputSpec, block_size: int | None = None,
-             jobs: int = 1, memory_limit: int = DEFAULT_MEMORY_LIMIT,
-             engine: str = "threads") -> RunPlan:
+             jobs: int = 1, memory_limit: int = DEFAULT_MEMORY_LIMIT) -> RunPlan:
     """Plan the windows of a run: their edge and the workers within ``memory_limit`` (see
     :func:`plan_windows`), in vertical stripes (:func:`stripe_width`), with their read
     windows.
@@ -108,7 +104,7 @@ def plan_run(dem: DemInfo, method: Method, output: OutputSpec, block_size: int |
     ParameterError
         When no window fits in ``memory_limit``.
     ObscuranceError
-        A window edge that is not positive; an unknown engine.
+        A window edge that is not positive.
     """
     # how many 512-pixel windows the raster has bounds the useful parallelism
     hint = max(1, -(-dem.width // 512) * -(-dem.height // 512))
@@ -119,7 +115,7 @@ def plan_run(dem: DemInfo, method: Method, output: OutputSpec, block_size: int |
     windows = list(output_windows(dem.width, dem.height, block, stripe=stripe_width(dem, block)))
     return RunPlan(dem=dem, method=method, output=output, block_size=block,
                    jobs=max(1, min(jobs, workers, len(windows))), memory_limit=memory_limit,
-                   engine=check_engine(engine), tasks=tuple(plan_tasks(dem, method, windows)))
+                   tasks=tuple(plan_tasks(dem, method, windows)))
 
 
 def cache_budget(memory_limit: int) -> int:
@@ -274,7 +270,7 @@ class OutputWriters:
 
 def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[WindowTask],
                       outputs: dict[Hashable, tuple[OutputSpec, DemInfo, int]], jobs: int, *,
-                      engine: str = "threads", cache_bytes: int = DEFAULT_CACHE_BYTES,
+                      cache_bytes: int = DEFAULT_CACHE_BYTES,
                       scheduler: str | None = None, keep_going: bool = False,
                       progress: ProgressCallback | None = None, done: int = 0,
                       total: int | None = None, writers: Any = None) -> Any:
@@ -291,7 +287,7 @@ def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[
     tasks : list of WindowTask
     outputs : dict
         ``key -> (OutputSpec, DemInfo whose grid it has, windows of that key in tasks)``.
-    jobs, engine, cache_bytes, scheduler :
+    jobs, cache_bytes, scheduler :
         Where the windows are computed (see :func:`compute_tasks`).
     keep_going : bool
         False: the first failed window fails the whole run (raised). True (a batch): it fails
@@ -323,7 +319,7 @@ def compute_and_write(source: DemInfo | MosaicInfo, method: Method, tasks: list[
              else getattr(writers, "dtype", "uint8"))
     if writers is None:
         writers = OutputWriters(outputs)
-    results = compute_tasks(source, method, dtype, tasks, jobs, scheduler, engine, cache_bytes)
+    results = compute_tasks(source, method, dtype, tasks, jobs, scheduler, cache_bytes)
     with terminate_as_interrupt() as signals, writers:
         try:
             for result in results:
@@ -369,8 +365,7 @@ def run(plan: RunPlan, progress: ProgressCallback | None = None) -> RunSummary:
     start = time.perf_counter()
     tasks = list(plan.tasks)
     out = compute_and_write(plan.dem, plan.method, tasks, {0: (plan.output, plan.dem, len(tasks))},
-                            plan.jobs, engine=plan.engine,
-                            cache_bytes=cache_budget(plan.memory_limit), progress=progress)
+                            plan.jobs, cache_bytes=cache_budget(plan.memory_limit), progress=progress)
     return RunSummary(output=plan.output.path, windows=len(tasks), block_size=plan.block_size,
                       jobs=plan.jobs, seconds=time.perf_counter() - start,
                       statistics=out.statistics.get(0, {}),

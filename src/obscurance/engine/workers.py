@@ -42,25 +42,10 @@ from ..io.reading import DemInfo
 from .signals import in_main_thread, interrupted
 from .tiling import clamped_read_window, crop_slices, global_origin
 
-#: Local parallel engines: worker threads of this process (the kernels and GDAL release the
-#: GIL, results need no copying and the process is loaded once).
-ENGINES = ("threads",)
-#: Engines that were removed and what now runs instead: worker processes were slower than
-#: threads (3.1 s against 2.1 s at 8192²) with twice the memory, and no method holds the GIL.
-RETIRED_ENGINES = {"processes": "threads"}
 #: Bound of the decoded input blocks shared by worker threads, at most a quarter of the
 #: memory limit (with 512-pixel blocks and :data:`STRIPE_WIDTH`: each block decoded 1.0-1.25
 #: times; at least three units are kept).
 DEFAULT_CACHE_BYTES = 32 * 1024 * 1024
-
-
-def check_engine(engine: str) -> str:
-    """``engine`` if it is one of :data:`ENGINES`; a retired engine's replacement (see
-    :data:`RETIRED_ENGINES`), so that scripts naming it keep working."""
-    engine = RETIRED_ENGINES.get(engine, engine)
-    if engine not in ENGINES:
-        raise ObscuranceError(f"unknown engine {engine!r} (one of {', '.join(ENGINES)})")
-    return engine
 
 
 @dataclass(frozen=True)
@@ -315,7 +300,7 @@ def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[Window
 
 
 def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTask],
-                  jobs: int = 1, scheduler: str | None = None, engine: str = "threads",
+                  jobs: int = 1, scheduler: str | None = None,
                   cache_bytes: int = DEFAULT_CACHE_BYTES) -> Iterator[WindowResult]:
     """Compute ``tasks`` with ``method`` on ``source``, yielding results as they complete.
 
@@ -329,9 +314,8 @@ def compute_tasks(source: Any, method: Method, dtype: str, tasks: list[WindowTas
     tasks : list of WindowTask
         Submitted in this order, at most a few per worker in flight.
     jobs : int
-        Local workers (1: one worker thread, or this thread when it is not the main one).
-    engine : {"threads"}
-        What local workers are (see :func:`check_engine`).
+        Local worker threads of this process (the kernels and GDAL release the GIL, results
+        need no copying); 1: one worker thread, or this thread when it is not the main one.
     cache_bytes : int
         Bound of the decoded blocks the threads share (see :class:`BlockCache`).
     scheduler : str, optional
