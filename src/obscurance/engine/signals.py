@@ -5,7 +5,7 @@
   :attr:`~Interrupted.exit_status` is the shell's convention, 128 + the signal's number
   (130 for SIGINT, 143 for SIGTERM).
 * :class:`terminate_as_interrupt` raises it from the signal handler.
-* :func:`interrupted` tells the engines not to wait for the kernels still running (they are
+* :func:`interrupted` tells the workers not to wait for the kernels still running (they are
   abandoned: the process ends without their results).
 """
 
