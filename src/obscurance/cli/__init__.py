@@ -19,6 +19,6 @@ def __getattr__(name: str) -> Any:
     ``obscurance --version`` loads no command)."""
     if name != "rio_obscurance":
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from . import main as main_module
+    import sys
 
-    return getattr(main_module, name)
+    return getattr(sys.modules[f"{__name__}.main"], name)  # the module: ``main`` is the group
