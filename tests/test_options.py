@@ -407,12 +407,15 @@ def test_the_compiling_first_run_stays_within_the_memory_limit(tmp_path):
     child process whose memory is given back before the run's windows take theirs)."""
     import os
 
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"),
+           "OBSCURANCE_CACHE_DIR": str(tmp_path / "kernel-cache")}  # an empty cache
     env.pop("OBSCURANCE_NO_PRECOMPILE", None)
     big = write_dem(tmp_path / "big.tif", fractal_terrain(2401, 1201, seed=51, relief=900.0),
                     units="m")
     tiny = write_dem(tmp_path / "tiny.tif", fractal_terrain(40, 40, seed=52), units="m")
-    args = ["--method", "horizon", "--radius", "1e9", "--memory-limit", "137MB", "-q",
+    # a radius whose windows fit the limit (the far field of a radius as long as the raster's
+    # diagonal needs about 112 B a pixel of the whole raster: a clear error at 137MB)
+    args = ["--method", "horizon", "--radius", "400px", "--memory-limit", "137MB", "-q",
             "--overwrite"]
     first = peak_rss_mb("run", big, tmp_path / "big_o.tif", *args, env=env)
     peak_rss_mb("run", tiny, tmp_path / "tiny_o.tif", *args, env=env)

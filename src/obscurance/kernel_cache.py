@@ -57,15 +57,14 @@ def kernel_sources() -> list[Path]:
     """The package's modules that compile with numba (import :mod:`obscurance._jit` or call
     ``njit``), and ``_jit.py`` itself, sorted by path."""
     found = []
-    for folder in (_PACKAGE, _PACKAGE / "methods"):
-        for path in sorted(folder.glob("*.py")):
-            try:
-                text = path.read_bytes()
-            except OSError:
-                continue
-            if path.name == "_jit.py" or (path.name != "kernel_cache.py"
-                                          and _KERNEL_SOURCE.search(text)):
-                found.append(path)
+    for path in sorted(_PACKAGE.rglob("*.py")):  # every subpackage (methods/, io/, ...)
+        try:
+            text = path.read_bytes()
+        except OSError:
+            continue
+        if path.name == "_jit.py" or (path.name != "kernel_cache.py"
+                                      and _KERNEL_SOURCE.search(text)):
+            found.append(path)
     return found
 
 
