@@ -45,6 +45,6 @@ def test_every_command_is_listed_and_found():
 
 
 def test_rio_obscurance_is_obscurance_run():
-    from obscurance.cli import main as cli
+    import obscurance.cli as cli
 
     assert cli.rio_obscurance.params == main.commands["run"].params
