@@ -24,7 +24,7 @@ PIXEL_M, PIECE_PX = 10.0, 32
 LANDFORMS = {"hill": gaussian_hill, "crater": crater, "cone": cone, "valley30": inclined_valley}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def shaded(name: str, algorithm: str) -> np.ndarray:
     z = LANDFORMS[name]()
     piece = PIECE_PX * PIXEL_M

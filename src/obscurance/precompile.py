@@ -60,7 +60,7 @@ def _module_cached(name: str, kernel: str | None = None) -> bool:
 def kernels_cached(method: str, relief: bool, dtype: str) -> bool:
     """Whether the kernels a run of ``method`` (with relief shading, into ``dtype``) needs are
     in numba's cache."""
-    modules = [(name, None) for name in _ALWAYS + _BY_METHOD.get(method, ())
+    modules: list[tuple[str, str | None]] = [(name, None) for name in _ALWAYS + _BY_METHOD.get(method, ())
                + (_RELIEF if relief else ())]
     modules.append(("obscurance._encoding_kernels",
                     _ENCODERS.get((dtype, "relief" if relief else "obscurance"))))

@@ -93,7 +93,7 @@ def folded_stderr() -> Iterator[None]:
         held = capture.read().decode("utf-8", "backslashreplace")
         capture.close()
         if failed is not None and not isinstance(failed, click.UsageError):
-            failed.message = fold_into(failed.message, held)
+            failed.message = fold_into(failed.message, held)  # type: ignore[misc]
         elif held and failed is None:
             original.write(held)
             original.flush()

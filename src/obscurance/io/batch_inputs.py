@@ -124,7 +124,8 @@ def all_nodata(path: str) -> bool:
 
 def split_our_outputs(paths: list[str]) -> tuple[list[str], list[str]]:
     """``paths`` split into the DEMs and our own outputs (:func:`is_our_output`)."""
-    dems, ours = [], []
+    dems: list[str] = []
+    ours: list[str] = []
     for path in paths:
         (ours if is_our_output(path) else dems).append(path)
     return dems, ours
