@@ -26,7 +26,8 @@ from .methods import (HorizonMethod, HorizonParams, Method, MultiscaleMethod, Mu
                       SplineMethod, SplineParams)
 from .optiontable import check_method_options
 from .projscale import scale_report
-from .methods.relief import Light, ReliefMethod, ReliefParams, stated_height_limits
+from .methods.height_limits import stated_height_limits
+from .methods.relief import Light, ReliefMethod, ReliefParams
 from .units import (HORIZONTAL_UNITS, METRES_PER_UNIT, GroundCell, ground_cell, ground_length,
                     ground_rows, length_to_unit, normalise_unit, parse_length, parse_rate,
                     rate_to_unit, vertical_unit_from_crs)
@@ -412,7 +413,7 @@ def resolve_relief(options: ReliefOptions, resolution: Resolution, info: DemInfo
     stated_limits : (float, float), optional
         Instead of ``z_range``: the lowest and highest heights as the band's statistics state
         them. The default shadow length is taken from them widened by
-        :func:`~obscurance.methods.relief.stated_height_limits`, and every window checks its
+        :func:`~obscurance.methods.height_limits.stated_height_limits`, and every window checks its
         heights against those (stale statistics fail the run instead of cutting shadows
         short).
 

@@ -116,7 +116,7 @@ def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: D
         Whose elevation range gives the default shadow length (default ``info``; a batch
         gives its mosaic, so that every tile gets the same method): from the bands' exact
         statistics when they have them (then every window checks its heights against them,
-        see :func:`~obscurance.methods.relief.check_heights`), else read whole.
+        see :func:`~obscurance.methods.height_limits.check_heights`), else read whole.
     sky : SkyOptions, optional
         The product is the sky light S (``obscurance sky``) instead (``relief`` is None).
 

@@ -446,7 +446,7 @@ def statistics_bounds(info: DemInfo) -> tuple[float, float] | None:
     nodata); its scale and offset applied. None otherwise.
 
     Nothing is decoded, but statistics can be stale: the caller must check what it reads
-    against them (see :func:`obscurance.methods.relief.check_heights`).
+    against them (see :func:`obscurance.methods.height_limits.check_heights`).
     """
     env = {**GDAL_ENV, "GDAL_PAM_ENABLED": "YES"}  # the .aux.xml is read, never written
     try:

@@ -59,7 +59,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from rasterio.windows import Window
 
-from ..errors import InputError
+from .height_limits import check_heights
 from ..units import GroundRows
 
 if TYPE_CHECKING:
@@ -112,7 +112,7 @@ class ReliefParams:
     heights_within : (float, float), optional
         The heights (DEM unit) the shadow length was derived from, when they came from the
         band's statistics: :meth:`ReliefMethod.compute` checks the heights of every window
-        against them (:func:`check_heights`).
+        against them (:func:`~.height_limits.check_heights`).
     sky : str, optional
         The sky model lighting the ambient term (:mod:`.sky_relief`); None: uniform, as W.
     sky_directions, sky_radius_m, sky_algorithm
@@ -336,41 +336,6 @@ def relief_shading(w: np.ndarray, dem: np.ndarray, dx_m: np.ndarray, dy_m: float
     if params.ambient:
         out = out + params.ambient * np.asarray(w, dtype=np.float64)
     return np.clip(out, 0.0, 1.0).astype(np.float32)
-
-
-#: Relative widening of stated height limits (statistics are written as decimal text).
-STATED_LIMITS_SLACK = 1e-6
-
-
-class StaleStatisticsError(InputError):
-    """Heights beyond the band's statistics that gave the default shadow length."""
-
-
-def stated_height_limits(low: float, high: float) -> tuple[float, float]:
-    """``(low, high)`` as stated by a band's statistics, widened by
-    :data:`STATED_LIMITS_SLACK` of their magnitude (the decimal text they are written as may
-    round the float32 extremes inwards)."""
-    slack = STATED_LIMITS_SLACK * max(1.0, abs(low), abs(high))
-    return low - slack, high + slack
-
-
-def check_heights(dem: np.ndarray, valid: np.ndarray, limits: tuple[float, float]) -> None:
-    """Raise :class:`StaleStatisticsError` if a valid height of ``dem`` lies outside
-    ``limits``.
-
-    The default shadow length derived from the band's statistics is an upper bound of every
-    shadow only if the heights lie within them; every pixel of the raster is the crop of one
-    window, so checking each window's crop checks the raster.
-    """
-    if dem.size == 0 or not valid.any():
-        return
-    low = float(np.min(dem, where=valid, initial=np.inf))
-    high = float(np.max(dem, where=valid, initial=-np.inf))
-    if low < limits[0] or high > limits[1]:
-        raise StaleStatisticsError(
-            f"heights {low:g}..{high:g} lie outside the band's statistics "
-            f"({limits[0]:g}..{limits[1]:g}) that gave the default shadow length: they are "
-            "stale; recompute them (gdalinfo -stats) or give --shadow-length")
 
 
 def relief_halo_px(params: ReliefParams, rows: GroundRows, dx_m_min: float) -> tuple[int, int]:
