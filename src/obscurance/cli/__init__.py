@@ -19,6 +19,7 @@ def __getattr__(name: str) -> Any:
     ``obscurance --version`` loads no command)."""
     if name != "rio_obscurance":
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from . import main as main_module
+    import importlib
 
-    return getattr(main_module, name)
+    # the submodule (``from . import main`` would give the function ``main`` re-exported here)
+    return getattr(importlib.import_module(".main", __name__), name)
