@@ -36,11 +36,16 @@ from .io.reading import DemReader, describe_dem
 from .methods.multiscale import left_out_terms, multiscale_features
 from .methods.spline import SplineParams, spline_depth, spline_pivots
 from .params import DEFAULT_PIECE_PX, MethodOptions, resolve
+from .resolvers.horizon import HORIZON
+from .resolvers.multiscale import MULTISCALE
+from .resolvers.spline import SPLINE
 from .engine.tiling import crop_slices, global_origin, read_window
 from .units import METRES_PER_UNIT
 
 #: Candidate spline piece sizes, as multiples of the ground scale S.
 PIECE_FACTORS = (0.25, 0.5, 1.0, 2.0)
+#: The heuristics fitted and scored against the integral (the report's keys, in its order).
+HEURISTICS = (MULTISCALE.name, SPLINE.name)
 #: How DEMs are left out together: one at a time, or all DEMs of one folder at a time.
 LEAVE_OUT = ("file", "folder")
 
@@ -70,7 +75,7 @@ class CalibrationOptions:
     samples: int = 4
     window: int = 384
     horizon: MethodOptions = field(default_factory=lambda: MethodOptions(
-        method="horizon", horizon_algorithm="exact"))
+        method=HORIZON.name, horizon_algorithm="exact"))
     band: int = 1
     nodata: float | None = None
     max_pixels: int = 8000
@@ -173,10 +178,10 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
     """
     info = describe_dem(path, band=options.band, nodata=options.nodata)
     z_unit = options.horizon.z_unit
-    horizon = resolve(MethodOptions(**{**asdict(options.horizon), "method": "horizon"}), info)
-    multiscale = resolve(MethodOptions(method="multiscale", z_unit=z_unit), info)
-    spline = resolve(MethodOptions(method="spline", z_unit=z_unit), info)
-    scale = resolve(MethodOptions(method="horizon", z_unit=z_unit), info)
+    horizon = resolve(MethodOptions(**{**asdict(options.horizon), "method": HORIZON.name}), info)
+    multiscale = resolve(MethodOptions(method=MULTISCALE.name, z_unit=z_unit), info)
+    spline = resolve(MethodOptions(method=SPLINE.name, z_unit=z_unit), info)
+    scale = resolve(MethodOptions(method=HORIZON.name, z_unit=z_unit), info)
     z_m = METRES_PER_UNIT[scale.z_unit]
     cell = scale.cell
     ms_params = multiscale.method.params  # type: ignore[attr-defined]  # a MultiscaleMethod
@@ -192,7 +197,7 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
     origin = global_origin(info.transform)
 
     target, features, depths = [], [], []
-    defaults: dict[str, list[np.ndarray]] = {"multiscale": [], "spline": []}
+    defaults: dict[str, list[np.ndarray]] = {name: [] for name in HEURISTICS}
     with DemReader(info) as reader:
         for window in sample_windows(info.width, info.height, options.samples, options.window):
             source = read_window(window, halo, (1, 1), origin)
@@ -206,7 +211,7 @@ def sample_dem(path: str, options: CalibrationOptions) -> DemSample:
             target.append(w_h[keep].astype(np.float64))
             f = multiscale_features(dem, ms_params, valid, lattice, crop)
             features.append(f[:, keep].T)
-            for name, resolution in (("multiscale", multiscale), ("spline", spline)):
+            for name, resolution in zip(HEURISTICS, (multiscale, spline)):
                 w = resolution.method.compute(dem, valid, source, lattice, crop)
                 defaults[name].append(w[keep].astype(np.float64))
             per_piece = []
@@ -330,8 +335,8 @@ def calibrate(paths: list[str], options: CalibrationOptions) -> CalibrationRepor
     weights = fit_multiscale_weights(samples, left_out)
     spline_fit = fit_spline(samples)
     groups = sorted({s.group for s in samples})
-    out_of_sample: dict[str, list[Score | None]] = {"multiscale": [None] * len(samples),
-                                                    "spline": [None] * len(samples)}
+    out_of_sample: dict[str, list[Score | None]] = {m: [None] * len(samples)
+                                                    for m in HEURISTICS}
     for group in groups:
         train = [s for s in samples if s.group != group]
         if not train:
@@ -339,17 +344,18 @@ def calibrate(paths: list[str], options: CalibrationOptions) -> CalibrationRepor
         w_fit, s_fit = fit_multiscale_weights(train, left_out), fit_spline(train)
         for i, s in enumerate(samples):
             if s.group == group:
-                out_of_sample["multiscale"][i] = score(_multiscale_w(s, w_fit), s.target)
-                out_of_sample["spline"][i] = score(_spline_w(s, s_fit), s.target)
+                out_of_sample[MULTISCALE.name][i] = score(_multiscale_w(s, w_fit), s.target)
+                out_of_sample[SPLINE.name][i] = score(_spline_w(s, s_fit), s.target)
     nan = Score(float("nan"), float("nan"))
     return CalibrationReport(
         dems=[s.path for s in samples], groups=[s.group for s in samples],
         scale_m=[s.scale_m for s in samples], pixels=[int(s.target.size) for s in samples],
         defaults={m: [score(s.defaults[m], s.target) for s in samples]
-                  for m in ("multiscale", "spline")},
+                  for m in HEURISTICS},
         out_of_sample={m: [v or nan for v in values] for m, values in out_of_sample.items()},
         multiscale_weights=weights.tolist(),
         spline_fit={k: float(v) for k, v in spline_fit.items()},
-        in_sample={"multiscale": [score(_multiscale_w(s, weights), s.target) for s in samples],
-                   "spline": [score(_spline_w(s, spline_fit), s.target) for s in samples]},
+        in_sample={MULTISCALE.name: [score(_multiscale_w(s, weights), s.target)
+                                     for s in samples],
+                   SPLINE.name: [score(_spline_w(s, spline_fit), s.target) for s in samples]},
     )

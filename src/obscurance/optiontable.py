@@ -1,35 +1,34 @@
 """Which method takes which option: the one table the command line's check
-(:func:`check_method_options`), the docs' table and the QGIS algorithms' check are made from."""
+(:func:`check_method_options`), the docs' table and the QGIS algorithms' check are made from.
+
+The table is the registry's (:mod:`obscurance.resolvers`): each method's entry names the
+options it takes, so a method added there appears here, in ``--method``'s choices and in the
+docs' table at once."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from .errors import ParameterError
+from .resolvers import method_names, method_option_users
+from .resolvers.registry import METHOD_OPTIONS
 
 __all__ = ["METHOD_OPTION_FIELDS", "METHOD_OPTION_USERS", "check_method_options",
-           "methods_taking"]
+           "markdown_table", "methods_taking"]
 
-#: Which methods take each method option (the one source of truth: the check in
-#: :func:`check_method_options`, the docs' table, the QGIS algorithms' check). An option a
-#: method does not take is refused, never silently ignored.
-METHOD_OPTION_USERS: dict[str, tuple[str, ...]] = {
-    "--piece-size": ("multiscale", "spline", "horizon"),
-    "--offset": ("spline",),
-    "--decay": ("spline", "horizon"),
-    "--directions": ("horizon",),
-    "--radius": ("horizon",),
-    "--horizon-algorithm": ("horizon",),
-    "--z-unit": ("multiscale", "spline", "horizon"),
-    "--z-factor": ("multiscale", "spline", "horizon"),
-}
-#: The :class:`MethodOptions` field of each option of :data:`METHOD_OPTION_USERS`.
-METHOD_OPTION_FIELDS = {option: option[2:].replace("-", "_") for option in METHOD_OPTION_USERS}
+#: Which methods take each method option, derived from the registry's methods as registered
+#: when this module is loaded (:func:`~obscurance.resolvers.method_option_users` asks it
+#: anew: the check in :func:`check_method_options`, the docs' table, the QGIS algorithms'
+#: check). An option a method does not take is refused, never silently ignored.
+METHOD_OPTION_USERS: dict[str, tuple[str, ...]] = method_option_users()
+#: The :class:`~obscurance.resolvers.MethodOptions` field of each option of
+#: :data:`METHOD_OPTION_USERS`.
+METHOD_OPTION_FIELDS = dict(METHOD_OPTIONS)
 
 
 def methods_taking(option: str) -> str:
     """``--method spline or horizon``: the methods that take ``option``, in words."""
-    users = METHOD_OPTION_USERS[option]
+    users = method_option_users()[option]
     return "--method " + " or ".join(users)
 
 
@@ -41,7 +40,7 @@ def check_method_options(options: Any) -> None:
     ------
     ParameterError
     """
-    for option, users in METHOD_OPTION_USERS.items():
+    for option, users in method_option_users().items():
         field_name = METHOD_OPTION_FIELDS[option]
         if getattr(options, field_name, None) is None or options.method in users:
             continue
@@ -53,10 +52,10 @@ def check_method_options(options: Any) -> None:
 def markdown_table() -> str:
     """The Markdown table of which method takes which option (docs/options.md holds it;
     ``python -m obscurance.optiontable`` prints it)."""
-    methods = ("multiscale", "spline", "horizon")
+    methods = method_names()
     lines = ["| option | " + " | ".join(f"`{m}`" for m in methods) + " |",
              "|---|" + "---|" * len(methods)]
-    for option, users in METHOD_OPTION_USERS.items():
+    for option, users in method_option_users().items():
         marks = " | ".join("yes" if m in users else "refused" for m in methods)
         lines.append(f"| `{option}` | {marks} |")
     return "\n".join(lines) + "\n"

@@ -16,6 +16,7 @@ from .methods.horizon import HorizonMethod
 from .methods.sky import MODELS, SkyMethod, SkyParams
 from .methods.relief import ReliefMethod
 from .params import MethodOptions, ReliefOptions, Resolution, parse_light, resolve
+from .resolvers.horizon import HORIZON
 
 #: The sky of ``obscurance sky`` when ``--model`` is not given.
 DEFAULT_MODEL = "overcast"
@@ -64,7 +65,7 @@ def resolve_horizon(method: MethodOptions, info: DemInfo) -> Resolution:
     if method.offset is not None or method.decay is not None:
         raise ParameterError("--offset and --decay are the obscurance's; the sky light has "
                              "neither")
-    resolution = resolve(replace(method, method="horizon"), info)
+    resolution = resolve(replace(method, method=HORIZON.name), info)
     if not isinstance(resolution.method, HorizonMethod):  # pragma: no cover - resolve's
         raise ParameterError("the sky's horizon could not be resolved")
     return resolution
@@ -116,7 +117,7 @@ def resolve_relief_sky(resolution: Resolution, options: ReliefOptions, method: M
     if relief.params.multidirectional:
         raise ParameterError("--sky takes its clear sky's sun from --light; it does not go "
                              "with --multidirectional")
-    horizon_method = replace(method, method="horizon", decay=None, offset=None,
+    horizon_method = replace(method, method=HORIZON.name, decay=None, offset=None,
                              piece_size=method.piece_size)
     horizon = resolve_horizon(horizon_method, info)
     hp = horizon.method.params

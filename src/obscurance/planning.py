@@ -23,6 +23,7 @@ from .errors import ParameterError
 from .io.geotiff import OutputSpec, check_creation_options, creation_options
 from .params import MethodOptions, ReliefOptions, Resolution, resolve, resolve_relief
 from .params_sky import SkyOptions, resolve_relief_sky, resolve_sky
+from .resolvers.horizon import HORIZON
 from .io.mosaic import MosaicInfo, elevation_limits
 from .io.reading import DemInfo
 
@@ -128,7 +129,7 @@ def resolve_product(method: MethodOptions, relief: ReliefOptions | None, info: D
     if sky is not None:
         return resolve_sky(sky, method, info)
     shading = method
-    if relief is not None and relief.sky is not None and method.method != "horizon":
+    if relief is not None and relief.sky is not None and method.method != HORIZON.name:
         # --directions, --radius and --horizon-algorithm are the sky's horizon's here
         shading = replace(method, directions=None, radius=None, horizon_algorithm=None)
     resolution = resolve(shading, info)

@@ -16,6 +16,7 @@ from ..errors import ObscuranceError
 from ..methods.sky import MODELS
 from ..params import MethodOptions, ReliefOptions
 from ..params_sky import DEFAULT_MODEL, SkyOptions
+from ..resolvers import DEFAULT_METHOD
 
 
 @click.command(name="batch")
@@ -68,7 +69,7 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: st
     if product != "sky" and (model is not None or sun is not None):
         raise click.UsageError("--model and --sun need --product sky")
     sky = SkyOptions(model=model or DEFAULT_MODEL, sun=sun) if product == "sky" else None
-    if sky is not None and method_opts.method != "multiscale":
+    if sky is not None and method_opts.method != DEFAULT_METHOD:
         raise click.UsageError("--product sky takes the horizon's options (--directions, "
                                "--radius, --horizon-algorithm), not --method")
     options = BatchOptions(out_dir=out_dir, suffix=suffix, vrt=vrt_path, scheduler=scheduler)

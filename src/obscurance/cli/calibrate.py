@@ -10,6 +10,7 @@ from .options import click_error, echo
 from .types import MAX_DIRECTIONS, LengthParam, RateParam
 from ..errors import ObscuranceError
 from ..params import MethodOptions
+from ..resolvers.horizon import HORIZON
 from ..units import HORIZONTAL_UNITS
 
 
@@ -51,9 +52,9 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
     if importlib.util.find_spec("scipy") is None:  # the fits' least squares
         raise click.ClickException("obscurance calibrate needs scipy: "
                                    "pip install 'obscurance[calibrate]'")
-    from ..calibrate import CalibrationOptions, calibrate
+    from ..calibrate import HEURISTICS, CalibrationOptions, calibrate
 
-    horizon = MethodOptions(method="horizon", directions=directions, radius=radius,
+    horizon = MethodOptions(method=HORIZON.name, directions=directions, radius=radius,
                             decay=decay, z_unit=z_unit,
                             horizon_algorithm=horizon_algorithm)
     options = CalibrationOptions(samples=samples, window=window_px, horizon=horizon, band=band,
@@ -67,7 +68,7 @@ def calibrate_command(dems: tuple[str, ...], samples: int, window_px: int,
 
         click.echo(json.dumps({**report.to_dict(), "summary": report.summary()}, indent=2))
         return
-    methods = ("multiscale", "spline")
+    methods = HEURISTICS
     echo("r against the horizon integral; out of sample: fitted on the other DEMs"
           + (" (folders)" if leave_out == "folder" else ""))
     echo(f"{'DEM':40s} {'S (m)':>8s} " + " ".join(f"{m + ' out':>15s} {m + ' dflt':>16s}"

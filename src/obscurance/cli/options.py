@@ -25,6 +25,7 @@ from .types import (MAX_DIRECTIONS, CreationOption, LengthParam, LightParam, Mem
 from ..errors import ObscuranceError, ParameterError
 from ..kernel_cache import configure_notice
 from ..params import VERTICAL_UNITS, MethodOptions, ReliefOptions
+from ..resolvers import DEFAULT_METHOD, method_entries, method_names
 from ..units import HORIZONTAL_UNITS
 
 
@@ -60,13 +61,9 @@ def method_options(function):
     as one ``method_opts`` (:class:`~obscurance.params.MethodOptions`)."""
     function = _collect(function, _METHOD_FIELDS, "method_opts", MethodOptions)
     options = [
-        click.option("--method", type=click.Choice(["multiscale", "spline", "horizon"]),
-                     default="multiscale", show_default=True,
-                     help="multiscale: the share of the hemisphere hidden by the terrain "
-                          "near P and by the paper's spline surfaces (pieces S, 2S) further "
-                          "out, calibrated to the integral; spline: the "
-                          "paper's O(N) heuristic, one piece size; horizon: the obscurance "
-                          "integral itself, by horizon marching."),
+        click.option("--method", type=click.Choice(method_names()), default=DEFAULT_METHOD,
+                     show_default=True,
+                     help="; ".join(f"{m.name}: {m.summary}" for m in method_entries()) + "."),
         click.option("--piece-size", type=LengthParam(HORIZONTAL_UNITS), metavar="LENGTH",
                      help="The ground scale S (spline: the piece edge): 32px, 500m, 1600ft, "
                           "0.01deg; a bare number is pixels (as for every length). "

@@ -25,7 +25,7 @@ from typing import Any
 import click
 
 from .. import __version__
-from ..optiontable import METHOD_OPTION_USERS
+from ..resolvers import method_option_users
 
 PLUGIN_FOLDER = "obscurance_qgis"
 #: The template files of the plugin, in :mod:`obscurance.qgis_plugin`.
@@ -162,7 +162,7 @@ def plugin_config(group: click.Group, executable: str) -> dict:
                             "options": describe_options(group.commands[name])}
                      for name in PLUGIN_COMMANDS},
         "method_option_users": {flag: list(users)
-                                for flag, users in METHOD_OPTION_USERS.items()},
+                                for flag, users in method_option_users().items()},
     }
 
 

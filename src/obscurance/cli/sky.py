@@ -10,6 +10,7 @@ from .run import run_file
 from .types import MAX_DIRECTIONS, LengthParam
 from ..params import MethodOptions
 from ..params_sky import DEFAULT_MODEL, SkyOptions
+from ..resolvers.horizon import HORIZON
 from ..methods.sky import MODELS
 
 
@@ -62,7 +63,7 @@ def sky_command(input_path: str, output_path: str, model: str, sun: str | None,
     recorded in the band's metadata, 0 = nodata; or float32: S) has INPUT's grid and
     appears only when complete.
     """
-    method = MethodOptions(method="horizon", directions=directions, radius=radius,
+    method = MethodOptions(method=HORIZON.name, directions=directions, radius=radius,
                            horizon_algorithm=horizon_algorithm, z_unit=z_unit)
     run_file(input_path, output_path, method, write, None, quiet, "sky",
              SkyOptions(model=model, sun=sun))
