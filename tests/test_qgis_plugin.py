@@ -144,3 +144,15 @@ def test_runner_environment_drops_qgis_python_and_gdal_variables():
     env = command_environment({"PATH": "/bin", "PYTHONHOME": "/qgis", "PYTHONPATH": "/qgis/py",
                                "GDAL_DATA": "/qgis/gdal", "PROJ_LIB": "/qgis/proj", "HOME": "/h"})
     assert env == {"PATH": "/bin", "HOME": "/h", "PYTHONUNBUFFERED": "1"}
+
+
+def test_records_the_registered_methods_for_the_algorithms_help(tmp_path):
+    """The plugin's method list (choices and the help's summaries) is the registry's."""
+    from obscurance.resolvers import method_entries
+
+    assert invoke("qgis-plugin", tmp_path, "--no-warm-up").exit_code == 0
+    recorded = json.loads((tmp_path / "obscurance_qgis" / "obscurance.json").read_text())
+    assert [m["name"] for m in recorded["methods"]] == \
+        recorded["commands"]["run"]["options"]["--method"]["choices"] == \
+        ["multiscale", "spline", "horizon"]
+    assert [m["summary"] for m in recorded["methods"]] == [e.summary for e in method_entries()]

@@ -25,7 +25,7 @@ from typing import Any
 import click
 
 from .. import __version__
-from ..resolvers import method_option_users
+from ..resolvers import method_entries, method_option_users
 
 PLUGIN_FOLDER = "obscurance_qgis"
 #: The template files of the plugin, in :mod:`obscurance.qgis_plugin`.
@@ -163,6 +163,8 @@ def plugin_config(group: click.Group, executable: str) -> dict:
                      for name in PLUGIN_COMMANDS},
         "method_option_users": {flag: list(users)
                                 for flag, users in method_option_users().items()},
+        "methods": [{"name": entry.name, "summary": entry.summary}
+                    for entry in method_entries()],
     }
 
 

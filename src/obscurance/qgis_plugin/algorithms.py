@@ -30,6 +30,12 @@ _HERE = os.path.dirname(__file__)
 PAPER = "A. V. Smal, \u201cIllumination model for landscapes\u201d"
 
 
+def methods_help():
+    """The methods as the command line registers them (recorded in obscurance.json), one
+    clause each, for the algorithms' help."""
+    return "; ".join(f"<b>{m['name']}</b>: {m['summary']}" for m in CONFIG.get("methods", []))
+
+
 class CliOption:
     """One option of the command line as a Processing parameter.
 
@@ -330,12 +336,8 @@ class ObscuranceAlgorithm(_SingleRasterAlgorithm):
         "of \u03c1(L) = 1 \u2212 exp(\u2212kL) over the hemisphere around the surface "
         "normal, L the distance to the terrain in each direction. 1 is open, 0 closed: "
         "valleys and pits darken, an ambient-occlusion-like relief shading for maps.</p>"
-        "<p><b>spline</b>: the paper's O(N) heuristic (least-squares planes on square "
-        "pieces, a bicubic surface \u03a8 through them, W = 1 \u2212 \u03c1\u0303(\u03a8 "
-        "\u2212 \u03a6)); <b>horizon</b>: the integral itself, by horizon marching; "
-        "<b>multiscale</b>: splines of several piece sizes, fitted to horizon. The output "
-        "has the DEM's grid, CRS and geotransform, with band statistics; it loads grey, "
-        "stretched, with multiply blending.</p>")
+        "<p>" + methods_help() + ". The output has the DEM's grid, CRS and geotransform, "
+        "with band statistics; it loads grey, stretched, with multiply blending.</p>")
 
     def name(self):
         return "obscurance"
