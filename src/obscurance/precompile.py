@@ -25,12 +25,6 @@ NO_PRECOMPILE = "OBSCURANCE_NO_PRECOMPILE"
 PRIMER_SIZE = 72
 
 _ALWAYS = ("obscurance.io._nodata_kernels",)
-_BY_METHOD = {
-    "spline": ("obscurance.methods._spline_kernels",),
-    "multiscale": ("obscurance.methods._spline_kernels",
-                   "obscurance.methods._multiscale_kernels"),
-    "horizon": ("obscurance.methods._horizon_kernels",),
-}
 _RELIEF = ("obscurance.methods._relief_kernels",)
 #: The encoder each output compiles (module, kernel).
 _ENCODERS = {("uint8", "obscurance"): "to_tone_byte", ("uint8", "relief"): "to_byte",
@@ -60,8 +54,11 @@ def _module_cached(name: str, kernel: str | None = None) -> bool:
 def kernels_cached(method: str, relief: bool, dtype: str) -> bool:
     """Whether the kernels a run of ``method`` (with relief shading, into ``dtype``) needs are
     in numba's cache."""
-    modules = [(name, None) for name in _ALWAYS + _BY_METHOD.get(method, ())
-               + (_RELIEF if relief else ())]
+    from .resolvers import method_entries
+
+    by_method = next((entry.kernels for entry in method_entries() if entry.name == method), ())
+    modules: list[tuple[str, str | None]] = [
+        (name, None) for name in _ALWAYS + by_method + (_RELIEF if relief else ())]
     modules.append(("obscurance._encoding_kernels",
                     _ENCODERS.get((dtype, "relief" if relief else "obscurance"))))
     try:

@@ -9,6 +9,7 @@ commands use. Nothing is written outside the temporary folder but the cache.
 
 from __future__ import annotations
 
+import functools
 import tempfile
 import time
 from collections.abc import Callable
@@ -79,6 +80,8 @@ def warm_up(on_step: Callable[[str], None] | None = None) -> WarmUp:
     from .api import WriteOptions, obscurance_file, relief_file
     from .batch import BatchOptions, plan_batch, run_batch
     from .params import MethodOptions, ReliefOptions
+    from .resolvers import DEFAULT_METHOD, method_names
+    from .resolvers.horizon import HORIZON
 
     if _done:
         return _done[0]
@@ -94,17 +97,16 @@ def warm_up(on_step: Callable[[str], None] | None = None) -> WarmUp:
         write = WriteOptions(jobs=1, overwrite=True)
         as_float = WriteOptions(jobs=1, overwrite=True, dtype="float32")
         steps: list[tuple[str, Callable[[], object]]] = [
-            ("run (multiscale)", lambda: obscurance_file(str(dem), str(work / "m.tif"),
-                                                         MethodOptions(), write)),
+            (f"run ({DEFAULT_METHOD})", lambda: obscurance_file(str(dem), str(work / "m.tif"),
+                                                              MethodOptions(), write)),
             ("run --dtype float32", lambda: obscurance_file(str(dem), str(work / "f.tif"),
                                                             MethodOptions(), as_float)),
-            ("run --method spline", lambda: obscurance_file(
-                str(dem), str(work / "s.tif"), MethodOptions(method="spline"), write)),
-            ("run --method horizon", lambda: obscurance_file(
-                str(dem), str(work / "h.tif"), MethodOptions(method="horizon"), write)),
+            *((f"run --method {name}", functools.partial(
+                obscurance_file, str(dem), str(work / f"{name}.tif"), MethodOptions(method=name),
+                write)) for name in method_names() if name != DEFAULT_METHOD),
             ("run --method horizon --horizon-algorithm exact", lambda: obscurance_file(
                 str(dem), str(work / "e.tif"),
-                MethodOptions(method="horizon", horizon_algorithm="exact"), write)),
+                MethodOptions(method=HORIZON.name, horizon_algorithm="exact"), write)),
             ("relief --shadows", lambda: relief_file(
                 str(dem), str(work / "r.tif"), MethodOptions(),
                 ReliefOptions(shadows=True, lights=("315,45", "45,30,0.5")), write)),
