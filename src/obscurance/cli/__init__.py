@@ -19,6 +19,7 @@ def __getattr__(name: str) -> Any:
     ``obscurance --version`` loads no command)."""
     if name != "rio_obscurance":
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import sys
+    import importlib
 
-    return getattr(sys.modules[f"{__name__}.main"], name)  # the module: ``main`` is the group
+    # the submodule (``from . import main`` would give the function ``main`` re-exported here)
+    return getattr(importlib.import_module(".main", __name__), name)
