@@ -61,9 +61,11 @@ def test_a_point_on_a_trench_floor_between_tall_walls():
         want = 1.0 / math.sqrt(1.0 + ratio ** 2)
         # the exact march's whole-pixel steps miss the walls' tops by a little
         assert abs(s[0, 0] - want) < 3e-3
-        # the pyramid's far cells beside the ray raise the horizon (docs/sky.md)
+        # the far field's windows centred on the ray: a wall up to half a window beside the
+        # ray counts as on it (raises the horizon), and a far sample a window's step past
+        # the wall's top reads a pixel behind it (lowers it) (docs/sky.md)
         fast = _sky(z, radius=1000.0, directions=64, crop=(slice(r, r + 1), slice(c, c + 1)))
-        assert -0.03 < fast[0, 0] - want < 0.0
+        assert abs(fast[0, 0] - want) < 0.015
 
 
 def test_tables_normalisations():

@@ -15,7 +15,7 @@ import numpy as np
 from .._jit import numba as nb
 
 from ._horizon_bands import SUB, TAN_SUB, flush, split_band, tangent_weights
-from ._horizon_sampler import row_tables, sample_steps, sample_tangents
+from ._horizon_sampler import gradient, row_tables, sample_steps, sample_tangents
 
 __all__ = ["horizon_rows", "row_tables", "sample_steps"]
 
@@ -35,33 +35,6 @@ _U1 = np.uint64(1)
 _REC_CAP = 8192  # horizon records buffered before their bands are evaluated
 _TAN_SUB32 = np.float32(TAN_SUB)
 _PACK = np.uint64(0x0102040810204080)  # (x * _PACK) >> 56: bytes 0/1 of x -> bits
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _gradient(z, r, c, dxr, dy):
-    """Gradient ``(dz/deast, dz/dnorth)`` at a valid pixel, z units per metre."""
-    rows, cols = z.shape
-    ninf = -np.inf
-    zc = z[r, c]
-    zl = z[r, c - 1] if c > 0 else ninf
-    zr = z[r, c + 1] if c + 1 < cols else ninf
-    zu = z[r - 1, c] if r > 0 else ninf
-    zd = z[r + 1, c] if r + 1 < rows else ninf
-    gx = 0.0
-    gy = 0.0
-    if zl > ninf and zr > ninf:
-        gx = (zr - zl) / (2.0 * dxr)
-    elif zr > ninf:
-        gx = (zr - zc) / dxr
-    elif zl > ninf:
-        gx = (zc - zl) / dxr
-    if zu > ninf and zd > ninf:
-        gy = (zu - zd) / (2.0 * dy)
-    elif zu > ninf:
-        gy = (zu - zc) / dy
-    elif zd > ninf:
-        gy = (zc - zd) / dy
-    return gx, gy
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -122,7 +95,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
             tsum[i] = 0.0
             if z[r, c] > ninf:
                 zp[i] = z[r, c]
-                gxc, gyc = _gradient(z, r, c, dxr, dy)
+                gxc, gyc = gradient(z, r, c, dxr, dy)
                 gx[i] = gxc * zscale
                 gy[i] = gyc * zscale
             else:

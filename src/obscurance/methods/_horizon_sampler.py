@@ -249,6 +249,35 @@ def build_far_field(z, levels, height, offset):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def gradient(z, r, c, dxr, dy):
+    """Gradient ``(dz/deast, dz/dnorth)`` at a valid pixel, z units per metre: central
+    differences, one-sided where a neighbour is nodata (-inf) or outside, zero where both
+    are (the horizon method's normal)."""
+    rows, cols = z.shape
+    ninf = -np.inf
+    zc = z[r, c]
+    zl = z[r, c - 1] if c > 0 else ninf
+    zr = z[r, c + 1] if c + 1 < cols else ninf
+    zu = z[r - 1, c] if r > 0 else ninf
+    zd = z[r + 1, c] if r + 1 < rows else ninf
+    gx = 0.0
+    gy = 0.0
+    if zl > ninf and zr > ninf:
+        gx = (zr - zl) / (2.0 * dxr)
+    elif zr > ninf:
+        gx = (zr - zc) / dxr
+    elif zl > ninf:
+        gx = (zc - zl) / dxr
+    if zu > ninf and zd > ninf:
+        gy = (zu - zd) / (2.0 * dy)
+    elif zu > ninf:
+        gy = (zu - zc) / dy
+    elif zd > ninf:
+        gy = (zc - zd) / dy
+    return gx, gy
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy, zp, zp32,
                     tcur):
     """Elevation tangents of sample ``k`` of direction ``a`` for the pixels ``[c0 + lo, c0 +

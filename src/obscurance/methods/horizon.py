@@ -125,6 +125,7 @@ import math
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from rasterio.windows import Window
@@ -132,7 +133,8 @@ from rasterio.windows import Window
 from ..units import GroundRows
 
 __all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "HorizonMethod", "HorizonParams",
-           "horizon_halo_px", "horizon_obscurance"]
+           "azimuths", "horizon_halo_px", "horizon_obscurance", "rows_on_threads",
+           "sample_schedule"]
 
 #: ``pyramid``: exact near P, sliding-window maxima far away (the default; the name is kept
 #: from the anchored pyramid it replaced); ``exact``: the march with one sample per pixel all
@@ -168,6 +170,18 @@ def _far_levels(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str, n
 
     near = _near(algorithm, near_px)
     return far_levels(radius_m / min(dx_m_min, dy_m), near, _coarse(near, per_octave))
+
+
+def sample_schedule(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str = "pyramid",
+                    near_px: int = DEFAULT_NEAR_PX,
+                    per_octave: int = DEFAULT_PER_OCTAVE) -> tuple[int, int, int]:
+    """``(near, coarse, levels)`` of the horizon method's samples at this radius: the exact
+    samples (0: all of them), the levels skipped per octave and the far field's highest
+    level (0: none), for :func:`._horizon_sampler.row_tables` and
+    :func:`._horizon_sampler.build_far_field` in kernels that march the horizon's rays."""
+    near = _near(algorithm, near_px)
+    return (near, _coarse(near, per_octave),
+            _far_levels(radius_m, dx_m_min, dy_m, algorithm, near_px, per_octave))
 
 
 def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str = "pyramid",
@@ -208,6 +222,52 @@ def horizon_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: st
     hx = max(1, int(math.ceil(radius_m / dx_m_min)) + extra)
     hy = max(1, int(math.ceil(radius_m / dy_m)) + extra)
     return hx, hy
+
+
+def azimuths(directions: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(sin, cos)`` of the azimuths ``2 pi a / N`` (first north, clockwise), exact on the
+    axes and, for even ``N``, exactly antipodal."""
+    nd = int(directions)
+    az = 2.0 * np.pi * np.arange(nd) / nd
+    sin_a = np.sin(az)
+    cos_a = np.cos(az)
+    for v in (sin_a, cos_a):  # exact values on the axes
+        v[np.abs(v) < 1e-12] = 0.0
+        one = np.abs(v) > 1.0 - 1e-12
+        v[one] = np.sign(v[one])
+    if nd % 2 == 0:  # exact antipodal symmetry
+        sin_a[nd // 2:] = -sin_a[: nd // 2]
+        cos_a[nd // 2:] = -cos_a[: nd // 2]
+    return sin_a, cos_a
+
+
+def rows_on_threads(r0: int, r1: int, threads: int | None, job: Callable[[int, int], None],
+                    name: str = "horizon") -> None:
+    """``job(first, end)`` over blocks of the rows ``[r0, r1)`` on ``threads`` threads
+    (default: numba's thread count): the threads take blocks of rows as they go (not a
+    fixed share each), so a thread slowed by the rest of the machine does fewer instead of
+    holding the others back."""
+    from .._jit import numba
+
+    n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
+    if n == 1:
+        job(r0, r1)
+        return
+    block = max(1, min(_ROWS_PER_BLOCK, (r1 - r0) // (4 * n)))
+    firsts = iter(range(r0, r1, block))
+    lock = threading.Lock()
+
+    def worker() -> None:
+        while True:
+            with lock:
+                first = next(firsts, None)
+            if first is None:
+                return
+            job(first, min(r1, first + block))
+
+    with ThreadPoolExecutor(max_workers=n, thread_name_prefix=name) as pool:
+        for future in [pool.submit(worker) for _ in range(n)]:
+            future.result()
 
 
 def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_m: float,
@@ -268,7 +328,6 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     threads, and depends only on data within ``radius_m`` of each pixel
     (see :func:`horizon_halo_px`).
     """
-    from .._jit import numba
     from ._horizon_kernels import horizon_rows
     from ._horizon_sampler import build_far_field, far_field_arrays
 
@@ -303,47 +362,16 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     z = np.array(dem, dtype=np.float64)  # a new array
     z[~(valid & np.isfinite(z))] = -np.inf
 
-    nd = int(directions)
-    az = 2.0 * np.pi * np.arange(nd) / nd
-    sin_a = np.sin(az)
-    cos_a = np.cos(az)
-    for v in (sin_a, cos_a):  # exact values on the axes
-        v[np.abs(v) < 1e-12] = 0.0
-        one = np.abs(v) > 1.0 - 1e-12
-        v[one] = np.sign(v[one])
-    if nd % 2 == 0:  # exact antipodal symmetry
-        sin_a[nd // 2:] = -sin_a[: nd // 2]
-        cos_a[nd // 2:] = -cos_a[: nd // 2]
+    sin_a, cos_a = azimuths(int(directions))
     coarse = _coarse(near, per_octave)
     levels = _far_levels(radius_m, float(dx.min()), float(dy_m), algorithm, near_px, per_octave)
     far = build_far_field(z, levels, *far_field_arrays(rows, cols, levels))
-    n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
-
     def rows_of(row_first: int, row_end: int) -> None:
         horizon_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
                      float(decay_per_m), near, coarse, far, r0, row_first, row_end,
                      c0, c1, out)
 
-    if n == 1:
-        rows_of(r0, r1)
-    else:
-        # the threads take blocks of rows as they go (not a fixed share each): a thread
-        # slowed by the rest of the machine does fewer, instead of holding the others back
-        block = max(1, min(_ROWS_PER_BLOCK, (r1 - r0) // (4 * n)))
-        firsts = iter(range(r0, r1, block))
-        lock = threading.Lock()
-
-        def worker() -> None:
-            while True:
-                with lock:
-                    first = next(firsts, None)
-                if first is None:
-                    return
-                rows_of(first, min(r1, first + block))
-
-        with ThreadPoolExecutor(max_workers=n, thread_name_prefix="horizon") as pool:
-            for future in [pool.submit(worker) for _ in range(n)]:
-                future.result()
+    rows_on_threads(r0, r1, threads, rows_of, "horizon")
     return out
 
 

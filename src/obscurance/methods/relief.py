@@ -414,7 +414,9 @@ class ReliefMethod:
         lights = len(p.effective_lights()) if p.shadows else 0
         inner = float(getattr(self.inner, "bytes_per_pixel", 96.0))
         kept = (8.0 if p.sky else 0.0) + (8.0 * lights if p.shadows and p.sun_size > 0 else 0.0)
-        sky = sky_bytes_per_pixel(p.sky_directions, 2) + 12.0 if p.sky else 0.0
+        sky_reach = max(relief_halo_px(p, self.rows, self.dx_m_min)) if p.sky else 0
+        sky = (sky_bytes_per_pixel(p.sky_directions, 2, sky_reach, p.sky_algorithm) + 12.0
+               if p.sky else 0.0)
         soft = 5.0 + 4.0 + kept + 8.0 + 41.0 if p.shadows and p.sun_size > 0 else 0.0
         return max(inner + 4.0, 32.0 + lights + kept, sky, soft)
 

@@ -58,16 +58,14 @@ reference). Everything else is a function of those tangents and the gradient.
 from __future__ import annotations
 
 import math
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from rasterio.windows import Window
 
 from ..units import GroundRows
-from .horizon import DEFAULT_NEAR_PX, DEFAULT_PER_OCTAVE, horizon_halo_px
+from .horizon import (ALGORITHMS, azimuths, horizon_halo_px, rows_on_threads,
+                      sample_schedule)
 
 __all__ = ["MODELS", "HorizonSampler", "SkyMethod", "SkyParams", "horizon_tangents", "sky_halo_px",
            "sky_illumination", "sky_tables", "sun_disc_fraction"]
@@ -78,7 +76,6 @@ MODELS = ("uniform", "overcast", "clear")
 TABLE_NODES = 1025
 #: Fewest azimuths around the circle of the clear sky's quadrature.
 CLEAR_AZIMUTHS = 256
-_ROWS_PER_BLOCK = 8
 #: Azimuths whose tangents are held at once (4 B per pixel each).
 DIRECTIONS_AT_A_TIME = 8
 
@@ -160,67 +157,9 @@ def sky_tables(model: str, directions: int, sun: tuple[float, float] = (315.0, 4
 
 
 # ---------------------------------------------------------------- the horizon (the seam)
-def _near(algorithm: str) -> int:
-    if algorithm not in ("pyramid", "exact"):
+def _check_algorithm(algorithm: str) -> None:
+    if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown horizon algorithm {algorithm!r} (pyramid or exact)")
-    return 0 if algorithm == "exact" else DEFAULT_NEAR_PX
-
-
-def _coarse(near: int) -> int:
-    coarse = 0
-    while near >> (2 + coarse) >= DEFAULT_PER_OCTAVE:
-        coarse += 1
-    return coarse
-
-
-def _levels(radius_px: float, near: int, coarse: int) -> int:
-    if near <= 0:
-        return 0
-    octave = 0
-    while octave + coarse < 24 and (near << octave) + (1 << (octave + 1 + coarse)) <= radius_px:
-        octave += 1
-    return octave + coarse if octave else 0
-
-
-def azimuths(directions: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(sin, cos)`` of the azimuths ``2 pi a / N``, exact on the axes and antipodes."""
-    nd = int(directions)
-    az = 2.0 * np.pi * np.arange(nd) / nd
-    sin_a, cos_a = np.sin(az), np.cos(az)
-    for v in (sin_a, cos_a):
-        v[np.abs(v) < 1e-12] = 0.0
-        one = np.abs(v) > 1.0 - 1e-12
-        v[one] = np.sign(v[one])
-    if nd % 2 == 0:
-        sin_a[nd // 2:] = -sin_a[: nd // 2]
-        cos_a[nd // 2:] = -cos_a[: nd // 2]
-    return sin_a, cos_a
-
-
-def _rows_on_threads(r0: int, r1: int, threads: int | None, job: Callable[[int, int], None]
-                     ) -> None:
-    """``job(first, end)`` over blocks of ``[r0, r1)``, on threads taking blocks as they go."""
-    from .._jit import numba
-
-    n = max(1, min(int(threads or numba.get_num_threads()), r1 - r0))
-    if n == 1:
-        job(r0, r1)
-        return
-    block = max(1, min(_ROWS_PER_BLOCK, (r1 - r0) // (4 * n)))
-    firsts = iter(range(r0, r1, block))
-    lock = threading.Lock()
-
-    def worker() -> None:
-        while True:
-            with lock:
-                first = next(firsts, None)
-            if first is None:
-                return
-            job(first, min(r1, first + block))
-
-    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="sky") as pool:
-        for future in [pool.submit(worker) for _ in range(n)]:
-            future.result()
 
 
 def _terrain(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray) -> tuple[np.ndarray,
@@ -249,9 +188,9 @@ class HorizonSampler:
     """The one place the terrain is sampled for the sky: horizon elevation tangents of a
     window's pixels in any azimuths (see the module docstring, "The horizon").
 
-    Built once per window (the pyramid of maxima, the far field's cells), then asked for
-    tangents a few azimuths at a time (:meth:`tangents`), so that the tangents of all
-    azimuths are never held at once.
+    Built once per window (the horizon method's far field: sliding-window maxima of the
+    heights), then asked for tangents a few azimuths at a time (:meth:`tangents`), so that
+    the tangents of all azimuths are never held at once.
 
     Parameters
     ----------
@@ -262,8 +201,8 @@ class HorizonSampler:
     dy_m, z_to_m, radius_m : float
         Row spacing (m), metres per unit, the ground distance searched.
     origin : (int, int)
-        Global (row, column) of ``z[0, 0]``: the pyramid's cells are anchored to the global
-        grid, so windows agree bit for bit.
+        Global (row, column) of ``z[0, 0]``. The tangents do not depend on it (the far
+        field's windows move with each pixel); kept for callers that pass it.
     algorithm : {"pyramid", "exact"}
         The horizon method's far field (see :mod:`.horizon`), or one sample per pixel step.
     threads : int, optional
@@ -272,17 +211,17 @@ class HorizonSampler:
     def __init__(self, z: np.ndarray, dx_m: np.ndarray, dy_m: float, z_to_m: float,
                  radius_m: float, origin: tuple[int, int] = (0, 0),
                  algorithm: str = "pyramid", threads: int | None = None) -> None:
-        from ._horizon_kernels import build_pyramid
+        from ._horizon_sampler import build_far_field, far_field_arrays
 
+        _check_algorithm(algorithm)
         self.z, self.dx = z, np.ascontiguousarray(dx_m, dtype=np.float64)
         self.dy_m, self.z_to_m, self.radius_m = float(dy_m), float(z_to_m), float(radius_m)
         self.origin = (int(origin[0]), int(origin[1]))
         self.threads = threads
-        self.near = _near(algorithm)
-        self.coarse = _coarse(self.near)
-        levels = _levels(self.radius_m / min(float(self.dx.min()), self.dy_m), self.near,
-                         self.coarse)
-        self.pyramid = build_pyramid(z, self.origin[0], self.origin[1], levels)
+        self.near, self.coarse, levels = sample_schedule(self.radius_m, float(self.dx.min()),
+                                                         self.dy_m, algorithm)
+        self.far = build_far_field(z, levels, *far_field_arrays(z.shape[0], z.shape[1],
+                                                                levels))
 
     def tangents(self, sin_a: np.ndarray, cos_a: np.ndarray,
                  crop: tuple[slice, slice] | None = None) -> np.ndarray:
@@ -301,10 +240,9 @@ class HorizonSampler:
 
         def job(first: int, end: int) -> None:
             tangent_rows(self.z, self.z_to_m, self.dx, self.dy_m, self.radius_m, sa, ca,
-                         self.near, self.coarse, self.pyramid, self.origin[0], self.origin[1],
-                         r0, first, end, c0, c1, out)
+                         self.near, self.coarse, self.far, r0, first, end, c0, c1, out)
 
-        _rows_on_threads(r0, r1, self.threads, job)
+        rows_on_threads(r0, r1, self.threads, job, "sky")
         return out
 
 
@@ -367,7 +305,7 @@ def sky_illumination(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_m:
             sky_rows(z, float(z_to_m), dx, float(dy_m), tangents, r0, first, end, c0, c1,
                      sin_a[a0:a1], cos_a[a0:a1], tables[:, a0:a1], norm, total, last, out)
 
-        _rows_on_threads(r0, r1, threads, job)
+        rows_on_threads(r0, r1, threads, job, "sky")
     return out
 
 
@@ -405,15 +343,21 @@ class SkyParams:
             raise ValueError("at least one direction")
         if not (self.radius_m > 0 and math.isfinite(self.radius_m)):
             raise ValueError("the radius must be positive")
-        _near(self.algorithm)
+        _check_algorithm(self.algorithm)
 
 
-def sky_bytes_per_pixel(directions: int, skies: int = 1) -> float:
+def sky_bytes_per_pixel(directions: int, skies: int = 1, reach_px: float = 0.0,
+                        algorithm: str = "pyramid") -> float:
     """Peak working bytes per read pixel: the DEM as read and its mask (5 B), the float64
-    copy (8 B), the pyramid (15 B while built), the tangents of up to
-    :data:`DIRECTIONS_AT_A_TIME` directions (4 B each), per sky the running sum (8 B) and the
-    result (4 B), and slack (8 B)."""
-    return 36.0 + 4.0 * min(directions, DIRECTIONS_AT_A_TIME) + 12.0 * skies
+    copy (8 B), the horizon method's far field for rays of ``reach_px`` pixels (12 B a level,
+    20 B beyond level 8, with 5 % for its margin; none for the exact march), the tangents of
+    up to :data:`DIRECTIONS_AT_A_TIME` directions (4 B each), per sky the running sum (8 B)
+    and the result (4 B), and slack (8 B)."""
+    from ._horizon_sampler import far_field_bytes_per_pixel
+
+    levels = sample_schedule(float(reach_px), 1.0, 1.0, algorithm)[2]
+    return (21.0 + 1.05 * far_field_bytes_per_pixel(levels)
+            + 4.0 * min(directions, DIRECTIONS_AT_A_TIME) + 12.0 * skies)
 
 
 @dataclass(frozen=True)
@@ -429,7 +373,9 @@ class SkyMethod:
 
     @property
     def bytes_per_pixel(self) -> float:
-        return sky_bytes_per_pixel(self.params.directions)
+        # (the halo: the radius in pixels and a little more, an upper bound of the reach)
+        return sky_bytes_per_pixel(self.params.directions, 1, max(self.halo_px),
+                                   self.params.algorithm)
 
     def halo(self) -> tuple[int, int]:
         return self.halo_px
