@@ -76,8 +76,6 @@ MODELS = ("uniform", "overcast", "clear")
 TABLE_NODES = 1025
 #: Fewest azimuths around the circle of the clear sky's quadrature.
 CLEAR_AZIMUTHS = 256
-#: Azimuths whose tangents are held at once (4 B per pixel each).
-DIRECTIONS_AT_A_TIME = 8
 
 
 # ---------------------------------------------------------------- the skies
@@ -189,8 +187,9 @@ class HorizonSampler:
     window's pixels in any azimuths (see the module docstring, "The horizon").
 
     Built once per window (the horizon method's far field: sliding-window maxima of the
-    heights), then asked for tangents a few azimuths at a time (:meth:`tangents`), so that
-    the tangents of all azimuths are never held at once.
+    heights), then asked for the tangents of any azimuths (:meth:`tangents`) or for S
+    (:meth:`illumination`: the tangents turned into the sky's shares as they are computed,
+    none stored).
 
     Parameters
     ----------
@@ -246,6 +245,32 @@ class HorizonSampler:
         return out
 
 
+    def illumination(self, sin_a: np.ndarray, cos_a: np.ndarray, tables: np.ndarray,
+                     norm: np.ndarray, crop: tuple[slice, slice] | None = None) -> np.ndarray:
+        """S of each sky of ``tables`` (:func:`sky_tables` of the azimuths ``sin_a, cos_a``,
+        stacked; ``norm`` their flat open plain's sums), float32 ``(skies, crop rows, crop
+        cols)``, NaN at nodata: the tangents of :meth:`tangents`, turned into the azimuths'
+        shares as they are computed (none is stored)."""
+        from ._sky_kernels import sky_light_rows
+
+        r0, r1, c0, c1 = _crop(crop, self.z.shape)
+        out = np.empty((tables.shape[0], r1 - r0, c1 - c0), np.float32)
+        if out.size == 0:
+            return out
+        sa = np.ascontiguousarray(sin_a, dtype=np.float64)
+        ca = np.ascontiguousarray(cos_a, dtype=np.float64)
+        tab = np.ascontiguousarray(tables, dtype=np.float64)
+        nrm = np.ascontiguousarray(norm, dtype=np.float64)
+
+        def job(first: int, end: int) -> None:
+            sky_light_rows(self.z, self.z_to_m, self.dx, self.dy_m, self.radius_m, sa, ca,
+                           self.near, self.coarse, self.far, tab, nrm, r0, first, end, c0, c1,
+                           out)
+
+        rows_on_threads(r0, r1, self.threads, job, "sky")
+        return out
+
+
 def horizon_tangents(z: np.ndarray, dx_m: np.ndarray, dy_m: float, z_to_m: float,
                      radius_m: float, sin_a: np.ndarray, cos_a: np.ndarray,
                      crop: tuple[slice, slice] | None = None, origin: tuple[int, int] = (0, 0),
@@ -277,8 +302,6 @@ def sky_illumination(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_m:
     altitude) for the clear sky. The inputs are not modified; the result does not depend on
     the threads and, with the halo of :func:`sky_halo_px`, not on the window.
     """
-    from ._sky_kernels import sky_rows
-
     if not (math.isfinite(radius_m) and radius_m >= 0 and math.isfinite(dy_m) and dy_m > 0
             and math.isfinite(z_to_m) and z_to_m > 0):
         raise ValueError("radius_m must be finite and >= 0; dy_m and z_to_m finite and > 0")
@@ -290,23 +313,10 @@ def sky_illumination(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_m:
     tables = np.ascontiguousarray(np.stack([sky_tables(m, int(directions), sun)
                                             for m in models]))
     norm = tables[:, :, 0, 0].sum(axis=1)
-    out = np.empty((len(models), r1 - r0, c1 - c0), np.float32)
-    if out[0].size == 0:
-        return out
+    if (r1 - r0) * (c1 - c0) == 0:
+        return np.empty((len(models), r1 - r0, c1 - c0), np.float32)
     sampler = HorizonSampler(z, dx, dy_m, z_to_m, radius_m, origin, algorithm, threads)
-    total = np.zeros(out.shape)  # the sectors' shares so far
-    nd = int(directions)
-    for a0 in range(0, nd, DIRECTIONS_AT_A_TIME):
-        a1 = min(nd, a0 + DIRECTIONS_AT_A_TIME)
-        tangents = sampler.tangents(sin_a[a0:a1], cos_a[a0:a1], crop)
-        last = a1 == nd
-
-        def job(first: int, end: int) -> None:
-            sky_rows(z, float(z_to_m), dx, float(dy_m), tangents, r0, first, end, c0, c1,
-                     sin_a[a0:a1], cos_a[a0:a1], tables[:, a0:a1], norm, total, last, out)
-
-        rows_on_threads(r0, r1, threads, job, "sky")
-    return out
+    return sampler.illumination(sin_a, cos_a, tables, norm, crop)
 
 
 def sun_disc_fraction(tangent: np.ndarray, altitude_deg: float, diameter_deg: float
@@ -350,14 +360,13 @@ def sky_bytes_per_pixel(directions: int, skies: int = 1, reach_px: float = 0.0,
                         algorithm: str = "pyramid") -> float:
     """Peak working bytes per read pixel: the DEM as read and its mask (5 B), the float64
     copy (8 B), the horizon method's far field for rays of ``reach_px`` pixels (12 B a level,
-    20 B beyond level 8, with 5 % for its margin; none for the exact march), the tangents of
-    up to :data:`DIRECTIONS_AT_A_TIME` directions (4 B each), per sky the running sum (8 B)
-    and the result (4 B), and slack (8 B)."""
+    20 B beyond level 8, with 5 % for its margin; none for the exact march), the result
+    (4 B a sky), and slack (8 B). No tangent is stored (:meth:`HorizonSampler.illumination`),
+    so the directions cost no memory."""
     from ._horizon_sampler import far_field_bytes_per_pixel
 
     levels = sample_schedule(float(reach_px), 1.0, 1.0, algorithm)[2]
-    return (21.0 + 1.05 * far_field_bytes_per_pixel(levels)
-            + 4.0 * min(directions, DIRECTIONS_AT_A_TIME) + 12.0 * skies)
+    return 21.0 + 1.05 * far_field_bytes_per_pixel(levels) + 4.0 * skies
 
 
 @dataclass(frozen=True)
