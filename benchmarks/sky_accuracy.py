@@ -5,9 +5,10 @@ One command (from the repository root)::
     python benchmarks/sky_accuracy.py [--directions 32] [--radius-px 64]
 
 On crops of lidar 1 m (slo_ptuj), 30 m in feet (sf_south) and SRTM 3" (N44W072) from
-../shared/dems: S of the three skies (clear: sun 315,30) with the default far field (the
-pyramid) and with the exact march, against the reference (180 azimuths x 180 elevations,
-rays in half-pixel bilinear steps) at every 7th pixel of the crop's interior. Prints a
+../shared/dems: S of the three skies (clear: sun 315,30) with the default far field
+(``pyramid``: the horizon method's sliding-window maxima) and with the exact march, against
+the reference (180 azimuths x 180 elevations, rays in half-pixel bilinear steps) at every
+7th pixel of the crop's interior. Prints a
 Markdown table: mean |dS|, mean dS (bias), Pearson r, and the spread of the reference.
 """
 

@@ -42,8 +42,8 @@ def test_a_tilted_open_plane_under_a_uniform_sky(slope_deg, azimuth_deg):
     s = _sky(z, radius=30.0, directions=256, algorithm="exact")
     expected = (1.0 + math.cos(math.radians(slope_deg))) / 2.0
     assert abs(s[45, 45] - expected) < 2e-4
-    # the default far field and 32 directions: within 3e-3
-    assert abs(_sky(z, radius=30.0)[45, 45] - expected) < 3e-3
+    # the default far field and 32 directions (the 32 sectors alone: up to 6e-4 at 60 deg)
+    assert abs(_sky(z, radius=30.0)[45, 45] - expected) < 1.5e-3
 
 
 def test_a_point_on_a_trench_floor_between_tall_walls():

@@ -17,6 +17,11 @@ and per direction ``a`` and sample ``k`` of that row, all pixels of the row at o
    c0 + hi)`` to its ray's sample ``k`` (``(h - z_P) * zscale / d``), and the range of pixels
    whose ray is still inside the array.
 
+:func:`gradient` is the pixels' normal both kernels use (the horizon's tangent plane, the
+sky's). The horizon kernels and the sky's (:mod:`._sky_kernels`: the running maximum of
+:func:`sample_tangents`) call these; :func:`.horizon.sample_schedule` gives ``near``,
+``coarse`` and the levels for a radius.
+
 Every pixel's samples are a function of the terrain at fixed offsets from it (the far field's
 windows are centred on the ray, not anchored to a grid), so the result is the same for any
 window of the raster that holds the pixel's reach (:func:`far_reach_px`).

@@ -46,13 +46,17 @@ least 256 azimuths around the circle) for the clear sky; they are tabulated at 1
 elevations evenly spaced in :math:`u = \tan e / (1 + \tan e)` and interpolated linearly
 (error ~1e-6). The normaliser is :math:`\sum_a T_1(0)`, so a flat open plain is 1 exactly.
 
-The horizon (:func:`horizon_tangents`)
---------------------------------------
-The one place the terrain is sampled (:class:`HorizonSampler`): the elevation tangent of the
-horizon per pixel and azimuth, from the horizon method's sample schedule and pyramid of maximum heights (exact
-samples for the first 16 steps, 4 per octave of distance beyond, from the pyramid's cells:
-cost logarithmic in the radius; ``algorithm="exact"``: one sample per pixel step, the
-reference). Everything else is a function of those tangents and the gradient.
+The horizon (:class:`HorizonSampler`)
+-------------------------------------
+The one place the terrain is sampled: the elevation tangent of the horizon per pixel and
+azimuth, the running maximum of the horizon method's own samples
+(:mod:`._horizon_sampler`: exact samples for the first 20 steps, 10 per octave of distance
+beyond from the far field's sliding-window maxima centred on the ray: no grid, cost
+logarithmic in the radius; ``algorithm="exact"``: one sample per pixel step, the
+reference), with the horizon method's schedule (:func:`.horizon.sample_schedule`) and halo
+(:func:`sky_halo_px` is :func:`.horizon.horizon_halo_px`). Everything else is a function of
+those tangents and the gradient; :meth:`HorizonSampler.illumination` turns each row's
+tangents into the azimuths' shares as they come, so no tangent is stored.
 """
 
 from __future__ import annotations
