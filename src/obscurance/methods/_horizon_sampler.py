@@ -17,6 +17,11 @@ and per direction ``a`` and sample ``k`` of that row, all pixels of the row at o
    c0 + hi)`` to its ray's sample ``k`` (``(h - z_P) * zscale / d``), and the range of pixels
    whose ray is still inside the array.
 
+:func:`gradient` is the pixels' normal both kernels use (the horizon's tangent plane, the
+sky's). The horizon kernels and the sky's (:mod:`._sky_kernels`: the running maximum of
+:func:`sample_tangents`) call these; :func:`.horizon.sample_schedule` gives ``near``,
+``coarse`` and the levels for a radius.
+
 Every pixel's samples are a function of the terrain at fixed offsets from it (the far field's
 windows are centred on the ray, not anchored to a grid), so the result is the same for any
 window of the raster that holds the pixel's reach (:func:`far_reach_px`).
@@ -246,6 +251,35 @@ def build_far_field(z, levels, height, offset):
                     offset[lev - 1, i, j, e, 0] = offset.dtype.type(ext[e, 0])
                     offset[lev - 1, i, j, e, 1] = offset.dtype.type(ext[e, 1])
     return height, offset, pad
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def gradient(z, r, c, dxr, dy):
+    """Gradient ``(dz/deast, dz/dnorth)`` at a valid pixel, z units per metre: central
+    differences, one-sided where a neighbour is nodata (-inf) or outside, zero where both
+    are (the horizon method's normal)."""
+    rows, cols = z.shape
+    ninf = -np.inf
+    zc = z[r, c]
+    zl = z[r, c - 1] if c > 0 else ninf
+    zr = z[r, c + 1] if c + 1 < cols else ninf
+    zu = z[r - 1, c] if r > 0 else ninf
+    zd = z[r + 1, c] if r + 1 < rows else ninf
+    gx = 0.0
+    gy = 0.0
+    if zl > ninf and zr > ninf:
+        gx = (zr - zl) / (2.0 * dxr)
+    elif zr > ninf:
+        gx = (zr - zc) / dxr
+    elif zl > ninf:
+        gx = (zc - zl) / dxr
+    if zu > ninf and zd > ninf:
+        gy = (zu - zd) / (2.0 * dy)
+    elif zu > ninf:
+        gy = (zu - zc) / dy
+    elif zd > ninf:
+        gy = (zc - zd) / dy
+    return gx, gy
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
