@@ -53,8 +53,9 @@ def parse_sun(text: str | None) -> tuple[float, float]:
     return light.azimuth, light.altitude
 
 
-def resolve_horizon(method: MethodOptions, info: DemInfo) -> Resolution:
-    """The horizon's directions, radius, algorithm and halo, as ``--method horizon``'s.
+def resolve_horizon(method: MethodOptions, info: DemInfo) -> tuple[HorizonMethod, Resolution]:
+    """The horizon's directions, radius, algorithm and halo, as ``--method horizon``'s: the
+    method and its resolution (for the report).
 
     Raises
     ------
@@ -68,7 +69,7 @@ def resolve_horizon(method: MethodOptions, info: DemInfo) -> Resolution:
     resolution = resolve(replace(method, method=HORIZON.name), info)
     if not isinstance(resolution.method, HorizonMethod):  # pragma: no cover - resolve's
         raise ParameterError("the sky's horizon could not be resolved")
-    return resolution
+    return resolution.method, resolution
 
 
 def resolve_sky(options: SkyOptions, method: MethodOptions, info: DemInfo) -> Resolution:
@@ -83,12 +84,12 @@ def resolve_sky(options: SkyOptions, method: MethodOptions, info: DemInfo) -> Re
     sun = parse_sun(options.sun)
     if options.sun is not None and options.model != "clear":
         raise ParameterError("--sun is the clear sky's (--model clear)")
-    horizon = resolve_horizon(method, info)
-    hp = horizon.method.params
+    horizon_method, horizon = resolve_horizon(method, info)
+    hp = horizon_method.params
     params = SkyParams(model=options.model, directions=hp.directions, radius_m=hp.radius_m,
                        z_to_m=hp.z_to_m, sun=sun, algorithm=hp.algorithm)
     # the horizon method's halo (sky_halo_px: the same samples, the same context)
-    rows, halo = horizon.method.rows, horizon.method.halo_px
+    rows, halo = horizon_method.rows, horizon_method.halo_px
     sky = SkyMethod(params=params, rows=rows, halo_px=(int(halo[0]), int(halo[1])))
     first = horizon.details[0].replace("method: horizon", "horizon")
     model = options.model + (f" (sun {sun[0]:g},{sun[1]:g})" if options.model == "clear"
@@ -119,8 +120,8 @@ def resolve_relief_sky(resolution: Resolution, options: ReliefOptions, method: M
                              "with --multidirectional")
     horizon_method = replace(method, method=HORIZON.name, decay=None, offset=None,
                              piece_size=method.piece_size)
-    horizon = resolve_horizon(horizon_method, info)
-    hp = horizon.method.params
+    horizon_resolved, horizon = resolve_horizon(horizon_method, info)
+    hp = horizon_resolved.params
     params = replace(relief.params, sky=options.sky, sky_directions=hp.directions,
                      sky_radius_m=hp.radius_m, sky_algorithm=hp.algorithm)
     method_out = replace(relief, params=params)
