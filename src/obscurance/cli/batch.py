@@ -94,7 +94,7 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: st
                   f"output {write.dtype}")
         if plan.todo and not scheduler:
             compile_kernels_first(method_opts, relief if product == "relief" else None,
-                                  write.dtype, quiet)
+                                  write.dtype)
         progress = progress_callback(quiet, product)
         summary = run_batch(plan, progress)
     except ObscuranceError as exc:

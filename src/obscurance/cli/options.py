@@ -236,18 +236,21 @@ def nodata_note(info) -> str:  # noqa: ANN001 - a DemInfo
 
 
 def compile_kernels_first(method_opts: MethodOptions, relief: ReliefOptions | None,
-                          dtype: str, quiet: bool) -> None:
+                          dtype: str) -> None:
     """Before a run whose kernels are not compiled yet: compile them in a child process (see
-    :mod:`obscurance.precompile`), saying so unless ``quiet``."""
+    :mod:`obscurance.precompile`), with the one compile notice
+    (:func:`~obscurance.kernel_cache.notify_compiling`: unless ``-q``, in the progress format
+    asked for). Where no cache folder can be written the run compiles in its own process
+    (a child's work would be lost)."""
+    from ..kernel_cache import cache_location, notify_compiling
     from ..planning import check_dtype
     from ..precompile import NO_PRECOMPILE, compile_first, kernels_cached
 
     numpy_dtype = check_dtype(dtype)
-    if os.environ.get(NO_PRECOMPILE) or kernels_cached(method_opts.method, relief is not None,
-                                                       numpy_dtype):
+    if os.environ.get(NO_PRECOMPILE) or cache_location().folder is None or kernels_cached(
+            method_opts.method, relief is not None, numpy_dtype):
         return
-    if not quiet:
-        echo("  compiling the kernels first, in a separate process (cached for later runs)")
+    notify_compiling()
     compile_first(method_opts, relief, numpy_dtype)
 
 

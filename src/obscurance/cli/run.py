@@ -49,7 +49,7 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
             for line in resolution.report:
                 echo(f"  {line}")
             echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")
-        compile_kernels_first(method_opts, relief, write.dtype, quiet)
+        compile_kernels_first(method_opts, relief, write.dtype)
         summary, extras = run_planned(plan, write, progress_callback(quiet, label))
     except ObscuranceError as exc:
         raise click_error(exc) from None
