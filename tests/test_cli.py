@@ -179,7 +179,9 @@ def test_engine_is_no_option(tmp_path, dem_path):
     out = tmp_path / "o.tif"
     result = invoke("run", dem_path, out, "-q", "--engine", "threads")
     assert result.exit_code == 2, result.output
-    assert "No such option '--engine'" in result.output and not out.exists()
+    # click words it "No such option '--engine'" or "No such option: --engine" (8.2)
+    assert "No such option" in result.output and "--engine" in result.output
+    assert not out.exists()
 
 
 def test_report_gives_feet_values_in_metres_and_feet(tmp_path, dem_path):
