@@ -8,12 +8,8 @@ import contextlib
 import logging
 from collections.abc import Iterator
 from dataclasses import replace
-from typing import TYPE_CHECKING
-
 from ..errors import ParameterError
-
-if TYPE_CHECKING:  # pragma: no cover - reading imports this module
-    from .reading import DemInfo
+from .deminfo import DemInfo
 
 
 class _Messages(logging.Handler):

@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,6 +24,7 @@ from rasterio.errors import RasterioError, RasterioIOError
 from rasterio.windows import Window
 
 from .blockcache import BlockCache
+from .deminfo import DemInfo
 from .inputchecks import check_crs, damaged_header, gdal_messages, has_tiff_signature
 from ..errors import BandError, InputError
 
@@ -37,58 +37,6 @@ GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8 * 2 ** 20, "GDAL_NUM_THREADS": "A
 #: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
 #: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
 READER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_NUM_THREADS": "1"}
-
-
-@dataclass(frozen=True)
-class DemInfo:
-    """What we know about one band of an input DEM.
-
-    Attributes
-    ----------
-    path : str
-    band : int
-    width, height : int
-    dtype : str
-    crs_wkt : str
-    transform : affine.Affine
-    nodata : float or None
-        The band's own nodata value (or, when it has none, the first ``--nodata`` value).
-    uses_mask_band : bool
-        True when validity comes from a mask band / alpha rather than a value.
-    extra_nodata : tuple of float
-        Further values that are nodata (``--nodata``, in addition to the band's own nodata
-        and mask).
-    z_unit_from_file : str or None
-        The band's unit string as stored (``ft``, ``metre``, ...), or None.
-    area_or_point : str or None
-    tags : dict
-    scale, offset : float
-        The band's scale and offset: heights are ``raw * scale + offset`` (GDAL's convention).
-    block_shape : (int, int)
-        The band's (rows, cols) block: GDAL decodes whole blocks.
-    """
-
-    path: str
-    band: int
-    width: int
-    height: int
-    dtype: str
-    crs_wkt: str
-    transform: Any
-    nodata: float | None
-    uses_mask_band: bool
-    z_unit_from_file: str | None
-    area_or_point: str | None
-    tags: dict[str, str] = field(default_factory=dict)
-    scale: float = 1.0
-    offset: float = 0.0
-    block_shape: tuple[int, int] = (0, 0)
-    extra_nodata: tuple[float, ...] = ()
-
-    @property
-    def nodata_values(self) -> tuple[float, ...]:
-        """Every value that is nodata: the band's (or the first given) and the further ones."""
-        return (() if self.nodata is None else (self.nodata,)) + self.extra_nodata
 
 
 def nodata_values(nodata: float | Sequence[float] | None) -> tuple[float, ...]:

@@ -67,7 +67,7 @@ class MethodOptions:
         Horizon method: ``pyramid`` (default) or ``exact``.
     z_factor : float, optional
         Vertical exaggeration: the heights are multiplied by it as they are read, before
-        anything is computed (see :func:`~obscurance.io.reading.with_z_factor`).
+        anything is computed (see :func:`~obscurance.io.inputchecks.with_z_factor`).
     """
 
     method: str = DEFAULT_METHOD
