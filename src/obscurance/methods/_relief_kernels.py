@@ -83,6 +83,132 @@ def _line_height(z, r, f, c):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
+def _sampled_columns(sc, n, c0, c1, cols):  # pragma: no cover - compiled
+    """The window columns ``[s_lo, s_hi)`` a sweep line is sampled on: the crop's and ``n``
+    more towards the light (column ``+sc``), within the window."""
+    if sc > 0:
+        return c0, min(cols, c1 + n)
+    return max(0, c0 - n), c1
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_offsets(q, s_lo, width, origin_c):  # pragma: no cover - compiled
+    """``K(col) = floor(-q col)`` and ``f(col) = -q col - K`` in [0, 1) at the ``width``
+    sampled columns from window column ``s_lo`` (``col`` global: ``+ origin_c``)."""
+    kk = np.empty(width, np.int64)
+    ff = np.empty(width)
+    for i in range(width):
+        x = -q * (s_lo + i + origin_c)
+        k = math.floor(x)
+        kk[i] = k
+        ff[i] = x - k
+    return kk, ff
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_range(kk, s_lo, r0, r1, c0, c1, origin_r):  # pragma: no cover - compiled
+    """The first and last sweep line ``j`` that bounds a pixel of the crop: pixel
+    ``(r, c)`` lies between lines ``r + K(c)`` and ``r + K(c) + 1`` (global rows)."""
+    k_lo = kk[c0 - s_lo]
+    k_hi = kk[c0 - s_lo]
+    for c in range(c0, c1):
+        k_lo = min(k_lo, kk[c - s_lo])
+        k_hi = max(k_hi, kk[c - s_lo])
+    return r0 + origin_r + k_lo, r1 - 1 + origin_r + k_hi + 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_samples(j, q, origin_r, origin_c, r0, r1, s_lo, width, o_first, o_last, sc,
+                  n):  # pragma: no cover - compiled
+    """The sample indices ``[i_lo, i_hi)`` line ``j`` needs: the crop's columns (sample
+    indices ``[o_first, o_last)``) where the line is within a row of the crop (its pixels
+    lie between this line and the next), with two columns to spare, and ``n`` more towards
+    the light. A sample elsewhere is in no pixel's window; none: ``(0, 0)``."""
+    if q == 0.0:
+        y = j - origin_r
+        o_lo, o_hi = (o_first, o_last) if r0 - 2 <= y <= r1 + 1 else (0, 0)
+    else:
+        ca = (origin_r + r0 - 2 - j) / q - origin_c - s_lo
+        cb = (origin_r + r1 + 1 - j) / q - origin_c - s_lo
+        o_lo = max(o_first, int(math.floor(min(ca, cb))) - 2)
+        o_hi = min(o_last, int(math.ceil(max(ca, cb))) + 3)
+    if o_hi <= o_lo:
+        return 0, 0
+    if sc > 0:
+        return o_lo, min(width, o_hi + n)
+    return max(0, o_lo - n), o_hi
+
+
+@numba.njit(cache=True, nogil=True)
+def _sample_line(z, g, j, kk, ff, s_lo, i_lo, i_hi, origin_r, origin_c, sc,
+                 drop):  # pragma: no cover - compiled
+    """``g[i] = h(c) - u(c) drop`` on line ``j`` for the samples ``[i_lo, i_hi)`` (window
+    column ``c = s_lo + i``, ``u = sc * global column``): the line's height less the light
+    ray's rise to it; ``-inf`` where the line is outside the window's rows."""
+    for i in range(i_lo, i_hi):
+        c = s_lo + i
+        g[i] = (_line_height(z, j - kk[i] - origin_r, ff[i], c)
+                - drop * (sc * (c + origin_c)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _sliding_maximum(g, dq, m_cur, i_lo, i_hi, s_lo, c0, c1, n, sc, drop,
+                     origin_c):  # pragma: no cover - compiled
+    """``m_cur[c - c0] = M(c) = max_{k=1..n} g(c + sc k) + u(c) drop`` for the crop's
+    columns among the samples ``[i_lo, i_hi)`` (``-inf``: no sample in the window), by a
+    monotone deque ``dq`` of sample indices walking away from the light."""
+    head = 0
+    tail = 0
+    for step in range(max(i_hi - i_lo, 0)):
+        i = i_hi - 1 - step if sc > 0 else i_lo + step
+        c = s_lo + i
+        # the window of column c holds the samples c + sc, ..., c + sc n
+        while head < tail and abs(dq[head] - i) > n:
+            head += 1
+        if c0 <= c < c1:
+            if head < tail:
+                m_cur[c - c0] = g[dq[head]] + drop * (sc * (c + origin_c))
+            else:
+                m_cur[c - c0] = -np.inf
+        while head < tail and g[dq[tail - 1]] <= g[i]:
+            tail -= 1
+        dq[tail] = i
+        tail += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _shade_between_lines(z, j, kk, ff, s_lo, origin_r, r0, r1, c0, m_prev, prev_lo, prev_hi,
+                         m_cur, cur_lo, cur_hi, lit, margin,
+                         fill):  # pragma: no cover - compiled
+    """The pixels between lines ``j - 1`` and ``j``: one per column ``[cur_lo, cur_hi)``
+    where line ``j`` is within a row of the window (elsewhere the pixel is outside it).
+    The light's ray clears the pixel at ``(1 - f) M_{j-1} + f M_j`` (``m_prev`` valid on
+    ``[prev_lo, prev_hi)``); above the pixel's height: ``lit`` cleared; ``margin`` (when
+    ``fill``) gets that height above the pixel's."""
+    for c in range(cur_lo, cur_hi):
+        i = c - s_lo
+        r = j - 1 - kk[i] - origin_r
+        if r < r0 or r >= r1:
+            continue
+        zp = z[r, c]
+        if zp != zp:
+            continue
+        f = ff[i]
+        ma = m_prev[c - c0] if prev_lo <= c < prev_hi else -np.inf
+        mb = m_cur[c - c0]
+        if f == 0.0 or mb == -np.inf:
+            t = ma
+        elif ma == -np.inf:
+            t = mb
+        else:
+            t = ma + f * (mb - ma)
+        if t > zp:
+            lit[r - r0, c - c0] = False
+        if fill:
+            margin[r - r0, c - c0] = t - zp
+
+
+@numba.njit(cache=True, nogil=True)
 def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
                         lit, margin):  # pragma: no cover - compiled
     """Cast shadows by sweeps along the light, for the columns-dominant case.
@@ -102,31 +228,13 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
     that height above the pixel's (``-inf``: none; left as it was where not computed).
     """
     fill = margin.shape[0] > 0
-    rows, cols = z.shape
+    cols = z.shape[1]
     if r1 <= r0 or c1 <= c0:
         return
-    # columns a line is sampled on: the crop and n columns towards the light
-    if sc > 0:
-        s_lo = c0
-        s_hi = min(cols, c1 + n)
-    else:
-        s_lo = max(0, c0 - n)
-        s_hi = c1
+    s_lo, s_hi = _sampled_columns(sc, n, c0, c1, cols)
     width = s_hi - s_lo
-    kk = np.empty(width, np.int64)
-    ff = np.empty(width)
-    for i in range(width):
-        x = -q * (s_lo + i + origin_c)
-        k = math.floor(x)
-        kk[i] = k
-        ff[i] = x - k
-    k_lo = kk[c0 - s_lo]
-    k_hi = kk[c0 - s_lo]
-    for c in range(c0, c1):
-        k_lo = min(k_lo, kk[c - s_lo])
-        k_hi = max(k_hi, kk[c - s_lo])
-    j_lo = r0 + origin_r + k_lo
-    j_hi = r1 - 1 + origin_r + k_hi + 1
+    kk, ff = _line_offsets(q, s_lo, width, origin_c)
+    j_lo, j_hi = _line_range(kk, s_lo, r0, r1, c0, c1, origin_r)
     g = np.empty(width)
     m_prev = np.empty(c1 - c0)
     m_cur = np.empty(c1 - c0)
@@ -135,74 +243,17 @@ def shadow_sweep_kernel(z, origin_r, origin_c, q, sc, drop, n, r0, r1, c0, c1,
     o_first = c0 - s_lo  # the crop's columns, as sample indices
     o_last = c1 - s_lo
     for j in range(j_lo, j_hi + 1):
-        # the columns where the line is within a row of the crop (its pixels lie between
-        # this line and the next), with two columns to spare; the samples: those columns
-        # and n more towards the light (a sample elsewhere is in no pixel's window; one
-        # outside the window's rows is -inf)
-        if q == 0.0:
-            y = j - origin_r
-            o_lo, o_hi = (o_first, o_last) if r0 - 2 <= y <= r1 + 1 else (0, 0)
-        else:
-            ca = (origin_r + r0 - 2 - j) / q - origin_c - s_lo
-            cb = (origin_r + r1 + 1 - j) / q - origin_c - s_lo
-            o_lo = max(o_first, int(math.floor(min(ca, cb))) - 2)
-            o_hi = min(o_last, int(math.ceil(max(ca, cb))) + 3)
-        if o_hi <= o_lo:
-            i_lo, i_hi = 0, 0
-        elif sc > 0:
-            i_lo, i_hi = o_lo, min(width, o_hi + n)
-        else:
-            i_lo, i_hi = max(0, o_lo - n), o_hi
-        for i in range(i_lo, i_hi):
-            c = s_lo + i
-            g[i] = (_line_height(z, j - kk[i] - origin_r, ff[i], c)
-                    - drop * (sc * (c + origin_c)))
+        i_lo, i_hi = _line_samples(j, q, origin_r, origin_c, r0, r1, s_lo, width, o_first,
+                                   o_last, sc, n)
+        _sample_line(z, g, j, kk, ff, s_lo, i_lo, i_hi, origin_r, origin_c, sc, drop)
         # the crop's columns whose M this line gives (elsewhere -inf: the line is outside
         # the window there)
         cur_lo = max(c0, s_lo + i_lo)
         cur_hi = min(c1, s_lo + i_hi)
-        # sliding-window maximum, walking away from the light
-        head = 0
-        tail = 0
-        for step in range(max(i_hi - i_lo, 0)):
-            i = i_hi - 1 - step if sc > 0 else i_lo + step
-            c = s_lo + i
-            # the window of column c holds the samples c + sc, ..., c + sc n
-            while head < tail and abs(dq[head] - i) > n:
-                head += 1
-            if c0 <= c < c1:
-                if head < tail:
-                    m_cur[c - c0] = g[dq[head]] + drop * (sc * (c + origin_c))
-                else:
-                    m_cur[c - c0] = -np.inf
-            while head < tail and g[dq[tail - 1]] <= g[i]:
-                tail -= 1
-            dq[tail] = i
-            tail += 1
+        _sliding_maximum(g, dq, m_cur, i_lo, i_hi, s_lo, c0, c1, n, sc, drop, origin_c)
         if j > j_lo:
-            # the pixels between lines j - 1 and j: one per column, where line j is within a
-            # row of the window (elsewhere the pixel is outside the window)
-            for c in range(cur_lo, cur_hi):
-                i = c - s_lo
-                r = j - 1 - kk[i] - origin_r
-                if r < r0 or r >= r1:
-                    continue
-                zp = z[r, c]
-                if zp != zp:
-                    continue
-                f = ff[i]
-                ma = m_prev[c - c0] if prev_lo <= c < prev_hi else -np.inf
-                mb = m_cur[c - c0]
-                if f == 0.0 or mb == -np.inf:
-                    t = ma
-                elif ma == -np.inf:
-                    t = mb
-                else:
-                    t = ma + f * (mb - ma)
-                if t > zp:
-                    lit[r - r0, c - c0] = False
-                if fill:
-                    margin[r - r0, c - c0] = t - zp
+            _shade_between_lines(z, j, kk, ff, s_lo, origin_r, r0, r1, c0, m_prev, prev_lo,
+                                 prev_hi, m_cur, cur_lo, cur_hi, lit, margin, fill)
         m_prev, m_cur = m_cur, m_prev
         prev_lo, prev_hi = cur_lo, cur_hi
 
