@@ -1,0 +1,228 @@
+"""Small, fast oracles of the compiled kernels: closed forms and brute force from the
+definitions, on DEMs of a few hundred pixels.
+
+These are the selection the mutation tester runs against each kernel module with
+``NUMBA_DISABLE_JIT=1`` (docs/testing.md, "Mutation testing"): each test takes well under a
+second compiled and a few seconds as Python, and each was kept because it kills mutants the
+rest of that selection let through. Nothing here compares the code with itself:
+
+* the horizon integral: W = 1 on every unobstructed tilted plane (the projected-solid-angle
+  normaliser of the tangent plane: its ``s atan(s)`` term); W against the brute-force
+  quadrature of :mod:`oracles.quadrature` at tilted points that see a step and a valley;
+  the sky-view closed form of a pit (k = 0);
+* cast shadows: a box's shadow against the ray-box intersection of the continuous box, for
+  azimuths in every octant, and the shadow length's cut-off;
+* the multiscale method's tapered planes against a weighted least-squares fit written from
+  its definition (numpy's ``lstsq`` over the piece and its 8 neighbours, taper weights).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from oracles.quadrature import reference_obscurance
+
+from obscurance.methods.horizon import horizon_obscurance
+from obscurance.methods.relief import Light, cast_shadows
+
+
+def horizon_w(dem, points, radius_px, decay, algorithm, directions=32, dx=1.0, dy=1.0,
+              valid=None):
+    dem = np.asarray(dem, dtype=np.float64)
+    rows, cols = zip(*points)
+    r0, c0 = min(rows), min(cols)
+    crop = (slice(r0, max(rows) + 1), slice(c0, max(cols) + 1))
+    ok = np.isfinite(dem) if valid is None else valid
+    w = horizon_obscurance(dem, ok, np.full(dem.shape[0], float(dx)), float(dy), 1.0,
+                           radius_px * min(dx, dy), directions, decay, crop=crop,
+                           algorithm=algorithm)
+    return np.array([w[r - r0, c - c0] for r, c in points], dtype=np.float64)
+
+
+# ------------------------------------------------------------------------- horizon integral
+@pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
+@pytest.mark.parametrize("gx, gy", [(0.6, 0.0), (0.0, -1.2), (0.5, 0.9), (-2.0, 0.7)])
+def test_horizon_is_one_on_unobstructed_tilted_planes(algorithm, gx, gy):
+    """No ray about a plane's normal meets the plane: W = 1 whatever its tilt. The visible
+    part of each azimuth's band is weighted by the tangent plane's projected solid angle;
+    an error in that normaliser (its ``s atan(s)`` term) moves W off 1 on a tilted plane."""
+    y, x = np.mgrid[0:15, 0:15].astype(float)
+    w = horizon_w(gx * x + gy * y, [(7, 7)], 6.0, 0.15, algorithm)
+    assert w[0] == pytest.approx(1.0, abs=2e-4)
+
+
+def _step_dem() -> tuple[np.ndarray, list[tuple[int, int]]]:
+    y, x = np.mgrid[0:19, 0:19].astype(float)
+    return 0.4 * x - 0.25 * y + np.where(x >= 12, 3.0, 0.0), [(9, 8), (7, 10), (11, 6)]
+
+
+def _valley_dem() -> tuple[np.ndarray, list[tuple[int, int]]]:
+    y, x = np.mgrid[0:19, 0:19].astype(float)
+    return 0.8 * np.abs(x - 9.0) + 0.3 * y, [(9, 7), (8, 11)]
+
+
+#: |W - reference| allowed at 32 azimuths and radius 7 px: the reference's own error at
+#: 32 x 128 directions (< 2e-3 here), the azimuth rule (< 3e-3) and the exact march's
+#: sampling (< 2e-3); the pyramid's far field is not reached within its exact samples.
+SMALL_TOL = 0.008
+
+
+@pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
+@pytest.mark.parametrize("case", [_step_dem, _valley_dem], ids=["step", "valley"])
+def test_horizon_matches_quadrature_on_small_tilted_dems(algorithm, case):
+    """Tilted P with an obstruction (a step beside a slope, a tilted V-valley), k = 0.3/px:
+    the band weights, the normaliser and the decay all count; the reference marches rays
+    through the bilinear terrain (tests/oracles/quadrature.py)."""
+    dem, points = case()
+    ref = reference_obscurance(dem, 1.0, 1.0, points, 7.0, 0.3, n_u=32, n_v=128, step_px=0.25)
+    got = horizon_w(dem, points, 7.0, 0.3, algorithm)
+    assert ref.min() < 0.97  # the obstruction is seen
+    np.testing.assert_allclose(got, ref, atol=SMALL_TOL)
+
+
+@pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
+def test_horizon_sky_view_of_a_square_pit(algorithm):
+    """k = 0 (every hit hides its ray): W is the sky-view factor. At the centre of a pit
+    whose rim is a square of walls H high at half-width a, every azimuth phi sees a horizon
+    of elevation atan(H / d(phi)), d = a / max(|cos phi|, |sin phi|), so
+    W = (1/2pi) int 1 / (1 + (H/d)^2) dphi."""
+    n, a, height = 17, 5, 4.0
+    z = np.zeros((n, n))
+    c = n // 2
+    z[np.maximum(np.abs(np.arange(n)[:, None] - c), np.abs(np.arange(n)[None, :] - c)) >= a] \
+        = height
+    phi = (np.arange(4096) + 0.5) * 2 * math.pi / 4096
+    d_lo = (a - 1) / np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))  # the wall's foot
+    d_hi = a / np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))  # its top edge
+    w_lo = float(np.mean(1.0 / (1.0 + (height / d_lo) ** 2)))
+    w_hi = float(np.mean(1.0 / (1.0 + (height / d_hi) ** 2)))
+    w = horizon_w(z, [(c, c)], 9.0, 0.0, algorithm, directions=64)[0]  # the corners: 7.1 px
+    assert w_lo - 0.01 <= w <= w_hi + 0.01, (w_lo, w, w_hi)
+    assert w_hi - w_lo > 0.05 and 0.0 < w < 0.9
+
+
+# ----------------------------------------------------------------------------- cast shadows
+BOX_N = 32
+BOX = (13, 18, 12, 17, 6.0)  # rows r0..r1, columns c0..c1 (inclusive), height
+
+
+def _box_dem() -> np.ndarray:
+    r0, r1, c0, c1, h = BOX
+    z = np.zeros((BOX_N, BOX_N))
+    z[r0:r1 + 1, c0:c1 + 1] = h
+    return z
+
+
+def _box_oracle(light: Light, max_len: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lit, decided): a ground pixel (z = 0) is in shadow when its ray towards the light
+    meets the continuous box [r0 - 1/2, r1 + 1/2] x [c0 - 1/2, c1 + 1/2] (the bilinear
+    faces ramp over the pixel beside it) at a horizontal distance t below the ray's reach,
+    min(H / tan(altitude), max_len). A pixel is *decided* when the answer stays the same with
+    the box 1.5 px larger or smaller and the reach 1.5 px longer or shorter, and the pixel is
+    not on the box or beside it."""
+    r0, r1, c0, c1, h = BOX
+    az, alt = math.radians(light.azimuth), math.radians(light.altitude)
+    de, dn = math.sin(az), math.cos(az)  # towards the light: east = +col, north = -row
+    reach = min(h / math.tan(alt), max_len)
+    t = np.linspace(0.0, reach + 2.0, int((reach + 2.0) * 40) + 1)
+    r, c = np.mgrid[0:BOX_N, 0:BOX_N].astype(float)
+    rr = r[..., None] - t * dn
+    cc = c[..., None] + t * de
+
+    def blocked(margin: float, limit: float) -> np.ndarray:
+        inside = ((rr >= r0 - 0.5 - margin) & (rr <= r1 + 0.5 + margin)
+                  & (cc >= c0 - 0.5 - margin) & (cc <= c1 + 0.5 + margin))
+        return np.any(inside & (t < limit), axis=-1)
+
+    lit = ~blocked(0.0, reach)
+    variants = [blocked(m, reach + d) for m in (-1.5, 1.5) for d in (-1.5, 1.5)]
+    decided = np.all([v == variants[0] for v in variants], axis=0)
+    decided &= ~((r >= r0 - 2) & (r <= r1 + 2) & (c >= c0 - 2) & (c <= c1 + 2))
+    return lit, decided
+
+
+@pytest.mark.parametrize("azimuth", [0.0, 37.0, 90.0, 151.0, 200.0, 243.0, 270.0, 322.0])
+def test_box_shadow_matches_the_continuous_box(azimuth):
+    """Every octant of the light's azimuth (both sweep orientations, both directions);
+    altitude 25 degrees: the shadow reaches H / tan(25) = 12.9 px."""
+    light = Light(azimuth, 25.0)
+    lit, decided = _box_oracle(light, 100.0)
+    got = cast_shadows(_box_dem(), np.ones(BOX_N), 1.0, light, 100.0)
+    assert (~lit & decided).sum() >= 20  # a shadow to find
+    np.testing.assert_array_equal(got[decided], lit[decided])
+
+
+@pytest.mark.parametrize("azimuth", [90.0, 200.0])
+def test_box_shadow_is_cut_at_the_shadow_length(azimuth):
+    """Only terrain within the shadow length (ground distance) blocks the light."""
+    light = Light(azimuth, 12.0)  # reach 28 px: cut at 9 px
+    lit, decided = _box_oracle(light, 9.0)
+    got = cast_shadows(_box_dem(), np.ones(BOX_N), 1.0, light, 9.0)
+    assert (~lit & decided).sum() >= 10
+    np.testing.assert_array_equal(got[decided], lit[decided])
+
+
+def test_box_shadow_on_unequal_pixels():
+    """Pixels 2 m wide and 1 m high: the ground distance, not the pixel count, decides."""
+    light = Light(90.0, 45.0)  # from the east: the shadow falls west, 6 m: 3 px of 2 m
+    z = _box_dem()
+    got = cast_shadows(z, np.full(BOX_N, 2.0), 1.0, light, 100.0)
+    r0, r1, c0, c1, _ = BOX
+    rows = slice(r0 + 1, r1)
+    assert got[rows, c0 - 4].all() and got[rows, c0 - 5].all() and not got[rows, c0 - 2].any()
+
+
+# ------------------------------------------------------------ the multiscale tapered planes
+def _tapered_planes_lstsq(z, valid, ny, nx):
+    """Each piece's plane z = level + gx u + gy v (u, v from the piece's centre, in pixels)
+    by weighted least squares over the valid pixels of the piece and its 8 neighbours, a
+    pixel of neighbour (a, b) weighted TAPS[a + 1] TAPS[b + 1] (taper of the method's
+    definition: 1/2 the piece, 1/4 the pieces beside it per axis)."""
+    taps = (0.25, 0.5, 0.25)
+    py, px = z.shape[0] // ny, z.shape[1] // nx
+    out = np.zeros((py, px, 4))
+    rows, cols = np.mgrid[0:z.shape[0], 0:z.shape[1]]
+    for j in range(py):
+        for i in range(px):
+            v = rows + 0.5 - (j + 0.5) * ny
+            u = cols + 0.5 - (i + 0.5) * nx
+            a = np.clip(rows // ny - j, -2, 2)
+            b = np.clip(cols // nx - i, -2, 2)
+            near = (np.abs(a) <= 1) & (np.abs(b) <= 1) & valid
+            w = np.where(near, np.take(taps, np.clip(a + 1, 0, 2))
+                         * np.take(taps, np.clip(b + 1, 0, 2)), 0.0)
+            sw = np.sqrt(w[near])
+            design = np.stack([np.ones(sw.size), u[near], v[near]], axis=1) * sw[:, None]
+            coef = np.linalg.lstsq(design, z[near] * sw, rcond=None)[0]
+            out[j, i] = (*coef, w.sum() / (nx * ny))
+    return out
+
+
+def test_tapered_planes_are_weighted_least_squares():
+    """The compiled moment sums and tapered fit (and the numpy reference the method keeps)
+    against a weighted least-squares fit from the definition, on rough terrain with holes,
+    pieces of 4 x 3 pixels (unequal axes), edge pieces whose neighbours are missing."""
+    from obscurance.methods import _tapered_kernels as t
+    from obscurance.methods.spline import SplineParams
+    from obscurance.methods.tapered_planes import TAPS, tapered_fit
+
+    ny, nx, py, px = 3, 4, 5, 4
+    rng = np.random.default_rng(7)
+    z = rng.normal(size=(py * ny, px * nx)).cumsum(axis=0).cumsum(axis=1)
+    valid = rng.random(z.shape) > 0.2
+    expected = _tapered_planes_lstsq(z, valid, ny, nx)
+    moments = t.piece_moments(np.where(valid, z, np.nan), valid, 0, 0, ny, nx, py, px)
+    value, gx, gy = np.empty(py * px), np.empty(py * px), np.empty(py * px)
+    usable, coverage = np.empty(py * px, np.bool_), np.empty(py * px)
+    t.tapered_planes(moments, np.array(TAPS), ny, nx, 0.5, 1e-9, value, gx, gy, usable,
+                     coverage)
+    assert usable.all()
+    got = np.stack([value, gx, gy, coverage], axis=1).reshape(py, px, 4)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)
+    reference = tapered_fit(np.where(valid, z, 0.0), valid, SplineParams(piece_x=nx, piece_y=ny, offset=1.0, decay=0.1),
+                            0.5, 1e-9)
+    np.testing.assert_allclose(np.stack([reference[0], reference[1], reference[2],
+                                         reference[4]], axis=-1), expected, rtol=1e-9,
+                               atol=1e-9)
