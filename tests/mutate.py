@@ -11,8 +11,9 @@ Operators (the kinds of the planted errors): ``+ <-> -``, ``* <-> /``, ``// -> /
 ``< <-> <=``, ``> <-> >=``, ``== <-> !=``, ``+= <-> -=``, ``min <-> max``, numeric constants
 ``+1``, ``-1`` and ``x1.5`` (``0`` -> ``1``), an index ``+1``/``-1``, a dropped term
 (``a + b -> a``, ``a + b -> b``, ``a * b -> a``), a dropped unary minus, ``and <-> or``.
-Docstrings, strings, annotations, decorators and lines marked ``pragma: no mutate`` are left
-alone.
+Docstrings, strings, annotations, decorators, ``except ImportError`` fallbacks (for other
+numba versions) and lines marked ``pragma: no mutate`` are left alone; so are the LLVM
+intrinsics when the kernels run as Python (they are replaced, below).
 
 Under ``NUMBA_DISABLE_JIT=1`` the copy's LLVM intrinsics, which cannot run as Python
 (``_horizon_bands._pow2_f32``, ``_horizon_kernels._ctz``), are replaced by their Python
@@ -38,6 +39,7 @@ import os
 import random
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -92,8 +94,9 @@ def _offsets(source: str) -> list[int]:
 class _Finder(ast.NodeVisitor):
     """Collects (start, end, replacement, kind) edits of the source."""
 
-    def __init__(self, source: str) -> None:
+    def __init__(self, source: str, compiled: bool = True) -> None:
         self.source = source
+        self.compiled = compiled
         self.starts = _offsets(source)
         self.edits: list[tuple[int, int, str, str]] = []
         self.tokens = [t for t in tokenize.generate_tokens(io.StringIO(source).readline)
@@ -128,6 +131,9 @@ class _Finder(ast.NodeVisitor):
 
     # -- what is never mutated
     def visit_FunctionDef(self, node: ast.FunctionDef) -> None:
+        names = {getattr(d, "id", getattr(d, "attr", "")) for d in node.decorator_list}
+        if "intrinsic" in names and not self.compiled:
+            return  # replaced by its Python equivalent under NUMBA_DISABLE_JIT
         body = node.body
         if body and isinstance(body[0], ast.Expr) and isinstance(
                 getattr(body[0], "value", None), ast.Constant):
@@ -152,6 +158,11 @@ class _Finder(ast.NodeVisitor):
     def visit_If(self, node: ast.If) -> None:
         if isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
             return
+        self.generic_visit(node)
+
+    def visit_ExceptHandler(self, node: ast.ExceptHandler) -> None:
+        if isinstance(node.type, ast.Name) and node.type.id == "ImportError":
+            return  # a fallback for another numba version: never runs here
         self.generic_visit(node)
 
     def visit_Import(self, node: ast.Import) -> None:
@@ -262,8 +273,8 @@ class _Finder(ast.NodeVisitor):
             self.add(a, b, new, f"{value!r} -> {new}", node.lineno)
 
 
-def find_mutants(source: str) -> list[Mutant]:
-    finder = _Finder(source)
+def find_mutants(source: str, compiled: bool = True) -> list[Mutant]:
+    finder = _Finder(source, compiled)
     finder.visit(ast.parse(source))
     seen = set()
     mutants = []
@@ -310,10 +321,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", default="", help="only these mutant ids (comma-separated)")
     parser.add_argument("--json", default="", help="write the results here")
     args = parser.parse_args(argv)
+    # stopped (kill PID): the running selection is killed and the copy removed
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
 
     target = PACKAGE / args.module
     source = target.read_text(encoding="utf-8")
-    mutants = find_mutants(source)
+    mutants = find_mutants(source, compiled=args.jit)
     total = len(mutants)
     if args.lines:
         lo, hi = (int(x) for x in args.lines.split("-"))

@@ -23,6 +23,7 @@ import math
 import numpy as np
 import pytest
 from oracles.quadrature import reference_obscurance
+from scipy.integrate import quad
 
 from obscurance.methods.horizon import horizon_obscurance
 from obscurance.methods.relief import Light, cast_shadows
@@ -101,6 +102,64 @@ def test_horizon_sky_view_of_a_square_pit(algorithm):
     w = horizon_w(z, [(c, c)], 9.0, 0.0, algorithm, directions=64)[0]  # the corners: 7.1 px
     assert w_lo - 0.01 <= w <= w_hi + 0.01, (w_lo, w, w_hi)
     assert w_hi - w_lo > 0.05 and 0.0 < w < 0.9
+
+
+def _band_definition(t0, t1, s, tp, d, dp, decay):
+    """A band's deficit from its definition: the projected-solid-angle weight
+    int_{t0}^{t1} (t - s) / (1 + t^2)^2 dt (scipy's quad) times exp(-decay L) of the band's
+    middle-angle ray (tangent tan((atan t0 + atan t1) / 2)), L its 3-D distance to where it
+    crosses the straight terrain from the previous sample (dp, tp dp) to the current one
+    (d, t1 d); no previous terrain (tp = -inf): at the current sample."""
+    weight = quad(lambda t: (t - s) / (1.0 + t * t) ** 2, t0, t1, epsabs=1e-13)[0]
+    tm = math.tan(0.5 * (math.atan(t0) + math.atan(t1)))
+    if np.isfinite(tp):  # y = tm x meets y = tp dp + (x - dp) (t1 d - tp dp) / (d - dp)
+        slope = (t1 * d - tp * dp) / (d - dp)
+        x = (tp * dp - slope * dp) / (tm - slope)
+    else:
+        x = d
+    return max(weight, 0.0) * math.exp(-decay * x * math.sqrt(1.0 + tm * tm))
+
+
+def test_band_deficits_follow_their_definition():
+    """The closed-form band weight (the arctangent difference by its series, written
+    without cancellation) and the float32 exponential, against the integral and math.exp,
+    for bands below and above the tangent plane, near and far, with and without terrain
+    before them."""
+    from obscurance.methods._horizon_bands import band_deficits
+
+    rng = np.random.default_rng(3)
+    n = 400
+    t0 = rng.uniform(-1.5, 2.0, n)
+    dt = rng.uniform(1e-3, 0.09, n) * (1.0 + t0 * t0)  # at most ~SUB radians
+    s = np.minimum(rng.uniform(-1.5, 1.5, n), t0 - 0.01)  # the band above the tangent plane
+    d = rng.uniform(1.0, 40.0, n)
+    dp = d * rng.uniform(0.6, 0.97, n)
+    tp = np.where(rng.random(n) < 0.2, -np.inf, t0 - rng.uniform(0.0, 0.5, n))
+    decay = 0.07
+    f32 = [np.asarray(a, dtype=np.float32) for a in (t0, dt, s, tp, d, dp)]
+    out = np.empty(n, np.float32)
+    band_deficits(n, *f32, decay, out)
+    t0, dt, s, tp, d, dp = (a.astype(np.float64) for a in f32)
+    expected = np.array([_band_definition(t0[i], t0[i] + dt[i], s[i], tp[i], d[i], dp[i],
+                                          decay) for i in range(n)])
+    np.testing.assert_allclose(out, expected, rtol=2e-4, atol=1e-7)
+
+
+@pytest.mark.parametrize("paired", [False, True])
+def test_tangent_weights_follow_their_definition(paired):
+    """The unobstructed weight of an azimuth whose tangent plane rises at tangent s:
+    T(s) = int_s^inf (t - s) / (1 + t^2)^2 dt (quad); paired, T(s) + T(-s)."""
+    from obscurance.methods._horizon_bands import tangent_weights
+
+    sv = np.array([-3.0, -1.0, -0.3, 0.0, 0.2, 0.7, 1.5, 4.0])
+
+    def t_of(s):
+        return quad(lambda t: (t - s) / (1.0 + t * t) ** 2, s, np.inf, epsabs=1e-13)[0]
+
+    tsum = np.zeros(sv.size)
+    tangent_weights(sv.size, sv, paired, True, tsum)
+    expected = [t_of(x) + (t_of(-x) if paired else 0.0) for x in sv]
+    np.testing.assert_allclose(tsum, expected, rtol=1e-9, atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- cast shadows
