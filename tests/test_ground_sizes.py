@@ -78,3 +78,56 @@ def test_lengths_follow_the_documented_rule():
     assert g.metres == pytest.approx(0.01 * 3600 * cell.dy_m)
     assert length_to_unit(parse_length("3km", ("m", "km")), "m") == pytest.approx(3000.0)
     assert length_to_unit(parse_length("250cm", ("m", "cm")), "m") == pytest.approx(2.5)
+
+
+# ------------------------------------------------------------------ projections' scale
+def test_web_mercator_pixels_are_the_ellipsoids_arcs():
+    """EPSG:3857 maps (lon, lat) of the ellipsoid with the sphere's formulas, x = a lon,
+    y = a ln tan(pi/4 + lat/2): a map pixel dx wide is dx N cos(phi) / a of ground east-west
+    and dy M cos(phi) / a north-south (M, N the ellipsoid's radii), per row east-west.
+
+    PROJ's factors for EPSG:3857 are the sphere's (sec phi both ways), which puts the ground
+    pixel 0.17 % short east-west and 0.15 % long north-south at
+    46 degrees: the tolerances allow for that, and still catch a scale applied wrongly."""
+    crs = CRS.from_epsg(3857).to_wkt()
+    size, rows, cols = 14.0, 400, 300
+    top = A * math.log(math.tan(math.pi / 4 + math.radians(46.0) / 2))
+    transform = Affine(size, 0, 1.2e6, 0, -size, top)
+    cell = ground_cell(crs, transform, cols, rows)
+
+    def lat_of(y: float) -> float:
+        return math.degrees(2.0 * math.atan(math.exp(y / A)) - math.pi / 2)
+
+    centre = lat_of(top - size * rows / 2.0)
+    phi = math.radians(centre)
+    w = 1.0 - E2 * math.sin(phi) ** 2
+    assert cell.dx_m == pytest.approx(size * math.cos(phi) / math.sqrt(w), rel=2.5e-3)
+    assert cell.dy_m == pytest.approx(size * math.cos(phi) * (1.0 - E2) / w ** 1.5, rel=2.5e-3)
+    # per row: the ratio to the centre row's, where the sphere's and the ellipsoid's agree
+    rows_m = ground_rows(crs, transform, cell).dx_at(np.array([0.0, 100.0, 399.0]))
+    for r, got in zip((0.0, 100.0, 399.0), rows_m):
+        p = math.radians(lat_of(top - size * (r + 0.5)))
+        assert got / cell.dx_m == pytest.approx(math.cos(p) / math.cos(phi), rel=1e-6)
+
+
+@pytest.mark.parametrize("west_km, east_km, scaled", [(-300.0, 290.0, False),
+                                                      (-420.0, -150.0, True)])
+def test_utm_scale_far_from_the_central_meridian(west_km, east_km, scaled):
+    """UTM's scale k0 (1 + x^2 / (2 k0^2 R^2)) at x from the central meridian (the sphere's
+    Transverse Mercator; the ellipsoid's differs by < 2e-5 here): within 1e-3 of 1 up to
+    about 330 km, where the nominal pixel is the ground's; beyond, the ground pixel is the
+    map pixel over the scale at the raster's centre."""
+    crs = CRS.from_epsg(32633).to_wkt()
+    size = 30.0
+    cols = int(round((east_km - west_km) * 1000.0 / size))
+    transform = Affine(size, 0, 500000.0 + west_km * 1000.0, 0, -size, 5.0e6)
+    cell = ground_cell(crs, transform, cols, 200)
+    if not scaled:
+        assert (cell.dx_m, cell.dy_m) == (size, size)
+        return
+    x = (west_km + east_km) / 2.0 * 1000.0
+    k0, radius = 0.9996, 6371000.0
+    k = k0 * (1.0 + x * x / (2.0 * k0 * k0 * radius * radius))
+    assert cell.scales is not None and abs(k - 1.0) > 5e-4
+    assert cell.dx_m == pytest.approx(size / k, rel=3e-5)
+    assert cell.dy_m == pytest.approx(size / k, rel=3e-5)
