@@ -23,6 +23,7 @@ import math
 import numpy as np
 import pytest
 from oracles.quadrature import reference_obscurance
+from scipy import integrate
 from scipy.integrate import quad
 
 from obscurance.methods.horizon import horizon_obscurance
@@ -143,6 +144,11 @@ def test_band_deficits_follow_their_definition():
     expected = np.array([_band_definition(t0[i], t0[i] + dt[i], s[i], tp[i], d[i], dp[i],
                                           decay) for i in range(n)])
     np.testing.assert_allclose(out, expected, rtol=2e-4, atol=1e-7)
+    # far and strongly decayed (k L up to ~250, past float32's exponent range): no deficit
+    band_deficits(n, *f32, 8.0, out)
+    expected = np.array([_band_definition(t0[i], t0[i] + dt[i], s[i], tp[i], d[i], dp[i],
+                                          8.0) for i in range(n)])
+    np.testing.assert_allclose(out, expected, rtol=2e-4, atol=1e-30)
 
 
 @pytest.mark.parametrize("paired", [False, True])
@@ -160,6 +166,59 @@ def test_tangent_weights_follow_their_definition(paired):
     tangent_weights(sv.size, sv, paired, True, tsum)
     expected = [t_of(x) + (t_of(-x) if paired else 0.0) for x in sv]
     np.testing.assert_allclose(tsum, expected, rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------------ sky
+def _sky_at(z, point, model, radius, algorithm, directions=64):
+    from obscurance.methods.sky import sky_illumination
+
+    z = np.asarray(z, float)
+    crop = (slice(point[0], point[0] + 1), slice(point[1], point[1] + 1))
+    return float(sky_illumination(z, np.ones(z.shape, bool), np.ones(z.shape[0]), 1.0, 1.0,
+                                  radius, directions, (model,), (315.0, 45.0),
+                                  algorithm=algorithm, crop=crop)[0][0, 0])
+
+
+@pytest.mark.parametrize("slope_deg, azimuth_deg", [(20, 0), (40, 120), (55, 250)])
+def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg):
+    """A plane tilted by a sees the uniform sky's (1 + cos a) / 2; under the overcast sky
+    (radiance (1 + 2 sin e) / 3, the flat plain's irradiance 7 pi / 9) the irradiance
+    int L(e) (omega . n) cos(e) de dphi over the sky above the plane (e > 0 and
+    e > atan(t cos(phi - azimuth))), by scipy's dblquad."""
+    y, x = np.mgrid[0:15, 0:15].astype(float)
+    t = math.tan(math.radians(slope_deg))
+    az = math.radians(azimuth_deg)
+    z = t * (x * math.sin(az) - y * math.cos(az))  # rises towards azimuth_deg
+    uniform = (1.0 + math.cos(math.radians(slope_deg))) / 2.0
+    assert _sky_at(z, (7, 7), "uniform", 6.0, "exact") == pytest.approx(uniform, abs=2e-3)
+    normal = np.array([-t * math.sin(az), -t * math.cos(az), 1.0]) / math.hypot(t, 1.0)
+
+    def irradiance(e, phi):
+        omega = (math.cos(e) * math.sin(phi), math.cos(e) * math.cos(phi), math.sin(e))
+        return (1 + 2 * math.sin(e)) / 3 * max(float(np.dot(omega, normal)), 0.0) * math.cos(e)
+
+    overcast = integrate.dblquad(
+        irradiance, 0.0, 2 * math.pi, lambda phi: max(0.0, math.atan(t * math.cos(phi - az))),
+        math.pi / 2, epsabs=1e-9)[0] / (7 * math.pi / 9)
+    assert _sky_at(z, (7, 7), "overcast", 6.0, "exact") == pytest.approx(overcast, abs=3e-3)
+
+
+@pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
+def test_sky_of_a_square_pit(algorithm):
+    """At the centre of a square pit (walls H high at half-width a, as the horizon's pit
+    test), the uniform sky's illumination is the sky-view factor mean(1 / (1 + (H/d)^2))
+    between the walls' foot and top."""
+    n, a, height = 17, 5, 4.0
+    z = np.zeros((n, n))
+    c = n // 2
+    z[np.maximum(np.abs(np.arange(n)[:, None] - c), np.abs(np.arange(n)[None, :] - c)) >= a] \
+        = height
+    phi = (np.arange(4096) + 0.5) * 2 * math.pi / 4096
+    edge = np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))
+    w_lo = float(np.mean(1.0 / (1.0 + (height * edge / (a - 1)) ** 2)))
+    w_hi = float(np.mean(1.0 / (1.0 + (height * edge / a) ** 2)))
+    s = _sky_at(z, (c, c), "uniform", 9.0, algorithm)
+    assert w_lo - 0.01 <= s <= w_hi + 0.01, (w_lo, s, w_hi)
 
 
 # ----------------------------------------------------------------------------- cast shadows
