@@ -339,8 +339,57 @@ def test_tapered_planes_are_weighted_least_squares():
     assert usable.all()
     got = np.stack([value, gx, gy, coverage], axis=1).reshape(py, px, 4)
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)
+    # the same pieces inside a larger window (rows and columns outside every piece: left out)
+    big = np.full((py * ny + 4, px * nx + 5), 1e6)
+    big_valid = np.ones(big.shape, bool)
+    big[1:1 + py * ny, 2:2 + px * nx] = np.where(valid, z, np.nan)
+    big_valid[1:1 + py * ny, 2:2 + px * nx] = valid
+    moved = t.piece_moments(big, big_valid, -1, -2, ny, nx, py, px)
+    np.testing.assert_allclose(moved, moments, rtol=1e-12, atol=1e-9)
     reference = tapered_fit(np.where(valid, z, 0.0), valid, SplineParams(piece_x=nx, piece_y=ny, offset=1.0, decay=0.1),
                             0.5, 1e-9)
     np.testing.assert_allclose(np.stack([reference[0], reference[1], reference[2],
                                          reference[4]], axis=-1), expected, rtol=1e-9,
                                atol=1e-9)
+
+
+# -------------------------------------------------------------------- the fused direct light
+def _lambert(gx: float, gy: float, azimuth: float, altitude: float) -> float:
+    """cos of the angle between a plane's normal (-dz/dE, -dz/dN, 1) and the direction to a
+    light at (azimuth, altitude): the geometry, not Horn's formula."""
+    az, alt = math.radians(azimuth), math.radians(altitude)
+    light = np.array([math.cos(alt) * math.sin(az), math.cos(alt) * math.cos(az), math.sin(alt)])
+    normal = np.array([-gx, -gy, 1.0]) / math.sqrt(1.0 + gx * gx + gy * gy)
+    return float(np.dot(normal, light))
+
+
+def test_relief_kernel_on_planes():
+    """On a plane (Horn's gradient is exact there; pixels 2 m x 3 m) the
+    fused kernel is clip(diffuse sum_k I_k max(cos_k, 0) [lit_k] + ambient W, 0, 1), with
+    three lights, one of them blocked on half the raster."""
+    from obscurance.methods._relief_kernels import relief_kernel
+
+    rows, cols = 9, 11
+    dx = np.full(rows, 2.0)  # east-west metres per row
+    dy = 3.0
+    gx, gy = 0.4, -0.7  # dz/dE, dz/dN
+    east = np.cumsum(np.ones((rows, cols)), axis=1) * dx[:, None]
+    north = -np.arange(rows, dtype=float)[:, None] * dy * np.ones((1, cols))
+    z = gx * east + gy * north
+    lights = [(315.0, 45.0, 1.0), (100.0, 20.0, 0.6), (200.0, 60.0, 0.3)]
+    az = np.radians([x[0] for x in lights])
+    alt = np.radians([x[1] for x in lights])
+    intensity = np.array([x[2] for x in lights])
+    lit = np.ones((3, rows, cols), np.bool_)
+    lit[1, :, 5:] = False  # the second light blocked on the east half
+    w = np.full((rows, cols), 0.8)
+    out = np.empty((rows, cols), np.float32)
+    relief_kernel(z, dx, dy, 0, rows, 0, cols, np.sin(az), np.cos(az), np.sin(alt),
+                  np.cos(alt), intensity, np.empty(0), lit, True, w, 0.3, 0.5, out,
+                  np.ones((3, 0, 0)), False, np.ones((0, 0)), False)
+    for r in range(1, rows - 1):
+        for c in range(1, cols - 1):
+            direct = sum(i * max(_lambert(gx, gy, a, h), 0.0)
+                         for k, (a, h, i) in enumerate(lights) if lit[k, r, c])
+            assert out[r, c] == pytest.approx(min(max(0.5 * direct + 0.3 * 0.8, 0.0), 1.0),
+                                              abs=1e-6), (r, c)
