@@ -393,3 +393,36 @@ def test_relief_kernel_on_planes():
                          for k, (a, h, i) in enumerate(lights) if lit[k, r, c])
             assert out[r, c] == pytest.approx(min(max(0.5 * direct + 0.3 * 0.8, 0.0), 1.0),
                                               abs=1e-6), (r, c)
+
+
+@pytest.mark.parametrize("t0, t1, tp", [(-0.8, 2.5, 0.1), (0.05, 0.12, -0.3), (-3.0, 6.0, -np.inf),
+                                        (0.3, 1.9, 0.29)])
+def test_split_band_pieces_follow_their_definition(t0, t1, tp):
+    """A band (t0, t1] is cut into the fewest pieces of equal angle at most SUB radians; each
+    piece but the last is given the part of the terrain segment from the previous sample
+    (dp, tp dp) to the current one (d, t1 d) below its top ray, i.e. the horizontal distance
+    where that ray crosses the segment (d for the last piece, and without terrain before)."""
+    from obscurance.methods._horizon_bands import SUB, split_band
+
+    d, dp, s = 9.0, 8.0, -0.2
+    size = 64
+    bufs = [np.zeros(size, np.float32) for _ in range(6)]
+    n = split_band(0, t0, t1, s, tp, d, dp, *bufs)
+    r0, rdt, rs, rp, rd, rdp = (b[:n].astype(np.float64) for b in bufs)
+    angle = math.atan(t1) - math.atan(t0)
+    assert n == math.ceil(angle / SUB - 1e-12)
+    tops = r0 + rdt
+    np.testing.assert_allclose(np.diff(np.arctan(np.concatenate([[t0], tops]))), angle / n,
+                               rtol=1e-5)
+    np.testing.assert_allclose(r0[0], t0, rtol=1e-6)
+    np.testing.assert_allclose(r0[1:], tops[:-1], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(tops[-1], t1, rtol=1e-6)
+    assert np.all(rs == np.float32(s)) and np.all(rdp == np.float32(dp))
+    assert np.all((rp == np.float32(tp)) | (np.isinf(tp) & np.isinf(rp)))
+    for j in range(n):
+        if j == n - 1 or not np.isfinite(tp):
+            want = d
+        else:  # y = tr x meets the segment from (dp, tp dp) to (d, t1 d)
+            slope = (t1 * d - tp * dp) / (d - dp)
+            want = (tp * dp - slope * dp) / (tops[j] - slope)
+        assert rd[j] == pytest.approx(want, rel=1e-5), j
