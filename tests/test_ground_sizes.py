@@ -131,3 +131,12 @@ def test_utm_scale_far_from_the_central_meridian(west_km, east_km, scaled):
     assert cell.scales is not None and abs(k - 1.0) > 5e-4
     assert cell.dx_m == pytest.approx(size / k, rel=3e-5)
     assert cell.dy_m == pytest.approx(size / k, rel=3e-5)
+
+
+@pytest.mark.parametrize("text", ["0", "0m", "-2km", "0deg"])
+def test_lengths_must_be_positive(text):
+    from obscurance.errors import ParameterError
+
+    cell = ground_cell(WGS84, Affine(1.0 / 3600, 0, 10.0, 0, -1.0 / 3600, 45.5), 100, 100)
+    with pytest.raises(ParameterError, match="must be positive"):
+        ground_length(text, "--radius", cell)
