@@ -103,6 +103,11 @@ def test_horizon_sky_view_of_a_square_pit(algorithm):
     w = horizon_w(z, [(c, c)], 9.0, 0.0, algorithm, directions=64)[0]  # the corners: 7.1 px
     assert w_lo - 0.01 <= w <= w_hi + 0.01, (w_lo, w, w_hi)
     assert w_hi - w_lo > 0.05 and 0.0 < w < 0.9
+    # nodata on the floor beside P never occludes, nor makes P nodata: the same W
+    holes = z.copy()
+    holes[c, c + 1] = holes[c - 2, c] = np.nan
+    got = horizon_w(holes, [(c, c), (c, c + 1)], 9.0, 0.0, algorithm, directions=64)
+    assert got[0] == pytest.approx(w, abs=1e-6) and np.isnan(got[1])
 
 
 def _band_definition(t0, t1, s, tp, d, dp, decay):
@@ -179,8 +184,9 @@ def _sky_at(z, point, model, radius, algorithm, directions=64):
                                   algorithm=algorithm, crop=crop)[0][0, 0])
 
 
+@pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
 @pytest.mark.parametrize("slope_deg, azimuth_deg", [(20, 0), (40, 120), (55, 250)])
-def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg):
+def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg, algorithm):
     """A plane tilted by a sees the uniform sky's (1 + cos a) / 2; under the overcast sky
     (radiance (1 + 2 sin e) / 3, the flat plain's irradiance 7 pi / 9) the irradiance
     int L(e) (omega . n) cos(e) de dphi over the sky above the plane (e > 0 and
@@ -190,7 +196,7 @@ def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg):
     az = math.radians(azimuth_deg)
     z = t * (x * math.sin(az) - y * math.cos(az))  # rises towards azimuth_deg
     uniform = (1.0 + math.cos(math.radians(slope_deg))) / 2.0
-    assert _sky_at(z, (7, 7), "uniform", 6.0, "exact") == pytest.approx(uniform, abs=2e-3)
+    assert _sky_at(z, (7, 7), "uniform", 6.0, algorithm) == pytest.approx(uniform, abs=2e-3)
     normal = np.array([-t * math.sin(az), -t * math.cos(az), 1.0]) / math.hypot(t, 1.0)
 
     def irradiance(e, phi):
@@ -200,7 +206,7 @@ def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg):
     overcast = integrate.dblquad(
         irradiance, 0.0, 2 * math.pi, lambda phi: max(0.0, math.atan(t * math.cos(phi - az))),
         math.pi / 2, epsabs=1e-9)[0] / (7 * math.pi / 9)
-    assert _sky_at(z, (7, 7), "overcast", 6.0, "exact") == pytest.approx(overcast, abs=3e-3)
+    assert _sky_at(z, (7, 7), "overcast", 6.0, algorithm) == pytest.approx(overcast, abs=3e-3)
 
 
 @pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
