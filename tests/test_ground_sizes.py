@@ -111,12 +111,13 @@ def test_web_mercator_pixels_are_the_ellipsoids_arcs():
 
 
 @pytest.mark.parametrize("west_km, east_km, scaled", [(-300.0, 290.0, False),
-                                                      (-420.0, -150.0, True)])
+                                                      (-420.0, -150.0, True),
+                                                      (-100.0, 420.0, True)])
 def test_utm_scale_far_from_the_central_meridian(west_km, east_km, scaled):
     """UTM's scale k0 (1 + x^2 / (2 k0^2 R^2)) at x from the central meridian (the sphere's
     Transverse Mercator; the ellipsoid's differs by < 2e-5 here): within 1e-3 of 1 up to
-    about 330 km, where the nominal pixel is the ground's; beyond, the ground pixel is the
-    map pixel over the scale at the raster's centre."""
+    about 330 km, where the nominal pixel is the ground's; a raster reaching beyond on either
+    side has its ground pixel the map pixel over the scale at its centre."""
     crs = CRS.from_epsg(32633).to_wkt()
     size = 30.0
     cols = int(round((east_km - west_km) * 1000.0 / size))
@@ -128,7 +129,7 @@ def test_utm_scale_far_from_the_central_meridian(west_km, east_km, scaled):
     x = (west_km + east_km) / 2.0 * 1000.0
     k0, radius = 0.9996, 6371000.0
     k = k0 * (1.0 + x * x / (2.0 * k0 * k0 * radius * radius))
-    assert cell.scales is not None and abs(k - 1.0) > 5e-4
+    assert cell.scales is not None
     assert cell.dx_m == pytest.approx(size / k, rel=3e-5)
     assert cell.dy_m == pytest.approx(size / k, rel=3e-5)
 

@@ -174,14 +174,17 @@ def test_tangent_weights_follow_their_definition(paired):
 
 
 # ------------------------------------------------------------------------------------ sky
-def _sky_at(z, point, model, radius, algorithm, directions=64):
+def _sky_at(z, point, model, radius, algorithm, directions=64, size=1):
+    """The sky's illumination of the ``size`` x ``size`` pixels from ``point`` (one value if
+    one pixel)."""
     from obscurance.methods.sky import sky_illumination
 
     z = np.asarray(z, float)
-    crop = (slice(point[0], point[0] + 1), slice(point[1], point[1] + 1))
-    return float(sky_illumination(z, np.ones(z.shape, bool), np.ones(z.shape[0]), 1.0, 1.0,
-                                  radius, directions, (model,), (315.0, 45.0),
-                                  algorithm=algorithm, crop=crop)[0][0, 0])
+    crop = (slice(point[0], point[0] + size), slice(point[1], point[1] + size))
+    s = sky_illumination(z, np.ones(z.shape, bool), np.ones(z.shape[0]), 1.0, 1.0, radius,
+                         directions, (model,), (315.0, 45.0), algorithm=algorithm,
+                         crop=crop)[0]
+    return float(s[0, 0]) if size == 1 else s
 
 
 @pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
@@ -196,7 +199,8 @@ def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg, algorithm):
     az = math.radians(azimuth_deg)
     z = t * (x * math.sin(az) - y * math.cos(az))  # rises towards azimuth_deg
     uniform = (1.0 + math.cos(math.radians(slope_deg))) / 2.0
-    assert _sky_at(z, (7, 7), "uniform", 6.0, algorithm) == pytest.approx(uniform, abs=2e-3)
+    np.testing.assert_allclose(_sky_at(z, (7, 7), "uniform", 6.0, algorithm, size=2), uniform,
+                               atol=2e-3)  # every pixel of a crop of several rows and columns
     normal = np.array([-t * math.sin(az), -t * math.cos(az), 1.0]) / math.hypot(t, 1.0)
 
     def irradiance(e, phi):
