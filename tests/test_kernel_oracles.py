@@ -436,3 +436,16 @@ def test_split_band_pieces_follow_their_definition(t0, t1, tp):
             slope = (t1 * d - tp * dp) / (d - dp)
             want = (tp * dp - slope * dp) / (tops[j] - slope)
         assert rd[j] == pytest.approx(want, rel=1e-5), j
+
+
+@pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
+def test_horizon_of_a_long_row_is_each_pixels(algorithm):
+    """A row of 70 pixels (two 64-pixel words of the kernel's bit masks) gives each pixel the
+    W it has computed alone, which the oracles above check."""
+    y, x = np.mgrid[0:9, 0:80].astype(float)
+    dem = 0.3 * x - 0.2 * y + 2.0 * np.sin(x / 3.0) + np.where((x.astype(int) % 11) < 2, 2.5, 0)
+    row = [(4, c) for c in range(5, 75)]
+    together = horizon_w(dem, row, 4.0, 0.2, algorithm, directions=8)
+    alone = [horizon_w(dem, [p], 4.0, 0.2, algorithm, directions=8)[0] for p in row[::7]]
+    np.testing.assert_array_equal(together[::7], alone)
+    assert together.min() < 0.95
