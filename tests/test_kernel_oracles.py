@@ -199,8 +199,9 @@ def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg, algorithm):
     az = math.radians(azimuth_deg)
     z = t * (x * math.sin(az) - y * math.cos(az))  # rises towards azimuth_deg
     uniform = (1.0 + math.cos(math.radians(slope_deg))) / 2.0
-    np.testing.assert_allclose(_sky_at(z, (7, 7), "uniform", 6.0, algorithm, size=2), uniform,
-                               atol=2e-3)  # every pixel of a crop of several rows and columns
+    np.testing.assert_allclose(_sky_at(z, (7, 7), "uniform", 6.0, algorithm, size=2,
+                                       directions=256), uniform,
+                               atol=4e-4)  # every pixel of a crop of several rows and columns
     normal = np.array([-t * math.sin(az), -t * math.cos(az), 1.0]) / math.hypot(t, 1.0)
 
     def irradiance(e, phi):
@@ -210,7 +211,20 @@ def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg, algorithm):
     overcast = integrate.dblquad(
         irradiance, 0.0, 2 * math.pi, lambda phi: max(0.0, math.atan(t * math.cos(phi - az))),
         math.pi / 2, epsabs=1e-9)[0] / (7 * math.pi / 9)
-    assert _sky_at(z, (7, 7), "overcast", 6.0, algorithm) == pytest.approx(overcast, abs=3e-3)
+    assert _sky_at(z, (7, 7), "overcast", 6.0, algorithm, directions=256) == pytest.approx(
+        overcast, abs=4e-4)
+
+
+def test_sky_of_a_long_row_is_each_pixels():
+    """Rough terrain: a crop of a row gives each pixel the value it has alone (each pixel's
+    own gradient and horizon, whatever its neighbours in the row)."""
+    y, x = np.mgrid[0:11, 0:30].astype(float)
+    z = 0.4 * x - 0.3 * y + 1.5 * np.sin(x / 2.0) * np.cos(y / 3.0)
+    row = _sky_at(z, (5, 4), "overcast", 4.0, "pyramid", directions=16, size=20)[0]
+    alone = [_sky_at(z, (5, 4 + i), "overcast", 4.0, "pyramid", directions=16)
+             for i in range(0, 20, 3)]
+    np.testing.assert_array_equal(row[::3], np.float32(alone))
+    assert row.std() > 0.02
 
 
 @pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
