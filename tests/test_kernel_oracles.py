@@ -215,6 +215,22 @@ def test_sky_of_a_tilted_open_plane(slope_deg, azimuth_deg, algorithm):
         overcast, abs=4e-4)
 
 
+@pytest.mark.parametrize("azimuth_deg", [120, 250])
+def test_sky_of_a_tilted_plane_through_the_far_field(azimuth_deg):
+    """The pyramid's far field (beyond its 20 exact samples): a tilted open plane still
+    sees (1 + cos a) / 2, within its far cells' bias (a window's highest pixel, up to a
+    cell beside the ray, counts as on it)."""
+    y, x = np.mgrid[0:71, 0:71].astype(float)
+    t = math.tan(math.radians(35.0))
+    az = math.radians(azimuth_deg)
+    z = t * (x * math.sin(az) - y * math.cos(az))
+    uniform = (1.0 + math.cos(math.radians(35.0))) / 2.0
+    got = _sky_at(z, (34, 34), "uniform", 34.0, "pyramid", directions=32, size=3)
+    np.testing.assert_allclose(got, uniform, atol=2e-3)
+    w = horizon_w(z, [(34, 34), (34, 36), (35, 35)], 34.0, 0.1, "pyramid", directions=32)
+    np.testing.assert_allclose(w, 1.0, atol=2e-3)
+
+
 def test_sky_of_a_long_row_is_each_pixels():
     """Rough terrain: a crop of a row gives each pixel the value it has alone (each pixel's
     own gradient and horizon, whatever its neighbours in the row)."""
