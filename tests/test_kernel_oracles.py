@@ -231,6 +231,24 @@ def test_sky_of_a_tilted_plane_through_the_far_field(azimuth_deg):
     np.testing.assert_allclose(w, 1.0, atol=2e-3)
 
 
+def test_horizon_tangents_of_a_step():
+    """The horizon's elevation tangent (soft shadows' input), every azimuth, on a crop of
+    several rows: towards a cliff H high whose face is D px away along the axis (flat
+    ground), max over the ray's whole-pixel samples of H / d = H / D for the azimuth
+    facing it; 0 (the flat ground's) for the azimuth away from it."""
+    from obscurance.methods.horizon import azimuths
+    from obscurance.methods.sky import horizon_tangents
+
+    z = np.zeros((12, 24))
+    z[:, 16:] = 5.0  # a cliff from column 16: D = 16 - c px east of column c
+    sin_a, cos_a = azimuths(4)  # north, east, south, west
+    tan = horizon_tangents(z, np.ones(12), 1.0, 1.0, 12.0, sin_a, cos_a,
+                           crop=(slice(4, 8), slice(6, 10)), algorithm="exact")
+    for c in range(6, 10):
+        np.testing.assert_allclose(tan[1, :, c - 6], 5.0 / (16 - c), rtol=1e-6)
+        np.testing.assert_allclose(tan[3, :, c - 6], 0.0, atol=1e-7)
+
+
 def test_sky_of_a_long_row_is_each_pixels():
     """Rough terrain: a crop of a row gives each pixel the value it has alone (each pixel's
     own gradient and horizon, whatever its neighbours in the row)."""
