@@ -116,3 +116,21 @@ def test_file_records_the_mapping(tmp_path, dem_path):
     recovered = eval(expr, {"np": np, "DN": dn.astype(np.float64)})  # noqa: S307 - our text
     assert np.array_equal(tone_from_w(w), dn)
     assert np.nanmax(np.abs(recovered - w)) < 0.01
+
+
+def test_sky_tone_fixed_points_and_inverse():
+    """The sky tone (module docstring): S = 1 (the open plain) is 128, S >= 2 (SKY_MAX) the
+    top 255, S <= 1/2 (A = ln 2, the ceiling) the bottom 1, NaN 0; increasing in S, and
+    s_from_sky_tone inverts it to within half a tone step."""
+    from obscurance.encoding import s_from_sky_tone, sky_tone
+
+    s = np.array([0.0, 0.2, 0.5, 1.0, 2.0, 3.0, np.nan])
+    np.testing.assert_array_equal(sky_tone(s), [1, 1, 1, 128, 255, 255, 0])
+    grid = np.linspace(0.5, 2.0, 2001)
+    dn = sky_tone(grid).astype(int)
+    assert np.all(np.diff(dn) >= 0) and dn[0] == 1 and dn[-1] == 255
+    back = s_from_sky_tone(dn)
+    up, down = s_from_sky_tone(np.minimum(dn + 1, 255)), s_from_sky_tone(np.maximum(dn - 1, 1))
+    inner = (dn > 1) & (dn < 255)
+    assert np.all(np.abs(np.log(grid[inner] / back[inner]))
+                  <= 0.5 * np.abs(np.log(up[inner] / down[inner])) + 1e-12)
