@@ -350,6 +350,33 @@ def test_box_shadow_on_unequal_pixels():
     assert got[rows, c0 - 4].all() and got[rows, c0 - 5].all() and not got[rows, c0 - 2].any()
 
 
+def _cone(r, c):
+    """A cone 9 m high, slope 1, apex at (15.3, 16.6): smooth terrain, unlike the box, where
+    the sweep's interpolation along its lines decides."""
+    return np.maximum(0.0, 9.0 - np.hypot(r - 15.3, c - 16.6))
+
+
+@pytest.mark.parametrize("azimuth", [23.0, 90.0, 141.0, 200.0, 296.0])
+def test_cone_shadow_matches_the_continuous_cone(azimuth):
+    """Each ground pixel's clearance under the light's ray (the lowest height of the ray above
+    the continuous cone along it, sampled every 1/40 px): pixels clearly below (< -0.35 m)
+    are in shadow, clearly above (> 0.35 m) lit; pixels on the cone itself are left out."""
+    light = Light(azimuth, 30.0)
+    az, alt = math.radians(azimuth), math.radians(30.0)
+    n = 32
+    r, c = np.mgrid[0:n, 0:n].astype(float)
+    z = _cone(r, c)
+    t = np.linspace(0.0, 30.0, 1201)[1:]
+    rr = r[..., None] - t * math.cos(az)
+    cc = c[..., None] + t * math.sin(az)
+    clearance = np.min(z[..., None] + t * math.tan(alt) - _cone(rr, cc), axis=-1)
+    ground = z == 0.0
+    got = cast_shadows(z, np.ones(n), 1.0, light, 100.0)
+    shadow, lit = ground & (clearance < -0.35), ground & (clearance > 0.35)
+    assert shadow.sum() >= 15
+    assert not got[shadow].any() and got[lit].all()
+
+
 # ------------------------------------------------------------ the multiscale tapered planes
 def _tapered_planes_lstsq(z, valid, ny, nx):
     """Each piece's plane z = level + gx u + gy v (u, v from the piece's centre, in pixels)
