@@ -340,6 +340,21 @@ def test_box_shadow_is_cut_at_the_shadow_length(azimuth):
     np.testing.assert_array_equal(got[decided], lit[decided])
 
 
+@pytest.mark.parametrize("azimuth", [0.0, 90.0, 180.0, 270.0, 37.0, 200.0])
+def test_box_shadow_of_crops_is_the_whole_rasters(azimuth):
+    """Crops that start and end inside the shadow (the window's own rows and columns as its
+    first and last): the shadow of each crop is the whole raster's there, which
+    test_box_shadow_matches_the_continuous_box checks."""
+    light = Light(azimuth, 25.0)
+    z = _box_dem()
+    whole = cast_shadows(z, np.ones(BOX_N), 1.0, light, 100.0)
+    for rows, cols in [((3, 30), (2, 29)), ((15, 21), (3, 30)), ((2, 31), (14, 20)),
+                       ((20, 27), (20, 27)), ((5, 12), (5, 12))]:
+        crop = (slice(*rows), slice(*cols))
+        got = cast_shadows(z, np.ones(BOX_N), 1.0, light, 100.0, crop=crop)
+        np.testing.assert_array_equal(got, whole[crop], err_msg=f"{crop}")
+
+
 def test_box_shadow_on_unequal_pixels():
     """Pixels 2 m wide and 1 m high: the ground distance, not the pixel count, decides."""
     light = Light(90.0, 45.0)  # from the east: the shadow falls west, 6 m: 3 px of 2 m
