@@ -325,9 +325,10 @@ def test_box_shadow_matches_the_continuous_box(azimuth):
     altitude 25 degrees: the shadow reaches H / tan(25) = 12.9 px."""
     light = Light(azimuth, 25.0)
     lit, decided = _box_oracle(light, 100.0)
-    got = cast_shadows(_box_dem(), np.ones(BOX_N), 1.0, light, 100.0)
     assert (~lit & decided).sum() >= 20  # a shadow to find
-    np.testing.assert_array_equal(got[decided], lit[decided])
+    for origin in ((0, 0), (203, 117)):  # a window far from the raster's origin too
+        got = cast_shadows(_box_dem(), np.ones(BOX_N), 1.0, light, 100.0, origin=origin)
+        np.testing.assert_array_equal(got[decided], lit[decided], err_msg=f"{origin}")
 
 
 @pytest.mark.parametrize("azimuth", [90.0, 200.0])
@@ -353,6 +354,11 @@ def test_box_shadow_of_crops_is_the_whole_rasters(azimuth):
         crop = (slice(*rows), slice(*cols))
         got = cast_shadows(z, np.ones(BOX_N), 1.0, light, 100.0, crop=crop)
         np.testing.assert_array_equal(got, whole[crop], err_msg=f"{crop}")
+        # the same crop of a window that starts at global (2, 1): lines anchored globally
+        window = cast_shadows(z[2:, 1:], np.ones(BOX_N - 2), 1.0, light, 100.0,
+                              crop=(slice(rows[0] - 2, rows[1] - 2), slice(cols[0] - 1, cols[1] - 1)),
+                              origin=(2, 1))
+        np.testing.assert_array_equal(window, whole[crop], err_msg=f"window {crop}")
 
 
 def test_box_shadow_on_unequal_pixels():
