@@ -488,7 +488,7 @@ def test_relief_kernel_on_planes():
     intensity = np.array([x[2] for x in lights])
     lit = np.ones((3, rows, cols), np.bool_)
     lit[1, :, 5:] = False  # the second light blocked on the east half
-    w = np.full((rows, cols), 0.8)
+    w = np.random.default_rng(5).uniform(0.4, 1.0, (rows, cols))  # each pixel's own W
     out = np.empty((rows, cols), np.float32)
     relief_kernel(z, dx, dy, 0, rows, 0, cols, np.sin(az), np.cos(az), np.sin(alt),
                   np.cos(alt), intensity, np.empty(0), lit, True, w, 0.3, 0.5, out,
@@ -497,7 +497,7 @@ def test_relief_kernel_on_planes():
         for c in range(1, cols - 1):
             direct = sum(i * max(_lambert(gx, gy, a, h), 0.0)
                          for k, (a, h, i) in enumerate(lights) if lit[k, r, c])
-            assert out[r, c] == pytest.approx(min(max(0.5 * direct + 0.3 * 0.8, 0.0), 1.0),
+            assert out[r, c] == pytest.approx(min(max(0.5 * direct + 0.3 * w[r, c], 0.0), 1.0),
                                               abs=1e-6), (r, c)
 
 
