@@ -1,10 +1,7 @@
-"""Compiled (numba) kernels of the multiscale method: moments, planes, pivots, one fused pass.
+"""Compiled (numba) kernels of the multiscale method: the fused pass over the output pixels.
 
-* the smallest pieces' moment sums and every level's tapered planes are in
+* every level's moment sums, tapered planes and filled pivots are in
   :mod:`obscurance.methods._tapered_kernels`;
-* :func:`coarser_moments` — a piece of size 2n is four pieces of size n: each coarser level's
-  sums come from the finer level's (shifted to the parent's centre), never from the pixels;
-* :func:`fill_pivots` — missing pivots filled from their usable 8-neighbours (two rounds);
 * :func:`evaluate` — for each output pixel: the near field's and every level's share of the
   hemisphere newly hidden in each direction (Ψ and its gradient by the bicubic Hermite
   patch), their weighted sum, and W = exp(−sum).
@@ -24,103 +21,8 @@ from .._jit import njit
 
 from ._spline_kernels import hermite_interval
 
-#: Moment sums per piece: count, Σu, Σv, Σu², Σv², Σuv, Σz, Σzu, Σzv (u, v from the centre).
-N_MOMENTS = 9
 #: Pixels of a row whose running maxima (8 directions, float32) are updated together.
 CHUNK = 256
-
-
-@njit(cache=True, nogil=True)
-def coarser_moments(fine, shift_y, shift_x, ny_fine, nx_fine, py, px):
-    """Sums of the pieces twice the size: parent ``(J, I)`` holds fine pieces ``(2J + a +
-    shift_y, 2I + b + shift_x)`` for a, b in {0, 1}; fine pieces outside the grid are empty.
-
-    The children's moments are moved to the parent's centre: a child's centre is
-    ``(a - 0.5) * ny_fine`` rows and ``(b - 0.5) * nx_fine`` columns from it.
-    """
-    fy, fx = fine.shape[0], fine.shape[1]
-    m = np.zeros((py, px, N_MOMENTS))
-    for jj in range(py):
-        for ii in range(px):
-            s = m[jj, ii]
-            for a in range(2):
-                j = 2 * jj + a + shift_y
-                if j < 0 or j >= fy:
-                    continue
-                dv = (a - 0.5) * ny_fine
-                for b in range(2):
-                    i = 2 * ii + b + shift_x
-                    if i < 0 or i >= fx:
-                        continue
-                    du = (b - 0.5) * nx_fine
-                    c = fine[j, i]
-                    n = c[0]
-                    if n == 0.0:
-                        continue
-                    s[0] += n
-                    s[1] += c[1] + du * n
-                    s[2] += c[2] + dv * n
-                    s[3] += c[3] + 2.0 * du * c[1] + du * du * n
-                    s[4] += c[4] + 2.0 * dv * c[2] + dv * dv * n
-                    s[5] += c[5] + du * c[2] + dv * c[1] + du * dv * n
-                    s[6] += c[6]
-                    s[7] += c[7] + du * c[6]
-                    s[8] += c[8] + dv * c[6]
-    return m
-
-
-@njit(cache=True, nogil=True)
-def fill_pivots(value, slope_x, slope_y, known, py, px, ny, nx, passes):
-    """Fill missing pivots (in place) from their known 8-neighbours' planes, ``passes`` times.
-
-    Each round uses the pivots known before it: the mean of the neighbours' planes
-    extrapolated to the pivot's centre, and the mean of their slopes.
-    """
-    fill_v = np.zeros(py * px)
-    fill_x = np.zeros(py * px)
-    fill_y = np.zeros(py * px)
-    fill = np.zeros(py * px, dtype=np.bool_)
-    for _ in range(passes):
-        any_new = False
-        for j in range(py):
-            for i in range(px):
-                k = j * px + i
-                fill[k] = False
-                if known[k]:
-                    continue
-                acc_v = 0.0
-                acc_x = 0.0
-                acc_y = 0.0
-                count = 0.0
-                for dj in range(-1, 2):
-                    jj = j + dj
-                    if jj < 0 or jj >= py:
-                        continue
-                    for di in range(-1, 2):
-                        ii = i + di
-                        if (dj == 0 and di == 0) or ii < 0 or ii >= px:
-                            continue
-                        q = jj * px + ii
-                        if not known[q]:
-                            continue
-                        acc_v += value[q] - slope_x[q] * (di * nx) - slope_y[q] * (dj * ny)
-                        acc_x += slope_x[q]
-                        acc_y += slope_y[q]
-                        count += 1.0
-                if count > 0.0:
-                    fill[k] = True
-                    fill_v[k] = acc_v / count
-                    fill_x[k] = acc_x / count
-                    fill_y[k] = acc_y / count
-                    any_new = True
-        if not any_new:
-            break
-        for k in range(py * px):
-            if fill[k]:
-                value[k] = fill_v[k]
-                slope_x[k] = fill_x[k]
-                slope_y[k] = fill_y[k]
-                known[k] = True
 
 
 @njit(cache=True, nogil=True)
@@ -283,6 +185,189 @@ def _near_pair(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hid
         hb[p] = sb
 
 
+@njit(cache=True, nogil=True)
+def _column_intervals(lefts, nxs, c0, n_cols):
+    """Per level and output column: the pivot interval and the position t in it, and per
+    level the first and last interval a row's patches need."""
+    levels = lefts.shape[0]
+    col_t = np.empty((levels, n_cols))
+    col_index = np.empty((levels, n_cols), dtype=np.int64)
+    first = np.empty(levels, dtype=np.int64)
+    last = np.empty(levels, dtype=np.int64)
+    for lv in range(levels):
+        for q in range(n_cols):
+            i, t = hermite_interval(np.float64(c0 + q + lefts[lv]), nxs[lv])
+            col_index[lv, q] = i
+            col_t[lv, q] = t
+        first[lv] = col_index[lv, 0] if n_cols else 0
+        last[lv] = col_index[lv, n_cols - 1] + 1 if n_cols else -1
+    return col_index, col_t, first, last
+
+
+@njit(cache=True, nogil=True)
+def _near_inverse_lengths(near_x, near_y, pixel_x, pixel_y):
+    """1 / ground length of every near-field offset, shape (near steps, directions)."""
+    n_near, n_dirs = near_x.shape
+    inv_length = np.empty((n_near, n_dirs))
+    for j in range(n_near):
+        for k in range(n_dirs):
+            inv_length[j, k] = 1.0 / math.hypot(near_x[j, k] * pixel_x,
+                                                near_y[j, k] * pixel_y)
+    return inv_length
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near_y,
+                    inv_length, d_rows, d_cols, near_axes_only, weights, hidden, gain,
+                    exponent):
+    """Row ``r``: every near step's weighted term added to ``exponent`` (the running maxima
+    ``hidden`` raised), in runs of CHUNK pixels so that a run's maxima stay in the L1 cache.
+    Steps before ``near_axes_only`` look along the axes only."""
+    n_near = near_x.shape[0]
+    n_dirs = d_rows.shape[0]
+    n_cols = c1 - c0
+    inv_dirs = 1.0 / n_dirs
+    axes = 0
+    for k in range(n_dirs):
+        if d_rows[k] == 0 or d_cols[k] == 0:
+            axes += 1
+    inv_axes = 1.0 / axes
+    for ca in range(0, n_cols, CHUNK):
+        cb = min(ca + CHUNK, n_cols)
+        for j in range(n_near):
+            gain[ca:cb] = 0.0
+            axes_only = j < near_axes_only
+            for k in range(n_dirs // 2):  # k and k + n_dirs / 2 are opposite
+                if axes_only and d_rows[k] != 0 and d_cols[k] != 0:
+                    continue
+                _near_pair(dem, valid, r, c0 + ca, c0 + cb, phi32[ca:cb],
+                           phi32_x[ca:cb], phi32_y[ca:cb], near_x[j, k],
+                           near_y[j, k], inv_length[j, k], hidden[k, ca:cb],
+                           hidden[k + n_dirs // 2, ca:cb], gain[ca:cb])
+            w = weights[j] * (inv_axes if axes_only else inv_dirs)
+            for q in range(ca, cb):
+                exponent[q] += w * np.float64(gain[q])
+
+
+@njit(cache=True, nogil=True)
+def _row_patches(r, top, ny, base, n, first, last, value, slope_y, slope_x, known, coverage,
+                 a_v, a_x, a_yv, a_yx, a_c, a_k):
+    """Row ``r`` of one level: the Hermite patches' columns interpolated along y at each
+    pivot column ``first..last`` — Ψ's values (``a_v``) and x-slopes (``a_x``), their
+    y-derivatives (``a_yv``, ``a_yx``), the coverage (``a_c``) and whether both pivots are
+    known (``a_k``, 1 or 0)."""
+    j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite(np.float64(r + top), ny)
+    for i in range(first, last + 1):
+        k0 = base + j * n + i
+        k1 = k0 + n
+        if known[k0] and known[k1]:
+            a_k[i] = 1.0
+            a_v[i] = (s00 * value[k0] + s01 * value[k1]
+                      + s10 * slope_y[k0] + s11 * slope_y[k1])
+            a_x[i] = s00 * slope_x[k0] + s01 * slope_x[k1]
+            a_yv[i] = (e00 * value[k0] + e01 * value[k1]
+                       + e10 * slope_y[k0] + e11 * slope_y[k1])
+            a_yx[i] = e00 * slope_x[k0] + e01 * slope_x[k1]
+            a_c[i] = s00 * coverage[k0] + s01 * coverage[k1]
+        else:
+            a_k[i] = 0.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _level_row(col_index, ct, nx, a_v, a_x, a_yv, a_yx, a_c, a_k, phi, phi_x, phi_y, ok,
+               inv_reach, inv_size, inv_px, inv_py, w_d, w_q, w_p, w_m, rise, grad_x,
+               grad_y, cover, local):
+    """One level along a row: per pixel the rise L / r and ∇L (float32, for the directions),
+    the coverage c_l and the weighted local terms c_l (D, Q, T below Ψ; T above Ψ).
+
+    Along a row, each pivot interval's Hermite patch is a cubic in the position t within it:
+    its coefficients are constants of the run of columns in the interval, so the run's loop
+    is a few multiply-adds per pixel, free of branches and of negative indices (an unsigned
+    counter), which lets LLVM vectorise it.
+    """
+    n_cols = col_index.shape[0]
+    inv_n = 1.0 / nx
+    qa = 0
+    while qa < n_cols:
+        i = col_index[qa]
+        qb = qa + 1
+        while qb < n_cols and col_index[qb] == i:
+            qb += 1
+        if a_k[i] * a_k[i + 1] == 0.0:
+            for q in range(np.uint64(qa), np.uint64(qb)):
+                rise[q] = 0.0
+                grad_x[q] = 0.0
+                grad_y[q] = 0.0
+                cover[q] = 0.0
+                local[q] = 0.0
+            qa = qb
+            continue
+        # Ψ(t) = v0 h00 + v1 h01 + n x0 h10 + n x1 h11 as p0 + p1 t + p2 t² + p3 t³,
+        # ∂Ψ/∂x = (p1 + 2 p2 t + 3 p3 t²) / n; ∂Ψ/∂y and the coverage likewise.
+        v0, v1, x0, x1 = a_v[i], a_v[i + 1], a_x[i] * nx, a_x[i + 1] * nx
+        p1 = x0
+        p2 = 3.0 * (v1 - v0) - 2.0 * x0 - x1
+        p3 = 2.0 * (v0 - v1) + x0 + x1
+        d1 = p1 * inv_n
+        d2 = 2.0 * p2 * inv_n
+        d3 = 3.0 * p3 * inv_n
+        y0, y1, yx0, yx1 = a_yv[i], a_yv[i + 1], a_yx[i] * nx, a_yx[i + 1] * nx
+        q1 = yx0
+        q2 = 3.0 * (y1 - y0) - 2.0 * yx0 - yx1
+        q3 = 2.0 * (y0 - y1) + yx0 + yx1
+        cc0 = a_c[i]
+        cc2 = 3.0 * (a_c[i + 1] - cc0)
+        cc3 = -2.0 * (a_c[i + 1] - cc0)
+        for q in range(np.uint64(qa), np.uint64(qb)):
+            t = ct[q]
+            psi = v0 + t * (p1 + t * (p2 + t * p3))
+            psi_x = d1 + t * (d2 + t * d3)
+            psi_y = y0 + t * (q1 + t * (q2 + t * q3))
+            live = 1.0 if ok[q] else 0.0
+            depth = psi - phi[q]
+            gx = (psi_x - phi_x[q]) * inv_px * live
+            gy = (psi_y - phi_y[q]) * inv_py * live
+            weight = (cc0 + t * t * (cc2 + t * cc3)) * live
+            rise[q] = depth * inv_reach * live
+            grad_x[q] = gx
+            grad_y[q] = gy
+            cover[q] = weight
+            g2 = gx * gx + gy * gy
+            d = max(depth, 0.0) * inv_size
+            dd = d * d
+            one_g = 1.0 + g2
+            one_d = 1.0 + dd
+            inv = 1.0 / (one_g * one_d)
+            tilt = g2 * one_d * inv
+            sine2 = dd * one_g * inv
+            below = w_d * d + w_q * sine2 + w_p * tilt
+            above = w_m * tilt
+            local[q] = weight * (below if depth > 0.0 else above)
+        qa = qb
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _level_hidden_row(rise, grad_x, grad_y, cover, local, ex32, ey32, level_dirs, w_h,
+                      hidden, gain, exponent):
+    """One level along a row: the share its surface newly hides, per direction of
+    ``level_dirs`` and its opposite (the running maxima ``hidden`` raised), weighted by
+    ``w_h`` and the coverage, plus the local terms, added to ``exponent``; in runs of CHUNK
+    pixels."""
+    n_cols = rise.shape[0]
+    n_dirs = hidden.shape[0]
+    inv_level_dirs = 1.0 / (2 * level_dirs.shape[0])  # each with its opposite
+    for ca in range(0, n_cols, CHUNK):
+        cb = min(ca + CHUNK, n_cols)
+        gain[ca:cb] = 0.0
+        for k in level_dirs:  # with its opposite, k + n_dirs / 2
+            _level_pair(rise[ca:cb], grad_x[ca:cb], grad_y[ca:cb], ex32[k], ey32[k],
+                        hidden[k, ca:cb], hidden[k + n_dirs // 2, ca:cb],
+                        gain[ca:cb], cb - ca)
+        for q in range(ca, cb):
+            exponent[q] += (w_h * (cover[q] * (np.float64(gain[q]) * inv_level_dirs))
+                            + local[q])
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
              tops, lefts, nys, nxs, sizes, near_x, near_y, d_rows, d_cols, ex, ey, level_dirs,
@@ -306,41 +391,21 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²), each times c_l.
     Where a level's Ψ is undefined its terms are 0.
 
-    Along a row, each pivot interval's Hermite patch is a cubic in the position t within it:
-    its coefficients are constants of the run of columns in the interval, so the run's loop
-    is a few multiply-adds per pixel and level, free of branches and of negative indices
-    (an unsigned counter), which lets LLVM vectorise it.
+    Per row: Φ and its slopes (:func:`_phi_slopes`), the near field
+    (:func:`_near_field_row`), then per level the patches' columns (:func:`_row_patches`),
+    the surface's rise, gradient and local terms (:func:`_level_row`) and its hidden share
+    (:func:`_level_hidden_row`).
     """
     levels = offsets.shape[0]
     n_near = near_x.shape[0]
     n_dirs = d_rows.shape[0]
-    inv_dirs = 1.0 / n_dirs
-    axes = 0
-    for k in range(n_dirs):
-        if d_rows[k] == 0 or d_cols[k] == 0:
-            axes += 1
-    inv_axes = 1.0 / axes
-    inv_level_dirs = 1.0 / (2 * level_dirs.shape[0])  # each with its opposite
     n_cols = c1 - c0
     out = np.empty((r1 - r0, n_cols), dtype=np.float32)
-    col_t = np.empty((levels, n_cols))
-    col_index = np.empty((levels, n_cols), dtype=np.int64)
-    first = np.empty(levels, dtype=np.int64)
-    last = np.empty(levels, dtype=np.int64)
+    col_index, col_t, first, last = _column_intervals(lefts, nxs, c0, n_cols)
     max_px = 0
     for lv in range(levels):
         max_px = max(max_px, px[lv])
-        for q in range(n_cols):
-            i, t = hermite_interval(np.float64(c0 + q + lefts[lv]), nxs[lv])
-            col_index[lv, q] = i
-            col_t[lv, q] = t
-        first[lv] = col_index[lv, 0] if n_cols else 0
-        last[lv] = col_index[lv, n_cols - 1] + 1 if n_cols else -1
-    inv_length = np.empty((n_near, n_dirs))
-    for j in range(n_near):
-        for k in range(n_dirs):
-            inv_length[j, k] = 1.0 / math.hypot(near_x[j, k] * pixel_x,
-                                                near_y[j, k] * pixel_y)
+    inv_length = _near_inverse_lengths(near_x, near_y, pixel_x, pixel_y)
     a_v = np.zeros(max_px)
     a_x = np.zeros(max_px)
     a_yv = np.zeros(max_px)
@@ -374,119 +439,21 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
             phi32[q] = dem[r, c0 + q] if ok[q] else 0.0
             phi32_x[q] = phi_x[q]
             phi32_y[q] = phi_y[q]
-        # In runs of CHUNK pixels, so that a run's running maxima stay in the L1 cache.
-        for ca in range(0, n_cols, CHUNK):
-            cb = min(ca + CHUNK, n_cols)
-            for j in range(n_near):
-                gain[ca:cb] = 0.0
-                axes_only = j < near_axes_only
-                for k in range(n_dirs // 2):  # k and k + n_dirs / 2 are opposite
-                    if axes_only and d_rows[k] != 0 and d_cols[k] != 0:
-                        continue
-                    _near_pair(dem, valid, r, c0 + ca, c0 + cb, phi32[ca:cb],
-                               phi32_x[ca:cb], phi32_y[ca:cb], near_x[j, k],
-                               near_y[j, k], inv_length[j, k], hidden[k, ca:cb],
-                               hidden[k + n_dirs // 2, ca:cb], gain[ca:cb])
-                w = weights[j] * (inv_axes if axes_only else inv_dirs)
-                for q in range(ca, cb):
-                    exponent[q] += w * np.float64(gain[q])
+        _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near_y,
+                        inv_length, d_rows, d_cols, near_axes_only, weights, hidden, gain,
+                        exponent)
         for lv in range(levels):
-            j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite(np.float64(r + tops[lv]),
-                                                                  nys[lv])
-            base = offsets[lv]
-            n = px[lv]
-            for i in range(first[lv], last[lv] + 1):
-                k0 = base + j * n + i
-                k1 = k0 + n
-                if known[k0] and known[k1]:
-                    a_k[i] = 1.0
-                    a_v[i] = (s00 * value[k0] + s01 * value[k1]
-                              + s10 * slope_y[k0] + s11 * slope_y[k1])
-                    a_x[i] = s00 * slope_x[k0] + s01 * slope_x[k1]
-                    a_yv[i] = (e00 * value[k0] + e01 * value[k1]
-                               + e10 * slope_y[k0] + e11 * slope_y[k1])
-                    a_yx[i] = e00 * slope_x[k0] + e01 * slope_x[k1]
-                    a_c[i] = s00 * coverage[k0] + s01 * coverage[k1]
-                else:
-                    a_k[i] = 0.0
-            inv_reach = 1.0 / (distance * sizes[lv])
-            inv_size = 1.0 / sizes[lv]
+            _row_patches(r, tops[lv], nys[lv], offsets[lv], px[lv], first[lv], last[lv],
+                         value, slope_y, slope_x, known, coverage, a_v, a_x, a_yv, a_yx,
+                         a_c, a_k)
             first_term = n_near + 5 * lv
-            w_h = weights[first_term]
-            w_d = weights[first_term + 1]
-            w_q = weights[first_term + 2]
-            w_p = weights[first_term + 3]
-            w_m = weights[first_term + 4]
-            nx = np.float64(nxs[lv])
-            inv_n = 1.0 / nx
-            ct = col_t[lv]
-            qa = 0
-            while qa < n_cols:
-                i = col_index[lv, qa]
-                qb = qa + 1
-                while qb < n_cols and col_index[lv, qb] == i:
-                    qb += 1
-                if a_k[i] * a_k[i + 1] == 0.0:
-                    for q in range(np.uint64(qa), np.uint64(qb)):
-                        rise[q] = 0.0
-                        grad_x[q] = 0.0
-                        grad_y[q] = 0.0
-                        cover[q] = 0.0
-                        local[q] = 0.0
-                    qa = qb
-                    continue
-                # Ψ(t) = v0 h00 + v1 h01 + n x0 h10 + n x1 h11 as p0 + p1 t + p2 t² + p3 t³,
-                # ∂Ψ/∂x = (p1 + 2 p2 t + 3 p3 t²) / n; ∂Ψ/∂y and the coverage likewise.
-                v0, v1, x0, x1 = a_v[i], a_v[i + 1], a_x[i] * nx, a_x[i + 1] * nx
-                p1 = x0
-                p2 = 3.0 * (v1 - v0) - 2.0 * x0 - x1
-                p3 = 2.0 * (v0 - v1) + x0 + x1
-                d1 = p1 * inv_n
-                d2 = 2.0 * p2 * inv_n
-                d3 = 3.0 * p3 * inv_n
-                y0, y1, yx0, yx1 = a_yv[i], a_yv[i + 1], a_yx[i] * nx, a_yx[i + 1] * nx
-                q1 = yx0
-                q2 = 3.0 * (y1 - y0) - 2.0 * yx0 - yx1
-                q3 = 2.0 * (y0 - y1) + yx0 + yx1
-                cc0 = a_c[i]
-                cc2 = 3.0 * (a_c[i + 1] - cc0)
-                cc3 = -2.0 * (a_c[i + 1] - cc0)
-                for q in range(np.uint64(qa), np.uint64(qb)):
-                    t = ct[q]
-                    psi = v0 + t * (p1 + t * (p2 + t * p3))
-                    psi_x = d1 + t * (d2 + t * d3)
-                    psi_y = y0 + t * (q1 + t * (q2 + t * q3))
-                    live = 1.0 if ok[q] else 0.0
-                    depth = psi - phi[q]
-                    gx = (psi_x - phi_x[q]) * inv_px * live
-                    gy = (psi_y - phi_y[q]) * inv_py * live
-                    weight = (cc0 + t * t * (cc2 + t * cc3)) * live
-                    rise[q] = depth * inv_reach * live
-                    grad_x[q] = gx
-                    grad_y[q] = gy
-                    cover[q] = weight
-                    g2 = gx * gx + gy * gy
-                    d = max(depth, 0.0) * inv_size
-                    dd = d * d
-                    one_g = 1.0 + g2
-                    one_d = 1.0 + dd
-                    inv = 1.0 / (one_g * one_d)
-                    tilt = g2 * one_d * inv
-                    sine2 = dd * one_g * inv
-                    below = w_d * d + w_q * sine2 + w_p * tilt
-                    above = w_m * tilt
-                    local[q] = weight * (below if depth > 0.0 else above)
-                qa = qb
-            for ca in range(0, n_cols, CHUNK):
-                cb = min(ca + CHUNK, n_cols)
-                gain[ca:cb] = 0.0
-                for k in level_dirs:  # with its opposite, k + n_dirs / 2
-                    _level_pair(rise[ca:cb], grad_x[ca:cb], grad_y[ca:cb], ex32[k], ey32[k],
-                                hidden[k, ca:cb], hidden[k + n_dirs // 2, ca:cb],
-                                gain[ca:cb], cb - ca)
-                for q in range(ca, cb):
-                    exponent[q] += (w_h * (cover[q] * (np.float64(gain[q]) * inv_level_dirs))
-                                    + local[q])
+            _level_row(col_index[lv], col_t[lv], np.float64(nxs[lv]), a_v, a_x, a_yv, a_yx,
+                       a_c, a_k, phi, phi_x, phi_y, ok, 1.0 / (distance * sizes[lv]),
+                       1.0 / sizes[lv], inv_px, inv_py, weights[first_term + 1],
+                       weights[first_term + 2], weights[first_term + 3],
+                       weights[first_term + 4], rise, grad_x, grad_y, cover, local)
+            _level_hidden_row(rise, grad_x, grad_y, cover, local, ex32, ey32, level_dirs,
+                              weights[first_term], hidden, gain, exponent)
         for q in range(n_cols):
             out[r - r0, q] = math.exp(-exponent[q]) if ok[q] else np.nan
     return out

@@ -1,7 +1,10 @@
-"""Compiled (numba) kernels of the multiscale method's tapered planes.
+"""Compiled (numba) kernels of the multiscale method's pieces: moments, tapered planes, pivots.
 
 * :func:`piece_moments` — one pass over the read window: the nine least-squares moment sums
   of every piece of the smallest size (u, v from the piece's centre);
+* :func:`coarser_moments` — a piece of size 2n is four pieces of size n: each coarser level's
+  sums come from the finer level's (shifted to the parent's centre), never from the pixels;
+* :func:`fill_pivots` — missing pivots filled from their usable 8-neighbours (two rounds);
 * :func:`tapered_planes` — each piece's plane fitted to its own pixels and its 8
   neighbours', weighted by :data:`~obscurance.methods.tapered_planes.TAPS` (a separable
   (1, 2, 1) / 4 taper per axis, piece by piece), from the pieces' moment sums.
@@ -124,3 +127,96 @@ def tapered_planes(m, taps, ny, nx, min_count, min_det, value, slope_x, slope_y,
             slope_x[k] = gx
             slope_y[k] = gy
             usable[k] = ok
+
+
+@njit(cache=True, nogil=True)
+def coarser_moments(fine, shift_y, shift_x, ny_fine, nx_fine, py, px):
+    """Sums of the pieces twice the size: parent ``(J, I)`` holds fine pieces ``(2J + a +
+    shift_y, 2I + b + shift_x)`` for a, b in {0, 1}; fine pieces outside the grid are empty.
+
+    The children's moments are moved to the parent's centre: a child's centre is
+    ``(a - 0.5) * ny_fine`` rows and ``(b - 0.5) * nx_fine`` columns from it.
+    """
+    fy, fx = fine.shape[0], fine.shape[1]
+    m = np.zeros((py, px, N_MOMENTS))
+    for jj in range(py):
+        for ii in range(px):
+            s = m[jj, ii]
+            for a in range(2):
+                j = 2 * jj + a + shift_y
+                if j < 0 or j >= fy:
+                    continue
+                dv = (a - 0.5) * ny_fine
+                for b in range(2):
+                    i = 2 * ii + b + shift_x
+                    if i < 0 or i >= fx:
+                        continue
+                    du = (b - 0.5) * nx_fine
+                    c = fine[j, i]
+                    n = c[0]
+                    if n == 0.0:
+                        continue
+                    s[0] += n
+                    s[1] += c[1] + du * n
+                    s[2] += c[2] + dv * n
+                    s[3] += c[3] + 2.0 * du * c[1] + du * du * n
+                    s[4] += c[4] + 2.0 * dv * c[2] + dv * dv * n
+                    s[5] += c[5] + du * c[2] + dv * c[1] + du * dv * n
+                    s[6] += c[6]
+                    s[7] += c[7] + du * c[6]
+                    s[8] += c[8] + dv * c[6]
+    return m
+
+
+@njit(cache=True, nogil=True)
+def fill_pivots(value, slope_x, slope_y, known, py, px, ny, nx, passes):
+    """Fill missing pivots (in place) from their known 8-neighbours' planes, ``passes`` times.
+
+    Each round uses the pivots known before it: the mean of the neighbours' planes
+    extrapolated to the pivot's centre, and the mean of their slopes.
+    """
+    fill_v = np.zeros(py * px)
+    fill_x = np.zeros(py * px)
+    fill_y = np.zeros(py * px)
+    fill = np.zeros(py * px, dtype=np.bool_)
+    for _ in range(passes):
+        any_new = False
+        for j in range(py):
+            for i in range(px):
+                k = j * px + i
+                fill[k] = False
+                if known[k]:
+                    continue
+                acc_v = 0.0
+                acc_x = 0.0
+                acc_y = 0.0
+                count = 0.0
+                for dj in range(-1, 2):
+                    jj = j + dj
+                    if jj < 0 or jj >= py:
+                        continue
+                    for di in range(-1, 2):
+                        ii = i + di
+                        if (dj == 0 and di == 0) or ii < 0 or ii >= px:
+                            continue
+                        q = jj * px + ii
+                        if not known[q]:
+                            continue
+                        acc_v += value[q] - slope_x[q] * (di * nx) - slope_y[q] * (dj * ny)
+                        acc_x += slope_x[q]
+                        acc_y += slope_y[q]
+                        count += 1.0
+                if count > 0.0:
+                    fill[k] = True
+                    fill_v[k] = acc_v / count
+                    fill_x[k] = acc_x / count
+                    fill_y[k] = acc_y / count
+                    any_new = True
+        if not any_new:
+            break
+        for k in range(py * px):
+            if fill[k]:
+                value[k] = fill_v[k]
+                slope_x[k] = fill_x[k]
+                slope_y[k] = fill_y[k]
+                known[k] = True

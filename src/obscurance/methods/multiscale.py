@@ -393,13 +393,13 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
             # the pixels. Fine piece index of the parent's first child: (J 2n - top + f_top) / n.
             fine = pieces[level - 1]
             f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
-            moments = k.coarser_moments(moments, (f_top - top) // fine.piece_y,
+            moments = t.coarser_moments(moments, (f_top - top) // fine.piece_y,
                                         (f_left - left) // fine.piece_x, fine.piece_y,
                                         fine.piece_x, py, px)
         t.tapered_planes(moments, taps, piece.piece_y, piece.piece_x, min_valid_count(piece),
                          min_spread_det(piece), value[part], slope_x[part], slope_y[part],
                          known[part], coverage[part])
-        k.fill_pivots(value[part], slope_x[part], slope_y[part], known[part], py, px,
+        t.fill_pivots(value[part], slope_x[part], slope_y[part], known[part], py, px,
                       piece.piece_y, piece.piece_x, FILL_PASSES)
     r0, r1, c0, c1 = bounds
     return k.evaluate(dem, mask, value, slope_x, slope_y, known, coverage, offsets,

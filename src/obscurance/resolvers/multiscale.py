@@ -39,4 +39,5 @@ MULTISCALE = register(MethodEntry(
     summary="the share of the hemisphere hidden by the terrain near P and by the paper's "
             "spline surfaces (pieces S, 2S) further out, calibrated to the integral",
     adapter=MultiscaleMethod, resolve=resolve_multiscale,
-    kernels=("obscurance.methods._spline_kernels", "obscurance.methods._multiscale_kernels")))
+    kernels=("obscurance.methods._spline_kernels", "obscurance.methods._tapered_kernels",
+             "obscurance.methods._multiscale_kernels")))
