@@ -16,12 +16,13 @@ pixel short fails here, where tiled == untiled tests on generic terrain pass.
   rounds, so with three void pieces beside P's (P alone valid in its piece), P's patch
   reaches the third piece over, whose last column is 3 p from P at the end of its piece:
   the halo, three pieces.
-* multiscale: the same chain through its largest pieces (2 S), one piece longer: a pivot's
-  tapered plane is fitted to its piece and its 8 neighbours, so the usable pivot at the
-  chain's end reads the piece beyond it. With five void pieces around P's (P alone valid;
-  the outer two half valid, so that their own pivots are usable and their neighbours' not),
-  P's patch reaches the last column of the piece beyond the void, 4 pieces from P at the end
-  of its piece: the halo, four pieces (8 S).
+* multiscale: the same chain through the pivots of the pieces of S that its smooth level
+  (2 S) goes through, two pieces longer: its cubic B-spline reaches the pivot two pieces
+  over, and each pivot's plane is fitted to its piece and the two beside it each way
+  (tapered (1, 2, 3, 2, 1) / 9), so the usable pivot at the chain's end reads the piece two
+  beyond it. With five void pieces from P's (P alone valid), P's surface reaches the last
+  column of the second piece beyond the void, 6 pieces from P at the end of its piece: the
+  halo, six pieces (6 S).
 * relief with shadows (light along an axis): the shadow of a peak reaches ``shadow length``
   pixels; the declared halo is two pixels more (the sweep lines' interpolation), which this
   test bounds: a halo shortened by more than its slack fails.
@@ -160,36 +161,34 @@ def test_spline_halo_is_tight_down_a_shifted_lattice(tmp_path):
                  ["--method", "spline", "--piece-size", "8px"], down=True, transform=shifted)
 
 
-def _voided_tapered(piece: int, pieces: int = 10, first_void: int = 3):
-    """Terrain in columns of pieces for a method with tapered planes: pieces ``first_void``
-    .. ``first_void + 4`` void but for P, the last pixel of the second of them, and for the
-    outer half of the first and the last. P's patch uses the pivots of its piece and the next
-    (``first_void + 1``, ``+ 2``); every tapered fit over them and their neighbours is short
-    of data (a piece beside a pivot weighs a quarter, a half-valid one an eighth: below the
-    usable quarter of a piece), but the outer void pieces' own pivots are usable (half their
-    piece at a half, and the whole piece beyond at a quarter). Filling, two rounds: P's
-    pivot ``first_void + 1`` from ``first_void``, then ``first_void + 2`` from
-    ``first_void + 3``, filled from ``first_void + 4``, whose plane reads piece
-    ``first_void + 5`` to its last column, four pieces from P."""
-    rows, cols = 3 * piece, pieces * piece
+def _voided_smooth(piece: int, pieces: int = 14, first_void: int = 4):
+    """Terrain in columns of pieces for the multiscale method, whose smooth level (2 S) is the
+    cubic B-spline of the pivots of the pieces of S, tapered (1, 2, 3, 2, 1) / 9: pieces
+    k = ``first_void`` .. k + 4 void but for P, the last pixel of piece k, whose B-spline
+    uses the pivots k - 1 .. k + 2. Pivots k + 2 and k + 3 are short of data (their tapered
+    fits reach at most the ninth of piece k + 5: below the usable quarter of a piece), pivot
+    k + 4 is usable (k + 5 at two ninths, k + 6 at one). Filling, two rounds: k + 3 from
+    k + 4, then k + 2 from k + 3 (and k + 1, filled from k); the plane of k + 4 reads piece
+    k + 6 to its last column, six pieces from P; no pivot P depends on reads piece k + 7."""
+    rows, cols = 5 * piece, pieces * piece
     y, x = np.mgrid[0:rows, 0:cols].astype(np.float64)
     z = 100.0 + 0.3 * x + 0.2 * y + 5.0 * np.sin(x / 3.0) * np.cos(y / 4.0)
     start = first_void * piece
-    half = piece // 2
-    z[:, start + half:start + 5 * piece - half] = NODATA
-    p = (rows // 2, start + 2 * piece - 1)
+    z[:, start:start + 5 * piece] = NODATA
+    p = (rows // 2, start + piece - 1)
     z[p] = 100.0 + 0.3 * p[1]
     return z, p
 
 
 def test_multiscale_halo_is_tight(tmp_path):
-    """The default method's reach is its declared halo, four of its largest pieces (8 S):
+    """The default method's reach is its declared halo, six pieces of S (its smooth level's
+    B-spline two pivots away, two rounds of filling, the wide taper two pieces beside):
     terrain at the halo changes W(P), one pixel further not. A halo one pixel short or long
     fails (the read window, snapped out to the lattice, would hide a short one)."""
-    scale = 8  # S: pieces of 8 and 16 px
-    z, p = _voided_tapered(2 * scale)
+    scale = 8  # S: pieces of 8 px; the smooth level goes through their pivots
+    z, p = _voided_smooth(scale)
     halo = _declared_halo(tmp_path, z, MethodOptions(piece_size=f"{scale}px"))
-    assert halo[0] == halo[1]
+    assert halo[0] == halo[1] == 6 * scale
     _check_reach(tmp_path, z, p, halo[0], 50.0, "run", ["--piece-size", f"{scale}px"])
 
 

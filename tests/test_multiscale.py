@@ -16,7 +16,7 @@ from obscurance.methods.multiscale import (DEFAULT_WEIGHTS, DIRECTIONS, DISTANCE
                                            LEVEL_DIRECTIONS, NEAR_AXES_ONLY,
                                            MultiscaleParams, multiscale_halo,
                                            multiscale_lattice, multiscale_obscurance)
-from obscurance.methods.tapered_planes import taper_variance
+from obscurance.methods.tapered_planes import WIDE_TAPS, taper_variance
 from obscurance.engine.tiling import crop_slices
 
 from conftest import read, window_like_pipeline
@@ -52,7 +52,9 @@ def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
     (and its neighbours, weighted (1, 2, 1) / 4 per axis) sits δ = a Var_w(u) + b Var_w(v)
     above the paraboloid at the piece's centre, with Var_w(u) = (nx² − 1)/12 + nx²/2 the
     weighted variance of the pixels' offsets, and has the paraboloid's slopes, so the Hermite surface through the pivots is the paraboloid lifted by
-    δ (Hermite with zero twist reproduces a quadratic): L = δ everywhere inside, ∇L = 0 (no
+    δ (Hermite with zero twist reproduces a quadratic). A smooth level (the cubic B-spline of
+    the pivots of the level before, tapered (1, 2, 3, 2, 1) / 9) lifts it by δ (that taper's
+    variances) plus the B-spline's own variance, a n² / 3 + b n² / 3. L = δ everywhere inside, ∇L = 0 (no
     tilt), coverage 1, and tan β = δ / (DISTANCE × piece) in every direction. Each distance
     adds what it hides above the nearer ones (a running maximum of sin² per direction).
     """
@@ -76,8 +78,14 @@ def _paraboloid_w(a: float, b: float, params: MultiscaleParams) -> float:
                               / math.hypot(ox * params.pixel_x, oy * params.pixel_y)), hidden[k])
             gains[j] += (share - hidden[k]) / len(looks)
             hidden[k] = share
-    for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
-        delta = a * taper_variance(piece.piece_x) + b * taper_variance(piece.piece_y)
+    for level, size in enumerate(params.piece_sizes()):
+        piece = params.pieces()[params.lattice_of(level)]
+        if params.is_smooth(level):
+            # the cubic B-spline of samples of a quadratic lifts it by its variance, n² / 3
+            delta = (a * (taper_variance(piece.piece_x, WIDE_TAPS) + piece.piece_x ** 2 / 3.0)
+                     + b * (taper_variance(piece.piece_y, WIDE_TAPS) + piece.piece_y ** 2 / 3.0))
+        else:
+            delta = a * taper_variance(piece.piece_x) + b * taper_variance(piece.piece_y)
         first = near + 5 * level
         for k in LEVEL_DIRECTIONS:
             share = max(sine2(delta / (DISTANCE * size)), hidden[k])
@@ -168,7 +176,7 @@ def test_windows_equal_whole_array(terrain, origin):
     whole = multiscale_obscurance(dem, PARAMS, lattice_origin=origin)
     rows, cols = dem.shape
     halo, lattice = multiscale_halo(PARAMS), multiscale_lattice(PARAMS)
-    assert lattice == (12, 8) and halo == (48, 32)
+    assert lattice == (6, 4) and halo == (36, 24)  # level 2: six of its lattice's (6, 4) pieces
     for window in (Window(0, 0, 37, 29), Window(100, 61, 53, 71), Window(290, 180, 27, 23),
                    Window(5, 190, 300, 13)):
         sub, src, lat = window_like_pipeline(dem, window, halo, lattice, origin)

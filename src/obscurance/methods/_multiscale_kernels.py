@@ -19,27 +19,11 @@ import math
 import numpy as np
 from .._jit import njit
 
+from ._patch_kernels import bspline_cubic, row_bspline, row_patches
 from ._spline_kernels import hermite_interval
 
 #: Pixels of a row whose running maxima (8 directions, float32) are updated together.
 CHUNK = 256
-
-
-@njit(cache=True, nogil=True)
-def _hermite(x, n):
-    """Interval, the four Hermite weights and their derivatives (per pixel) at ``x``."""
-    index, t = hermite_interval(x, n)
-    t2 = t * t
-    t3 = t2 * t
-    h00 = 2 * t3 - 3 * t2 + 1
-    h01 = -2 * t3 + 3 * t2
-    h10 = (t3 - 2 * t2 + t) * n
-    h11 = (t3 - t2) * n
-    d00 = (6 * t2 - 6 * t) / n
-    d01 = (-6 * t2 + 6 * t) / n
-    d10 = 3 * t2 - 4 * t + 1
-    d11 = 3 * t2 - 2 * t
-    return index, h00, h01, h10, h11, d00, d01, d10, d11
 
 
 @njit(cache=True, nogil=True)
@@ -249,41 +233,19 @@ def _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near
                 exponent[q] += w * np.float64(gain[q])
 
 
-@njit(cache=True, nogil=True)
-def _row_patches(r, top, ny, base, n, first, last, value, slope_y, slope_x, known, coverage,
-                 a_v, a_x, a_yv, a_yx, a_c, a_k):
-    """Row ``r`` of one level: the Hermite patches' columns interpolated along y at each
-    pivot column ``first..last`` — Ψ's values (``a_v``) and x-slopes (``a_x``), their
-    y-derivatives (``a_yv``, ``a_yx``), the coverage (``a_c``) and whether both pivots are
-    known (``a_k``, 1 or 0)."""
-    j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite(np.float64(r + top), ny)
-    for i in range(first, last + 1):
-        k0 = base + j * n + i
-        k1 = k0 + n
-        if known[k0] and known[k1]:
-            a_k[i] = 1.0
-            a_v[i] = (s00 * value[k0] + s01 * value[k1]
-                      + s10 * slope_y[k0] + s11 * slope_y[k1])
-            a_x[i] = s00 * slope_x[k0] + s01 * slope_x[k1]
-            a_yv[i] = (e00 * value[k0] + e01 * value[k1]
-                       + e10 * slope_y[k0] + e11 * slope_y[k1])
-            a_yx[i] = e00 * slope_x[k0] + e01 * slope_x[k1]
-            a_c[i] = s00 * coverage[k0] + s01 * coverage[k1]
-        else:
-            a_k[i] = 0.0
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
-def _level_row(col_index, ct, nx, a_v, a_x, a_yv, a_yx, a_c, a_k, phi, phi_x, phi_y, ok,
-               inv_reach, inv_size, inv_px, inv_py, w_d, w_q, w_p, w_m, rise, grad_x,
+def _level_row(col_index, ct, nx, smooth, n_pivots, a_v, a_x, a_yv, a_yx, a_c, a_k, phi, phi_x, phi_y,
+               ok, inv_reach, inv_size, inv_px, inv_py, w_d, w_q, w_p, w_m, rise, grad_x,
                grad_y, cover, local):
     """One level along a row: per pixel the rise L / r and ∇L (float32, for the directions),
     the coverage c_l and the weighted local terms c_l (D, Q, T below Ψ; T above Ψ).
 
-    Along a row, each pivot interval's Hermite patch is a cubic in the position t within it:
-    its coefficients are constants of the run of columns in the interval, so the run's loop
-    is a few multiply-adds per pixel, free of branches and of negative indices (an unsigned
-    counter), which lets LLVM vectorise it.
+    Along a row, each pivot interval's patch (Hermite, or with ``smooth`` the cubic
+    B-spline of the pivots' values; ``n_pivots`` columns of them) is a cubic in the position t
+    within it: its coefficients
+    are constants of the run of columns in the interval, so the run's loop is a few
+    multiply-adds per pixel, free of branches and of negative indices (an unsigned counter),
+    which lets LLVM vectorise it.
     """
     n_cols = col_index.shape[0]
     inv_n = 1.0 / nx
@@ -293,7 +255,12 @@ def _level_row(col_index, ct, nx, a_v, a_x, a_yv, a_yx, a_c, a_k, phi, phi_x, ph
         qb = qa + 1
         while qb < n_cols and col_index[qb] == i:
             qb += 1
-        if a_k[i] * a_k[i + 1] == 0.0:
+        if smooth:
+            missing = (i < 1 or i + 2 >= n_pivots
+                       or a_k[i - 1] * a_k[i] * a_k[i + 1] * a_k[i + 2] == 0.0)
+        else:
+            missing = a_k[i] * a_k[i + 1] == 0.0
+        if missing:
             for q in range(np.uint64(qa), np.uint64(qb)):
                 rise[q] = 0.0
                 grad_x[q] = 0.0
@@ -302,22 +269,28 @@ def _level_row(col_index, ct, nx, a_v, a_x, a_yv, a_yx, a_c, a_k, phi, phi_x, ph
                 local[q] = 0.0
             qa = qb
             continue
-        # Ψ(t) = v0 h00 + v1 h01 + n x0 h10 + n x1 h11 as p0 + p1 t + p2 t² + p3 t³,
-        # ∂Ψ/∂x = (p1 + 2 p2 t + 3 p3 t²) / n; ∂Ψ/∂y and the coverage likewise.
-        v0, v1, x0, x1 = a_v[i], a_v[i + 1], a_x[i] * nx, a_x[i + 1] * nx
-        p1 = x0
-        p2 = 3.0 * (v1 - v0) - 2.0 * x0 - x1
-        p3 = 2.0 * (v0 - v1) + x0 + x1
+        if smooth:
+            v0, p1, p2, p3 = bspline_cubic(a_v, i)
+            y0, q1, q2, q3 = bspline_cubic(a_yv, i)
+            cc0, cc1, cc2, cc3 = bspline_cubic(a_c, i)
+        else:
+            # Ψ(t) = v0 h00 + v1 h01 + n x0 h10 + n x1 h11 as p0 + p1 t + p2 t² + p3 t³,
+            # ∂Ψ/∂x = (p1 + 2 p2 t + 3 p3 t²) / n; ∂Ψ/∂y and the coverage likewise.
+            v0, v1, x0, x1 = a_v[i], a_v[i + 1], a_x[i] * nx, a_x[i + 1] * nx
+            p1 = x0
+            p2 = 3.0 * (v1 - v0) - 2.0 * x0 - x1
+            p3 = 2.0 * (v0 - v1) + x0 + x1
+            y0, y1, yx0, yx1 = a_yv[i], a_yv[i + 1], a_yx[i] * nx, a_yx[i + 1] * nx
+            q1 = yx0
+            q2 = 3.0 * (y1 - y0) - 2.0 * yx0 - yx1
+            q3 = 2.0 * (y0 - y1) + yx0 + yx1
+            cc0 = a_c[i]
+            cc1 = 0.0
+            cc2 = 3.0 * (a_c[i + 1] - cc0)
+            cc3 = -2.0 * (a_c[i + 1] - cc0)
         d1 = p1 * inv_n
         d2 = 2.0 * p2 * inv_n
         d3 = 3.0 * p3 * inv_n
-        y0, y1, yx0, yx1 = a_yv[i], a_yv[i + 1], a_yx[i] * nx, a_yx[i + 1] * nx
-        q1 = yx0
-        q2 = 3.0 * (y1 - y0) - 2.0 * yx0 - yx1
-        q3 = 2.0 * (y0 - y1) + yx0 + yx1
-        cc0 = a_c[i]
-        cc2 = 3.0 * (a_c[i + 1] - cc0)
-        cc3 = -2.0 * (a_c[i + 1] - cc0)
         for q in range(np.uint64(qa), np.uint64(qb)):
             t = ct[q]
             psi = v0 + t * (p1 + t * (p2 + t * p3))
@@ -327,7 +300,7 @@ def _level_row(col_index, ct, nx, a_v, a_x, a_yv, a_yx, a_c, a_k, phi, phi_x, ph
             depth = psi - phi[q]
             gx = (psi_x - phi_x[q]) * inv_px * live
             gy = (psi_y - phi_y[q]) * inv_py * live
-            weight = (cc0 + t * t * (cc2 + t * cc3)) * live
+            weight = (cc0 + t * (cc1 + t * (cc2 + t * cc3))) * live
             rise[q] = depth * inv_reach * live
             grad_x[q] = gx
             grad_y[q] = gy
@@ -370,7 +343,7 @@ def _level_hidden_row(rise, grad_x, grad_y, cover, local, ex32, ey32, level_dirs
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
-             tops, lefts, nys, nxs, sizes, near_x, near_y, d_rows, d_cols, ex, ey, level_dirs,
+             tops, lefts, nys, nxs, smooth, sizes, near_x, near_y, d_rows, d_cols, ex, ey, level_dirs,
              near_axes_only, distance, weights, pixel_x, pixel_y, r0, r1, c0, c1):
     """W = exp(−Σ_j w_j F_j) for rows r0:r1 and columns c0:c1 of ``dem`` (float32, NaN
     where there is no data): the near steps' terms, then every level's five (``weights``
@@ -443,12 +416,16 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                         inv_length, d_rows, d_cols, near_axes_only, weights, hidden, gain,
                         exponent)
         for lv in range(levels):
-            _row_patches(r, tops[lv], nys[lv], offsets[lv], px[lv], first[lv], last[lv],
-                         value, slope_y, slope_x, known, coverage, a_v, a_x, a_yv, a_yx,
-                         a_c, a_k)
+            if smooth[lv]:
+                row_bspline(r, tops[lv], nys[lv], offsets[lv], px[lv], py[lv], first[lv],
+                             last[lv], value, coverage, known, a_v, a_yv, a_c, a_k)
+            else:
+                row_patches(r, tops[lv], nys[lv], offsets[lv], px[lv], first[lv], last[lv],
+                             value, slope_y, slope_x, known, coverage, a_v, a_x, a_yv, a_yx,
+                             a_c, a_k)
             first_term = n_near + 5 * lv
-            _level_row(col_index[lv], col_t[lv], np.float64(nxs[lv]), a_v, a_x, a_yv, a_yx,
-                       a_c, a_k, phi, phi_x, phi_y, ok, 1.0 / (distance * sizes[lv]),
+            _level_row(col_index[lv], col_t[lv], np.float64(nxs[lv]), smooth[lv], px[lv], a_v, a_x,
+                       a_yv, a_yx, a_c, a_k, phi, phi_x, phi_y, ok, 1.0 / (distance * sizes[lv]),
                        1.0 / sizes[lv], inv_px, inv_py, weights[first_term + 1],
                        weights[first_term + 2], weights[first_term + 3],
                        weights[first_term + 4], rise, grad_x, grad_y, cover, local)

@@ -70,7 +70,6 @@ Locality
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,151 +77,13 @@ from rasterio.windows import Window
 
 from .spline import (FILL_PASSES, SplineParams, fill_missing_pivots, lattice_geometry,
                      min_spread_det, min_valid_count, pad_to_lattice, valid_mask)
-from .tapered_planes import TAPS, tapered_fit
+from .tapered_planes import tapered_fit
 
-#: Default number of levels (base × 1, 2).
-DEFAULT_LEVELS = 2
-#: Default smallest piece, relative to the ground scale S (so the largest is 2 S).
-DEFAULT_BASE_PER_SCALE = 1.0
-#: Default near-field steps, relative to the ground scale S (2, 4, 8 px for S = 32 px).
-DEFAULT_NEAR_PER_SCALE = (1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0)
-#: Terms per level: the share it newly hides, its depth D, D's squared sine Q, the tilt
-#: where P lies below Ψ and where it lies above.
-LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
-#: Near steps before this one look along the axes only (none: 4 directions are not isotropic).
-NEAR_AXES_ONLY = 0
-#: The halo in the largest pieces: the Hermite patch's pivots one piece away, two rounds of
-#: filling missing pivots from their neighbours, the tapered planes' neighbours.
-PIECES_OF_HALO = 1 + FILL_PASSES + len(TAPS) // 2
-#: A level's surface is seen from P at this many of its pieces.
-DISTANCE = 0.4
-#: The directions (row step, column step): the grid's axes and diagonals.
-DIRECTIONS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
-#: The directions (indices into :data:`DIRECTIONS`) the levels look along: all eight (a few
-#: operations each). The second half is the first half's opposites (index + 4).
-LEVEL_DIRECTIONS = (0, 1, 2, 3, 4, 5, 6, 7)
-#: Default weights, near steps first, then the levels smallest first: fitted to the horizon
-#: integral with its defaults on the real DEMs of the project's test data (README,
-#: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
-DEFAULT_WEIGHTS: tuple[float, ...] = (
-    1.112, 0.9258, 0.9986,
-    0.1847, 0.001709, 0.0, 0.0, 0.0,
-    0.002131, 0.0, 0.0, 0.0574, 0.05407,
-)
-#: Terms the default leaves out, (level, name): weights 0, not fitted by calibration. The
-#: smallest level's tilt drew the piece lattice into rings (docs/method-default.md).
-LEFT_OUT_TERMS = ((0, "tilt_below"), (0, "tilt_above"))
-
-
-def left_out_terms(params: MultiscaleParams) -> list[int]:
-    """Indices into the weights of :data:`LEFT_OUT_TERMS` (those of levels that exist)."""
-    return [len(params.near_x) + len(LEVEL_TERMS) * level + LEVEL_TERMS.index(name)
-            for level, name in LEFT_OUT_TERMS if level < params.levels]
-
-
-def near_offsets(params: MultiscaleParams) -> tuple[np.ndarray, np.ndarray]:
-    """Pixel offsets (columns, rows), shape (near steps, directions), of the near field's
-    neighbours: along the axes at the step, along the diagonals at the step over √2 (rounded,
-    at least 1 px), so that every direction looks about as far on the ground."""
-    off_x = np.zeros((len(params.near_x), len(DIRECTIONS)), dtype=np.int64)
-    off_y = np.zeros_like(off_x)
-    for j, (step_x, step_y) in enumerate(zip(params.near_x, params.near_y)):
-        for k, (d_row, d_col) in enumerate(DIRECTIONS):
-            diagonal = d_row != 0 and d_col != 0
-            off_x[j, k] = d_col * (max(1, round(step_x / math.sqrt(2.0))) if diagonal else step_x)
-            off_y[j, k] = d_row * (max(1, round(step_y / math.sqrt(2.0))) if diagonal else step_y)
-    return off_x, off_y
-
-
-def near_steps(scale_x: float, scale_y: float) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """The default near-field steps in pixels per axis for a ground scale of
-    ``scale_x`` × ``scale_y`` pixels (at least one pixel each)."""
-    return (tuple(max(1, round(scale_x * f)) for f in DEFAULT_NEAR_PER_SCALE),
-            tuple(max(1, round(scale_y * f)) for f in DEFAULT_NEAR_PER_SCALE))
-
-
-@dataclass(frozen=True)
-class MultiscaleParams:
-    """Parameters of the multiscale method, in pixels and DEM vertical units.
-
-    Attributes
-    ----------
-    base_x, base_y : int
-        The smallest piece in pixels (>= 2); level l's piece is ``base * 2**l``.
-    levels : int
-        Number of piece sizes (>= 1).
-    pixel_x, pixel_y : float
-        Ground size of a pixel in the DEM's vertical unit (for slopes and relative depths).
-    near_x, near_y : tuple of int
-        The near-field steps in pixels along each axis (>= 1, as many in each).
-    weights : tuple of float
-        One weight per near step, then per level (smallest first) one per
-        :data:`LEVEL_TERMS` (>= 0).
-    """
-
-    base_x: int
-    base_y: int
-    levels: int
-    pixel_x: float
-    pixel_y: float
-    near_x: tuple[int, ...] = (2, 4, 8)
-    near_y: tuple[int, ...] = (2, 4, 8)
-    weights: tuple[float, ...] = DEFAULT_WEIGHTS
-
-    def __post_init__(self) -> None:
-        if self.base_x < 2 or self.base_y < 2:
-            raise ValueError("pieces must be at least 2 pixels on each side")
-        if self.levels < 1:
-            raise ValueError("at least one piece size")
-        for name in ("pixel_x", "pixel_y"):
-            value = getattr(self, name)
-            if not (value > 0 and np.isfinite(value)):
-                raise ValueError(f"{name} must be positive")
-        if len(self.near_x) != len(self.near_y) or not all(
-                int(v) == v and v >= 1 for v in self.near_x + self.near_y):
-            raise ValueError("near steps must be whole pixels >= 1, as many along each axis")
-        weights = np.asarray(self.weights, dtype=np.float64)
-        if weights.shape != (self.terms(),):
-            raise ValueError(f"weights must be {self.terms()} numbers (one per near step, "
-                             f"then {len(LEVEL_TERMS)} per level)")
-        if not (np.all(np.isfinite(weights)) and np.all(weights >= 0)):
-            raise ValueError("weights must be finite numbers >= 0")
-
-    def terms(self) -> int:
-        """Number of terms (and weights): the near steps, then the levels' terms."""
-        return len(self.near_x) + len(LEVEL_TERMS) * self.levels
-
-    def pieces(self) -> list[SplineParams]:
-        """The spline sub-methods (C = 0, k unused), smallest first."""
-        return [SplineParams(self.base_x << i, self.base_y << i, 0.0, 0.0)
-                for i in range(self.levels)]
-
-    def piece_sizes(self) -> list[float]:
-        """Ground edge of each piece (geometric mean of its sides) in the DEM's vertical unit."""
-        return [float(np.sqrt(p.piece_x * self.pixel_x * p.piece_y * self.pixel_y))
-                for p in self.pieces()]
-
-    def direction_cosines(self) -> tuple[np.ndarray, np.ndarray]:
-        """Ground unit vectors (x along columns, y along rows) of :data:`DIRECTIONS`."""
-        ex = np.array([dc * self.pixel_x for _, dc in DIRECTIONS])
-        ey = np.array([dr * self.pixel_y for dr, _ in DIRECTIONS])
-        length = np.hypot(ex, ey)
-        return ex / length, ey / length
-
-
-def multiscale_halo(params: MultiscaleParams) -> tuple[int, int]:
-    """Context (x, y) in pixels: four of the largest pieces (a pixel's Hermite patch, two
-    rounds of filling pivots, and the taper's one piece beside each), or the largest near
-    step if that is further (either covers ∇Φ's one pixel too)."""
-    largest = params.pieces()[-1]
-    return (max(PIECES_OF_HALO * largest.piece_x, max(params.near_x) + 1),
-            max(PIECES_OF_HALO * largest.piece_y, max(params.near_y) + 1))
-
-
-def multiscale_lattice(params: MultiscaleParams) -> tuple[int, int]:
-    """The period (x, y) of read windows: the largest piece (a multiple of every piece)."""
-    largest = params.pieces()[-1]
-    return largest.piece_x, largest.piece_y
+from .multiscale_params import (  # noqa: F401 - re-exported: the method's public names
+    DEFAULT_LEVELS, DEFAULT_BASE_PER_SCALE, DEFAULT_NEAR_PER_SCALE, LEVEL_TERMS,
+    NEAR_AXES_ONLY, PIECES_OF_HALO, SMOOTH_PIECES_OF_HALO, SMOOTH_FROM, DISTANCE,
+    DIRECTIONS, LEVEL_DIRECTIONS, DEFAULT_WEIGHTS, LEFT_OUT_TERMS, left_out_terms,
+    near_offsets, near_steps, MultiscaleParams, multiscale_halo, multiscale_lattice)
 
 
 def _crop_bounds(shape: tuple[int, int], crop: tuple[slice, slice] | None
@@ -269,6 +130,84 @@ def _hidden_share(tangent: np.ndarray, before: np.ndarray) -> np.ndarray:
     return np.maximum(t * t / (1.0 + t * t), before)
 
 
+def _pivots(dem: np.ndarray, mask: np.ndarray, piece: SplineParams,
+            lattice_origin: tuple[int, int], taps: tuple[float, ...]
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """A lattice's filled pivots tapered by ``taps`` (value, slopes, known, coverage) and the offsets
+    (top, left) of dem[0, 0] in it, on the lattice padded by a second ring of pieces (the
+    B-spline reaches two pivots out)."""
+    z_l, m, top, left = pad_to_lattice(dem, mask, piece, lattice_origin)
+    ring = ((piece.piece_y, piece.piece_y), (piece.piece_x, piece.piece_x))
+    z_l, m = np.pad(z_l, ring), np.pad(m, ring)
+    value, slope_x, slope_y, usable, coverage = tapered_fit(
+        z_l, m, piece, min_valid_count(piece), min_spread_det(piece), taps)
+    value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable,
+                                                         piece, FILL_PASSES)
+    return (np.where(known, value, 0.0), np.where(known, slope_x, 0.0),
+            np.where(known, slope_y, 0.0), known, coverage,
+            top + piece.piece_y, left + piece.piece_x)
+
+
+def _hermite_surface(rows_at: np.ndarray, cols_at: np.ndarray, piece: SplineParams,
+                     v: np.ndarray, gx: np.ndarray, gy: np.ndarray, known: np.ndarray,
+                     coverage: np.ndarray, top: int, left: int) -> tuple[np.ndarray, ...]:
+    """Ψ, ∂Ψ/∂x, ∂Ψ/∂y (per pixel), the coverage and where Ψ is defined, at the pixels
+    ``rows_at`` × ``cols_at``: the bicubic Hermite patch through the pivots."""
+    j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite_with_derivatives(
+        rows_at + top, piece.piece_y)
+    i, t00, t01, t10, t11, u00, u01, u10, u11 = _hermite_with_derivatives(
+        cols_at + left, piece.piece_x)
+    col = (slice(None), None)
+    a = s00[col] * v[j] + s01[col] * v[j + 1] + s10[col] * gy[j] + s11[col] * gy[j + 1]
+    b = s00[col] * gx[j] + s01[col] * gx[j + 1]
+    a_y = e00[col] * v[j] + e01[col] * v[j + 1] + e10[col] * gy[j] + e11[col] * gy[j + 1]
+    b_y = e00[col] * gx[j] + e01[col] * gx[j + 1]
+    cov_rows = s00[col] * coverage[j] + s01[col] * coverage[j + 1]
+    k_rows = known[j] & known[j + 1]
+    psi = t00 * a[:, i] + t01 * a[:, i + 1] + t10 * b[:, i] + t11 * b[:, i + 1]
+    psi_x = u00 * a[:, i] + u01 * a[:, i + 1] + u10 * b[:, i] + u11 * b[:, i + 1]
+    psi_y = t00 * a_y[:, i] + t01 * a_y[:, i + 1] + t10 * b_y[:, i] + t11 * b_y[:, i + 1]
+    cov = t00 * cov_rows[:, i] + t01 * cov_rows[:, i + 1]
+    return psi, psi_x, psi_y, cov, k_rows[:, i] & k_rows[:, i + 1]
+
+
+def _bspline_weights(offsets: np.ndarray, n: int) -> tuple[np.ndarray, list, list]:
+    """First pivot index, the cubic B-spline's four weights and their d/dx per pixel."""
+    x = offsets + 0.5 - n / 2.0
+    index = np.floor(x / n).astype(np.intp)
+    t = (x - index * n) / n
+    u = 1.0 - t
+    weights = [u ** 3 / 6, (4 - 6 * t ** 2 + 3 * t ** 3) / 6,
+               (1 + 3 * t + 3 * t ** 2 - 3 * t ** 3) / 6, t ** 3 / 6]
+    slopes = [-u * u / 2 / n, (1.5 * t * t - 2 * t) / n, (-1.5 * t * t + t + 0.5) / n,
+              t * t / 2 / n]
+    return index - 1, weights, slopes
+
+
+def _bspline_surface(rows_at: np.ndarray, cols_at: np.ndarray, piece: SplineParams,
+                     v: np.ndarray, gx: np.ndarray, gy: np.ndarray, known: np.ndarray,
+                     coverage: np.ndarray, top: int, left: int) -> tuple[np.ndarray, ...]:
+    """As :func:`_hermite_surface` for the cubic B-spline of the pivots' values (a smooth
+    level: C2, free of the pivots' lattice where they are a fraction of the relief's width
+    apart; it reproduces planes; the pivots' slopes are not used)."""
+    j, wy, dy = _bspline_weights(rows_at + top, piece.piece_y)
+    i, wx, dx = _bspline_weights(cols_at + left, piece.piece_x)
+    rows, cols = v.shape
+    inside = ((j >= 0) & (j + 3 < rows))[:, None] & ((i >= 0) & (i + 3 < cols))[None, :]
+    j, i = np.clip(j, 0, rows - 4), np.clip(i, 0, cols - 4)
+    col = (slice(None), None)
+    a = sum(wy[q][col] * v[j + q] for q in range(4))
+    a_y = sum(dy[q][col] * v[j + q] for q in range(4))
+    c_rows = sum(wy[q][col] * coverage[j + q] for q in range(4))
+    k_rows = np.logical_and.reduce([known[j + q] for q in range(4)])
+    psi = sum(wx[q] * a[:, i + q] for q in range(4))
+    psi_x = sum(dx[q] * a[:, i + q] for q in range(4))
+    psi_y = sum(wx[q] * a_y[:, i + q] for q in range(4))
+    cov = sum(wx[q] * c_rows[:, i + q] for q in range(4))
+    defined = np.logical_and.reduce([k_rows[:, i + q] for q in range(4)]) & inside
+    return psi, psi_x, psi_y, cov, defined
+
+
 def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
                         valid: np.ndarray | None = None,
                         lattice_origin: tuple[int, int] = (0, 0),
@@ -313,31 +252,14 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
             out[j] += (share - hidden[k]) / len(looks)
             hidden[k] = share
     ex, ey = params.direction_cosines()
-    for level, (piece, size) in enumerate(zip(params.pieces(), params.piece_sizes())):
-        z_l, m, top, left = pad_to_lattice(dem, mask, piece, lattice_origin)
-        value, slope_x, slope_y, usable, coverage = tapered_fit(
-            z_l, m, piece, min_valid_count(piece), min_spread_det(piece))
-        value, slope_x, slope_y, known = fill_missing_pivots(value, slope_x, slope_y, usable,
-                                                             piece, FILL_PASSES)
-        j, s00, s01, s10, s11, e00, e01, e10, e11 = _hermite_with_derivatives(  # type: ignore[assignment]
-            np.arange(r0, r1, dtype=np.float64) + top, piece.piece_y)
-        i, t00, t01, t10, t11, u00, u01, u10, u11 = _hermite_with_derivatives(
-            np.arange(c0, c1, dtype=np.float64) + left, piece.piece_x)
-        v = np.where(known, value, 0.0)
-        gx = np.where(known, slope_x, 0.0)
-        gy = np.where(known, slope_y, 0.0)
-        col = (slice(None), None)
-        a = s00[col] * v[j] + s01[col] * v[j + 1] + s10[col] * gy[j] + s11[col] * gy[j + 1]
-        b = s00[col] * gx[j] + s01[col] * gx[j + 1]
-        a_y = e00[col] * v[j] + e01[col] * v[j + 1] + e10[col] * gy[j] + e11[col] * gy[j + 1]
-        b_y = e00[col] * gx[j] + e01[col] * gx[j + 1]
-        cov_rows = s00[col] * coverage[j] + s01[col] * coverage[j + 1]
-        k_rows = known[j] & known[j + 1]
-        psi = t00 * a[:, i] + t01 * a[:, i + 1] + t10 * b[:, i] + t11 * b[:, i + 1]
-        psi_x = u00 * a[:, i] + u01 * a[:, i + 1] + u10 * b[:, i] + u11 * b[:, i + 1]
-        psi_y = t00 * a_y[:, i] + t01 * a_y[:, i + 1] + t10 * b_y[:, i] + t11 * b_y[:, i + 1]
-        cov = t00 * cov_rows[:, i] + t01 * cov_rows[:, i + 1]
-        defined = k_rows[:, i] & k_rows[:, i + 1] & inner
+    rows_at = np.arange(r0, r1, dtype=np.float64)
+    cols_at = np.arange(c0, c1, dtype=np.float64)
+    for level, size in enumerate(params.piece_sizes()):
+        piece = params.pieces()[params.lattice_of(level)]
+        surface = _bspline_surface if params.is_smooth(level) else _hermite_surface
+        psi, psi_x, psi_y, cov, defined = surface(
+            rows_at, cols_at, piece, *_pivots(dem, mask, piece, lattice_origin, params.taps(level)))
+        defined = defined & inner
         rise = (psi - phi) / (DISTANCE * size)
         gxl = (psi_x - gx_phi) / params.pixel_x
         gyl = (psi_y - gy_phi) / params.pixel_y
@@ -373,41 +295,44 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
 
     dem = np.ascontiguousarray(dem)
     mask = kernel_mask(dem, valid)
-    pieces = params.pieces()
-    geometry = [lattice_geometry(dem.shape, p, lattice_origin) for p in pieces]
+    # Per level: the pieces its pivots are fitted to (a smooth level: the level before's)
+    # and their taper; the moments of each size of piece are summed once.
+    pieces = [params.pieces()[params.lattice_of(level)] for level in range(params.levels)]
+    geometry = [_ringed_geometry(dem.shape, p, lattice_origin) for p in pieces]
     shapes = np.array([(g[2], g[3]) for g in geometry], dtype=np.int64)
-    offsets = np.zeros(len(pieces), dtype=np.int64)
-    offsets[1:] = np.cumsum(shapes[:, 0] * shapes[:, 1])[:-1]
+    starts = np.zeros(len(pieces), dtype=np.int64)
+    starts[1:] = np.cumsum(shapes[:, 0] * shapes[:, 1])[:-1]
     total = int((shapes[:, 0] * shapes[:, 1]).sum())
     value, slope_x, slope_y = np.empty(total), np.empty(total), np.empty(total)
     known = np.empty(total, dtype=np.bool_)
     coverage = np.empty(total)
-    taps = np.array(TAPS)
     moments = np.zeros((0, 0, t.N_MOMENTS))
+    summed: SplineParams | None = None
     for level, (piece, (top, left, py, px)) in enumerate(zip(pieces, geometry)):
-        part = slice(offsets[level], offsets[level] + py * px)
-        if level == 0:
+        part = slice(starts[level], starts[level] + py * px)
+        if summed is None:
             moments = t.piece_moments(dem, mask, top, left, piece.piece_y, piece.piece_x, py, px)
-        else:
+        elif summed != piece:
             # A piece of 2n is four pieces of n: its sums from the finer level's, never from
             # the pixels. Fine piece index of the parent's first child: (J 2n - top + f_top) / n.
-            fine = pieces[level - 1]
             f_top, f_left = geometry[level - 1][0], geometry[level - 1][1]
-            moments = t.coarser_moments(moments, (f_top - top) // fine.piece_y,
-                                        (f_left - left) // fine.piece_x, fine.piece_y,
-                                        fine.piece_x, py, px)
-        t.tapered_planes(moments, taps, piece.piece_y, piece.piece_x, min_valid_count(piece),
-                         min_spread_det(piece), value[part], slope_x[part], slope_y[part],
-                         known[part], coverage[part])
+            moments = t.coarser_moments(moments, (f_top - top) // summed.piece_y,
+                                        (f_left - left) // summed.piece_x, summed.piece_y,
+                                        summed.piece_x, py, px)
+        summed = piece
+        t.tapered_planes(moments, np.array(params.taps(level)), piece.piece_y, piece.piece_x,
+                         min_valid_count(piece), min_spread_det(piece), value[part],
+                         slope_x[part], slope_y[part], known[part], coverage[part])
         t.fill_pivots(value[part], slope_x[part], slope_y[part], known[part], py, px,
                       piece.piece_y, piece.piece_x, FILL_PASSES)
     r0, r1, c0, c1 = bounds
-    return k.evaluate(dem, mask, value, slope_x, slope_y, known, coverage, offsets,
+    return k.evaluate(dem, mask, value, slope_x, slope_y, known, coverage, starts,
                       shapes[:, 0].copy(), shapes[:, 1].copy(),
                       np.array([g[0] for g in geometry], dtype=np.int64),
                       np.array([g[1] for g in geometry], dtype=np.int64),
                       np.array([p.piece_y for p in pieces], dtype=np.int64),
                       np.array([p.piece_x for p in pieces], dtype=np.int64),
+                      np.array([params.is_smooth(level) for level in range(params.levels)]),
                       np.array(params.piece_sizes()),
                       *near_offsets(params),
                       np.array([d[0] for d in DIRECTIONS], dtype=np.int64),
@@ -417,6 +342,14 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
                       NEAR_AXES_ONLY, DISTANCE,
                       _weights_array(params),
                       float(params.pixel_x), float(params.pixel_y), r0, r1, c0, c1)
+
+
+def _ringed_geometry(shape: tuple[int, int], piece: SplineParams,
+                     lattice_origin: tuple[int, int]) -> tuple[int, int, int, int]:
+    """:func:`~obscurance.methods.spline.lattice_geometry` with a second ring of pieces (the
+    B-spline reaches two pivots out)."""
+    top, left, py, px = lattice_geometry(shape, piece, lattice_origin)
+    return top + piece.piece_y, left + piece.piece_x, py + 2, px + 2
 
 
 def multiscale_obscurance(dem: np.ndarray, params: MultiscaleParams,

@@ -22,14 +22,16 @@ from .spline import SplineParams
 
 #: Weights of a piece's neighbours along one axis (the piece in the middle); they sum to 1.
 TAPS = (0.25, 0.5, 0.25)
+#: The wider taper of the multiscale method's smooth level (pieces two away each side).
+WIDE_TAPS = (1 / 9, 2 / 9, 3 / 9, 2 / 9, 1 / 9)
 
 
-def taper_variance(n: int) -> float:
+def taper_variance(n: int, taps: tuple[float, ...] = TAPS) -> float:
     """Weighted variance of pixel-centre offsets along one axis, over a piece of ``n`` pixels
-    and its neighbours, under :data:`TAPS` (the box's (n² − 1) / 12 plus the pieces' own
+    and its neighbours, under ``taps`` (the box's (n² − 1) / 12 plus the pieces' own
     spread)."""
-    half = len(TAPS) // 2
-    return (n * n - 1) / 12.0 + sum(t * ((a - half) * n) ** 2 for a, t in enumerate(TAPS))
+    half = len(taps) // 2
+    return (n * n - 1) / 12.0 + sum(t * ((a - half) * n) ** 2 for a, t in enumerate(taps))
 
 
 def _shift_moments(c: np.ndarray, du: float, dv: float) -> np.ndarray:
@@ -43,7 +45,7 @@ def _shift_moments(c: np.ndarray, du: float, dv: float) -> np.ndarray:
 
 
 def tapered_fit(z: np.ndarray, m: np.ndarray, params: SplineParams, min_count: float,
-                min_det: float) -> tuple[np.ndarray, ...]:
+                min_det: float, taps: tuple[float, ...] = TAPS) -> tuple[np.ndarray, ...]:
     """Tapered least-squares plane of each piece of a lattice-aligned array.
 
     Parameters
@@ -57,6 +59,8 @@ def tapered_fit(z: np.ndarray, m: np.ndarray, params: SplineParams, min_count: f
     min_count, min_det : float
         A plane is usable with at least ``min_count`` weighted pixels whose positions have a
         weighted covariance determinant of at least ``min_det``.
+    taps : tuple of float
+        The taper per axis (odd length, summing to 1): :data:`TAPS` by default.
 
     Returns
     -------
@@ -75,12 +79,12 @@ def tapered_fit(z: np.ndarray, m: np.ndarray, params: SplineParams, min_count: f
     u, v = du[None, None, None, :], dv[None, :, None, None]
     own = np.stack([(m4 * f).sum(axis=(1, 3)) for f in (1.0, u, v, u * u, v * v, u * v)]
                    + [(z4 * f).sum(axis=(1, 3)) for f in (1.0, u, v)], axis=-1)
-    half = len(TAPS) // 2
+    half = len(taps) // 2
     padded = np.zeros((py + 2 * half, px + 2 * half, 9))
     padded[half:half + py, half:half + px] = own
     acc = np.zeros((py, px, 9))
-    for a, ta in enumerate(TAPS):
-        for b, tb in enumerate(TAPS):
+    for a, ta in enumerate(taps):
+        for b, tb in enumerate(taps):
             acc += ta * tb * _shift_moments(padded[a:a + py, b:b + px],
                                             (b - half) * nx, (a - half) * ny)
     s1, sx, sy, sxx, syy, sxy, sz, sxz, syz = np.moveaxis(acc, -1, 0)

@@ -40,4 +40,4 @@ MULTISCALE = register(MethodEntry(
             "spline surfaces (pieces S, 2S) further out, calibrated to the integral",
     adapter=MultiscaleMethod, resolve=resolve_multiscale,
     kernels=("obscurance.methods._spline_kernels", "obscurance.methods._tapered_kernels",
-             "obscurance.methods._multiscale_kernels")))
+             "obscurance.methods._patch_kernels", "obscurance.methods._multiscale_kernels")))
