@@ -15,8 +15,9 @@ tangent plane that share is sin²β, and tan β ↦ sin²β = tan²β / (1 + tan
   with S the ground scale: 2, 4, 8 px), the neighbour's height above P's tangent plane
   (P's height plus ∇Φ, by central differences) over its ground distance, tan β_j (along
   the diagonals at the step over √2, so that every direction looks about as far);
-* **far field**, the paper's surfaces: Ψ_l for piece sizes ``s_l = base × 2^l`` (by default
-  two levels, S and 2S) seen from P as a surface at a distance ``r_l = DISTANCE × s_l``:
+* **far field**, smooth surfaces Ψ_l of the scales ``s_l = base × 2^l`` (by default two
+  levels, S and 2S: the Hermite patch through the tapered planes of the pieces of S, and the
+  cubic B-spline of planes of the same pieces tapered wider) seen from P as a surface at a distance ``r_l = DISTANCE × s_l``:
   tan β_l = L_l / r_l + ∇L_l · e, with ∇L_l = ∇Ψ_l − ∇Φ in ground units and e the direction
   (Ψ_l rises above P's tangent plane by L_l + r ∇L_l · e at distance r along e).
 
@@ -42,8 +43,12 @@ L_l = 0 and ∇L_l = 0, so every term is 0), hence W = 1, as the integral does.
 Decisions
 ---------
 Pieces and lattice
-    Every size divides the largest: one lattice (the largest piece) serves all levels, and each
-    level's pieces start at global multiples of its own size, as in the spline method.
+    Level 0 goes through its own pieces' pivots (a Hermite patch); every later level through
+    the pivots of the pieces of the level before, tapered (1, 2, 3, 2, 1) / 9, as their cubic
+    B-spline (:mod:`obscurance.methods.multiscale_params`): the Hermite patch through pivots
+    a piece apart is bound to their lattice, the B-spline of pivots at half the level's scale
+    nearly free of it. The largest piece fitted is the lattice of the read windows; pieces
+    start at global multiples of their size, as in the spline method.
 Planes
     Each piece's plane is fitted to the piece and its 8 neighbours, weighted (1, 2, 1) / 4
     per axis (:mod:`obscurance.methods.tapered_planes`): the plane of a piece alone is a box
@@ -53,7 +58,7 @@ Planes
     the finer one's sums. Usability thresholds (on the weighted sums) and the filling of
     missing pivots are the spline method's (:mod:`obscurance.methods.spline`).
 Gradients
-    ∇Ψ_l from the Hermite patch analytically; ∇Φ by central differences, one-sided next to
+    ∇Ψ_l from the Hermite patch or the B-spline analytically; ∇Φ by central differences, one-sided next to
     nodata or the window's edge, zero where both neighbours are missing. Ground units:
     ``pixel_x``, ``pixel_y`` are a pixel's ground size in the DEM's vertical unit (for a
     geographic DEM, at its centre latitude, like the piece size).
@@ -62,10 +67,11 @@ Near field
     open, as in the integral). Steps in pixels per axis (``near_x``, ``near_y``), so a
     diagonal step goes ``near_x`` columns and ``near_y`` rows.
 Locality
-    A pixel depends on pieces within four of the largest pieces (its patch's pivots, two
-    rounds of filling, the taper's neighbours) and on pixels within the largest near step:
-    the halo is the larger of the two (both cover ∇Φ's one pixel); tiled
-    output is bit-identical to untiled.
+    A pixel depends on pieces within four pieces of a Hermite level (its patch's pivots, two
+    rounds of filling, the taper's neighbours) or six of a smooth level's lattice (the
+    B-spline's pivots two away, two rounds of filling, the wide taper's two), 6 S by default,
+    and on pixels within the largest near step: the halo is the larger (both cover ∇Φ's one
+    pixel); tiled output is bit-identical to untiled.
 """
 
 from __future__ import annotations
