@@ -109,6 +109,31 @@ def test_every_ring_within_the_integrals_own_spread(tmp_path, name):
         f"ring {RING_FROM + worst} px: {default[worst]:.0f} DN, allowed {allowed[worst]:.0f}")
 
 
+def _angular_residual(dn: np.ndarray) -> float:
+    """The worst ring spread (:func:`ring_spread`) of the bytes minus their radial profile
+    (the mean over bins of 0.05 px of radius about the centre pixel): what is not round."""
+    n = dn.shape[0]
+    offsets = np.arange(n) - n // 2
+    bins = np.floor(np.hypot(offsets[:, None], offsets[None, :]) / 0.05).astype(np.int64)
+    sums = np.bincount(bins.ravel(), dn.ravel())
+    profile = (sums / np.maximum(np.bincount(bins.ravel()), 1))[bins]
+    return float(ring_spread(dn - profile).max())
+
+
+def test_large_hill_flank_has_no_blotches(tmp_path):
+    """On the large Gaussian hill (200 px across, about three of the default's 2 S scale) the
+    part of the bytes that is not round (the angular residual: each ring minus the radial
+    profile) is at most the exact integral's + 3 DN.
+
+    Catches: a far level whose surface is bound to its pieces' lattice (the Hermite patch
+    through 64 px pieces drew blotches on the flank: 6.2 DN against the integral's 1.4).
+    """
+    dem = LANDFORMS["hill 200 px"]()
+    default = _angular_residual(_bytes(tmp_path, dem, MethodOptions(), "landform"))
+    exact = _angular_residual(_bytes(tmp_path, dem, EXACT, "landform"))
+    assert default <= exact + SPREAD_OVER_EXACT, f"{default:.1f} DN, exact {exact:.1f} DN"
+
+
 def _rotation_r(run, dem: np.ndarray, angle: float) -> float:
     """Pearson r between the shading of the rotated DEM and the rotated shading (bicubic
     resampling both ways), inside the circle that stays clear of the corners and of the
