@@ -41,15 +41,15 @@ from rasterio.crs import CRS
 from rasterio.errors import RasterioError
 
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
-from .io.batch_inputs import ensure_output_folder, expand_inputs, output_paths, split_our_outputs
+from .io.batch_inputs import describe_inputs, ensure_output_folder, expand_inputs, output_paths
 from .encoding import BandStatistics
 from .io.geotiff import OutputSpec
 from .io.outputpaths import check_not_input, check_output_path, remove_quietly
 from .params_sky import SkyOptions
 from .planning import WriteOptions, plan_outputs, resolve_product
 from .io.mosaic import MosaicInfo
-from .io.inputchecks import with_z_factor
-from .io.reading import GDAL_ENV, DemInfo, describe_dem
+from .io.inputchecks import check_crs, with_z_factor
+from .io.reading import GDAL_ENV, DemInfo
 from .io.sideoutputs import sidecar_path, write_qml
 from .io.vrt import merged_statistics, write_vrt
 from .methods import Method
@@ -152,12 +152,14 @@ class BatchPlan:
 
 @dataclass
 class TileOutcome:
-    """What happened to one input: ``written``, ``skipped`` or ``failed``."""
+    """What happened to one input: ``written``, ``skipped`` or ``failed``; ``all_nodata``:
+    a written output that holds nodata only (its statistics say so)."""
 
     input: str
     output: str | None
     status: str
     message: str = ""
+    all_nodata: bool = False
 
 
 @dataclass
@@ -204,9 +206,13 @@ def build_mosaic(tiles: list[DemInfo], z_unit: str | None = None
     """
     first = tiles[0]
     crs = CRS.from_wkt(first.crs_wkt)
+    same_crs = {first.crs_wkt: True}  # compared once per distinct WKT, not per tile
     offsets = []
     for tile in tiles:
-        if tile is not first and CRS.from_wkt(tile.crs_wkt) != crs:
+        same = same_crs.get(tile.crs_wkt)
+        if same is None:
+            same = same_crs[tile.crs_wkt] = CRS.from_wkt(tile.crs_wkt) == crs
+        if not same:
             raise InputError(f"{tile.path}: its CRS differs from {first.path}'s "
                              "(reproject it first, e.g. gdalwarp -t_srs)")
         if not same_pixel_size(tile.transform, first.transform):
@@ -284,8 +290,11 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
             return True
         return False
 
-    paths, ours = split_our_outputs(expand_inputs(inputs, exclude=excluded))
-    ours = named_outputs + ours
+    candidates = expand_inputs(inputs, exclude=excluded)
+    described = describe_inputs(candidates, write.band, write.nodata,
+                                check_crs(write.crs) if write.crs is not None else None)
+    paths = [path for path, info in zip(candidates, described) if info is not None]
+    ours = named_outputs + [path for path, info in zip(candidates, described) if info is None]
     if not paths:
         raise InputError("no input rasters" + (
             f": the {len(ours)} found are obscurance outputs ({os.path.basename(ours[0])}...)"
@@ -294,15 +303,12 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
     tiles: list[DemInfo] = []
     tile_outputs: list[str] = []
     failed: dict[str, str] = {}
-    with rasterio.Env(**GDAL_ENV):  # once for all tiles (describe_dem's nests)
-        for path, out in zip(paths, outs):
-            try:
-                tiles.append(with_z_factor(describe_dem(path, band=write.band, nodata=write.nodata,
-                                                        crs=write.crs),
-                                           method.z_factor))
-                tile_outputs.append(out)
-            except InputError as exc:
-                failed[path] = str(exc)
+    for path, out, info in zip(paths, outs, (info for info in described if info is not None)):
+        if isinstance(info, str):
+            failed[path] = info
+        else:
+            tiles.append(with_z_factor(info, method.z_factor))
+            tile_outputs.append(out)
     if not tiles:
         raise InputError(f"none of the {len(paths)} inputs can be read "
                          f"(first: {next(iter(failed.values()))})")
@@ -468,7 +474,9 @@ def run_batch(plan: BatchPlan, progress: ProgressCallback | None = None) -> Batc
         elif i in writers.failed:
             outcomes.append(TileOutcome(path, out, "failed", writers.failed[i]))
         else:
-            outcomes.append(TileOutcome(path, out, "written"))
+            written = writers.statistics.get(i)
+            outcomes.append(TileOutcome(path, out, "written", all_nodata=written is not None
+                                        and "STATISTICS_MEAN" not in written))
     vrt = None
     if plan.options.vrt:
         kept = [(t.output, index_of[t.input]) for t in outcomes

@@ -9,7 +9,6 @@ import click
 from .. import __version__
 from ..api import WriteOptions
 from ..batch import BatchOptions, plan_batch, run_batch
-from ..io.batch_inputs import all_nodata
 from .options import (batch_publish_options, click_error, compile_kernels_first, echo,
                       io_options, method_options, progress_callback, relief_options)
 from ..errors import ObscuranceError
@@ -101,7 +100,7 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: st
         raise click_error(exc) from None
     failed = summary.failed
     for tile in summary.tiles:  # also with --quiet
-        if tile.status == "written" and tile.output and all_nodata(tile.output):
+        if tile.status == "written" and tile.all_nodata:
             echo(f"Warning: {tile.input}: every pixel is nodata: {tile.output} holds nodata "
                  "only")
     if not quiet:

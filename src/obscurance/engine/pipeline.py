@@ -249,7 +249,7 @@ class OutputWriters:
         self._left[key] -= 1
         if self._left[key] == 0:
             self._open.pop(key).__exit__(None, None, None)
-            self.statistics[key] = out.statistics.tags()
+            self.statistics[key] = out.statistics_tags
             self.band_statistics[key] = out.statistics
 
     def fail(self, key: Hashable, message: str) -> None:

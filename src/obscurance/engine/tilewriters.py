@@ -187,7 +187,7 @@ class TileWriters:
         except ObscuranceError as exc:
             self.failed[tile] = str(exc)
             return
-        self.statistics[tile] = out.statistics.tags()
+        self.statistics[tile] = out.statistics_tags
         self.band_statistics[tile] = out.statistics
 
     def fail_tile(self, tile: int, message: str) -> None:

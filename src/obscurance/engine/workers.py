@@ -155,28 +155,28 @@ def shared_block_cache(source: Any, tasks: list[WindowTask], max_bytes: int) -> 
     of windows reads across the whole width, up to :data:`STRIP_CACHE_FACTOR` × ``max_bytes``
     (a wider stripped input decodes parts of its strips more than once: tile it for speed).
     """
-    rasters = ([(0, source)] if isinstance(source, DemInfo)
-               else list(enumerate(source.tiles)))
-    units = {key: cache_unit(info.block_shape, info.width, info.height) for key, info in rasters}
+    if isinstance(source, DemInfo):
+        rasters = [(0, cache_unit(source.block_shape, source.width, source.height),
+                    source.width, source.height)]
+    else:  # a mosaic: its tiles, or its units (see MosaicInfo.cache_rasters)
+        rasters = source.cache_rasters()
     reads = [task.read for task in tasks]
     tallest = max((int(w.height) for w in reads), default=0)
     budget = max_bytes
-    for key, info in rasters:
-        rows, cols = units[key]
+    for _, (rows, cols), width, _ in rasters:
         budget = max(budget, 3 * rows * cols * _CACHED_BYTES_PER_PIXEL)
-        if cols >= info.width:
+        if cols >= width:
             # Strips: a row of windows reads the same rows of the whole width; holding them
             # (and the next units down) decodes each strip once.
-            strips = (tallest + 2 * rows) * info.width * _CACHED_BYTES_PER_PIXEL
+            strips = (tallest + 2 * rows) * width * _CACHED_BYTES_PER_PIXEL
             budget = max(budget, min(strips, STRIP_CACHE_FACTOR * max_bytes))
     cache = BlockCache(budget)
-    for key, info in rasters:
-        cache.add_raster(key, units[key], info.width, info.height)
+    for key, unit, width, height in rasters:
+        cache.add_raster(key, unit, width, height)
     if isinstance(source, DemInfo):
         cache.plan([(0, window)] for window in reads)
     else:
-        cache.plan([(index, part) for index, _, part in source.tile_parts(window)]
-                   for window in reads)
+        cache.plan(source.cache_parts(window) for window in reads)
     return cache
 
 

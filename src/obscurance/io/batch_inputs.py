@@ -8,7 +8,7 @@ import os
 from collections.abc import Callable, Iterable
 
 from ..errors import InputError, OutputError, ParameterError
-from .reading import is_local
+from .reading import DemInfo, is_local
 
 #: Extensions a folder given as batch input is searched for (case-insensitive).
 RASTER_EXTENSIONS = (".tif", ".tiff", ".hgt", ".vrt", ".asc", ".img", ".bil", ".flt", ".dem",
@@ -120,6 +120,46 @@ def all_nodata(path: str) -> bool:
             return "STATISTICS_MEAN" not in src.tags(1)
     except (RasterioError, OSError):
         return False
+
+
+#: Threads describing a batch's inputs (GDAL opens files without the GIL).
+DESCRIBE_THREADS = 4
+
+
+def describe_inputs(paths: list[str], band: int = 1,
+                    nodata: float | tuple[float, ...] | None = None,
+                    crs_wkt: str | None = None, threads: int | None = None
+                    ) -> list[DemInfo | str | None]:
+    """Describe each of ``paths`` (one open per file, on a few threads): its
+    :class:`~obscurance.io.reading.DemInfo`, None for an output of ours
+    (:func:`is_our_output`), or why it cannot be read (an :class:`InputError`'s message).
+
+    Parameters
+    ----------
+    band, nodata, crs_wkt :
+        As for :func:`~obscurance.io.reading.describe_unless` (``crs_wkt``: ``--crs``
+        checked once).
+    threads : int, optional
+        Default :data:`DESCRIBE_THREADS`, at most one per 64 files.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .reading import describe_unless
+
+    def ours(tags: dict[str, str]) -> bool:
+        return all(tag in tags for tag in OUR_OUTPUT_TAGS)
+
+    def describe(path: str) -> DemInfo | str | None:
+        try:
+            return describe_unless(path, ours, band, nodata, crs_wkt)
+        except InputError as exc:
+            return str(exc)
+
+    workers = max(1, min(DESCRIBE_THREADS if threads is None else threads, len(paths) // 64))
+    if workers == 1:
+        return [describe(path) for path in paths]
+    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="describe") as pool:
+        return list(pool.map(describe, paths, chunksize=16))
 
 
 def split_our_outputs(paths: list[str]) -> tuple[list[str], list[str]]:

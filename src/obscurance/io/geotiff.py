@@ -26,6 +26,7 @@ from ..encoding import NODATA, BandStatistics
 from ..errors import OutputError, ParameterError
 from .reading import GDAL_ENV, DemInfo
 from .sideoutputs import build_overviews, convert_to_cog
+from .tiffcheck import TiffError, missing_block
 from .outputpaths import OVERWRITE_HINT, check_output_path, remove_quietly, temporary_path
 
 #: Our GeoTIFF creation options, under the user's ``--co``.
@@ -171,6 +172,8 @@ class AtomicGeoTIFF:
         self.spec = spec
         self.temp_path = temp_path or temporary_path(spec.path)
         self.statistics = BandStatistics()
+        #: The STATISTICS_* tags written (set when the output is finished).
+        self.statistics_tags: dict[str, str] = {}
         profile = {
             "driver": "GTiff", "count": 1, "dtype": spec.dtype,
             "width": like.width, "height": like.height,
@@ -235,7 +238,8 @@ class AtomicGeoTIFF:
         if self._like.area_or_point:
             tags["AREA_OR_POINT"] = self._like.area_or_point
         dst.update_tags(**tags)
-        dst.update_tags(1, **self.statistics.tags())
+        self.statistics_tags = self.statistics.tags()
+        dst.update_tags(1, **self.statistics_tags)
 
     def __enter__(self) -> AtomicGeoTIFF:
         return self
@@ -272,32 +276,22 @@ class AtomicGeoTIFF:
 
         GDAL's compression threads and its flush on closing report a failed write (a full
         disk) only on its own stderr, and closing succeeds: the file may then be empty, or
-        have blocks that were never written or lie past its end.
+        have blocks that were never written or lie past its end. Its first directory is read
+        straight from the file (:func:`~obscurance.io.tiffcheck.missing_block`).
 
         Raises
         ------
         OSError
             Naming the first missing block.
         """
-        size = os.path.getsize(self.temp_path)
         sparse = self.spec.creation_options.get("SPARSE_OK", "").upper() in (
             "YES", "TRUE", "ON", "1")  # blocks of nodata alone may be left out
         try:
-            src = rasterio.open(self.temp_path)
-        except RasterioError:
+            why = missing_block(self.temp_path, self._like.width, self._like.height, sparse)
+        except TiffError:
             raise OSError("the written file cannot be read back") from None
-        with src:
-            if (src.width, src.height) != (self._like.width, self._like.height):
-                raise OSError(f"the written file is {src.width} x {src.height} px")
-            rows, cols = (int(n) for n in src.block_shapes[0])
-            for row in range(-(-src.height // rows)):
-                for col in range(-(-src.width // cols)):
-                    offset = src.get_tag_item(f"BLOCK_OFFSET_{col}_{row}", "TIFF", bidx=1)
-                    length = src.get_tag_item(f"BLOCK_SIZE_{col}_{row}", "TIFF", bidx=1)
-                    missing = not offset or not length
-                    if (missing and not sparse) or (
-                            not missing and int(offset) + int(length) > size):
-                        raise OSError(f"block (row {row}, column {col}) was not written")
+        if why is not None:
+            raise OSError(why)
 
     def _publish(self) -> None:
         """Overviews and COG conversion of the completed temporary file (still hidden)."""

@@ -15,15 +15,18 @@ import functools
 import math
 import uuid
 from collections import OrderedDict
+from collections.abc import Hashable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import rasterio
 from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
-from .blockcache import BlockCache
+from .blockcache import BlockCache, cache_unit
 from ..errors import InputError
+from .mosaicvrt import NOT_PLAIN, plain_nodata, plain_unit, read_plain_window
 from .reading import (READER_ENV, DemInfo, DemReader, elevation_bounds, gdal_message,
                       no_data_window, statistics_bounds)
 
@@ -81,6 +84,32 @@ class MosaicInfo:
         return TileIndex([(r, c, r + t.height, c + t.width)
                           for (r, c), t in zip(self.offsets, self.tiles)])
 
+    @functools.cached_property
+    def plain(self) -> Any:
+        """The nodata value of a mosaic read through VRTs of many tiles at once (None: no
+        nodata), or :data:`~obscurance.io.mosaicvrt.NOT_PLAIN` for one read tile by tile
+        (see :func:`~obscurance.io.mosaicvrt.plain_nodata`)."""
+        index = self._index
+        overlapping = any(len(index.query(*extent)) > 1 for extent in index.extents)
+        return plain_nodata(self.tiles, self.scales, index.extents, overlapping)
+
+    def cache_rasters(self) -> list[tuple[Hashable, tuple[int, int], int, int]]:
+        """The rasters a :class:`BlockCache` of this mosaic holds: (key, unit (rows, cols),
+        width, height); each tile (keyed by its index), or for a plain mosaic the mosaic
+        itself in units of :func:`~obscurance.io.mosaicvrt.plain_unit` (key
+        :data:`MOSAIC_UNITS`)."""
+        if self.plain is not NOT_PLAIN:
+            edge = plain_unit(self._index.extents)
+            return [(MOSAIC_UNITS, (edge, edge), self.info.width, self.info.height)]
+        return [(index, cache_unit(t.block_shape, t.width, t.height), t.width, t.height)
+                for index, t in enumerate(self.tiles)]
+
+    def cache_parts(self, window: Window) -> list[tuple[Hashable, Window]]:
+        """The parts of a read of ``window`` in the rasters of :meth:`cache_rasters`."""
+        if self.plain is not NOT_PLAIN:
+            return [(MOSAIC_UNITS, window)]
+        return [(index, part) for index, _, part in self.tile_parts(window)]
+
     def tile_parts(self, window: Window) -> list[tuple[int, Window, Window]]:
         """The tiles ``window`` (of the mosaic) touches, in priority order: (index, the part
         in the mosaic's grid, the same part in the tile's grid)."""
@@ -95,6 +124,10 @@ class MosaicInfo:
             parts.append((tile, inner, Window(left - tc0, top - tr0, inner.width, inner.height)))
         return parts
 
+
+#: The key of a plain mosaic's units in a :class:`BlockCache` (see
+#: :meth:`MosaicInfo.cache_rasters`).
+MOSAIC_UNITS = "mosaic"
 
 #: A rectangle of a :class:`TileIndex` in more buckets than this is kept aside (checked by
 #: every query) rather than bucketed.
@@ -171,6 +204,10 @@ class MosaicReader:
         self.info = mosaic.info
         self._max_open = max_open
         self._cache = cache
+        self._plain = mosaic.plain
+        # a plain mosaic's cache holds its units, not tiles: tiles read one by one (to name a
+        # damaged one) are then not cached
+        self._tile_cache = cache if self._plain is NOT_PLAIN else None
         self._readers: OrderedDict[int, DemReader] = OrderedDict()
 
     def _reader(self, index: int) -> DemReader:
@@ -180,8 +217,8 @@ class MosaicReader:
             return reader
         while len(self._readers) >= self._max_open:
             self._readers.popitem(last=False)[1].close()
-        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._cache, index,
-                                                  lazy=True)
+        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._tile_cache,
+                                                  index, lazy=True)
         return reader
 
     def close(self) -> None:
@@ -211,6 +248,44 @@ class MosaicReader:
             read (they are nodata).
         """
         with rasterio.Env(**READER_ENV):  # once for all tiles (the readers' calls nest)
+            if self._plain is not NOT_PLAIN:
+                return self._read_plain(window)
+            return self._read(window)
+
+    def _read_plain(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` of a plain mosaic through VRTs of its units (see
+        :mod:`~obscurance.io.mosaicvrt`)."""
+        rows, cols = int(window.height), int(window.width)
+        info = self.info
+        top, left = max(int(window.row_off), 0), max(int(window.col_off), 0)
+        bottom = min(int(window.row_off) + rows, info.height)
+        right = min(int(window.col_off) + cols, info.width)
+        if bottom <= top or right <= left:
+            return no_data_window(rows, cols)
+        inner = Window(left, top, right - left, bottom - top)
+        if self._cache is not None:
+            values, ok = self._cache.read(MOSAIC_UNITS, inner, self._decode_plain)
+        else:
+            values, ok = self._decode_plain(inner)
+        if inner == window:
+            return values, ok
+        dem, valid = no_data_window(rows, cols)
+        r0, c0 = top - int(window.row_off), left - int(window.col_off)
+        dem[r0:r0 + values.shape[0], c0:c0 + values.shape[1]] = values
+        valid[r0:r0 + values.shape[0], c0:c0 + values.shape[1]] = ok
+        return dem, valid
+
+    def _decode_plain(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` (inside the mosaic) in one VRT of its tiles; tile by tile if that
+        fails (which names the tile that cannot be read)."""
+        tiles, gaps = self.mosaic.tiles, self.mosaic.gaps
+        parts = [(tiles[index], inner, part)
+                 for index, inner, part in self.mosaic.tile_parts(window) if index not in gaps]
+        if not parts:
+            return no_data_window(int(window.height), int(window.width))
+        try:
+            return read_plain_window(window, parts, self._plain)
+        except RasterioError:
             return self._read(window)
 
     def _read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:

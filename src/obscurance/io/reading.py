@@ -13,7 +13,7 @@ The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -130,7 +130,17 @@ def open_dataset(path: str):
 
 def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | None = None,
                  crs: str | None = None) -> DemInfo:
-    """Open ``path`` and describe one band, checking it can be processed.
+    """Open ``path`` and describe one band, checking it can be processed (see
+    :func:`describe_unless`, which this is with nothing skipped)."""
+    info = describe_unless(path, None, band, nodata, check_crs(crs) if crs is not None else None)
+    assert info is not None  # nothing skipped
+    return info
+
+
+def describe_unless(path: str, skip: Callable[[dict[str, str]], bool] | None, band: int = 1,
+                    nodata: float | Sequence[float] | None = None,
+                    crs_wkt: str | None = None) -> DemInfo | None:
+    """Open ``path`` and describe one band, checking it can be processed, unless ``skip``.
 
     Parameters
     ----------
@@ -140,24 +150,28 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
         1-based band index.
     nodata : float or sequence of float, optional
         Values that are nodata in addition to the band's own nodata (and mask).
-    crs : str, optional
-        The DEM's CRS (``EPSG:26910``, WKT, PROJ), used instead of the file's own, or where
-        it has none (as ``gdal_edit.py -a_srs``, without changing the file).
+    skip : callable, optional
+        ``skip(dataset_tags)``: True for a file not to describe (e.g. an output of ours among
+        a batch's inputs), for which None is returned; the file is opened once either way.
+    crs_wkt : str, optional
+        The DEM's CRS as WKT (``--crs``, checked: :func:`~obscurance.io.inputchecks.check_crs`),
+        used instead of the file's own, or where it has none (as ``gdal_edit.py -a_srs``,
+        without changing the file).
 
     Returns
     -------
-    DemInfo
+    DemInfo or None
 
     Raises
     ------
     InputError
         Missing, unreadable or truncated file, no CRS, rotated or sheared geotransform, band
         out of range.
-    ParameterError
-        A ``crs`` that is not one.
     """
-    crs_wkt = check_crs(crs) if crs is not None else None
     with rasterio.Env(**GDAL_ENV), gdal_messages() as messages, open_dataset(path) as src:
+        dataset_tags = src.tags()
+        if skip is not None and skip(dataset_tags):
+            return None
         damaged = damaged_header(messages)
         if damaged is not None and (src.crs is None or src.transform.is_identity):
             raise InputError(f"{path}: truncated or unreadable: GDAL cannot read its header "
@@ -199,8 +213,8 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
             path=path, band=band, width=src.width, height=src.height,
             dtype=src.dtypes[band - 1], crs_wkt=crs_wkt, transform=t,
             nodata=None if effective is None else float(effective), uses_mask_band=uses_mask,
-            z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
-            tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
+            z_unit_from_file=unit or None, area_or_point=dataset_tags.get("AREA_OR_POINT"),
+            tags=dict(dataset_tags), scale=float(src.scales[band - 1] or 1.0),
             offset=float(src.offsets[band - 1] or 0.0),
             block_shape=(int(src.block_shapes[band - 1][0]), int(src.block_shapes[band - 1][1])),
             extra_nodata=tuple(values[1:]),
