@@ -162,6 +162,19 @@ class BandStatistics:
         """Accumulate a window of encoded values (numpy; for values not from
         :func:`encode_with_statistics`)."""
         self.cells += values.size
+        if values.dtype == np.uint8 and float(nodata).is_integer() and 0 <= nodata <= 255:
+            # one histogram gives all of them, exactly (integer sums): a batch adds a small
+            # window per tile, where the generic path's five passes cost more than the file
+            counts = np.bincount(values.ravel(), minlength=256).astype(np.int64)
+            counts[int(nodata)] = 0
+            levels = np.flatnonzero(counts)
+            if levels.size == 0:
+                return
+            values_at = np.arange(256, dtype=np.int64)
+            self.merge(BandStatistics(int(counts.sum()), float(counts @ values_at),
+                                      float(counts @ (values_at * values_at)),
+                                      float(levels[0]), float(levels[-1]), 0, counts))
+            return
         data = values[values != nodata]
         if data.size == 0:
             return

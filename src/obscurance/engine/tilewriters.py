@@ -16,15 +16,13 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Collection, Hashable, Mapping
 
-import rasterio
-
 from .workers import WindowResult
 from ..encoding import BandStatistics
 from ..errors import ObscuranceError
 from ..io.geotiff import AtomicGeoTIFF, OutputSpec
 from ..io.mosaic import MosaicInfo
 from ..io.outputpaths import remove_quietly, temporary_path
-from ..io.reading import GDAL_ENV
+from ..io.reading import WRITER_ENV, gdal_env
 from .tiling import crop_slices
 
 #: Default bound of the outputs a batch keeps open (file handles and GDAL datasets).
@@ -126,7 +124,7 @@ class TileWriters:
         """Write one computed window into the outputs of the tiles it covers (an error result
         fails them all; one that could not read a tile also records it in
         :attr:`unreadable`)."""
-        with rasterio.Env(**GDAL_ENV):  # once for all the outputs' calls (theirs nest)
+        with gdal_env(WRITER_ENV):  # once for all the outputs' calls
             self._write(result)
 
     def _write(self, result: WindowResult) -> None:

@@ -24,7 +24,7 @@ from rasterio.windows import Window
 
 from ..encoding import NODATA, BandStatistics
 from ..errors import OutputError, ParameterError
-from .reading import GDAL_ENV, DemInfo
+from .reading import GDAL_ENV, WRITER_ENV, DemInfo, gdal_env
 from .sideoutputs import build_overviews, convert_to_cog
 from .tiffcheck import TiffError, missing_block
 from .outputpaths import OVERWRITE_HINT, check_output_path, remove_quietly, temporary_path
@@ -183,7 +183,7 @@ class AtomicGeoTIFF:
         # The GDAL environment is entered around each call, not held: several outputs may be
         # open at once (batch) and rasterio environments must nest.
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst = rasterio.open(self.temp_path, "w", **profile)
         except RasterioError as exc:
             self._discard()
@@ -199,7 +199,7 @@ class AtomicGeoTIFF:
         if self._dst.closed:
             self.resume()
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst.write(values, 1, window=window)
         except (RasterioError, OSError) as exc:
             raise OutputError(f"{self.spec.path}: cannot write ({self._why(exc)})") from None
@@ -214,7 +214,7 @@ class AtomicGeoTIFF:
         if self._dst.closed:
             return
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst.close()
         except (RasterioError, OSError) as exc:
             raise OutputError(f"{self.spec.path}: cannot write ({self._why(exc)})") from None
@@ -224,7 +224,7 @@ class AtomicGeoTIFF:
         if not self._dst.closed:
             return
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst = rasterio.open(self.temp_path, "r+")
         except (RasterioError, OSError) as exc:
             raise OutputError(f"{self.spec.path}: cannot reopen ({self._why(exc)})") from None
@@ -246,7 +246,7 @@ class AtomicGeoTIFF:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 if exc_type is None:
                     self.resume()
                     self._finish_metadata()

@@ -20,15 +20,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import rasterio
 from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
 from .blockcache import BlockCache, cache_unit
 from ..errors import InputError
 from .mosaicvrt import NOT_PLAIN, plain_nodata, plain_unit, read_plain_window
-from .reading import (READER_ENV, DemInfo, DemReader, elevation_bounds, gdal_message,
-                      no_data_window, statistics_bounds)
+from .reading import (READER_ENV, DemInfo, DemReader, elevation_bounds, gdal_env,
+                      gdal_message, no_data_window, statistics_bounds)
 
 
 class TileReadError(InputError):
@@ -247,7 +246,7 @@ class MosaicReader:
             A tile cannot be read; the message names it. Tiles in ``mosaic.gaps`` are not
             read (they are nodata).
         """
-        with rasterio.Env(**READER_ENV):  # once for all tiles (the readers' calls nest)
+        with gdal_env(READER_ENV):  # once for all tiles (the readers' calls nest)
             if self._plain is not NOT_PLAIN:
                 return self._read_plain(window)
             return self._read(window)

@@ -12,8 +12,10 @@ The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -37,6 +39,29 @@ GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8 * 2 ** 20, "GDAL_NUM_THREADS": "A
 #: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
 #: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
 READER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_NUM_THREADS": "1"}
+#: Writing outputs: their creation options were checked once, when the run was planned
+#: (:func:`~obscurance.io.geotiff.check_creation_options`); GDAL need not parse its driver's
+#: list of options again at every file created.
+WRITER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_VALIDATE_CREATION_OPTIONS": "NO"}
+
+_current_env = threading.local()
+
+
+@contextlib.contextmanager
+def gdal_env(settings: dict[str, Any]) -> Iterator[None]:
+    """``rasterio.Env(**settings)``, unless this thread is already inside it (entered by this
+    function with the same settings): a batch makes tens of GDAL calls per tile, and each
+    rasterio environment costs about 0.1 ms to enter and leave."""
+    previous = getattr(_current_env, "settings", None)
+    if previous is settings:
+        yield
+        return
+    with rasterio.Env(**settings):
+        _current_env.settings = settings
+        try:
+            yield
+        finally:
+            _current_env.settings = previous
 
 
 @dataclass(frozen=True)
@@ -168,7 +193,7 @@ def describe_unless(path: str, skip: Callable[[dict[str, str]], bool] | None, ba
         Missing, unreadable or truncated file, no CRS, rotated or sheared geotransform, band
         out of range.
     """
-    with rasterio.Env(**GDAL_ENV), gdal_messages() as messages, open_dataset(path) as src:
+    with gdal_env(GDAL_ENV), gdal_messages() as messages, open_dataset(path) as src:
         dataset_tags = src.tags()
         if skip is not None and skip(dataset_tags):
             return None
@@ -287,14 +312,14 @@ class DemReader:
         # The GDAL environment is entered around each call, not held: a MosaicReader keeps
         # many readers and closes them in any order, and rasterio environments must nest.
         if self._src is None:
-            with rasterio.Env(**READER_ENV):
+            with gdal_env(READER_ENV):
                 self._src = open_dataset(self.info.path)
         return self._src
 
     def close(self) -> None:
         """Close the dataset."""
         if self._src is not None:
-            with rasterio.Env(**READER_ENV):
+            with gdal_env(READER_ENV):
                 self._src.close()
 
     def __enter__(self) -> DemReader:
@@ -339,7 +364,7 @@ class DemReader:
         info = self.info
         src = self._open()
         try:
-            with rasterio.Env(**READER_ENV):
+            with gdal_env(READER_ENV):
                 data = src.read(info.band, window=inner)
                 masks = (src.read_masks(info.band, window=inner)
                          if info.uses_mask_band else None)
