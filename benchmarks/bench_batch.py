@@ -4,7 +4,7 @@ One command (from the repository root, with the package installed)::
 
     python benchmarks/bench_batch.py [--size 4096] [--tiles 1000,512,256,128,64]
         [--baseline REV] [--baseline-tiles SIZES] [--relief-baseline-tiles SIZES]
-        [--repeat 1] [--relief] [--planning 100]
+        [--revision REV] [--repeat 1] [--relief] [--planning 100]
 
 On the benchmark's synthetic fractal DEM (``bench_support.make_fractal_dem``, 10 m pixels),
 cut into tiles of each size (float32 GeoTIFFs, DEFLATE; the last row and column of tiles
@@ -12,15 +12,19 @@ smaller where the size divides nothing), whole commands are timed in alternating
 (the median of ``--repeat`` rounds), with their peak RSS:
 
 * ``obscurance run DEM`` (defaults);
-* ``obscurance batch TILES -o OUT --vrt OUT.vrt`` (defaults), and the same with the package
+* ``obscurance batch TILES -o OUT --vrt OUT.vrt`` (defaults) into an empty folder (emptied,
+  untimed, before each batch: a batch creates its outputs), and the same with the package
   at git revision ``--baseline`` (exported with ``git archive`` into benchmarks/_work, run
-  with it first on PYTHONPATH), when given;
+  with it first on PYTHONPATH), when given; ``--revision`` times another revision than the
+  working tree as the new one (so that the tree can change while the benchmark runs);
 * with ``--relief``: ``relief --shadows`` and ``batch --product relief --shadows`` too.
 
 Each batch's VRT is compared with its whole run pixel for pixel. ``--planning N`` also plans
 (``plan_batch``, nothing computed) a mosaic of N x N tiles of 32 px and of N/2 x N/2, in a
-fresh process each, and reports the planning time and the growth of peak RSS over the
-process after import.
+fresh process each (new and baseline alternately), and reports the planning time and the
+growth of peak RSS over the process after import. The per-file floor is what any batch
+over rasterio does per file, timed in this process: describe each tile (one open, its CRS
+read), create, write and close its output.
 
 Targets (issue 25): batch <= 1.3x run for 1024 tiles of 128 px and <= 1.6x for 4096 tiles of
 64 px at 4096^2, peak RSS <= 300 MB, 1000 px tiles no slower than before.
@@ -90,6 +94,10 @@ def baseline_source(rev: str) -> Path:
     return target / "src"
 
 
+#: The package timed as "new": the working tree (None), or ``--revision`` exported.
+NEW_SOURCE: Path | None = None
+
+
 def env_for(src: Path | None) -> dict[str, str]:
     env = dict(os.environ)
     if src is not None:
@@ -124,9 +132,9 @@ def warm_up(py: list[str], env: dict[str, str], relief: bool) -> None:
 
 
 def file_floor(folder: Path, out: Path) -> tuple[float, float]:
-    """(wall s, CPU s) of the per-file work alone, in this process: open and read each tile,
-    create its output with our creation options, write, close, reopen (as the batch checks
-    a written file): what no batch over these files can avoid."""
+    """(wall s, CPU s) of the per-file work alone, in this process: open each tile (its size,
+    grid and CRS, as describing it does), create its output with our creation options from
+    that, write, close: what no batch over these files through rasterio avoids."""
     import numpy as np
     import rasterio
 
@@ -141,15 +149,11 @@ def file_floor(folder: Path, out: Path) -> tuple[float, float]:
     with rasterio.Env(**GDAL_ENV):
         for path in sorted(folder.glob("*.tif")):
             with rasterio.open(path) as src:
-                data = src.read(1)
                 profile = dict(driver="GTiff", width=src.width, height=src.height, count=1,
                                dtype="uint8", crs=src.crs, transform=src.transform, nodata=0,
                                **blocks.options(src.width, src.height))
-            target = out / path.name
-            with rasterio.open(target, "w", **profile) as dst:
-                dst.write((data > 0).astype(np.uint8) + 1, 1)
-            with rasterio.open(target) as check:
-                check.get_tag_item("BLOCK_OFFSET_0_0", "TIFF", bidx=1)
+            with rasterio.open(out / path.name, "w", **profile) as dst:
+                dst.write(np.full((src.height, src.width), 128, dtype=np.uint8), 1)
     return time.perf_counter() - wall, time.process_time() - cpu
 
 
@@ -176,8 +180,9 @@ print(len(plan.mosaic.tiles), len(plan.tasks), f"{seconds:.3f}", f"{rss() - befo
 """
 
 
-def planning(count: int) -> list[str]:
-    """Plan batches of count^2 and (count/2)^2 tiles of 32 px; Markdown rows."""
+def planning(count: int, base: Path | None) -> list[str]:
+    """Plan batches of count^2 and (count/2)^2 tiles of 32 px (with the package of the
+    working tree, or ``--revision``, and at ``base`` if given, alternately); Markdown rows."""
     import numpy as np
     import rasterio
     from rasterio.transform import from_origin
@@ -199,12 +204,15 @@ def planning(count: int) -> list[str]:
                                        ) as dst:
                         dst.write(z, 1)
             (folder / ".complete").write_text("")
-        out = WORK / f"plan_out_{n}"
-        shutil.rmtree(out, ignore_errors=True)
-        proc = subprocess.run([sys.executable, "-c", PLAN_SCRIPT, str(folder), str(out)],
-                              check=True, capture_output=True, text=True)
-        tiles, windows, seconds, mb = proc.stdout.split()
-        rows.append(f"| {n} x {n} = {tiles} | {windows} | {seconds} s | {mb} MB |")
+        cells = []
+        for src in [NEW_SOURCE] + ([base] if base is not None else []):
+            out = WORK / f"plan_out_{n}"
+            shutil.rmtree(out, ignore_errors=True)
+            proc = subprocess.run([sys.executable, "-c", PLAN_SCRIPT, str(folder), str(out)],
+                                  check=True, capture_output=True, text=True, env=env_for(src))
+            tiles, windows, seconds, mb = proc.stdout.split()
+            cells += [f"{seconds} s", f"{mb} MB"]
+        rows.append(f"| {n} x {n} = {tiles} | {windows} | " + " | ".join(cells) + " |")
     return rows
 
 
@@ -217,6 +225,8 @@ def main() -> None:
                         "(default: all)")
     parser.add_argument("--relief-baseline-tiles", help="the same for the relief commands "
                         "(default: as --baseline-tiles)")
+    parser.add_argument("--revision", help="git revision to time as the new batch "
+                        "(default: the working tree)")
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--relief", action="store_true",
                         help="also relief --shadows and batch --product relief --shadows")
@@ -227,6 +237,8 @@ def main() -> None:
     dem = make_fractal_dem(WORK / f"fractal_{args.size}.tif", args.size)
     sizes = [int(s) for s in args.tiles.split(",")]
     base = baseline_source(args.baseline) if args.baseline else None
+    global NEW_SOURCE
+    NEW_SOURCE = baseline_source(args.revision) if args.revision else None
     base_sizes = ([int(s) for s in args.baseline_tiles.split(",")] if args.baseline_tiles
                   else sizes)
     relief_base_sizes = ([int(s) for s in args.relief_baseline_tiles.split(",")]
@@ -236,31 +248,35 @@ def main() -> None:
         [("relief --shadows", ["--product", "relief", "--shadows"], ["relief", "--shadows"],
           "r")] if args.relief else [])
     counts = {size: cut_tiles(dem, size, WORK / f"tiles_{args.size}_{size}") for size in sizes}
-    warm_up(py, env_for(None), args.relief)
+    warm_up(py, env_for(NEW_SOURCE), args.relief)
     if base is not None:
         warm_up(py, env_for(base), args.relief)
+    load = os.getloadavg()[0]
     lines = [f"Batch vs run on a {args.size}^2 fractal DEM (defaults, --vrt), whole commands, "
-             f"median of {args.repeat}; {os.cpu_count()} cores.", ""]
+             f"median of {args.repeat}; {os.cpu_count()} cores, load average {load:.1f} at "
+             "the start.", ""]
     for product, batch_extra, run_cmd, tag in products:
         cases: dict[str, tuple[list[str], dict[str, str]]] = {}
         whole = WORK / f"whole{tag}.tif"
         cases["run"] = (py + [*run_cmd[:1], str(dem), str(whole), "--overwrite",
-                              *run_cmd[1:]], env_for(None))
+                              *run_cmd[1:]], env_for(NEW_SOURCE))
         for size in sizes:
-            for label, src in (("new", None), ("old", base)):
+            for label, src in (("new", NEW_SOURCE), ("old", base)):
                 timed_sizes = relief_base_sizes if tag else base_sizes
                 if label == "old" and (base is None or size not in timed_sizes):
                     continue
                 out = WORK / f"out{tag}_{size}_{label}"
                 cases[f"{size} {label}"] = (
                     py + ["batch", str(WORK / f"tiles_{args.size}_{size}"), "-o", str(out),
-                          "--vrt", str(out) + ".vrt", "--overwrite", *batch_extra],
+                          "--vrt", str(out) + ".vrt", *batch_extra],
                     env_for(src))
         times: dict[str, list[float]] = {k: [] for k in cases}
         cpus: dict[str, list[float]] = {k: [] for k in cases}
         peaks: dict[str, float] = {k: 0.0 for k in cases}
         for _ in range(args.repeat):
             for key, (cmd, env) in cases.items():
+                if cmd[3] == "batch":  # into an empty folder, as a batch is run
+                    shutil.rmtree(cmd[cmd.index("-o") + 1], ignore_errors=True)
                 wall, cpu, rss = timed(cmd, env)
                 times[key].append(wall)
                 cpus[key].append(cpu)
@@ -297,15 +313,18 @@ def main() -> None:
                 wall, cpu = file_floor(WORK / f"tiles_{args.size}_{size}", WORK / "floor")
                 floor_rows.append(f"| {counts[size]} x {size} px | {wall:.2f} s | "
                                   f"{wall / run_s:.2f}x | {cpu:.2f} s | {cpu / run_cpu:.2f}x |")
-            lines += ["The per-file floor (in one process: open and read each tile, create, "
-                      "write, close and reopen its output; no computation), against the same "
-                      "run:", "", "| tiles | floor | ratio to run | floor CPU | CPU ratio |",
+            lines += ["The per-file floor (in one process, through rasterio: open each tile "
+                      "(its grid and CRS), create, write and close its output; no computation),"
+                      " against the same run:", "",
+                      "| tiles | floor | ratio to run | floor CPU | CPU ratio |",
                       "|---|---:|---:|---:|---:|", *floor_rows, ""]
     if args.planning:
+        head = "| tiles | windows | time | peak RSS growth |" + (
+            " time before | peak RSS growth before |" if base else "")
         lines += ["Planning (`plan_batch`: open every tile, index the mosaic, plan windows; "
-                  "nothing computed), tiles of 32 px:", "",
-                  "| tiles | windows | time | peak RSS growth |", "|---|---:|---:|---:|",
-                  *planning(args.planning), ""]
+                  "nothing computed), tiles of 32 px:", "", head,
+                  "|---|---:|---:|---:|" + ("---:|---:|" if base else ""),
+                  *planning(args.planning, base), ""]
     text = "\n".join(lines)
     print(text)
     (HERE / "results-batch.md").write_text(text + "\n")

@@ -358,6 +358,8 @@ def elevation_limits(source: DemInfo | MosaicInfo,
     ``use_statistics``; any other is read whole (:func:`~obscurance.io.reading.elevation_bounds`),
     so that the limits hold every pixel.
     """
+    if isinstance(source, MosaicInfo) and source.plain is not NOT_PLAIN:
+        return _plain_limits(source, use_statistics)
     tiles = ([(source, 1.0)] if not isinstance(source, MosaicInfo)
              else [(tile, factor) for index, (tile, factor)
                    in enumerate(zip(source.tiles, source.scales)) if index not in source.gaps])
@@ -376,6 +378,51 @@ def elevation_limits(source: DemInfo | MosaicInfo,
             continue
         values = (bounds[0] * factor, bounds[1] * factor)
         low, high = min(low, *values), max(high, *values)
+    return None if low > high else ElevationLimits(float(low), float(high), stated)
+
+
+def _plain_limits(mosaic: MosaicInfo, use_statistics: bool) -> ElevationLimits | None:
+    """:func:`elevation_limits` of a plain mosaic: the tiles without statistics read in
+    VRTs of the mosaic's units (each tile alone where a unit's VRT cannot be read)."""
+    low, high, stated = math.inf, -math.inf, False
+    unread: set[int] = set()
+    for index, tile in enumerate(mosaic.tiles):
+        if index in mosaic.gaps:
+            continue
+        bounds = statistics_bounds(tile) if use_statistics else None
+        if bounds is None:
+            unread.add(index)
+            continue
+        stated = True
+        low, high = min(low, bounds[0]), max(high, bounds[1])
+    edge = plain_unit(mosaic._index.extents)
+    units: set[tuple[int, int]] = set()
+    for index in unread:  # the units each tile to read covers
+        r0, c0, r1, c1 = mosaic._index.extents[index]
+        units.update((row, col) for row in range(r0 // edge, (r1 - 1) // edge + 1)
+                     for col in range(c0 // edge, (c1 - 1) // edge + 1))
+    with gdal_env(READER_ENV):
+        for row, col in sorted(units):
+            window = Window(col * edge, row * edge, min(edge, mosaic.info.width - col * edge),
+                            min(edge, mosaic.info.height - row * edge))
+            parts = [(index, inner, part) for index, inner, part in mosaic.tile_parts(window)
+                     if index in unread]
+            try:
+                values, ok = read_plain_window(
+                    window, [(mosaic.tiles[i], inner, part) for i, inner, part in parts],
+                    mosaic.plain)
+                found = [(float(values[ok].min()), float(values[ok].max()))] if ok.any() else []
+            except RasterioError:  # each tile alone: one that cannot be read is left out
+                found = []
+                for index, _, _ in parts:
+                    try:
+                        bounds = elevation_bounds(mosaic.tiles[index], workers=1)
+                    except InputError:
+                        continue
+                    if bounds is not None:
+                        found.append(bounds)
+            for bounds in found:
+                low, high = min(low, bounds[0]), max(high, bounds[1])
     return None if low > high else ElevationLimits(float(low), float(high), stated)
 
 

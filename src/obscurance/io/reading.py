@@ -109,6 +109,8 @@ class DemInfo:
     offset: float = 0.0
     block_shape: tuple[int, int] = (0, 0)
     extra_nodata: tuple[float, ...] = ()
+    #: The band's own metadata as described (without side-car files); None: not read.
+    band_tags: dict[str, str] | None = None
 
     @property
     def nodata_values(self) -> tuple[float, ...]:
@@ -242,7 +244,7 @@ def describe_unless(path: str, skip: Callable[[dict[str, str]], bool] | None, ba
             tags=dict(dataset_tags), scale=float(src.scales[band - 1] or 1.0),
             offset=float(src.offsets[band - 1] or 0.0),
             block_shape=(int(src.block_shapes[band - 1][0]), int(src.block_shapes[band - 1][1])),
-            extra_nodata=tuple(values[1:]),
+            extra_nodata=tuple(values[1:]), band_tags=dict(src.tags(band)),
         )
 
 
@@ -487,6 +489,11 @@ def statistics_bounds(info: DemInfo) -> tuple[float, float] | None:
     Nothing is decoded, but statistics can be stale: the caller must check what it reads
     against them (see :func:`obscurance.methods.height_limits.check_heights`).
     """
+    if (info.band_tags is not None and "STATISTICS_MINIMUM" not in info.band_tags
+            and is_local(info.path) and not any(os.path.exists(side) for side in (
+                info.path + ".aux.xml", info.path + ".aux",
+                os.path.splitext(info.path)[0] + ".aux"))):
+        return None  # no statistics inside, none beside it: nothing to open (a batch's tiles)
     env = {**GDAL_ENV, "GDAL_PAM_ENABLED": "YES"}  # the .aux.xml is read, never written
     try:
         with rasterio.Env(**env), open_dataset(info.path) as src:
