@@ -4,7 +4,7 @@ One command (from the repository root, with the package installed)::
 
     python benchmarks/bench_batch.py [--size 4096] [--tiles 1000,512,256,128,64]
         [--baseline REV] [--baseline-tiles SIZES] [--relief-baseline-tiles SIZES]
-        [--revision REV] [--repeat 1] [--relief] [--planning 100]
+        [--revision REV] [--repeat 1] [--relief | --relief-only] [--planning 100]
 
 On the benchmark's synthetic fractal DEM (``bench_support.make_fractal_dem``, 10 m pixels),
 cut into tiles of each size (float32 GeoTIFFs, DEFLATE; the last row and column of tiles
@@ -230,6 +230,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--relief", action="store_true",
                         help="also relief --shadows and batch --product relief --shadows")
+    parser.add_argument("--relief-only", action="store_true",
+                        help="only the relief commands (not the default product)")
     parser.add_argument("--planning", type=int, default=0, metavar="N",
                         help="also plan N x N tiles of 32 px (and N/2 x N/2)")
     args = parser.parse_args()
@@ -244,7 +246,8 @@ def main() -> None:
     relief_base_sizes = ([int(s) for s in args.relief_baseline_tiles.split(",")]
                          if args.relief_baseline_tiles else base_sizes)
     py = [sys.executable, "-m", "obscurance"]
-    products = [("obscurance", [], ["run"], "")] + (
+    args.relief = args.relief or args.relief_only
+    products = ([] if args.relief_only else [("obscurance", [], ["run"], "")]) + (
         [("relief --shadows", ["--product", "relief", "--shadows"], ["relief", "--shadows"],
           "r")] if args.relief else [])
     counts = {size: cut_tiles(dem, size, WORK / f"tiles_{args.size}_{size}") for size in sizes}

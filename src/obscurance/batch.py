@@ -41,7 +41,8 @@ from rasterio.crs import CRS
 from rasterio.errors import RasterioError
 
 from .errors import InputError, ObscuranceError, OutputError, ParameterError
-from .io.batch_inputs import describe_inputs, ensure_output_folder, expand_inputs, output_paths
+from .io.batch_inputs import (describe_inputs, ensure_output_folder, expand_inputs,
+                              output_paths, real_path)
 from .encoding import BandStatistics
 from .io.geotiff import OutputSpec
 from .io.outputpaths import check_not_input, check_output_path, remove_quietly
@@ -276,11 +277,12 @@ def plan_batch(inputs: list[str], method: MethodOptions, write: WriteOptions,
                              "(use --vrt and gdal_translate for a quick-look of all)")
     outputs = plan_outputs(write)
     out_real = os.path.realpath(options.out_dir)
+    folders: dict[str, str] = {}
 
     def earlier_output(path: str) -> bool:
         name = os.path.splitext(os.path.basename(path))[0]
         return bool(suffix) and name.endswith(suffix) and \
-            os.path.dirname(os.path.realpath(path)) == out_real
+            os.path.dirname(real_path(path, folders)) == out_real
 
     named_outputs: list[str] = []
 

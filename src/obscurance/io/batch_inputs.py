@@ -71,19 +71,35 @@ def expand_inputs(items: Iterable[str],
             found.append(item)
     seen: set[str] = set()
     unique = []
+    folders: dict[str, str] = {}
     for path in found:
-        ident = os.path.realpath(path) if is_local(path) else path
+        ident = real_path(path, folders) if is_local(path) else path
         if ident not in seen:
             seen.add(ident)
             unique.append(path)
     return unique
 
 
+def real_path(path: str, folders: dict[str, str]) -> str:
+    """``os.path.realpath(path)``, each folder resolved once (in ``folders``: a batch names
+    thousands of files in few folders, and resolving a path costs a call per component)."""
+    folder, name = os.path.split(os.path.abspath(path))
+    real = folders.get(folder)
+    if real is None:
+        real = folders[folder] = os.path.realpath(folder)
+    joined = os.path.join(real, name)
+    if name in ("", ".", "..") or os.path.islink(joined):
+        return os.path.realpath(path)
+    return joined
+
+
 def _folder_rasters(folder: str, exclude: Callable[[str], bool]) -> list[str]:
-    names = sorted(name for name in os.listdir(folder)
-                   if name.lower().endswith(RASTER_EXTENSIONS) and not name.startswith("."))
+    with os.scandir(folder) as entries:  # the file type from the listing: no stat per file
+        names = sorted(entry.name for entry in entries
+                       if entry.name.lower().endswith(RASTER_EXTENSIONS)
+                       and not entry.name.startswith(".") and entry.is_file())
     paths = [os.path.join(folder, name) for name in names]
-    return [path for path in paths if os.path.isfile(path) and not exclude(path)]
+    return [path for path in paths if not exclude(path)]
 
 
 #: Dataset metadata every output of ours carries (see :class:`~obscurance.planning.OutputPlan`).
@@ -197,19 +213,21 @@ def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
     folder = os.path.realpath(out_dir)
     by_name: dict[str, str] = {}
     paths = []
-    sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
+    folders: dict[str, str] = {}
+    sources = {real_path(p, folders) for p in inputs if not p.startswith("/vsi")}
     inodes = {_inode(p) for p in inputs if not p.startswith("/vsi")} - {None}
     for path in inputs:
         stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
         name = f"{stem}{suffix}.tif"
         out = os.path.join(out_dir, name)
-        if name in ("", ".", "..") or os.path.dirname(os.path.realpath(out)) != folder:
+        real = real_path(out, folders)
+        if name in ("", ".", "..") or os.path.dirname(real) != folder:
             raise OutputError(f"{path}: its output {out} would be outside {out_dir}")
         other = by_name.get(name.lower())
         if other is not None:
             raise OutputError(f"{other} and {path} would both be written to {out} "
                               "(rename one, or run them in separate batches)")
-        if os.path.realpath(out) in sources or (_inode(out) or False) in inodes:
+        if real in sources or (_inode(out) or False) in inodes:
             raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
                               "or --suffix)")
         by_name[name.lower()] = path
