@@ -295,11 +295,29 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def cut_small_tiles(source: Path, folder: Path, size: int) -> Path:
+    """``source`` cut into tiles of ``size`` px (a plain mosaic: read through VRTs)."""
+    folder.mkdir()
+    with rasterio.open(source) as src:
+        profile, data = src.profile, src.read(1)
+        for r in range(0, src.height, size):
+            for c in range(0, src.width, size):
+                part = data[r:r + size, c:c + size]
+                window = Window(c, r, part.shape[1], part.shape[0])
+                with rasterio.open(folder / f"s_{r:03d}_{c:03d}.tif", "w", **dict(
+                        profile, width=part.shape[1], height=part.shape[0], tiled=False,
+                        transform=src.window_transform(window))) as dst:
+                    dst.write(part, 1)
+    return folder
+
+
 def test_jobs_and_local_dask_cluster_identical(tmp_path):
     pytest.importorskip("distributed")
     args = ["--block-size", "128", *FAST]
+    small = cut_small_tiles(TILES / "tile_r0_c0.tif", tmp_path / "small", 40)
     assert batch([TILES], tmp_path / "j1", "-j", "1", *args).exit_code == 0
     assert batch([TILES], tmp_path / "j2", "-j", "2", *args).exit_code == 0
+    assert batch([small], tmp_path / "s1", "-j", "1", *args).exit_code == 0
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
@@ -316,6 +334,8 @@ def test_jobs_and_local_dask_cluster_identical(tmp_path):
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(1, timeout=30)
         result = batch([TILES], tmp_path / "dask", "--scheduler", address, *args)
+        assert result.exit_code == 0, result.output
+        result = batch([small], tmp_path / "sdask", "--scheduler", address, *args)
         assert result.exit_code == 0, result.output
     finally:
         try:  # a clean shutdown of scheduler and workers; then signals, bounded in time
@@ -338,6 +358,10 @@ def test_jobs_and_local_dask_cluster_identical(tmp_path):
         reference = read(path)[0]
         assert np.array_equal(read(tmp_path / "j2" / path.name)[0], reference), path.name
         assert np.array_equal(read(tmp_path / "dask" / path.name)[0], reference), path.name
+    small_outputs = sorted((tmp_path / "s1").glob("*.tif"))
+    assert len(small_outputs) == 56
+    for path in small_outputs:
+        assert np.array_equal(read(tmp_path / "sdask" / path.name)[0], read(path)[0]), path.name
 
 
 def test_unreachable_scheduler_is_a_clean_error(tmp_path):
