@@ -8,6 +8,7 @@ the user's.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import shutil
@@ -158,6 +159,12 @@ class OutputSpec:
         return NODATA[self.dtype]
 
 
+@functools.lru_cache(maxsize=16)
+def crs_of(wkt: str) -> rasterio.crs.CRS:
+    """The CRS of ``wkt``, built once for all the outputs of a batch that share it."""
+    return rasterio.crs.CRS.from_wkt(wkt)
+
+
 class AtomicGeoTIFF:
     """A GeoTIFF written to a hidden temporary file beside its path and renamed when complete.
 
@@ -177,7 +184,7 @@ class AtomicGeoTIFF:
         profile = {
             "driver": "GTiff", "count": 1, "dtype": spec.dtype,
             "width": like.width, "height": like.height,
-            "crs": rasterio.crs.CRS.from_wkt(like.crs_wkt), "transform": like.transform,
+            "crs": crs_of(like.crs_wkt), "transform": like.transform,
             "nodata": spec.nodata, **spec.creation_options,
         }
         # The GDAL environment is entered around each call, not held: several outputs may be
