@@ -124,20 +124,6 @@ def is_our_output(path: str) -> bool:
     return all(tag in tags for tag in OUR_OUTPUT_TAGS)
 
 
-def all_nodata(path: str) -> bool:
-    """Whether an output we wrote holds nodata only (its band has no statistics)."""
-    import rasterio
-    from rasterio.errors import RasterioError
-
-    from .reading import GDAL_ENV
-
-    try:
-        with rasterio.Env(**GDAL_ENV), rasterio.open(path) as src:
-            return "STATISTICS_MEAN" not in src.tags(1)
-    except (RasterioError, OSError):
-        return False
-
-
 #: Threads describing a batch's inputs (GDAL opens files without the GIL).
 DESCRIBE_THREADS = 4
 
@@ -176,15 +162,6 @@ def describe_inputs(paths: list[str], band: int = 1,
         return [describe(path) for path in paths]
     with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="describe") as pool:
         return list(pool.map(describe, paths, chunksize=16))
-
-
-def split_our_outputs(paths: list[str]) -> tuple[list[str], list[str]]:
-    """``paths`` split into the DEMs and our own outputs (:func:`is_our_output`)."""
-    dems: list[str] = []
-    ours: list[str] = []
-    for path in paths:
-        (ours if is_our_output(path) else dems).append(path)
-    return dems, ours
 
 
 def ensure_output_folder(folder: str) -> None:
