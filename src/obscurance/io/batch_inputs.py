@@ -8,7 +8,7 @@ import os
 from collections.abc import Callable, Iterable
 
 from ..errors import InputError, OutputError, ParameterError
-from .reading import is_local
+from .reading import DemInfo, is_local
 
 #: Extensions a folder given as batch input is searched for (case-insensitive).
 RASTER_EXTENSIONS = (".tif", ".tiff", ".hgt", ".vrt", ".asc", ".img", ".bil", ".flt", ".dem",
@@ -71,19 +71,35 @@ def expand_inputs(items: Iterable[str],
             found.append(item)
     seen: set[str] = set()
     unique = []
+    folders: dict[str, str] = {}
     for path in found:
-        ident = os.path.realpath(path) if is_local(path) else path
+        ident = real_path(path, folders) if is_local(path) else path
         if ident not in seen:
             seen.add(ident)
             unique.append(path)
     return unique
 
 
+def real_path(path: str, folders: dict[str, str]) -> str:
+    """``os.path.realpath(path)``, each folder resolved once (in ``folders``: a batch names
+    thousands of files in few folders, and resolving a path costs a call per component)."""
+    folder, name = os.path.split(os.path.abspath(path))
+    real = folders.get(folder)
+    if real is None:
+        real = folders[folder] = os.path.realpath(folder)
+    joined = os.path.join(real, name)
+    if name in ("", ".", "..") or os.path.islink(joined):
+        return os.path.realpath(path)
+    return joined
+
+
 def _folder_rasters(folder: str, exclude: Callable[[str], bool]) -> list[str]:
-    names = sorted(name for name in os.listdir(folder)
-                   if name.lower().endswith(RASTER_EXTENSIONS) and not name.startswith("."))
+    with os.scandir(folder) as entries:  # the file type from the listing: no stat per file
+        names = sorted(entry.name for entry in entries
+                       if entry.name.lower().endswith(RASTER_EXTENSIONS)
+                       and not entry.name.startswith(".") and entry.is_file())
     paths = [os.path.join(folder, name) for name in names]
-    return [path for path in paths if os.path.isfile(path) and not exclude(path)]
+    return [path for path in paths if not exclude(path)]
 
 
 #: Dataset metadata every output of ours carries (see :class:`~obscurance.planning.OutputPlan`).
@@ -108,27 +124,44 @@ def is_our_output(path: str) -> bool:
     return all(tag in tags for tag in OUR_OUTPUT_TAGS)
 
 
-def all_nodata(path: str) -> bool:
-    """Whether an output we wrote holds nodata only (its band has no statistics)."""
-    import rasterio
-    from rasterio.errors import RasterioError
-
-    from .reading import GDAL_ENV
-
-    try:
-        with rasterio.Env(**GDAL_ENV), rasterio.open(path) as src:
-            return "STATISTICS_MEAN" not in src.tags(1)
-    except (RasterioError, OSError):
-        return False
+#: Threads describing a batch's inputs (GDAL opens files without the GIL).
+DESCRIBE_THREADS = 4
 
 
-def split_our_outputs(paths: list[str]) -> tuple[list[str], list[str]]:
-    """``paths`` split into the DEMs and our own outputs (:func:`is_our_output`)."""
-    dems: list[str] = []
-    ours: list[str] = []
-    for path in paths:
-        (ours if is_our_output(path) else dems).append(path)
-    return dems, ours
+def describe_inputs(paths: list[str], band: int = 1,
+                    nodata: float | tuple[float, ...] | None = None,
+                    crs_wkt: str | None = None, threads: int | None = None
+                    ) -> list[DemInfo | str | None]:
+    """Describe each of ``paths`` (one open per file, on a few threads): its
+    :class:`~obscurance.io.reading.DemInfo`, None for an output of ours
+    (:func:`is_our_output`), or why it cannot be read (an :class:`InputError`'s message).
+
+    Parameters
+    ----------
+    band, nodata, crs_wkt :
+        As for :func:`~obscurance.io.reading.describe_unless` (``crs_wkt``: ``--crs``
+        checked once).
+    threads : int, optional
+        Default :data:`DESCRIBE_THREADS`, at most one per 64 files.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .reading import describe_unless
+
+    def ours(tags: dict[str, str]) -> bool:
+        return all(tag in tags for tag in OUR_OUTPUT_TAGS)
+
+    def describe(path: str) -> DemInfo | str | None:
+        try:
+            return describe_unless(path, ours, band, nodata, crs_wkt)
+        except InputError as exc:
+            return str(exc)
+
+    workers = max(1, min(DESCRIBE_THREADS if threads is None else threads, len(paths) // 64))
+    if workers == 1:
+        return [describe(path) for path in paths]
+    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="describe") as pool:
+        return list(pool.map(describe, paths, chunksize=16))
 
 
 def ensure_output_folder(folder: str) -> None:
@@ -157,19 +190,21 @@ def output_paths(inputs: list[str], out_dir: str, suffix: str) -> list[str]:
     folder = os.path.realpath(out_dir)
     by_name: dict[str, str] = {}
     paths = []
-    sources = {os.path.realpath(p) for p in inputs if not p.startswith("/vsi")}
+    folders: dict[str, str] = {}
+    sources = {real_path(p, folders) for p in inputs if not p.startswith("/vsi")}
     inodes = {_inode(p) for p in inputs if not p.startswith("/vsi")} - {None}
     for path in inputs:
         stem = os.path.splitext(os.path.basename(path.rstrip("/")))[0]
         name = f"{stem}{suffix}.tif"
         out = os.path.join(out_dir, name)
-        if name in ("", ".", "..") or os.path.dirname(os.path.realpath(out)) != folder:
+        real = real_path(out, folders)
+        if name in ("", ".", "..") or os.path.dirname(real) != folder:
             raise OutputError(f"{path}: its output {out} would be outside {out_dir}")
         other = by_name.get(name.lower())
         if other is not None:
             raise OutputError(f"{other} and {path} would both be written to {out} "
                               "(rename one, or run them in separate batches)")
-        if os.path.realpath(out) in sources or (_inode(out) or False) in inodes:
+        if real in sources or (_inode(out) or False) in inodes:
             raise OutputError(f"{path}: its output {out} is an input (use another --out-dir "
                               "or --suffix)")
         by_name[name.lower()] = path

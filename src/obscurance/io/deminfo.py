@@ -54,6 +54,8 @@ class DemInfo:
     offset: float = 0.0
     block_shape: tuple[int, int] = (0, 0)
     extra_nodata: tuple[float, ...] = ()
+    #: The band's own metadata as described (without side-car files); None: not read.
+    band_tags: dict[str, str] | None = None
 
     @property
     def nodata_values(self) -> tuple[float, ...]:

@@ -8,6 +8,7 @@ the user's.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import shutil
@@ -24,8 +25,9 @@ from rasterio.windows import Window
 
 from ..encoding import NODATA, BandStatistics
 from ..errors import OutputError, ParameterError
-from .reading import GDAL_ENV, DemInfo
+from .reading import GDAL_ENV, WRITER_ENV, DemInfo, gdal_env
 from .sideoutputs import build_overviews, convert_to_cog
+from .tiffcheck import TiffError, missing_block
 from .outputpaths import OVERWRITE_HINT, check_output_path, remove_quietly, temporary_path
 
 #: Our GeoTIFF creation options, under the user's ``--co``.
@@ -157,6 +159,12 @@ class OutputSpec:
         return NODATA[self.dtype]
 
 
+@functools.lru_cache(maxsize=16)
+def crs_of(wkt: str) -> rasterio.crs.CRS:
+    """The CRS of ``wkt``, built once for all the outputs of a batch that share it."""
+    return rasterio.crs.CRS.from_wkt(wkt)
+
+
 class AtomicGeoTIFF:
     """A GeoTIFF written to a hidden temporary file beside its path and renamed when complete.
 
@@ -171,16 +179,18 @@ class AtomicGeoTIFF:
         self.spec = spec
         self.temp_path = temp_path or temporary_path(spec.path)
         self.statistics = BandStatistics()
+        #: The STATISTICS_* tags written (set when the output is finished).
+        self.statistics_tags: dict[str, str] = {}
         profile = {
             "driver": "GTiff", "count": 1, "dtype": spec.dtype,
             "width": like.width, "height": like.height,
-            "crs": rasterio.crs.CRS.from_wkt(like.crs_wkt), "transform": like.transform,
+            "crs": crs_of(like.crs_wkt), "transform": like.transform,
             "nodata": spec.nodata, **spec.creation_options,
         }
         # The GDAL environment is entered around each call, not held: several outputs may be
         # open at once (batch) and rasterio environments must nest.
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst = rasterio.open(self.temp_path, "w", **profile)
         except RasterioError as exc:
             self._discard()
@@ -196,7 +206,7 @@ class AtomicGeoTIFF:
         if self._dst.closed:
             self.resume()
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst.write(values, 1, window=window)
         except (RasterioError, OSError) as exc:
             raise OutputError(f"{self.spec.path}: cannot write ({self._why(exc)})") from None
@@ -211,7 +221,7 @@ class AtomicGeoTIFF:
         if self._dst.closed:
             return
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst.close()
         except (RasterioError, OSError) as exc:
             raise OutputError(f"{self.spec.path}: cannot write ({self._why(exc)})") from None
@@ -221,7 +231,7 @@ class AtomicGeoTIFF:
         if not self._dst.closed:
             return
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 self._dst = rasterio.open(self.temp_path, "r+")
         except (RasterioError, OSError) as exc:
             raise OutputError(f"{self.spec.path}: cannot reopen ({self._why(exc)})") from None
@@ -235,14 +245,15 @@ class AtomicGeoTIFF:
         if self._like.area_or_point:
             tags["AREA_OR_POINT"] = self._like.area_or_point
         dst.update_tags(**tags)
-        dst.update_tags(1, **self.statistics.tags())
+        self.statistics_tags = self.statistics.tags()
+        dst.update_tags(1, **self.statistics_tags)
 
     def __enter__(self) -> AtomicGeoTIFF:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            with rasterio.Env(**GDAL_ENV):
+            with gdal_env(WRITER_ENV):
                 if exc_type is None:
                     self.resume()
                     self._finish_metadata()
@@ -272,32 +283,22 @@ class AtomicGeoTIFF:
 
         GDAL's compression threads and its flush on closing report a failed write (a full
         disk) only on its own stderr, and closing succeeds: the file may then be empty, or
-        have blocks that were never written or lie past its end.
+        have blocks that were never written or lie past its end. Its first directory is read
+        straight from the file (:func:`~obscurance.io.tiffcheck.missing_block`).
 
         Raises
         ------
         OSError
             Naming the first missing block.
         """
-        size = os.path.getsize(self.temp_path)
         sparse = self.spec.creation_options.get("SPARSE_OK", "").upper() in (
             "YES", "TRUE", "ON", "1")  # blocks of nodata alone may be left out
         try:
-            src = rasterio.open(self.temp_path)
-        except RasterioError:
+            why = missing_block(self.temp_path, self._like.width, self._like.height, sparse)
+        except TiffError:
             raise OSError("the written file cannot be read back") from None
-        with src:
-            if (src.width, src.height) != (self._like.width, self._like.height):
-                raise OSError(f"the written file is {src.width} x {src.height} px")
-            rows, cols = (int(n) for n in src.block_shapes[0])
-            for row in range(-(-src.height // rows)):
-                for col in range(-(-src.width // cols)):
-                    offset = src.get_tag_item(f"BLOCK_OFFSET_{col}_{row}", "TIFF", bidx=1)
-                    length = src.get_tag_item(f"BLOCK_SIZE_{col}_{row}", "TIFF", bidx=1)
-                    missing = not offset or not length
-                    if (missing and not sparse) or (
-                            not missing and int(offset) + int(length) > size):
-                        raise OSError(f"block (row {row}, column {col}) was not written")
+        if why is not None:
+            raise OSError(why)
 
     def _publish(self) -> None:
         """Overviews and COG conversion of the completed temporary file (still hidden)."""

@@ -15,17 +15,19 @@ import functools
 import math
 import uuid
 from collections import OrderedDict
+from collections.abc import Hashable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-import rasterio
 from rasterio.errors import RasterioError
 from rasterio.windows import Window
 
-from .blockcache import BlockCache
+from .blockcache import BlockCache, cache_unit
 from ..errors import InputError
-from .reading import (READER_ENV, DemInfo, DemReader, elevation_bounds, gdal_message,
-                      no_data_window, statistics_bounds)
+from .mosaicvrt import NOT_PLAIN, plain_nodata, plain_unit, read_plain_window
+from .reading import (READER_ENV, DemInfo, DemReader, elevation_bounds, gdal_env,
+                      gdal_message, no_data_window, statistics_bounds)
 
 
 class TileReadError(InputError):
@@ -81,6 +83,32 @@ class MosaicInfo:
         return TileIndex([(r, c, r + t.height, c + t.width)
                           for (r, c), t in zip(self.offsets, self.tiles)])
 
+    @functools.cached_property
+    def plain(self) -> Any:
+        """The nodata value of a mosaic read through VRTs of many tiles at once (None: no
+        nodata), or :data:`~obscurance.io.mosaicvrt.NOT_PLAIN` for one read tile by tile
+        (see :func:`~obscurance.io.mosaicvrt.plain_nodata`)."""
+        index = self._index
+        overlapping = any(len(index.query(*extent)) > 1 for extent in index.extents)
+        return plain_nodata(self.tiles, self.scales, index.extents, overlapping)
+
+    def cache_rasters(self) -> list[tuple[Hashable, tuple[int, int], int, int]]:
+        """The rasters a :class:`BlockCache` of this mosaic holds: (key, unit (rows, cols),
+        width, height); each tile (keyed by its index), or for a plain mosaic the mosaic
+        itself in units of :func:`~obscurance.io.mosaicvrt.plain_unit` (key
+        :data:`MOSAIC_UNITS`)."""
+        if self.plain is not NOT_PLAIN:
+            edge = plain_unit(self._index.extents)
+            return [(MOSAIC_UNITS, (edge, edge), self.info.width, self.info.height)]
+        return [(index, cache_unit(t.block_shape, t.width, t.height), t.width, t.height)
+                for index, t in enumerate(self.tiles)]
+
+    def cache_parts(self, window: Window) -> list[tuple[Hashable, Window]]:
+        """The parts of a read of ``window`` in the rasters of :meth:`cache_rasters`."""
+        if self.plain is not NOT_PLAIN:
+            return [(MOSAIC_UNITS, window)]
+        return [(index, part) for index, _, part in self.tile_parts(window)]
+
     def tile_parts(self, window: Window) -> list[tuple[int, Window, Window]]:
         """The tiles ``window`` (of the mosaic) touches, in priority order: (index, the part
         in the mosaic's grid, the same part in the tile's grid)."""
@@ -95,6 +123,10 @@ class MosaicInfo:
             parts.append((tile, inner, Window(left - tc0, top - tr0, inner.width, inner.height)))
         return parts
 
+
+#: The key of a plain mosaic's units in a :class:`BlockCache` (see
+#: :meth:`MosaicInfo.cache_rasters`).
+MOSAIC_UNITS = "mosaic"
 
 #: A rectangle of a :class:`TileIndex` in more buckets than this is kept aside (checked by
 #: every query) rather than bucketed.
@@ -171,6 +203,10 @@ class MosaicReader:
         self.info = mosaic.info
         self._max_open = max_open
         self._cache = cache
+        self._plain = mosaic.plain
+        # a plain mosaic's cache holds its units, not tiles: tiles read one by one (to name a
+        # damaged one) are then not cached
+        self._tile_cache = cache if self._plain is NOT_PLAIN else None
         self._readers: OrderedDict[int, DemReader] = OrderedDict()
 
     def _reader(self, index: int) -> DemReader:
@@ -180,8 +216,8 @@ class MosaicReader:
             return reader
         while len(self._readers) >= self._max_open:
             self._readers.popitem(last=False)[1].close()
-        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._cache, index,
-                                                  lazy=True)
+        reader = self._readers[index] = DemReader(self.mosaic.tiles[index], self._tile_cache,
+                                                  index, lazy=True)
         return reader
 
     def close(self) -> None:
@@ -210,7 +246,45 @@ class MosaicReader:
             A tile cannot be read; the message names it. Tiles in ``mosaic.gaps`` are not
             read (they are nodata).
         """
-        with rasterio.Env(**READER_ENV):  # once for all tiles (the readers' calls nest)
+        with gdal_env(READER_ENV):  # once for all tiles (the readers' calls nest)
+            if self._plain is not NOT_PLAIN:
+                return self._read_plain(window)
+            return self._read(window)
+
+    def _read_plain(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` of a plain mosaic through VRTs of its units (see
+        :mod:`~obscurance.io.mosaicvrt`)."""
+        rows, cols = int(window.height), int(window.width)
+        info = self.info
+        top, left = max(int(window.row_off), 0), max(int(window.col_off), 0)
+        bottom = min(int(window.row_off) + rows, info.height)
+        right = min(int(window.col_off) + cols, info.width)
+        if bottom <= top or right <= left:
+            return no_data_window(rows, cols)
+        inner = Window(left, top, right - left, bottom - top)
+        if self._cache is not None:
+            values, ok = self._cache.read(MOSAIC_UNITS, inner, self._decode_plain)
+        else:
+            values, ok = self._decode_plain(inner)
+        if inner == window:
+            return values, ok
+        dem, valid = no_data_window(rows, cols)
+        r0, c0 = top - int(window.row_off), left - int(window.col_off)
+        dem[r0:r0 + values.shape[0], c0:c0 + values.shape[1]] = values
+        valid[r0:r0 + values.shape[0], c0:c0 + values.shape[1]] = ok
+        return dem, valid
+
+    def _decode_plain(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
+        """Read ``window`` (inside the mosaic) in one VRT of its tiles; tile by tile if that
+        fails (which names the tile that cannot be read)."""
+        tiles, gaps = self.mosaic.tiles, self.mosaic.gaps
+        parts = [(tiles[index], inner, part)
+                 for index, inner, part in self.mosaic.tile_parts(window) if index not in gaps]
+        if not parts:
+            return no_data_window(int(window.height), int(window.width))
+        try:
+            return read_plain_window(window, parts, self._plain)
+        except RasterioError:
             return self._read(window)
 
     def _read(self, window: Window) -> tuple[np.ndarray, np.ndarray]:
@@ -284,6 +358,8 @@ def elevation_limits(source: DemInfo | MosaicInfo,
     ``use_statistics``; any other is read whole (:func:`~obscurance.io.reading.elevation_bounds`),
     so that the limits hold every pixel.
     """
+    if isinstance(source, MosaicInfo) and source.plain is not NOT_PLAIN:
+        return _plain_limits(source, use_statistics)
     tiles = ([(source, 1.0)] if not isinstance(source, MosaicInfo)
              else [(tile, factor) for index, (tile, factor)
                    in enumerate(zip(source.tiles, source.scales)) if index not in source.gaps])
@@ -302,6 +378,51 @@ def elevation_limits(source: DemInfo | MosaicInfo,
             continue
         values = (bounds[0] * factor, bounds[1] * factor)
         low, high = min(low, *values), max(high, *values)
+    return None if low > high else ElevationLimits(float(low), float(high), stated)
+
+
+def _plain_limits(mosaic: MosaicInfo, use_statistics: bool) -> ElevationLimits | None:
+    """:func:`elevation_limits` of a plain mosaic: the tiles without statistics read in
+    VRTs of the mosaic's units (each tile alone where a unit's VRT cannot be read)."""
+    low, high, stated = math.inf, -math.inf, False
+    unread: set[int] = set()
+    for index, tile in enumerate(mosaic.tiles):
+        if index in mosaic.gaps:
+            continue
+        bounds = statistics_bounds(tile) if use_statistics else None
+        if bounds is None:
+            unread.add(index)
+            continue
+        stated = True
+        low, high = min(low, bounds[0]), max(high, bounds[1])
+    edge = plain_unit(mosaic._index.extents)
+    units: set[tuple[int, int]] = set()
+    for index in unread:  # the units each tile to read covers
+        r0, c0, r1, c1 = mosaic._index.extents[index]
+        units.update((row, col) for row in range(r0 // edge, (r1 - 1) // edge + 1)
+                     for col in range(c0 // edge, (c1 - 1) // edge + 1))
+    with gdal_env(READER_ENV):
+        for row, col in sorted(units):
+            window = Window(col * edge, row * edge, min(edge, mosaic.info.width - col * edge),
+                            min(edge, mosaic.info.height - row * edge))
+            parts = [(index, inner, part) for index, inner, part in mosaic.tile_parts(window)
+                     if index in unread]
+            try:
+                values, ok = read_plain_window(
+                    window, [(mosaic.tiles[i], inner, part) for i, inner, part in parts],
+                    mosaic.plain)
+                found = [(float(values[ok].min()), float(values[ok].max()))] if ok.any() else []
+            except RasterioError:  # each tile alone: one that cannot be read is left out
+                found = []
+                for index, _, _ in parts:
+                    try:
+                        bounds = elevation_bounds(mosaic.tiles[index], workers=1)
+                    except InputError:
+                        continue
+                    if bounds is not None:
+                        found.append(bounds)
+            for bounds in found:
+                low, high = min(low, bounds[0]), max(high, bounds[1])
     return None if low > high else ElevationLimits(float(low), float(high), stated)
 
 

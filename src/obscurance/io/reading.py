@@ -13,7 +13,7 @@ The virtual mosaic of a batch's tiles, read through :class:`DemReader`, is in
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -25,18 +25,9 @@ from rasterio.windows import Window
 
 from .blockcache import BlockCache
 from .deminfo import DemInfo
+from .gdalenv import GDAL_ENV, READER_ENV, WRITER_ENV, gdal_env  # noqa: F401 - re-exported
 from .inputchecks import check_crs, damaged_header, gdal_messages, has_tiff_signature
 from ..errors import BandError, InputError
-
-#: GDAL settings for every dataset we open: a bounded block cache (8 MiB: rasterio passes an
-#: integer GDAL_CACHEMAX to GDAL in bytes), threaded (de)compression, side-car files found by
-#: probing their names rather than by listing the folder (a batch opens thousands of files in
-#: folders of thousands: listing at every open would cost time quadratic in their number).
-GDAL_ENV: dict[str, Any] = {"GDAL_CACHEMAX": 8 * 2 ** 20, "GDAL_NUM_THREADS": "ALL_CPUS",
-                            "GDAL_PAM_ENABLED": "NO", "GDAL_DISABLE_READDIR_ON_OPEN": "TRUE"}
-#: The readers of the pipeline decode on their own thread: the pipeline's workers (``--jobs``)
-#: are the parallelism, and GDAL's decoding threads would compete with them for the cores.
-READER_ENV: dict[str, Any] = {**GDAL_ENV, "GDAL_NUM_THREADS": "1"}
 
 
 def nodata_values(nodata: float | Sequence[float] | None) -> tuple[float, ...]:
@@ -78,7 +69,17 @@ def open_dataset(path: str):
 
 def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | None = None,
                  crs: str | None = None) -> DemInfo:
-    """Open ``path`` and describe one band, checking it can be processed.
+    """Open ``path`` and describe one band, checking it can be processed (see
+    :func:`describe_unless`, which this is with nothing skipped)."""
+    info = describe_unless(path, None, band, nodata, check_crs(crs) if crs is not None else None)
+    assert info is not None  # nothing skipped
+    return info
+
+
+def describe_unless(path: str, skip: Callable[[dict[str, str]], bool] | None, band: int = 1,
+                    nodata: float | Sequence[float] | None = None,
+                    crs_wkt: str | None = None) -> DemInfo | None:
+    """Open ``path`` and describe one band, checking it can be processed, unless ``skip``.
 
     Parameters
     ----------
@@ -88,24 +89,28 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
         1-based band index.
     nodata : float or sequence of float, optional
         Values that are nodata in addition to the band's own nodata (and mask).
-    crs : str, optional
-        The DEM's CRS (``EPSG:26910``, WKT, PROJ), used instead of the file's own, or where
-        it has none (as ``gdal_edit.py -a_srs``, without changing the file).
+    skip : callable, optional
+        ``skip(dataset_tags)``: True for a file not to describe (e.g. an output of ours among
+        a batch's inputs), for which None is returned; the file is opened once either way.
+    crs_wkt : str, optional
+        The DEM's CRS as WKT (``--crs``, checked: :func:`~obscurance.io.inputchecks.check_crs`),
+        used instead of the file's own, or where it has none (as ``gdal_edit.py -a_srs``,
+        without changing the file).
 
     Returns
     -------
-    DemInfo
+    DemInfo or None
 
     Raises
     ------
     InputError
         Missing, unreadable or truncated file, no CRS, rotated or sheared geotransform, band
         out of range.
-    ParameterError
-        A ``crs`` that is not one.
     """
-    crs_wkt = check_crs(crs) if crs is not None else None
-    with rasterio.Env(**GDAL_ENV), gdal_messages() as messages, open_dataset(path) as src:
+    with gdal_env(GDAL_ENV), gdal_messages() as messages, open_dataset(path) as src:
+        dataset_tags = src.tags()
+        if skip is not None and skip(dataset_tags):
+            return None
         damaged = damaged_header(messages)
         if damaged is not None and (src.crs is None or src.transform.is_identity):
             raise InputError(f"{path}: truncated or unreadable: GDAL cannot read its header "
@@ -147,11 +152,11 @@ def describe_dem(path: str, band: int = 1, nodata: float | Sequence[float] | Non
             path=path, band=band, width=src.width, height=src.height,
             dtype=src.dtypes[band - 1], crs_wkt=crs_wkt, transform=t,
             nodata=None if effective is None else float(effective), uses_mask_band=uses_mask,
-            z_unit_from_file=unit or None, area_or_point=src.tags().get("AREA_OR_POINT"),
-            tags=dict(src.tags()), scale=float(src.scales[band - 1] or 1.0),
+            z_unit_from_file=unit or None, area_or_point=dataset_tags.get("AREA_OR_POINT"),
+            tags=dict(dataset_tags), scale=float(src.scales[band - 1] or 1.0),
             offset=float(src.offsets[band - 1] or 0.0),
             block_shape=(int(src.block_shapes[band - 1][0]), int(src.block_shapes[band - 1][1])),
-            extra_nodata=tuple(values[1:]),
+            extra_nodata=tuple(values[1:]), band_tags=dict(src.tags(band)),
         )
 
 
@@ -221,14 +226,14 @@ class DemReader:
         # The GDAL environment is entered around each call, not held: a MosaicReader keeps
         # many readers and closes them in any order, and rasterio environments must nest.
         if self._src is None:
-            with rasterio.Env(**READER_ENV):
+            with gdal_env(READER_ENV):
                 self._src = open_dataset(self.info.path)
         return self._src
 
     def close(self) -> None:
         """Close the dataset."""
         if self._src is not None:
-            with rasterio.Env(**READER_ENV):
+            with gdal_env(READER_ENV):
                 self._src.close()
 
     def __enter__(self) -> DemReader:
@@ -273,7 +278,7 @@ class DemReader:
         info = self.info
         src = self._open()
         try:
-            with rasterio.Env(**READER_ENV):
+            with gdal_env(READER_ENV):
                 data = src.read(info.band, window=inner)
                 masks = (src.read_masks(info.band, window=inner)
                          if info.uses_mask_band else None)
@@ -396,6 +401,11 @@ def statistics_bounds(info: DemInfo) -> tuple[float, float] | None:
     Nothing is decoded, but statistics can be stale: the caller must check what it reads
     against them (see :func:`obscurance.methods.height_limits.check_heights`).
     """
+    if (info.band_tags is not None and "STATISTICS_MINIMUM" not in info.band_tags
+            and is_local(info.path) and not any(os.path.exists(side) for side in (
+                info.path + ".aux.xml", info.path + ".aux",
+                os.path.splitext(info.path)[0] + ".aux"))):
+        return None  # no statistics inside, none beside it: nothing to open (a batch's tiles)
     env = {**GDAL_ENV, "GDAL_PAM_ENABLED": "YES"}  # the .aux.xml is read, never written
     try:
         with rasterio.Env(**env), open_dataset(info.path) as src:
