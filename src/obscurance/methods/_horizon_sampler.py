@@ -174,11 +174,13 @@ def _better(e, r, c, br, bc):
 def far_field_arrays(rows: int, cols: int, levels: int) -> tuple[np.ndarray, np.ndarray]:
     """Empty ``(height, offset)`` arrays for :func:`build_far_field`: float32 heights and the
     offsets in int8 up to level 8 (windows of 256 px: offsets in [-128, 127]), else int16:
-    ``4 + 8`` or ``4 + 16`` bytes a pixel a level, and the margin."""
+    ``4 + 8`` or ``4 + 16`` bytes a pixel a level, and the margin. The offsets are planes
+    ``offset[level, extreme, axis]`` of the raster's shape (a far sample reads a run of a
+    row of four of them: contiguous loads)."""
     pad = (1 << (levels - 1)) if levels > 0 else 0
-    shape = (max(levels, 0), rows + 2 * pad, cols + 2 * pad)
-    height = np.full(shape, -np.inf, np.float32)
-    offset = np.zeros(shape + (4, 2), np.int8 if levels <= 8 else np.int16)
+    plane = (rows + 2 * pad, cols + 2 * pad)
+    height = np.full((max(levels, 0),) + plane, -np.inf, np.float32)
+    offset = np.zeros((max(levels, 0), 4, 2) + plane, np.int8 if levels <= 8 else np.int16)
     return height, offset
 
 
@@ -195,7 +197,7 @@ def build_far_field(z, levels, height, offset):
     Returns ``(height, offset, pad)``. Level ``l`` (``1 <= l <= levels``) at pixel ``(i, j)``
     of ``z`` is the window of rows ``[i - h, i + h)`` and columns ``[j - h, j + h)``,
     ``h = 2**(l - 1)``, clipped to the array: ``height[l - 1, pad + i, pad + j]`` (float32)
-    is its highest height and ``offset[l - 1, pad + i, pad + j, e] = (dr, dc)`` the offsets
+    is its highest height and ``offset[l - 1, e, :, pad + i, pad + j] = (dr, dc)`` the offsets
     (int8 or int16) from ``(i, j)`` of four pixels of that height: ``e`` = 0 the leftmost,
     1 the rightmost, 2 the topmost, 3 the bottommost (a plateau's edge nearest to a pixel
     looking at the window from either side; ties: the smaller other coordinate). The levels are
@@ -240,16 +242,16 @@ def build_far_field(z, levels, height, offset):
                             dr = si
                             dc = sj
                             if lev > 1:
-                                dr += np.int64(offset[lev - 2, ii, jj, e, 0])
-                                dc += np.int64(offset[lev - 2, ii, jj, e, 1])
+                                dr += np.int64(offset[lev - 2, e, 0, ii, jj])
+                                dc += np.int64(offset[lev - 2, e, 1, ii, jj])
                             if v > best or _better(e, dr, dc, ext[e, 0], ext[e, 1]):
                                 ext[e, 0] = dr
                                 ext[e, 1] = dc
                         best = v
                 height[lev - 1, i, j] = best
                 for e in range(4):
-                    offset[lev - 1, i, j, e, 0] = offset.dtype.type(ext[e, 0])
-                    offset[lev - 1, i, j, e, 1] = offset.dtype.type(ext[e, 1])
+                    offset[lev - 1, e, 0, i, j] = offset.dtype.type(ext[e, 0])
+                    offset[lev - 1, e, 1, i, j] = offset.dtype.type(ext[e, 1])
     return height, offset, pad
 
 
@@ -360,8 +362,14 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     hi_s = hi
     face_c = 0 if sa > 0 else 1  # looking east, the window's leftmost pixel faces P
     face_r = 3 if ca > 0 else 2  # looking north, its bottommost
-    h_s = height[lev - 1, ri, pad + c0 + lo_s + wc:pad + c0 + hi_s + wc]
-    o_s = offset[lev - 1, ri, pad + c0 + lo_s + wc:pad + c0 + hi_s + wc]
+    first = pad + c0 + lo_s + wc
+    end = pad + c0 + hi_s + wc
+    h_s = height[lev - 1, ri, first:end]
+    # the offsets of the two extremes facing P: four contiguous runs
+    oc_r = offset[lev - 1, face_c, 0, ri, first:end]
+    oc_c = offset[lev - 1, face_c, 1, ri, first:end]
+    or_r = offset[lev - 1, face_r, 0, ri, first:end]
+    or_c = offset[lev - 1, face_r, 1, ri, first:end]
     zp_r = zp32[lo_s:hi_s]
     t_r = tcur[lo_s:hi_s]
     zs32 = np.float32(zscale)
@@ -371,10 +379,10 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     wc32 = np.float32(wc)
     for j in range(np.uint64(hi_s - lo_s)):
         dh = h_s[j] - zp_r[j]  # (-inf above an invalid P or over nodata: no record)
-        er = (wr32 + np.float32(o_s[j, face_c, 0])) * dy32
-        ec = (wc32 + np.float32(o_s[j, face_c, 1])) * dx32
-        er2 = (wr32 + np.float32(o_s[j, face_r, 0])) * dy32
-        ec2 = (wc32 + np.float32(o_s[j, face_r, 1])) * dx32
+        er = (wr32 + np.float32(oc_r[j])) * dy32
+        ec = (wc32 + np.float32(oc_c[j])) * dx32
+        er2 = (wr32 + np.float32(or_r[j])) * dy32
+        ec2 = (wc32 + np.float32(or_c[j])) * dx32
         da = er * er + ec * ec
         db = er2 * er2 + ec2 * ec2
         lt = da < db
