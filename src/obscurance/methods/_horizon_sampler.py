@@ -33,7 +33,10 @@ import math
 
 import numpy as np
 
-from .._jit import numba as nb
+from .._jit import numba as nb  # (first: numba is set up there)
+from llvmlite import ir  # noqa: E402
+from numba.core import types  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
 
 MAX_LEVEL = 15  # windows of up to 2**15 px: the offsets of a maximum fit int16
 _SNAP = 1e-9  # sample offsets this close to a whole pixel are snapped to it
@@ -255,6 +258,31 @@ def build_far_field(z, levels, height, offset):
     return height, offset, pad
 
 
+@intrinsic
+def _max_f32(typingctx, a, b):
+    """``llvm.maxnum`` of two float32: the larger, the other where one is NaN (a plain
+    ``max`` written back into its own array compiles to masked stores, slow on some CPUs;
+    this compiles to ``vmaxps`` and a plain store)."""
+    if a != types.float32 or b != types.float32:
+        return None
+
+    def codegen(context, builder, signature, args):
+        f32 = ir.FloatType()
+        fn = builder.module.declare_intrinsic("llvm.maxnum", [f32],
+                                              ir.FunctionType(f32, [f32, f32]))
+        return builder.call(fn, args)
+
+    return types.float32(types.float32, types.float32), codegen
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def raise_maxima(bmax, t):
+    """``bmax[i] = max(bmax[i], t[i])`` (float32; a NaN ``t`` leaves ``bmax``; ``bmax`` is
+    never NaN), vectorised."""
+    for i in range(np.uint64(bmax.shape[0])):
+        bmax[i] = _max_f32(bmax[i], t[i])
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def gradient(z, r, c, dxr, dy):
     """Gradient ``(dz/deast, dz/dnorth)`` at a valid pixel, z units per metre: central
@@ -331,11 +359,11 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
         vhi = min(hi, cols - max(ja, jb) - c0)
         if min(ia, ib) < 0 or max(ia, ib) >= rows:
             vhi = vlo
-        if vhi <= vlo or vlo > lo or vhi < hi:
-            for i in range(lo, hi):
-                tcur[i] = ninf  # off the array: no terrain
-            if vhi <= vlo:
-                return lo, hi
+        if vhi <= vlo:
+            tcur[lo:hi] = ninf  # off the array: no terrain
+            return lo, hi
+        tcur[lo:vlo] = ninf  # (the pixels of the range whose sample is off the array)
+        tcur[vhi:hi] = ninf
         w = wt[a, k]
         za_row = z[ia, c0 + vlo + ja:c0 + vhi + ja]
         zb_row = z[ib, c0 + vlo + jb:c0 + vhi + jb]

@@ -17,7 +17,7 @@ import numpy as np
 
 from .._jit import numba as nb
 
-from ._horizon_sampler import gradient, row_tables, sample_tangents
+from ._horizon_sampler import gradient, raise_maxima, row_tables, sample_tangents
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -45,11 +45,7 @@ def _ray_maxima(z, zscale, far, tables, r, a, sa, ca, c0, ncol, dxr, dy, zp, zp3
                                  zp, zp32, tcur)
         if hi <= lo:
             break  # the ray has left the array; later samples are further out
-        bm_s = bmax[lo:hi]
-        t_s = tcur[lo:hi]
-        for i in range(np.uint64(hi - lo)):
-            t = t_s[i]
-            bm_s[i] = t if t > bm_s[i] else bm_s[i]
+        raise_maxima(bmax[lo:hi], tcur[lo:hi])
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
