@@ -14,9 +14,9 @@ round, ``--repeat`` rounds alternating (the machine's speed drifts), medians:
 * RVT's ``rvt.vis.sky_illumination`` (overcast, no shadow) at 100 px as a whole command
   (``peer_rvt_sky.py``; ``pip install --no-deps rvt-py``; skipped if absent).
 
-Target (issue 23): whole command <= 0.2x RVT's. Wall-clock seconds and CPU seconds (user +
-system of the child process: less disturbed by other work on a loaded machine) are both
-reported. Results go to stdout as a Markdown table and to benchmarks/results-sky.md.
+Target (issue 23): whole command <= 0.2x RVT's, wall-clock against wall-clock (the headline
+line under the table). Wall-clock seconds and CPU seconds (user + system of the child
+process: less disturbed by other work on a loaded machine) are both reported. Results go to stdout as a Markdown table and to benchmarks/results-sky.md.
 """
 
 from __future__ import annotations
@@ -95,6 +95,12 @@ def main() -> None:
         ratio_w = f"{w / ref_wall:.2f}x" if ref_wall else "-"
         ratio_c = f"{c / ref_cpu:.2f}x" if ref_cpu else "-"
         lines.append(f"| {name} | {w:.2f} | {c:.2f} | {ratio_w} | {ratio_c} |")
+    headline = f"obscurance sky --model overcast, {RADIUS_PX} px"
+    if ref_wall and ref_cpu:
+        w = statistics.median(walls[headline])
+        c = statistics.median(cpus[headline])
+        lines += ["", f"Whole command at {RADIUS_PX} px (overcast): {w / ref_wall:.2f}x RVT's whole "
+                  f"command in wall-clock time (target <= 0.2x), {c / ref_cpu:.2f}x in CPU time."]
     text = "\n".join(lines)
     print(text)
     (HERE / "results-sky.md").write_text("# bench_sky.py\n\n" + text + "\n")
