@@ -182,8 +182,8 @@ def far_field_arrays(rows: int, cols: int, levels: int) -> tuple[np.ndarray, np.
     row of four of them: contiguous loads)."""
     pad = (1 << (levels - 1)) if levels > 0 else 0
     plane = (rows + 2 * pad, cols + 2 * pad)
-    height = np.full((max(levels, 0),) + plane, -np.inf, np.float32)
-    offset = np.zeros((max(levels, 0), 4, 2) + plane, np.int8 if levels <= 8 else np.int16)
+    height = np.empty((max(levels, 0),) + plane, np.float32)  # (the build writes every value)
+    offset = np.empty((max(levels, 0), 4, 2) + plane, np.int8 if levels <= 8 else np.int16)
     return height, offset
 
 
@@ -209,53 +209,62 @@ def build_far_field(z, levels, height, offset):
     ``l - 1`` around it, clipped by the margin: four reads a pixel a level, and every value
     is a function of its window's terrain alone (no grid).
     """
+    prow = height.shape[1]
+    for lev in range(1, levels + 1):
+        build_far_level(z, lev, levels, height, offset, 0, prow)
+    return height, offset, (1 << (levels - 1)) if levels > 0 else 0
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def build_far_level(z, lev, levels, height, offset, i_first, i_end):
+    """Level ``lev`` of :func:`build_far_field` (levels below it built) for the rows
+    ``[i_first, i_end)`` of the padded arrays: rows are independent, so threads may share a
+    level (each value is a function of the level below alone)."""
     rows, cols = z.shape
     ninf = np.float32(-np.inf)
     pad = (1 << (levels - 1)) if levels > 0 else 0
     prow = rows + 2 * pad
     pcol = cols + 2 * pad
     ext = np.zeros((4, 2), np.int64)
-    for lev in range(1, levels + 1):
-        # the windows of level lev - 1 centred q px off (level 1: the pixels [i - 1, i])
-        qa = -1 if lev == 1 else -(1 << (lev - 2))
-        qb = 0 if lev == 1 else 1 << (lev - 2)
-        for i in range(prow):
-            for j in range(pcol):
-                best = ninf
-                ext[:] = 0
-                for si in (qa, qb):
-                    ii = i + si
-                    if ii < 0 or ii >= prow:
-                        continue  # (never needed by the array's own windows)
-                    for sj in (qa, qb):
-                        jj = j + sj
-                        if jj < 0 or jj >= pcol:
+    # the windows of level lev - 1 centred q px off (level 1: the pixels [i - 1, i])
+    qa = -1 if lev == 1 else -(1 << (lev - 2))
+    qb = 0 if lev == 1 else 1 << (lev - 2)
+    for i in range(i_first, i_end):
+        for j in range(pcol):
+            best = ninf
+            ext[:] = 0
+            for si in (qa, qb):
+                ii = i + si
+                if ii < 0 or ii >= prow:
+                    continue  # (never needed by the array's own windows)
+                for sj in (qa, qb):
+                    jj = j + sj
+                    if jj < 0 or jj >= pcol:
+                        continue
+                    if lev == 1:
+                        zi = ii - pad
+                        zj = jj - pad
+                        if zi < 0 or zi >= rows or zj < 0 or zj >= cols:
                             continue
-                        if lev == 1:
-                            zi = ii - pad
-                            zj = jj - pad
-                            if zi < 0 or zi >= rows or zj < 0 or zj >= cols:
-                                continue
-                            v = np.float32(z[zi, zj])
-                        else:
-                            v = height[lev - 2, ii, jj]
-                        if v == ninf or v < best:
-                            continue
-                        for e in range(4):
-                            dr = si
-                            dc = sj
-                            if lev > 1:
-                                dr += np.int64(offset[lev - 2, e, 0, ii, jj])
-                                dc += np.int64(offset[lev - 2, e, 1, ii, jj])
-                            if v > best or _better(e, dr, dc, ext[e, 0], ext[e, 1]):
-                                ext[e, 0] = dr
-                                ext[e, 1] = dc
-                        best = v
-                height[lev - 1, i, j] = best
-                for e in range(4):
-                    offset[lev - 1, e, 0, i, j] = offset.dtype.type(ext[e, 0])
-                    offset[lev - 1, e, 1, i, j] = offset.dtype.type(ext[e, 1])
-    return height, offset, pad
+                        v = np.float32(z[zi, zj])
+                    else:
+                        v = height[lev - 2, ii, jj]
+                    if v == ninf or v < best:
+                        continue
+                    for e in range(4):
+                        dr = si
+                        dc = sj
+                        if lev > 1:
+                            dr += np.int64(offset[lev - 2, e, 0, ii, jj])
+                            dc += np.int64(offset[lev - 2, e, 1, ii, jj])
+                        if v > best or _better(e, dr, dc, ext[e, 0], ext[e, 1]):
+                            ext[e, 0] = dr
+                            ext[e, 1] = dc
+                    best = v
+            height[lev - 1, i, j] = best
+            for e in range(4):
+                offset[lev - 1, e, 0, i, j] = offset.dtype.type(ext[e, 0])
+                offset[lev - 1, e, 1, i, j] = offset.dtype.type(ext[e, 1])
 
 
 @intrinsic

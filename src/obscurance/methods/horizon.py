@@ -133,7 +133,7 @@ from rasterio.windows import Window
 from ..units import GroundRows
 
 __all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "HorizonMethod", "HorizonParams",
-           "azimuths", "horizon_halo_px", "horizon_obscurance", "rows_on_threads",
+           "azimuths", "far_field", "horizon_halo_px", "horizon_obscurance", "rows_on_threads",
            "sample_schedule"]
 
 #: ``pyramid``: exact near P, sliding-window maxima far away (the default; the name is kept
@@ -270,6 +270,22 @@ def rows_on_threads(r0: int, r1: int, threads: int | None, job: Callable[[int, i
             future.result()
 
 
+def far_field(z: np.ndarray, levels: int, threads: int | None = None
+              ) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`._horizon_sampler.build_far_field` of ``z`` (float64, nodata = -inf) with the
+    rows of each level shared by ``threads`` threads (:func:`rows_on_threads`; the values do
+    not depend on them): ``(height, offset, pad)``."""
+    from ._horizon_sampler import build_far_level, far_field_arrays
+
+    height, offset = far_field_arrays(z.shape[0], z.shape[1], levels)
+    for lev in range(1, levels + 1):
+        def rows_of(first: int, end: int, lev: int = lev) -> None:
+            build_far_level(z, lev, levels, height, offset, first, end)
+
+        rows_on_threads(0, height.shape[1], threads, rows_of, "far-field")
+    return height, offset, (1 << (levels - 1)) if levels > 0 else 0
+
+
 def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_m: float,
                        z_to_m: float, radius_m: float, directions: int, decay_per_m: float,
                        crop: tuple[slice, slice] | None = None, origin: tuple[int, int] = (0, 0),
@@ -329,7 +345,6 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     (see :func:`horizon_halo_px`).
     """
     from ._horizon_kernels import horizon_rows
-    from ._horizon_sampler import build_far_field, far_field_arrays
 
     dem = np.asarray(dem)
     valid = np.asarray(valid, dtype=bool)
@@ -365,7 +380,7 @@ def horizon_obscurance(dem: np.ndarray, valid: np.ndarray, dx_m: np.ndarray, dy_
     sin_a, cos_a = azimuths(int(directions))
     coarse = _coarse(near, per_octave)
     levels = _far_levels(radius_m, float(dx.min()), float(dy_m), algorithm, near_px, per_octave)
-    far = build_far_field(z, levels, *far_field_arrays(rows, cols, levels))
+    far = far_field(z, levels, threads)
     def rows_of(row_first: int, row_end: int) -> None:
         horizon_rows(z, float(z_to_m), dx, float(dy_m), float(radius_m), sin_a, cos_a,
                      float(decay_per_m), near, coarse, far, r0, row_first, row_end,

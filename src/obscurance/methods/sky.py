@@ -68,7 +68,7 @@ import numpy as np
 from rasterio.windows import Window
 
 from ..units import GroundRows
-from .horizon import (ALGORITHMS, azimuths, horizon_halo_px, rows_on_threads,
+from .horizon import (ALGORITHMS, azimuths, far_field, horizon_halo_px, rows_on_threads,
                       sample_schedule)
 
 __all__ = ["MODELS", "HorizonSampler", "SkyMethod", "SkyParams", "horizon_tangents", "sky_halo_px",
@@ -214,8 +214,6 @@ class HorizonSampler:
     def __init__(self, z: np.ndarray, dx_m: np.ndarray, dy_m: float, z_to_m: float,
                  radius_m: float, origin: tuple[int, int] = (0, 0),
                  algorithm: str = "pyramid", threads: int | None = None) -> None:
-        from ._horizon_sampler import build_far_field, far_field_arrays
-
         _check_algorithm(algorithm)
         self.z, self.dx = z, np.ascontiguousarray(dx_m, dtype=np.float64)
         self.dy_m, self.z_to_m, self.radius_m = float(dy_m), float(z_to_m), float(radius_m)
@@ -223,8 +221,7 @@ class HorizonSampler:
         self.threads = threads
         self.near, self.coarse, levels = sample_schedule(self.radius_m, float(self.dx.min()),
                                                          self.dy_m, algorithm)
-        self.far = build_far_field(z, levels, *far_field_arrays(z.shape[0], z.shape[1],
-                                                                levels))
+        self.far = far_field(z, levels, threads)
 
     def tangents(self, sin_a: np.ndarray, cos_a: np.ndarray,
                  crop: tuple[slice, slice] | None = None) -> np.ndarray:
