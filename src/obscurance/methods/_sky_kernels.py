@@ -106,6 +106,8 @@ def sky_light_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, near, coarse, far,
     gy = np.empty(ncol)
     inv_n = np.empty(ncol)
     acc = np.empty((nk, ncol))
+    node = np.empty(ncol, np.int32)
+    frac = np.empty(ncol)
     for r in range(r_first, r1):
         dxr = dx_m[r]
         rt = row_tables(dxr, dy, radius, sin_a, cos_a, near, coarse)
@@ -118,7 +120,7 @@ def sky_light_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, near, coarse, far,
             _ray_maxima(z, zscale, far, rt, r, a, sa, ca, c0, ncol, dxr, dy, zp, zp32, tcur,
                         bmax)
             for k in range(nk):
-                sky_shares(bmax, gx, gy, sa, ca, tables[k, a], acc[k])
+                sky_shares(bmax, gx, gy, sa, ca, tables[k, a], acc[k], node, frac)
         for k in range(nk):
             for i in range(ncol):
                 out[k, r - r0, i] = np.float32(acc[k, i] * inv_n[i] / norm[k])
@@ -142,11 +144,13 @@ def _row_normals(z, zscale, r, c0, ncol, dxr, dy, gx, gy, inv_n):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def sky_shares(th, gx, gy, sa, ca, tab, acc):
+def sky_shares(th, gx, gy, sa, ca, tab, acc, node, frac):
     """Add azimuth ``(sa, ca)``'s share to ``acc`` for pixels of horizon tangents ``th`` and
     gradients ``gx, gy`` (``tab``: its sky's tables, see :func:`sky_light_rows`). The lower
     limit is the highest of the horizon, the tangent plane and the horizontal; a sector's
-    negative share (its tangent plane's cut-off taken at its middle azimuth) counts as 0."""
+    negative share (its tangent plane's cut-off taken at its middle azimuth) counts as 0.
+    ``node``, ``frac``: scratch of ``th``'s length (the lower limit's table node and the
+    fraction beyond it, computed in a vectorised loop before the table look-ups)."""
     top = tab.shape[0] - 1
     ftop = np.float64(top)
     for i in range(th.shape[0]):
@@ -155,8 +159,12 @@ def sky_shares(th, gx, gy, sa, ca, tab, acc):
         t = s if s > t else t
         t = t if t > 0.0 else 0.0
         x = (t / (1.0 + t)) * ftop
-        j = min(int(x), top - 1)
-        f = x - j
+        j = min(np.int32(x), np.int32(top - 1))  # (int32: a vectorised conversion)
+        node[i] = j
+        frac[i] = x - j
+    for i in range(th.shape[0]):
+        j = node[i]
+        f = frac[i]
         t1 = tab[j, 0] + f * (tab[j + 1, 0] - tab[j, 0])
         ts = tab[j, 1] + f * (tab[j + 1, 1] - tab[j, 1])
         tc = tab[j, 2] + f * (tab[j + 1, 2] - tab[j, 2])
