@@ -33,7 +33,10 @@ import math
 
 import numpy as np
 
-from .._jit import numba as nb
+from .._jit import numba as nb  # (first: numba is set up there)
+from llvmlite import ir  # noqa: E402
+from numba.core import types  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
 
 MAX_LEVEL = 15  # windows of up to 2**15 px: the offsets of a maximum fit int16
 _SNAP = 1e-9  # sample offsets this close to a whole pixel are snapped to it
@@ -174,11 +177,13 @@ def _better(e, r, c, br, bc):
 def far_field_arrays(rows: int, cols: int, levels: int) -> tuple[np.ndarray, np.ndarray]:
     """Empty ``(height, offset)`` arrays for :func:`build_far_field`: float32 heights and the
     offsets in int8 up to level 8 (windows of 256 px: offsets in [-128, 127]), else int16:
-    ``4 + 8`` or ``4 + 16`` bytes a pixel a level, and the margin."""
+    ``4 + 8`` or ``4 + 16`` bytes a pixel a level, and the margin. The offsets are planes
+    ``offset[level, extreme, axis]`` of the raster's shape (a far sample reads a run of a
+    row of four of them: contiguous loads)."""
     pad = (1 << (levels - 1)) if levels > 0 else 0
-    shape = (max(levels, 0), rows + 2 * pad, cols + 2 * pad)
-    height = np.full(shape, -np.inf, np.float32)
-    offset = np.zeros(shape + (4, 2), np.int8 if levels <= 8 else np.int16)
+    plane = (rows + 2 * pad, cols + 2 * pad)
+    height = np.empty((max(levels, 0),) + plane, np.float32)  # (the build writes every value)
+    offset = np.empty((max(levels, 0), 4, 2) + plane, np.int8 if levels <= 8 else np.int16)
     return height, offset
 
 
@@ -195,7 +200,7 @@ def build_far_field(z, levels, height, offset):
     Returns ``(height, offset, pad)``. Level ``l`` (``1 <= l <= levels``) at pixel ``(i, j)``
     of ``z`` is the window of rows ``[i - h, i + h)`` and columns ``[j - h, j + h)``,
     ``h = 2**(l - 1)``, clipped to the array: ``height[l - 1, pad + i, pad + j]`` (float32)
-    is its highest height and ``offset[l - 1, pad + i, pad + j, e] = (dr, dc)`` the offsets
+    is its highest height and ``offset[l - 1, e, :, pad + i, pad + j] = (dr, dc)`` the offsets
     (int8 or int16) from ``(i, j)`` of four pixels of that height: ``e`` = 0 the leftmost,
     1 the rightmost, 2 the topmost, 3 the bottommost (a plateau's edge nearest to a pixel
     looking at the window from either side; ties: the smaller other coordinate). The levels are
@@ -204,53 +209,87 @@ def build_far_field(z, levels, height, offset):
     ``l - 1`` around it, clipped by the margin: four reads a pixel a level, and every value
     is a function of its window's terrain alone (no grid).
     """
+    prow = height.shape[1]
+    for lev in range(1, levels + 1):
+        build_far_level(z, lev, levels, height, offset, 0, prow)
+    return height, offset, (1 << (levels - 1)) if levels > 0 else 0
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def build_far_level(z, lev, levels, height, offset, i_first, i_end):
+    """Level ``lev`` of :func:`build_far_field` (levels below it built) for the rows
+    ``[i_first, i_end)`` of the padded arrays: rows are independent, so threads may share a
+    level (each value is a function of the level below alone)."""
     rows, cols = z.shape
     ninf = np.float32(-np.inf)
     pad = (1 << (levels - 1)) if levels > 0 else 0
     prow = rows + 2 * pad
     pcol = cols + 2 * pad
     ext = np.zeros((4, 2), np.int64)
-    for lev in range(1, levels + 1):
-        # the windows of level lev - 1 centred q px off (level 1: the pixels [i - 1, i])
-        qa = -1 if lev == 1 else -(1 << (lev - 2))
-        qb = 0 if lev == 1 else 1 << (lev - 2)
-        for i in range(prow):
-            for j in range(pcol):
-                best = ninf
-                ext[:] = 0
-                for si in (qa, qb):
-                    ii = i + si
-                    if ii < 0 or ii >= prow:
-                        continue  # (never needed by the array's own windows)
-                    for sj in (qa, qb):
-                        jj = j + sj
-                        if jj < 0 or jj >= pcol:
+    # the windows of level lev - 1 centred q px off (level 1: the pixels [i - 1, i])
+    qa = -1 if lev == 1 else -(1 << (lev - 2))
+    qb = 0 if lev == 1 else 1 << (lev - 2)
+    for i in range(i_first, i_end):
+        for j in range(pcol):
+            best = ninf
+            ext[:] = 0
+            for si in (qa, qb):
+                ii = i + si
+                if ii < 0 or ii >= prow:
+                    continue  # (never needed by the array's own windows)
+                for sj in (qa, qb):
+                    jj = j + sj
+                    if jj < 0 or jj >= pcol:
+                        continue
+                    if lev == 1:
+                        zi = ii - pad
+                        zj = jj - pad
+                        if zi < 0 or zi >= rows or zj < 0 or zj >= cols:
                             continue
-                        if lev == 1:
-                            zi = ii - pad
-                            zj = jj - pad
-                            if zi < 0 or zi >= rows or zj < 0 or zj >= cols:
-                                continue
-                            v = np.float32(z[zi, zj])
-                        else:
-                            v = height[lev - 2, ii, jj]
-                        if v == ninf or v < best:
-                            continue
-                        for e in range(4):
-                            dr = si
-                            dc = sj
-                            if lev > 1:
-                                dr += np.int64(offset[lev - 2, ii, jj, e, 0])
-                                dc += np.int64(offset[lev - 2, ii, jj, e, 1])
-                            if v > best or _better(e, dr, dc, ext[e, 0], ext[e, 1]):
-                                ext[e, 0] = dr
-                                ext[e, 1] = dc
-                        best = v
-                height[lev - 1, i, j] = best
-                for e in range(4):
-                    offset[lev - 1, i, j, e, 0] = offset.dtype.type(ext[e, 0])
-                    offset[lev - 1, i, j, e, 1] = offset.dtype.type(ext[e, 1])
-    return height, offset, pad
+                        v = np.float32(z[zi, zj])
+                    else:
+                        v = height[lev - 2, ii, jj]
+                    if v == ninf or v < best:
+                        continue
+                    for e in range(4):
+                        dr = si
+                        dc = sj
+                        if lev > 1:
+                            dr += np.int64(offset[lev - 2, e, 0, ii, jj])
+                            dc += np.int64(offset[lev - 2, e, 1, ii, jj])
+                        if v > best or _better(e, dr, dc, ext[e, 0], ext[e, 1]):
+                            ext[e, 0] = dr
+                            ext[e, 1] = dc
+                    best = v
+            height[lev - 1, i, j] = best
+            for e in range(4):
+                offset[lev - 1, e, 0, i, j] = offset.dtype.type(ext[e, 0])
+                offset[lev - 1, e, 1, i, j] = offset.dtype.type(ext[e, 1])
+
+
+@intrinsic
+def _max_f32(typingctx, a, b):
+    """``llvm.maxnum`` of two float32: the larger, the other where one is NaN (a plain
+    ``max`` written back into its own array compiles to masked stores, slow on some CPUs;
+    this compiles to ``vmaxps`` and a plain store)."""
+    if a != types.float32 or b != types.float32:
+        return None
+
+    def codegen(context, builder, signature, args):
+        f32 = ir.FloatType()
+        fn = builder.module.declare_intrinsic("llvm.maxnum", [f32],
+                                              ir.FunctionType(f32, [f32, f32]))
+        return builder.call(fn, args)
+
+    return types.float32(types.float32, types.float32), codegen
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def raise_maxima(bmax, t):
+    """``bmax[i] = max(bmax[i], t[i])`` (float32; a NaN ``t`` leaves ``bmax``; ``bmax`` is
+    never NaN), vectorised."""
+    for i in range(np.uint64(bmax.shape[0])):
+        bmax[i] = _max_f32(bmax[i], t[i])
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -329,11 +368,11 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
         vhi = min(hi, cols - max(ja, jb) - c0)
         if min(ia, ib) < 0 or max(ia, ib) >= rows:
             vhi = vlo
-        if vhi <= vlo or vlo > lo or vhi < hi:
-            for i in range(lo, hi):
-                tcur[i] = ninf  # off the array: no terrain
-            if vhi <= vlo:
-                return lo, hi
+        if vhi <= vlo:
+            tcur[lo:hi] = ninf  # off the array: no terrain
+            return lo, hi
+        tcur[lo:vlo] = ninf  # (the pixels of the range whose sample is off the array)
+        tcur[vhi:hi] = ninf
         w = wt[a, k]
         za_row = z[ia, c0 + vlo + ja:c0 + vhi + ja]
         zb_row = z[ib, c0 + vlo + jb:c0 + vhi + jb]
@@ -360,8 +399,14 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     hi_s = hi
     face_c = 0 if sa > 0 else 1  # looking east, the window's leftmost pixel faces P
     face_r = 3 if ca > 0 else 2  # looking north, its bottommost
-    h_s = height[lev - 1, ri, pad + c0 + lo_s + wc:pad + c0 + hi_s + wc]
-    o_s = offset[lev - 1, ri, pad + c0 + lo_s + wc:pad + c0 + hi_s + wc]
+    first = pad + c0 + lo_s + wc
+    end = pad + c0 + hi_s + wc
+    h_s = height[lev - 1, ri, first:end]
+    # the offsets of the two extremes facing P: four contiguous runs
+    oc_r = offset[lev - 1, face_c, 0, ri, first:end]
+    oc_c = offset[lev - 1, face_c, 1, ri, first:end]
+    or_r = offset[lev - 1, face_r, 0, ri, first:end]
+    or_c = offset[lev - 1, face_r, 1, ri, first:end]
     zp_r = zp32[lo_s:hi_s]
     t_r = tcur[lo_s:hi_s]
     zs32 = np.float32(zscale)
@@ -371,10 +416,10 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     wc32 = np.float32(wc)
     for j in range(np.uint64(hi_s - lo_s)):
         dh = h_s[j] - zp_r[j]  # (-inf above an invalid P or over nodata: no record)
-        er = (wr32 + np.float32(o_s[j, face_c, 0])) * dy32
-        ec = (wc32 + np.float32(o_s[j, face_c, 1])) * dx32
-        er2 = (wr32 + np.float32(o_s[j, face_r, 0])) * dy32
-        ec2 = (wc32 + np.float32(o_s[j, face_r, 1])) * dx32
+        er = (wr32 + np.float32(oc_r[j])) * dy32
+        ec = (wc32 + np.float32(oc_c[j])) * dx32
+        er2 = (wr32 + np.float32(or_r[j])) * dy32
+        ec2 = (wc32 + np.float32(or_c[j])) * dx32
         da = er * er + ec * ec
         db = er2 * er2 + ec2 * ec2
         lt = da < db
