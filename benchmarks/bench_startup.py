@@ -2,7 +2,7 @@
 
 One command (from the repository root, with the package installed)::
 
-    python benchmarks/bench_startup.py [--repeat 15]
+    python benchmarks/bench_startup.py [--repeat 15] [--baseline-src DIR]
 
 Whole commands timed in interleaved rounds (the machine's speed drifts; each case's median
 over the rounds), with the compiled kernels already cached (``obscurance warm-up`` runs
@@ -16,8 +16,12 @@ first), outputs in a temporary folder:
 
 Wall time (median, minimum), CPU time of the process (user + system, median) and peak RSS
 (``ru_maxrss`` of the process). Targets (issue 27): ``obscurance --version`` <= 0.3 s and the
-default run of jacksboro <= 0.5 s wall. Results go to stdout as a Markdown table and to
-benchmarks/results-startup.md.
+default run of jacksboro <= 0.5 s wall: the table's last column says whether the median
+meets them. ``--baseline-src DIR`` adds the obscurance commands of another checkout
+(``PYTHONPATH=DIR``, e.g. a ``git worktree`` of an earlier commit's ``src``; its kernels
+warmed up too) to the same rounds, for an A/B comparison. The first (compiling) run's memory
+is benchmarks/bench_memory.py ``--first-run``'s. Results go to stdout as a Markdown table and
+to benchmarks/results-startup.md.
 """
 
 from __future__ import annotations
@@ -45,11 +49,11 @@ def _executable(name: str) -> str:
     return str(beside) if beside.exists() else (shutil.which(name) or name)
 
 
-def timed(cmd: list[str]) -> tuple[float, float, float]:
+def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
     """Run ``cmd``: (wall s, CPU s of the process, its peak RSS in MB)."""
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=_ENV)
+                            env=env or _ENV)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -58,43 +62,59 @@ def timed(cmd: list[str]) -> tuple[float, float, float]:
     return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
 
 
+#: the targets (issue 27), by case name
+TARGETS = {"obscurance --version": 0.3, "obscurance run jacksboro.tif (default)": 0.5}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=15)
+    parser.add_argument("--baseline-src", help="another checkout's src/ to compare with")
     opts = parser.parse_args()
     obscurance = _executable("obscurance")
-    subprocess.run([obscurance, "warm-up", "-q"], check=True, env=_ENV)
+    variants = {"": _ENV}
+    if opts.baseline_src:
+        variants[" [baseline]"] = {**_ENV, "PYTHONPATH": opts.baseline_src}
+    for env in variants.values():
+        subprocess.run([obscurance, "warm-up", "-q"], check=True, env=env)
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as folder:
         out = Path(folder)
-        cases = {
-            "python -c pass": [sys.executable, "-c", "pass"],
-            "obscurance --version": [obscurance, "--version"],
-            "obscurance run jacksboro.tif (default)": [
-                obscurance, "run", str(DEM), str(out / "w.tif"), "--overwrite", "-q"],
-            "obscurance run jacksboro.tif --method spline": [
-                obscurance, "run", str(DEM), str(out / "s.tif"), "--method", "spline",
-                "--overwrite", "-q"],
-        }
+        cases: dict[str, tuple[list[str], dict[str, str] | None]] = {
+            "python -c pass": ([sys.executable, "-c", "pass"], None)}
+        for tag, env in variants.items():
+            cases.update({
+                f"obscurance --version{tag}": ([obscurance, "--version"], env),
+                f"obscurance run jacksboro.tif (default){tag}": (
+                    [obscurance, "run", str(DEM), str(out / "w.tif"), "--overwrite", "-q"], env),
+                f"obscurance run jacksboro.tif --method spline{tag}": (
+                    [obscurance, "run", str(DEM), str(out / "s.tif"), "--method", "spline",
+                     "--overwrite", "-q"], env),
+            })
         if shutil.which("gdaldem"):
-            cases["gdaldem hillshade jacksboro.tif"] = [
-                "gdaldem", "hillshade", "-q", str(DEM), str(out / "h.tif")]
-        for cmd in cases.values():  # once each: files in the page cache
-            timed(cmd)
+            cases["gdaldem hillshade jacksboro.tif"] = (
+                ["gdaldem", "hillshade", "-q", str(DEM), str(out / "h.tif")], None)
+        for cmd, env in cases.values():  # once each: files in the page cache
+            timed(cmd, env)
         results: dict[str, list[tuple[float, float, float]]] = {name: [] for name in cases}
         for _ in range(opts.repeat):
-            for name, cmd in cases.items():
-                results[name].append(timed(cmd))
+            for name, (cmd, env) in cases.items():
+                results[name].append(timed(cmd, env))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    lines = [f"`python benchmarks/bench_startup.py --repeat {opts.repeat}`: {opts.repeat} "
-             f"interleaved rounds, kernels cached; load average {load:.1f} at the end on "
-             f"{os.cpu_count()} cores.", "",
-             "| command | median wall (s) | min wall (s) | median CPU (s) | peak RSS (MB) |",
-             "|---|---:|---:|---:|---:|"]
+    command = f"python benchmarks/bench_startup.py --repeat {opts.repeat}" + (
+        f" --baseline-src {opts.baseline_src}" if opts.baseline_src else "")
+    lines = [f"`{command}`: {opts.repeat} interleaved rounds, kernels cached; load average "
+             f"{load:.1f} at the end on {os.cpu_count()} cores.", "",
+             "| command | median wall (s) | min wall (s) | median CPU (s) | peak RSS (MB) | "
+             "target |",
+             "|---|---:|---:|---:|---:|---|"]
     for name, runs in results.items():
         walls = [r[0] for r in runs]
+        target = TARGETS.get(name)
+        verdict = "" if target is None else (
+            f"<= {target} s: {'met' if statistics.median(walls) <= target else 'NOT met'}")
         lines.append(f"| {name} | {statistics.median(walls):.3f} | {min(walls):.3f} | "
                      f"{statistics.median(r[1] for r in runs):.3f} | "
-                     f"{max(r[2] for r in runs):.0f} |")
+                     f"{max(r[2] for r in runs):.0f} | {verdict} |")
     text = "\n".join(lines) + "\n"
     print(text)
     (HERE / "results-startup.md").write_text("# Start-up\n\n" + text, encoding="utf-8")

@@ -188,3 +188,25 @@ def test_release_files_agree_with_the_package():
     project = pyproject.split("\n[project]\n", 1)[1].split("\n[", 1)[0]
     assert 'dynamic = ["version"]' in project and "\nversion =" not in project
     assert 'version = { attr = "obscurance.__version__" }' in pyproject
+
+
+def test_a_first_run_compiles_in_stages_then_runs_as_a_warm_one(tmp_path):
+    """On an empty cache the command says the notice once, compiles in processes that take
+    its place one after another (``exec``: one process at a time), then runs again: its
+    report once, the output that of a warm run, nothing compiled by the run itself."""
+    dem = REPO / "sample_dems" / "synthetic_voids.tif"
+    env = {**os.environ, kernel_cache.CACHE_ENV: str(tmp_path / "cache"),
+           "NUMBA_DEBUG_CACHE": "1"}
+    env.pop("OBSCURANCE_NO_PRECOMPILE", None)
+    args = [sys.executable, "-m", "obscurance", "run", str(dem), "--method", "spline",
+            "--overwrite"]
+    first = subprocess.run([*args, str(tmp_path / "first.tif")], capture_output=True,
+                           text=True, env=env, timeout=900)
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.count("compiling the numba kernels") == 1, first.stderr
+    assert first.stderr.count("obscurance 0.") == 1 and "wrote " in first.stderr
+    warm = subprocess.run([*args, str(tmp_path / "warm.tif")], capture_output=True,
+                          text=True, env=env, timeout=900)
+    assert warm.returncode == 0 and "compiling" not in warm.stderr, warm.stderr
+    assert "data saved" not in warm.stdout  # nothing left to compile
+    assert (tmp_path / "first.tif").read_bytes() == (tmp_path / "warm.tif").read_bytes()

@@ -112,3 +112,57 @@ def test_the_command_line_keeps_numpy_blas_to_one_thread_unless_the_user_set_it(
                               timeout=120, env=run_env)
         assert proc.returncode == 0, proc.stderr
         assert proc.stdout.strip() == expected
+
+
+WARM_RUN = """
+import sys
+from obscurance.cli import main
+sys.argv = ["obscurance", "run", sys.argv[1], sys.argv[2], "--overwrite", "-q"]
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print(sorted(m for m in ("scipy", "numba.np.arraymath", "numba.typed.typeddict")
+             if m in sys.modules))
+"""
+
+
+def test_a_warm_run_loads_its_kernels_without_numbas_compiler_set_up(tmp_path):
+    """Cached kernels load without numba's registries (its ``refresh``: numba.np.arraymath,
+    numba.typed and the rest) and without scipy (numba's version check): the output is
+    what the compiling path gives (the golden tests), and nothing of the compiler loads."""
+    from conftest import REPO
+
+    dem = REPO / "sample_dems" / "synthetic_voids.tif"
+    for _ in range(2):  # the first one may compile (then the registries load, in a child)
+        proc = subprocess.run([sys.executable, "-c", WARM_RUN, str(dem), str(tmp_path / "w.tif")],
+                              capture_output=True, text=True, timeout=900)
+        assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]", proc.stdout
+
+
+def test_numbas_registries_add_no_symbol_the_cached_code_could_need():
+    """The light load (obscurance._jit) relies on this: every symbol numba puts into LLVM's
+    table comes from the target context, the runtime or ``import numba``; filling the
+    registries (``refresh``) adds only the hash secrets (which the loader imports where
+    cached code names them). A numba whose refresh adds another fails here."""
+    script = """
+import llvmlite.binding as ll
+added = []
+original = ll.add_symbol
+ll.add_symbol = lambda name, address: (added.append(name), original(name, address))[1]
+import numba
+from numba.core.registry import cpu_target
+from numba.core.runtime import rtsys
+context = cpu_target.target_context
+rtsys.initialize(context)
+before = set(added)
+context.refresh()
+from obscurance._jit import REGISTRY_SYMBOL_PREFIX
+print(sorted(name for name in set(added) - before
+             if not name.encode().startswith(REGISTRY_SYMBOL_PREFIX)))
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"

@@ -1,22 +1,38 @@
-"""numba for our kernels, loaded without its BLAS probe.
+"""numba for our kernels: imported lean, set up only when something compiles.
 
-When numba first sets up its compilation context it imports ``numba.np.arraymath``, which
-probes for BLAS by importing ``scipy.linalg.cython_blas``, and so all of ``scipy.linalg``:
-0.2-0.4 s of every command's start-up and 13 MB of its resident memory (measured on this
-project's machine), to learn whether a few helpers (``np.correlate``, ``np.convolve``) may
-call BLAS, which no kernel of ours uses. Every kernel module imports numba through here: the
-context is set up once with ``scipy.linalg.cython_blas`` marked as not importable (an import
-of it then fails at once, before its parents load), so the probe records no BLAS; then the
-mark is removed (``np.dot``/``np.linalg`` in compiled code would look again and find scipy;
-the calibration's fits import scipy.linalg as usual). If numba's set-up fails that way, it
-is done again the ordinary way.
+A run whose kernels are cached needs little of numba: its dispatchers, the machine-code
+loader (the target context's JIT and the runtime's symbols) and ``typeof`` for the
+arguments. What numba does beyond that at start-up is skipped or put off until a kernel
+compiles (CPU times measured on this project's machine; docs/performance.md has a warm
+run's whole figures):
+
+* **Its compilation context.** numba fills its typing and lowering registries (``refresh``:
+  importing ``numba.np.arraymath``, ``numba.typed``, ``numba.np.random`` and dozens more,
+  about 0.17 s and 45 MB) before it compiles and, by default, before it loads a cached kernel too,
+  which needs none of them: the registries add only the hash secrets' symbols to what cached
+  code can link to (checked for numba 0.68: every other ``llvmlite.binding.add_symbol``
+  comes from the target context, the runtime or modules ``import numba`` loads). Here a
+  kernel of this package loads from the cache after initialising only the runtime
+  (``rtsys.initialize``), and ``numba.cpython.hashing`` if its code names a hash secret
+  (:data:`REGISTRY_SYMBOL_PREFIX`); the first
+  compile (numba's compiler refreshes its contexts first) fills the registries as usual.
+* **Its BLAS probe.** That refresh imports ``numba.np.arraymath``, which probes for BLAS by
+  importing ``scipy.linalg.cython_blas``, and so all of ``scipy.linalg`` (0.2-0.4 s and
+  13 MB), to learn whether a few helpers (``np.correlate``, ``np.convolve``) may call BLAS,
+  which no kernel of ours uses: the first refresh runs with ``scipy.linalg.cython_blas``
+  marked as not importable, so the probe records no BLAS; then the mark is removed
+  (``np.dot``/``np.linalg`` in compiled code would look again and find scipy; the
+  calibration's fits import scipy.linalg as usual). If numba's set-up fails that way, it
+  is done again the ordinary way.
+* **Its SciPy version check.** ``import numba`` imports ``scipy`` (0.02 s, 4 MB) only to
+  refuse a SciPy older than 1.0; unless the process has SciPy loaded already it is hidden
+  while numba imports (this project requires a newer SciPy anyway).
 
 numba's import and set-up create about 10^5 objects that live as long as the process, and
 almost no garbage (a few hundred objects): the cyclic garbage collector is off while they
 are made, since each collection would traverse them all. A process that has frozen its
 start-up objects (``gc.freeze()``, as the command line does) has numba's frozen too, so
-that later collections skip them; any other process is left as it was. Collections during a
-horizon command took 75-105 ms before, 18-28 ms after (``gc.callbacks``).
+that later collections skip them; any other process is left as it was.
 
 Where the compiled kernels are kept: a locator put first in numba's list points every kernel
 of this package at the folder :func:`obscurance.kernel_cache.cache_location` chose (keyed by
@@ -31,12 +47,16 @@ from __future__ import annotations
 import gc
 import os
 import sys
+import threading
 from pathlib import Path
 
 from . import kernel_cache
 
 _COLLECTING = gc.isenabled()
 gc.disable()
+_HIDE_SCIPY = "scipy" not in sys.modules
+if _HIDE_SCIPY:
+    sys.modules["scipy"] = None  # type: ignore[assignment]  # numba's version check skips it
 try:
     import numba
     from numba import njit, prange
@@ -49,15 +69,33 @@ except BaseException:
     if _COLLECTING:
         gc.enable()
     raise
+finally:
+    if _HIDE_SCIPY and sys.modules.get("scipy", 0) is None:
+        del sys.modules["scipy"]
 
 __all__ = ["njit", "numba", "prange"]
 
 _PACKAGE = Path(__file__).resolve().parent
+#: The symbols that filling numba's registries adds to LLVM's table, and only those
+#: (``numba.cpython.hashing``'s hash secrets; tests/test_startup.py checks it): cached code
+#: that names them loads after that module, which costs 0.02 s of start-up otherwise.
+REGISTRY_SYMBOL_PREFIX = b"_numba_hashsecret_"
+
+
+def _mentions(value: object, needle: bytes) -> bool:
+    """Whether ``needle`` is in any bytes of ``value`` (nested tuples and lists: a cached
+    kernel's payload, whose library holds the object code)."""
+    if isinstance(value, (bytes, bytearray)):
+        return needle in value
+    if isinstance(value, (tuple, list)):
+        return any(_mentions(item, needle) for item in value)
+    return False
 
 
 def _install_cache_locator() -> None:
     """Put :class:`_KeyedLocator` first in numba's locators, and guard its saves."""
     from numba.core import caching
+    from numba.core.runtime import rtsys
 
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # type: ignore[attr-defined]  # numba < 0.62
     location = kernel_cache.cache_location()
@@ -111,9 +149,23 @@ def _install_cache_locator() -> None:
 
     def load_overload(self, sig, target_context):  # noqa: ANN001, ANN202
         locator = getattr(self._impl, "locator", None)
-        if isinstance(locator, _KeyedLocator) and locator._in_memory:
+        if not isinstance(locator, _KeyedLocator):
+            return loading(self, sig, target_context)
+        if locator._in_memory:
             return None
-        return loading(self, sig, target_context)
+        # numba's own load refreshes the context first (see the module docstring): the
+        # runtime's symbols are what the cached machine code needs, and the hash secrets
+        # where it hashes
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            if not self._enabled:
+                return None
+            data = self._cache_file.load(self._index_key(sig, target_context.codegen()))
+            if data is None:
+                return None
+            if _mentions(data, REGISTRY_SYMBOL_PREFIX):
+                import numba.cpython.hashing  # noqa: F401 - adds the symbols
+            return self._impl.rebuild(target_context, data)
 
     caching.Cache.save_overload = save_overload  # type: ignore[method-assign]
     caching.Cache.load_overload = load_overload  # type: ignore[method-assign]
@@ -136,13 +188,15 @@ def _install_compile_notice() -> None:
     event.register("numba:compile", _CompileNotice())
 
 
-def _set_up_without_blas_probe() -> None:
+def _set_up_without_blas_probe(refresh) -> None:  # noqa: ANN001 - the context's own
+    """Fill numba's registries (``refresh``) with SciPy's BLAS hidden from its probe."""
     hidden = "scipy.linalg.cython_blas"
-    if cpu_target is None or hidden in sys.modules:  # the probe costs nothing more
+    if hidden in sys.modules:  # the probe costs nothing more
+        refresh()
         return
     sys.modules[hidden] = None  # type: ignore[assignment]  # ``import`` raises ImportError
     try:
-        cpu_target.target_context.refresh()
+        refresh()
         done = True
     except Exception:  # noqa: BLE001 - numba changed: set up as usual below
         done = False
@@ -150,7 +204,28 @@ def _set_up_without_blas_probe() -> None:
         if sys.modules.get(hidden, 0) is None:
             del sys.modules[hidden]
     if not done:
-        cpu_target.target_context.refresh()
+        refresh()
+
+
+def _defer_set_up() -> None:
+    """The target context fills its registries at its first ``refresh`` (numba's compiler
+    calls it before compiling), not at start-up; that first one hides SciPy's BLAS."""
+    if cpu_target is None:
+        return
+    context = cpu_target.target_context
+    refresh = context.refresh
+    lock = threading.RLock()  # the first refresh refreshes again within (the runtime's set-up)
+    state = {"started": False}
+
+    def refresh_once_without_blas_probe() -> None:
+        with lock:  # other threads wait for the first one
+            if not state["started"]:
+                state["started"] = True
+                _set_up_without_blas_probe(refresh)
+                return
+        refresh()
+
+    context.refresh = refresh_once_without_blas_probe
 
 
 try:
@@ -159,7 +234,7 @@ try:
         _install_compile_notice()
     except (ImportError, AttributeError, TypeError):  # pragma: no cover - numba changed
         pass  # its own locators (next to the sources, or its per-user folder) and no notice
-    _set_up_without_blas_probe()
+    _defer_set_up()
 finally:
     if gc.get_freeze_count():  # the process froze its start-up: numba's objects too
         gc.freeze()

@@ -227,6 +227,8 @@ _COMPILING = ("compiling the numba kernels once (about 10-60 s; later runs load 
 _IN_MEMORY = ("warning: no writable folder for the compiled kernels (tried {tried}; set "
               f"{CACHE_ENV} to a writable folder): compiling them in memory for this run "
               "only (about 10-60 s)")
+#: set by :mod:`obscurance.precompile` in a command it runs again: the notice was said
+NOTICE_SAID_ENV = "OBSCURANCE_COMPILE_NOTICE_SAID"
 _notice_state = {"quiet": False, "lines": False, "done": False}
 _notice_lock = threading.Lock()
 #: where the notice goes: a function of one line (tests may replace it)
@@ -266,6 +268,8 @@ def notify_compiling() -> None:
             return
         _notice_state["done"] = True
         location = cache_location()
+        if location.folder is not None and os.environ.get(NOTICE_SAID_ENV):
+            return  # before this process was started again, by the same command
         if location.folder is None:
             tried = ", ".join(str(path) for path in location.tried)
             text = _IN_MEMORY.format(tried=tried)

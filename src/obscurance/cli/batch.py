@@ -77,6 +77,9 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: st
         plan, resolution = plan_batch(list(inputs), method_opts, write, options,
                                       relief if product == "relief" else None, sky)
         m = plan.mosaic.info
+        if plan.todo and not scheduler:  # before any report line
+            compile_kernels_first(method_opts, relief if product == "relief" else None,
+                                  write.dtype)
         if not quiet:
             what = f" {product}" if product != "obscurance" else ""
             echo(f"obscurance {__version__}{what}: batch of {len(plan.inputs)} input(s) -> "
@@ -92,9 +95,6 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: st
             where = f"dask scheduler {scheduler}" if scheduler else f"{plan.jobs} job(s)"
             echo(f"  {len(plan.todo)} to compute, windows of {plan.block_size} px, {where}, "
                   f"output {write.dtype}")
-        if plan.todo and not scheduler:
-            compile_kernels_first(method_opts, relief if product == "relief" else None,
-                                  write.dtype)
         progress = progress_callback(quiet, product)
         summary = run_batch(plan, progress)
     except ObscuranceError as exc:

@@ -100,7 +100,21 @@ class _LazyCommands(MutableMapping):
 class _Commands(click.Group):
     """The command group; SIGINT and SIGTERM end any command at once (see :meth:`invoke`)."""
 
+    _from_command_line = False
+
+    def main(self, args=None, *more, **options):  # noqa: ANN001, ANN002, ANN003, ANN201
+        """As click's; notes whether the arguments are this process's own (``args`` None:
+        ``sys.argv``), which lets a first run start the process again after compiling
+        (:func:`obscurance.cli.options.compile_kernels_first`)."""
+        self._from_command_line = args is None
+        try:
+            return super().main(args, *more, **options)
+        finally:
+            self._from_command_line = False
+
     def invoke(self, ctx: click.Context):  # noqa: ANN201 - click's signature
+        if self._from_command_line:
+            ctx.meta["obscurance.command_line"] = True  # cli.options.COMMAND_LINE
         with terminate_as_interrupt():
             try:
                 with folded_stderr():

@@ -29,6 +29,12 @@ from ..resolvers import DEFAULT_METHOD, method_entries, method_names
 from ..units import HORIZONTAL_UNITS
 
 
+#: ``ctx.meta`` key: the command runs as this process's command line (``obscurance ...``:
+#: :meth:`obscurance.cli.main._Commands.main` called without arguments), not inside a
+#: program that called it (tests, ``rio obscurance``).
+COMMAND_LINE = "obscurance.command_line"
+
+
 def _collect(function, names: tuple[str, ...], into: str, factory):
     """Wrap a click callback so that the options ``names`` arrive as one ``factory`` object."""
 
@@ -237,20 +243,27 @@ def nodata_note(info) -> str:  # noqa: ANN001 - a DemInfo
 
 def compile_kernels_first(method_opts: MethodOptions, relief: ReliefOptions | None,
                           dtype: str) -> None:
-    """Before a run whose kernels are not compiled yet: compile them in a child process (see
+    """Before a run whose kernels are not compiled yet: compile them in child processes (see
     :mod:`obscurance.precompile`), with the one compile notice
     (:func:`~obscurance.kernel_cache.notify_compiling`: unless ``-q``, in the progress format
-    asked for). Where no cache folder can be written the run compiles in its own process
-    (a child's work would be lost)."""
+    asked for). A command started from the command line (``obscurance ...``) is replaced by
+    the children's coordinator and started again once they are done, so that its own
+    libraries do not wait beside them; called before anything is reported or written. Where
+    no cache folder can be written the run compiles in its own process (a child's work would
+    be lost)."""
     from ..kernel_cache import cache_location, notify_compiling
     from ..planning import check_dtype
-    from ..precompile import NO_PRECOMPILE, compile_first, kernels_cached
+    from ..precompile import (NO_PRECOMPILE, compile_first, kernels_cached,
+                              restart_compiling_first)
 
     numpy_dtype = check_dtype(dtype)
     if os.environ.get(NO_PRECOMPILE) or cache_location().folder is None or kernels_cached(
             method_opts.method, relief is not None, numpy_dtype):
         return
     notify_compiling()
+    context = click.get_current_context(silent=True)
+    if context is not None and context.meta.get(COMMAND_LINE):
+        restart_compiling_first(method_opts, relief, numpy_dtype)  # returns if it cannot
     compile_first(method_opts, relief, numpy_dtype)
 
 

@@ -39,6 +39,7 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
     """Plan, report, run with a progress bar, write the side outputs, report."""
     try:
         plan, resolution = plan_file(input_path, output_path, method_opts, write, relief, sky)
+        compile_kernels_first(method_opts, relief, write.dtype)  # before any report line
         if not quiet:
             product = " relief" if relief is not None else " sky" if sky is not None else ""
             echo(f"obscurance {__version__}{product}: {input_path} -> {output_path}")
@@ -49,7 +50,6 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
             for line in resolution.report:
                 echo(f"  {line}")
             echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")
-        compile_kernels_first(method_opts, relief, write.dtype)
         summary, extras = run_planned(plan, write, progress_callback(quiet, label))
     except ObscuranceError as exc:
         raise click_error(exc) from None
