@@ -54,29 +54,34 @@ _ENCODERS = {("uint8", "obscurance"): "to_tone_byte", ("uint8", "relief"): "to_b
 
 
 def _numba_version() -> str | None:
+    """numba's version, imported as the run will (:mod:`obscurance._jit`: cheap where the
+    kernels are cached, and where they are not the process is replaced before it runs)."""
     try:
-        from importlib.metadata import version
+        import importlib
 
-        return version("numba")
-    except Exception:  # noqa: BLE001 - not installed as a distribution: cannot tell
+        return str(importlib.import_module("obscurance._jit").numba.__version__)
+    except Exception:  # noqa: BLE001 - no numba that loads: nothing to compile first
         return None
 
 
-def _module_cached(folder: os.PathLike, name: str, kernel: str | None = None) -> bool:
+def _module_cached(folder: os.PathLike, name: str, kernel: str | None = None,
+                   listings: dict | None = None) -> bool:
     """Whether the cache folder holds an index of kernel ``kernel`` of module ``name`` (or of
     any of its kernels): the file names numba gives them (``<module>.<kernel>-<line>.py<X><Y>
     <abiflags>.nbi``) in the folder :mod:`obscurance._jit`'s locator points it at. The key's
-    folder is that of these sources, so an index there is of their current code."""
-    from pathlib import Path
-
+    folder is that of these sources, so an index there is of their current code.
+    ``listings`` keeps each folder's names between calls."""
     parts = name.split(".")[1:]  # beneath the package
-    where = Path(folder).joinpath(*parts[:-1])
-    tag = f"py{sys.version_info[0]}{sys.version_info[1]}{getattr(sys, 'abiflags', '')}"
-    pattern = f"{parts[-1]}.{kernel or '*'}-*.{tag}.nbi"
-    try:
-        return next(where.glob(pattern), None) is not None
-    except OSError:
-        return False
+    where = os.path.join(folder, *parts[:-1])
+    listings = {} if listings is None else listings
+    if where not in listings:
+        try:
+            listings[where] = os.listdir(where)
+        except OSError:
+            listings[where] = []
+    tag = f".py{sys.version_info[0]}{sys.version_info[1]}{getattr(sys, 'abiflags', '')}.nbi"
+    prefix = f"{parts[-1]}.{kernel}-" if kernel else f"{parts[-1]}."
+    return any(entry.startswith(prefix) and entry.endswith(tag) for entry in listings[where])
 
 
 def kernels_cached(method: str, relief: bool, dtype: str) -> bool:
@@ -95,7 +100,8 @@ def kernels_cached(method: str, relief: bool, dtype: str) -> bool:
         (name, None) for name in _ALWAYS + by_method + (_RELIEF if relief else ())]
     modules.append(("obscurance._encoding_kernels",
                     _ENCODERS.get((dtype, "relief" if relief else "obscurance"))))
-    return all(_module_cached(folder, name, kernel) for name, kernel in modules)
+    listings: dict[str, list[str]] = {}
+    return all(_module_cached(folder, name, kernel, listings) for name, kernel in modules)
 
 
 class _SyntheticReader:
