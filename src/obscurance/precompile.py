@@ -283,13 +283,15 @@ MAX_STAGE_PROCESSES = 64
 
 
 def _resident_mb() -> float:
+    """This process's resident memory now (MB; its peak where /proc is not there)."""
     try:
         with open("/proc/self/statm") as statm:
             return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
     except (OSError, ValueError, IndexError):
         import resource
 
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # bytes on macOS, else kB
+        return peak / (2**20 if sys.platform == "darwin" else 1024.0)
 
 
 def _start_afresh_when_grown(again) -> None:  # noqa: ANN001 - a callable
