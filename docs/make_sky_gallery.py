@@ -6,8 +6,8 @@ A developer tool (needs matplotlib, not a run-time dependency)::
 
 For lidar (slo_ptuj, 1 m), a 30 m DEM in feet (sf_south) and SRTM (N44W072, 3"), crops of
 each: ``gdaldem hillshade`` beside ``obscurance relief --shadows``, the overcast sky light
-(``obscurance sky``), and the relief lit by the overcast and the clear sky (``relief --sky
-overcast``, ``relief --sky clear``, with shadows): ``sky_gallery.png``. Then a low sun (10
+(``obscurance sky``), and the relief lit by each of the three skies (``relief --sky
+uniform``, ``relief --sky overcast``, ``relief --sky clear``, with shadows): ``sky_gallery.png``. Then a low sun (10
 degrees) with hard shadows and with ``--sun-size 1`` and ``--sun-size 4``:
 ``sky_soft_shadows.png``. Every panel is the byte output stretched 2-98 %, as QGIS shows it.
 """
@@ -89,11 +89,14 @@ def main() -> None:
     for k, (name, file, window, scale) in enumerate(DEMS):
         dem = crop(SHARED / file, window, tmp / f"dem{k}.tif")
         p = {key: tmp / f"{key}{k}.tif" for key in
-             ("hill", "shadows", "sky", "overcast", "clear", "low", "soft1", "soft4")}
+             ("hill", "shadows", "sky", "uniform", "overcast", "clear", "low", "soft1",
+              "soft4")}
         subprocess.run(["gdaldem", "hillshade", "-q", "-compute_edges", "-az", "315", "-alt",
                         "45", *scale, str(dem), str(p["hill"])], check=True)
         obscurance("relief", dem, p["shadows"], "--shadows", "--light", LIGHT)
         obscurance("sky", dem, p["sky"], "--model", "overcast", "--directions", "32")
+        obscurance("relief", dem, p["uniform"], "--shadows", "--light", LIGHT, "--sky",
+                   "uniform", "--directions", "32")
         obscurance("relief", dem, p["overcast"], "--shadows", "--light", LIGHT, "--sky",
                    "overcast", "--directions", "32")
         obscurance("relief", dem, p["clear"], "--shadows", "--light", LIGHT, "--sky", "clear",
@@ -104,6 +107,7 @@ def main() -> None:
         gallery.append((name, [("gdaldem hillshade 315,45", p["hill"]),
                                ("relief --shadows", p["shadows"]),
                                ("sky --model overcast (S)", p["sky"]),
+                               ("relief --shadows --sky uniform", p["uniform"]),
                                ("relief --shadows --sky overcast", p["overcast"]),
                                ("relief --shadows --sky clear", p["clear"])]))
         soft.append((name, [(f"relief --shadows --light {LOW_SUN}", p["low"]),

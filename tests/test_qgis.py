@@ -30,6 +30,13 @@ TILES = REPO / "sample_dems" / "synthetic_tiles"
 
 def _qgis_environment(home: Path) -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV"))}
+    # the commands QGIS runs load the kernels this process compiled (the throw-away home
+    # below would otherwise give them an empty cache: every run would compile again)
+    from obscurance.kernel_cache import CACHE_ENV, cache_location
+
+    folder = cache_location().folder
+    if folder is not None and CACHE_ENV not in env:
+        env[CACHE_ENV] = str(folder.parent.parent)  # <root>/numba/<key>
     # QGIS's settings (the provider's executable) go to a throw-away home
     env.update(QT_QPA_PLATFORM="offscreen", HOME=str(home), XDG_CONFIG_HOME=str(home / ".config"),
                XDG_DATA_HOME=str(home / ".local" / "share"), XDG_RUNTIME_DIR=str(home / "run"))

@@ -82,6 +82,11 @@ _PACKAGE = Path(__file__).resolve().parent
 REGISTRY_SYMBOL_PREFIX = b"_numba_hashsecret_"
 
 
+#: The members of numba's ``Cache`` the lean load uses (numba's own load where one is missing).
+_CACHE_INTERNALS = ("_guard_against_spurious_io_errors", "_enabled", "_cache_file",
+                    "_index_key", "_impl")
+
+
 def _mentions(value: object, needle: bytes) -> bool:
     """Whether ``needle`` is in any bytes of ``value`` (nested tuples and lists: a cached
     kernel's payload, whose library holds the object code)."""
@@ -156,6 +161,8 @@ def _install_cache_locator() -> None:
         # numba's own load refreshes the context first (see the module docstring): the
         # runtime's symbols are what the cached machine code needs, and the hash secrets
         # where it hashes
+        if not all(hasattr(self, name) for name in _CACHE_INTERNALS):
+            return loading(self, sig, target_context)  # numba changed: its own (slower) load
         rtsys.initialize(target_context)
         with self._guard_against_spurious_io_errors():
             if not self._enabled:
