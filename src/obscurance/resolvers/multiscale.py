@@ -8,7 +8,7 @@ Pieces ``DEFAULT_BASE_PER_SCALE`` × S × 1, 2 (S, 2S), near-field steps
 from __future__ import annotations
 
 from ..methods.multiscale import (DEFAULT_BASE_PER_SCALE, DEFAULT_LEVELS, MultiscaleMethod,
-                                  MultiscaleParams, near_steps)
+                                  MultiscaleParams, left_out_terms, near_steps)
 from ..units import METRES_PER_UNIT
 from .common import fmt
 from .registry import MethodEntry, MethodOptions, MethodScale, register
@@ -29,8 +29,9 @@ def resolve_multiscale(options: MethodOptions, scale: MethodScale
     lines = [f"method: multiscale; pieces {', '.join(f'{p.piece_x}x{p.piece_y}' for p in pieces)}"
              f" px ({fmt(pieces[0].piece_x * cell.dx_m)} .. "
              f"{fmt(pieces[-1].piece_x * cell.dx_m)} m)",
-             f"near field at {', '.join(str(x) for x in near_x)} px; {params.terms()} fitted "
-             "weights (the hemisphere each distance newly hides, 8 directions)"]
+             f"near field at {', '.join(str(x) for x in near_x)} px; "
+             f"{params.terms() - len(left_out_terms(params))} fitted weights "
+             "(the hemisphere each distance newly hides, 8 directions)"]
     return MultiscaleMethod(params=params), lines
 
 
