@@ -84,22 +84,30 @@ def test_horizon_matches_quadrature_on_small_tilted_dems(algorithm, case):
     np.testing.assert_allclose(got, ref, atol=SMALL_TOL)
 
 
+def _square_pit(n=17, a=5, height=4.0):
+    """A flat floor inside a square of walls ``height`` high from half-width ``a`` out
+    (``n x n`` px of 1 m), its centre ``c``, and the bounds of the sky-view factor there,
+    ``mean(1 / (1 + (H / d)^2))`` over the azimuths with the walls at
+    ``d = a' / max(|cos phi|, |sin phi|)``: ``a' = a - 1`` (the wall's foot) and ``a`` (its
+    top edge)."""
+    z = np.zeros((n, n))
+    c = n // 2
+    z[np.maximum(np.abs(np.arange(n)[:, None] - c), np.abs(np.arange(n)[None, :] - c)) >= a] \
+        = height
+    phi = (np.arange(4096) + 0.5) * 2 * math.pi / 4096
+    edge = np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))
+    w_lo = float(np.mean(1.0 / (1.0 + (height * edge / (a - 1)) ** 2)))
+    w_hi = float(np.mean(1.0 / (1.0 + (height * edge / a) ** 2)))
+    return z, c, w_lo, w_hi
+
+
 @pytest.mark.parametrize("algorithm", ["exact", "pyramid"])
 def test_horizon_sky_view_of_a_square_pit(algorithm):
     """k = 0 (every hit hides its ray): W is the sky-view factor. At the centre of a pit
     whose rim is a square of walls H high at half-width a, every azimuth phi sees a horizon
     of elevation atan(H / d(phi)), d = a / max(|cos phi|, |sin phi|), so
     W = (1/2pi) int 1 / (1 + (H/d)^2) dphi."""
-    n, a, height = 17, 5, 4.0
-    z = np.zeros((n, n))
-    c = n // 2
-    z[np.maximum(np.abs(np.arange(n)[:, None] - c), np.abs(np.arange(n)[None, :] - c)) >= a] \
-        = height
-    phi = (np.arange(4096) + 0.5) * 2 * math.pi / 4096
-    d_lo = (a - 1) / np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))  # the wall's foot
-    d_hi = a / np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))  # its top edge
-    w_lo = float(np.mean(1.0 / (1.0 + (height / d_lo) ** 2)))
-    w_hi = float(np.mean(1.0 / (1.0 + (height / d_hi) ** 2)))
+    z, c, w_lo, w_hi = _square_pit()
     w = horizon_w(z, [(c, c)], 9.0, 0.0, algorithm, directions=64)[0]  # the corners: 7.1 px
     assert w_lo - 0.01 <= w <= w_hi + 0.01, (w_lo, w, w_hi)
     assert w_hi - w_lo > 0.05 and 0.0 < w < 0.9
@@ -266,15 +274,7 @@ def test_sky_of_a_square_pit(algorithm):
     """At the centre of a square pit (walls H high at half-width a, as the horizon's pit
     test), the uniform sky's illumination is the sky-view factor mean(1 / (1 + (H/d)^2))
     between the walls' foot and top."""
-    n, a, height = 17, 5, 4.0
-    z = np.zeros((n, n))
-    c = n // 2
-    z[np.maximum(np.abs(np.arange(n)[:, None] - c), np.abs(np.arange(n)[None, :] - c)) >= a] \
-        = height
-    phi = (np.arange(4096) + 0.5) * 2 * math.pi / 4096
-    edge = np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))
-    w_lo = float(np.mean(1.0 / (1.0 + (height * edge / (a - 1)) ** 2)))
-    w_hi = float(np.mean(1.0 / (1.0 + (height * edge / a) ** 2)))
+    z, c, w_lo, w_hi = _square_pit()
     s = _sky_at(z, (c, c), "uniform", 9.0, algorithm)
     assert w_lo - 0.01 <= s <= w_hi + 0.01, (w_lo, s, w_hi)
 
