@@ -196,3 +196,47 @@ def small_dem(tmp_path: Path) -> Path:
     """A 90 x 120 px DEM, 10 m pixels."""
     return write_dem(tmp_path / "dem.tif", fractal_terrain(90, 120, seed=3, relief=300.0),
                      nodata=-9999.0, units="m")
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler():
+    """The address of a dask.distributed scheduler with one worker process of 2 threads, each
+    started as its own process (as on a cluster: the worker sees the tasks' arguments only
+    pickled); shut down at the end of the session. Skips without dask.distributed."""
+    pytest.importorskip("distributed")
+    import socket
+
+    from distributed import Client
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
+    quiet = {"env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                                  "--host", "127.0.0.1", "--port", str(port),
+                                  "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                               "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "2",
+                               "--no-dashboard", "--no-nanny"], **quiet)
+    try:
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(1, timeout=30)
+        yield address
+    finally:
+        try:  # a clean shutdown of scheduler and workers; then signals, bounded in time
+            with Client(address, timeout="5s") as client:
+                client.shutdown()
+        except Exception:  # noqa: BLE001 - the cluster may not have come up
+            pass
+        for process in (worker, scheduler):
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.terminate()
+                try:
+                    process.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait(timeout=5)

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -311,49 +308,16 @@ def cut_small_tiles(source: Path, folder: Path, size: int) -> Path:
     return folder
 
 
-def test_jobs_and_local_dask_cluster_identical(tmp_path):
-    pytest.importorskip("distributed")
+def test_jobs_and_local_dask_cluster_identical(tmp_path, dask_scheduler):
     args = ["--block-size", "128", *FAST]
     small = cut_small_tiles(TILES / "tile_r0_c0.tif", tmp_path / "small", 40)
     assert batch([TILES], tmp_path / "j1", "-j", "1", *args).exit_code == 0
     assert batch([TILES], tmp_path / "j2", "-j", "2", *args).exit_code == 0
     assert batch([small], tmp_path / "s1", "-j", "1", *args).exit_code == 0
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
-    dask_cli = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
-    scheduler = subprocess.Popen(dask_cli + ["--host", "127.0.0.1", "--port", str(port),
-                                             "--no-dashboard"], env=env,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
-                               "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "2",
-                               "--no-dashboard", "--no-nanny"], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        from distributed import Client
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(1, timeout=30)
-        result = batch([TILES], tmp_path / "dask", "--scheduler", address, *args)
-        assert result.exit_code == 0, result.output
-        result = batch([small], tmp_path / "sdask", "--scheduler", address, *args)
-        assert result.exit_code == 0, result.output
-    finally:
-        try:  # a clean shutdown of scheduler and workers; then signals, bounded in time
-            from distributed import Client
-            with Client(address, timeout="5s") as client:
-                client.shutdown()
-        except Exception:  # noqa: BLE001 - the cluster may not have come up
-            pass
-        for process in (worker, scheduler):
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.terminate()
-                try:
-                    process.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    process.kill()
-                    process.wait(timeout=5)
+    result = batch([TILES], tmp_path / "dask", "--scheduler", dask_scheduler, *args)
+    assert result.exit_code == 0, result.output
+    result = batch([small], tmp_path / "sdask", "--scheduler", dask_scheduler, *args)
+    assert result.exit_code == 0, result.output
     for path in sorted((tmp_path / "j1").glob("*.tif")):
         reference = read(path)[0]
         assert np.array_equal(read(tmp_path / "j2" / path.name)[0], reference), path.name

@@ -239,7 +239,9 @@ def test_resume_after_an_interruption_mid_window(tmp_path):
 
 
 # ------------------------------------------------------------------ a failing tile
-def test_tile_failing_part_way_is_a_gap_for_its_neighbours(tmp_path):
+def _tile_failing_part_way(tmp_path):
+    """2 x 3 tiles of 30 px, the second with a readable header and a damaged block; the
+    paths, the good tiles' boxes and their expected outputs (run on the mosaic without it)."""
     z = fractal_terrain(60, 90, seed=8)
     boxes = grid_boxes(60, 90, 30)  # 2 x 3 tiles
     paths = cut_dem(tmp_path / "in", z, boxes)
@@ -257,7 +259,15 @@ def test_tile_failing_part_way_is_a_gap_for_its_neighbours(tmp_path):
     bad.write_bytes(bytes(data))
     others = [b for p, b in zip(paths, boxes) if p != bad]
     expected = reference(tmp_path, z, others, *FAST)
-    result = invoke("batch", *paths, "--out-dir", tmp_path / "out", "-j", "2",
+    return paths, bad, others, expected
+
+
+@pytest.mark.parametrize("where", ["jobs", "dask"])
+def test_tile_failing_part_way_is_a_gap_for_its_neighbours(tmp_path, request, where):
+    paths, bad, others, expected = _tile_failing_part_way(tmp_path)
+    engine = (["--scheduler", request.getfixturevalue("dask_scheduler")] if where == "dask"
+              else ["-j", "2"])
+    result = invoke("batch", *paths, "--out-dir", tmp_path / "out", *engine,
                     "--block-size", "64", *FAST[:-1])
     assert result.exit_code == 1 and "Traceback" not in result.output
     assert "5 written, 0 skipped, 1 failed" in result.output, result.output

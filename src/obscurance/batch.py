@@ -409,7 +409,7 @@ def _compute_in_passes(plan: BatchPlan, jobs: int, progress: ProgressCallback | 
         passes.failed.update(writers.failed)  # type: ignore[arg-type]
         passes.statistics.update(writers.statistics)  # type: ignore[arg-type]
         passes.display.merge(writers.window_statistics)
-        if not bad:
+        if not bad or set(bad) <= mosaic.gaps:  # (a known gap read again: no new pass helps)
             break
         mosaic.gaps.update(bad)
         for tile, message in bad.items():

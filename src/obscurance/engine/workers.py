@@ -37,7 +37,7 @@ from ..io.blockcache import BlockCache, cache_unit
 from ..encoding import BandStatistics, encode_with_statistics
 from ..errors import ObscuranceError
 from ..methods import Method
-from ..io.mosaic import TileReadError, open_reader
+from ..io.mosaic import MosaicInfo, TileReadError, open_reader
 from ..io.reading import DemInfo
 from .signals import in_main_thread, interrupted
 from .tiling import clamped_read_window, crop_slices, global_origin
@@ -191,7 +191,10 @@ def compute_task_dask(source: Any, method: Method, dtype: str, task: WindowTask)
     """
     readers: dict = getattr(_dask_local, "readers", None) or {}
     _dask_local.readers = readers
-    token = getattr(source, "token", None) or repr(source)
+    # A mosaic's gaps grow between passes (tiles found unreadable): a reader of the same
+    # mosaic with fewer gaps would read a known-bad tile again.
+    token = ((source.token, frozenset(source.gaps)) if isinstance(source, MosaicInfo)
+             else repr(source))
     reader = readers.get(token)
     if reader is None:
         for old in readers.values():
@@ -281,7 +284,8 @@ def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[Window
                               f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
     try:
         threads = sum(client.nthreads().values()) or 1
-        [shared] = client.scatter([source], broadcast=True)
+        # hash=False: a key of its own for each pass (a mosaic's gaps grow between passes)
+        [shared] = client.scatter([source], broadcast=True, hash=False)
 
         def submit(task: WindowTask):
             return client.submit(compute_task_dask, shared, method, dtype, task, pure=False)
@@ -290,7 +294,14 @@ def _results_on_dask(source: Any, method: Method, dtype: str, tasks: list[Window
         completed = as_completed([submit(task) for task in islice(queue, 2 * threads)],
                                  loop=client.loop)
         for future in completed:
-            result = future.result()
+            try:
+                result = future.result()
+            except (ObscuranceError, RasterioError, MemoryError):
+                raise
+            except Exception as exc:  # noqa: BLE001 - the cluster's own failures
+                # (a worker lost, a task cancelled): one line, not dask's traceback
+                raise ObscuranceError(f"the dask cluster at {scheduler} failed: "
+                                      f"{type(exc).__name__}: {exc}".rstrip(": ")) from None
             nxt = next(queue, None)
             if nxt is not None:
                 completed.add(submit(nxt))
