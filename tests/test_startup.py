@@ -122,14 +122,17 @@ try:
     main()
 except SystemExit as exc:
     assert not exc.code, exc.code
-print(sorted(m for m in ("scipy", "numba.np.arraymath", "numba.typed.typeddict")
+print(sorted(m for m in ("scipy", "numba.np.arraymath", "numba.typed.typeddict",
+                         "numba.np.arrayobj", "numba.cpython.unicode", "yaml")
              if m in sys.modules))
 """
 
 
 def test_a_warm_run_loads_its_kernels_without_numbas_compiler_set_up(tmp_path):
     """Cached kernels load without numba's registries (its ``refresh``: numba.np.arraymath,
-    numba.typed and the rest) and without scipy (numba's version check): the output is
+    numba.typed and the rest), without scipy (numba's version check), without PyYAML
+    (numba's configuration file, absent) and without the modules of numba's own functions
+    compiled into them (numba.np.arrayobj and the unicode support it imports): the output is
     what the compiling path gives (the golden tests), and nothing of the compiler loads."""
     from conftest import REPO
 
@@ -166,3 +169,26 @@ print(sorted(name for name in set(added) - before
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
+
+
+def test_numbas_configuration_file_is_read_where_there_is_one(tmp_path):
+    """PyYAML is not imported with numba unless its configuration file is in the working
+    folder, where numba reads it as usual; without one numba still has PyYAML (at its first
+    use) for a file that appears before a compile."""
+    script = """
+import sys
+import obscurance._jit
+from numba.core import config
+print(config.DEBUG_CACHE, config._HAVE_YAML, "yaml" in sys.modules,
+      config.yaml.safe_load("a: 1"))
+"""
+    with_file = tmp_path / "with"
+    with_file.mkdir()
+    (with_file / ".numba_config.yaml").write_text("DEBUG_CACHE: 1\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DEBUG_CACHE"}
+    for folder, expected in ((with_file, "1 True True {'a': 1}"),
+                             (tmp_path, "0 True False {'a': 1}")):
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              timeout=300, cwd=folder, env=env)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.strip() == expected, folder

@@ -27,6 +27,15 @@ run's whole figures):
 * **Its SciPy version check.** ``import numba`` imports ``scipy`` (0.02 s, 4 MB) only to
   refuse a SciPy older than 1.0; unless the process has SciPy loaded already it is hidden
   while numba imports (this project requires a newer SciPy anyway).
+* **Its configuration file.** ``import numba`` imports PyYAML (0.02 s) to read a
+  ``.numba_config.yaml`` in the working folder: where there is none it is hidden while
+  numba imports, and numba's configuration gets it back imported at its first use (numba
+  reads the file again before each compile).
+* **The modules of its own functions.** A cached kernel holds numba's implementations of
+  what it calls (``np.empty``, ``np.zeros`` ...), each with an environment that numba
+  rebuilds from its module's globals, importing ``numba.np.arrayobj`` (and with it
+  ``numba.cpython.unicode``: 0.05 s) for globals that nopython code never reads: they are
+  rebuilt without the import (:func:`_lean_environments`).
 
 numba's import and set-up create about 10^5 objects that live as long as the process, and
 almost no garbage (a few hundred objects): the cyclic garbage collector is off while they
@@ -45,6 +54,7 @@ the cache) prints the one-line notice of :func:`obscurance.kernel_cache.notify_c
 from __future__ import annotations
 
 import gc
+import importlib.util
 import os
 import sys
 import threading
@@ -52,11 +62,28 @@ from pathlib import Path
 
 from . import kernel_cache
 
+#: numba's own configuration file, read from the working folder (with PyYAML) when it is there
+NUMBA_CONFIG_FILE = ".numba_config.yaml"
+
+
+class _YamlOnFirstUse:
+    """Stands for the ``yaml`` module in numba's configuration: imports PyYAML at the first
+    use (numba reads a :data:`NUMBA_CONFIG_FILE` with it when one appears before a compile)."""
+
+    def __getattr__(self, name: str) -> object:
+        import yaml
+
+        return getattr(yaml, name)
+
+
 _COLLECTING = gc.isenabled()
 gc.disable()
 _HIDE_SCIPY = "scipy" not in sys.modules
 if _HIDE_SCIPY:
     sys.modules["scipy"] = None  # type: ignore[assignment]  # numba's version check skips it
+_HIDE_YAML = "yaml" not in sys.modules and not os.path.isfile(NUMBA_CONFIG_FILE)
+if _HIDE_YAML:
+    sys.modules["yaml"] = None  # type: ignore[assignment]  # no file of numba's to read
 try:
     import numba
     from numba import njit, prange
@@ -72,6 +99,27 @@ except BaseException:
 finally:
     if _HIDE_SCIPY and sys.modules.get("scipy", 0) is None:
         del sys.modules["scipy"]
+    if _HIDE_YAML and sys.modules.get("yaml", 0) is None:
+        del sys.modules["yaml"]
+
+
+def _restore_yaml() -> None:
+    """numba's configuration as ``import numba`` would have left it: PyYAML there when it is
+    installed (imported at its first use)."""
+    config = sys.modules.get("numba.core.config")
+    if config is None or getattr(config, "_HAVE_YAML", True):
+        return
+    try:
+        installed = importlib.util.find_spec("yaml") is not None
+    except (ImportError, ValueError):  # pragma: no cover - a broken PyYAML: as numba saw it
+        installed = False
+    if installed:
+        config.yaml = _YamlOnFirstUse()  # type: ignore[attr-defined]
+        config._HAVE_YAML = True  # type: ignore[attr-defined]
+
+
+if _HIDE_YAML:
+    _restore_yaml()
 
 __all__ = ["njit", "numba", "prange"]
 
@@ -139,6 +187,7 @@ def _install_cache_locator() -> None:
             return cls(py_func, py_file, relative)
 
     impl._locator_classes.insert(0, _KeyedLocator)
+    rebuild_environment = _lean_environments()
     saving = caching.Cache.save_overload
     loading = caching.Cache.load_overload
 
@@ -167,7 +216,8 @@ def _install_cache_locator() -> None:
         with self._guard_against_spurious_io_errors():
             if not self._enabled:
                 return None
-            data = self._cache_file.load(self._index_key(sig, target_context.codegen()))
+            with rebuild_environment():
+                data = self._cache_file.load(self._index_key(sig, target_context.codegen()))
             if data is None:
                 return None
             if _mentions(data, REGISTRY_SYMBOL_PREFIX):
@@ -176,6 +226,47 @@ def _install_cache_locator() -> None:
 
     caching.Cache.save_overload = save_overload  # type: ignore[method-assign]
     caching.Cache.load_overload = load_overload  # type: ignore[method-assign]
+
+
+def _lean_environments():  # noqa: ANN202 - a context manager factory
+    """While a kernel's cache entry is unpickled: the environment of a function numba itself
+    implements (``np.empty``, ``np.zeros``, ``min`` ...: its overloads compiled into the
+    kernel) is rebuilt without importing its module when that is not imported yet.
+
+    numba rebuilds each environment a kernel's code refers to from its module's globals
+    (``importlib.import_module``), and ``numba.np.arrayobj``, the module of the array
+    constructors every kernel calls, imports ``numba.cpython.unicode`` and ``charseq``: about
+    0.05 s of a warm run. The globals of an environment are read only by object-mode code
+    (and the wrapper of the function called from Python, one of ours, whose module is
+    imported); nopython code reads its constants (kept, as numba keeps them). Such an
+    environment gets a globals dict with the module's name alone, which pickles as numba's.
+    Only while unpickling (numba's compiler lock is held there): what numba builds itself is
+    left as it is."""
+    import contextlib
+
+    from numba.core import environment
+
+    rebuild = environment._rebuild_env
+
+    def rebuild_env(modname, consts, env_name):  # noqa: ANN001, ANN202 - numba's signature
+        if (not isinstance(modname, str) or not modname.startswith("numba.")
+                or modname in sys.modules or environment.lookup_environment(env_name)):
+            return rebuild(modname, consts, env_name)
+        env = environment.Environment({"__name__": modname})
+        env.consts[:] = consts
+        env.env_name = env_name
+        environment.Environment._memo[env_name] = env
+        return env
+
+    @contextlib.contextmanager
+    def lean():  # noqa: ANN202
+        environment._rebuild_env = rebuild_env
+        try:
+            yield
+        finally:
+            environment._rebuild_env = rebuild
+
+    return lean
 
 
 def _install_compile_notice() -> None:
