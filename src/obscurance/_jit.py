@@ -36,6 +36,9 @@ run's whole figures):
   rebuilds from its module's globals, importing ``numba.np.arrayobj`` (and with it
   ``numba.cpython.unicode``: 0.05 s) for globals that nopython code never reads: they are
   rebuilt without the import (:func:`_lean_environments`).
+* **Its LLVM-lock events.** numba sends two events at each of LLVM's calls, for a timer whose
+  figure a kernel loaded from the cache does not keep: not sent while one loads (0.01 s,
+  :func:`_llvm_lock_events_off`).
 
 numba's import and set-up create about 10^5 objects that live as long as the process, and
 almost no garbage (a few hundred objects): the cyclic garbage collector is off while they
@@ -53,11 +56,13 @@ the cache) prints the one-line notice of :func:`obscurance.kernel_cache.notify_c
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import importlib.util
 import os
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 from . import kernel_cache
@@ -216,16 +221,49 @@ def _install_cache_locator() -> None:
         with self._guard_against_spurious_io_errors():
             if not self._enabled:
                 return None
-            with rebuild_environment():
+            with rebuild_environment(), _llvm_lock_events_off():
                 data = self._cache_file.load(self._index_key(sig, target_context.codegen()))
-            if data is None:
-                return None
-            if _mentions(data, REGISTRY_SYMBOL_PREFIX):
-                import numba.cpython.hashing  # noqa: F401 - adds the symbols
-            return self._impl.rebuild(target_context, data)
+                if data is None:
+                    return None
+                if _mentions(data, REGISTRY_SYMBOL_PREFIX):
+                    import numba.cpython.hashing  # noqa: F401 - adds the symbols
+                return self._impl.rebuild(target_context, data)
 
     caching.Cache.save_overload = save_overload  # type: ignore[method-assign]
     caching.Cache.load_overload = load_overload  # type: ignore[method-assign]
+
+
+@contextlib.contextmanager
+def _llvm_lock_events_off() -> Iterator[None]:
+    """numba's ``numba:llvm_lock`` events not sent (within a cached kernel's load only).
+
+    numba sends a start and an end event at each of LLVM's calls (about 2000 for the 7
+    kernels of a default run: 0.01 s) for the LLVM-lock timer of a kernel's compile
+    metadata, which a kernel loaded from the cache does not have (numba drops the figure).
+    The load holds numba's compiler lock, under which numba makes its LLVM calls and sends
+    its other events."""
+    event = sys.modules.get("numba.core.event")
+    start, end = getattr(event, "start_event", None), getattr(event, "end_event", None)
+    if event is None or start is None or end is None:  # pragma: no cover - numba changed
+        yield
+        return
+
+    def start_unless_llvm_lock(kind: str, data: object = None) -> None:
+        if kind != "numba:llvm_lock":
+            start(kind, data)
+
+    def end_unless_llvm_lock(kind: str, data: object = None, exc_details: object = None
+                             ) -> None:
+        if kind != "numba:llvm_lock":
+            end(kind, data, exc_details)
+
+    setattr(event, "start_event", start_unless_llvm_lock)  # noqa: B010 - a module's function
+    setattr(event, "end_event", end_unless_llvm_lock)  # noqa: B010
+    try:
+        yield
+    finally:
+        setattr(event, "start_event", start)  # noqa: B010
+        setattr(event, "end_event", end)  # noqa: B010
 
 
 def _lean_environments():  # noqa: ANN202 - a context manager factory
@@ -242,8 +280,6 @@ def _lean_environments():  # noqa: ANN202 - a context manager factory
     environment gets a globals dict with the module's name alone, which pickles as numba's.
     Only while unpickling (numba's compiler lock is held there): what numba builds itself is
     left as it is."""
-    import contextlib
-
     from numba.core import environment
 
     rebuild = environment._rebuild_env
