@@ -22,6 +22,11 @@ meets them. ``--baseline-src DIR`` adds the obscurance commands of another check
 warmed up too) to the same rounds, for an A/B comparison. The first (compiling) run's memory
 is benchmarks/bench_memory.py ``--first-run``'s. Results go to stdout as a Markdown table and
 to benchmarks/results-startup.md.
+
+``--importtime ROUNDS`` instead runs the default run of jacksboro under ``python -X
+importtime`` (its own overhead included) and prints the self time of its imports by group
+(numpy, rasterio, pyproj, numba, ...: :data:`IMPORT_GROUPS`), medians of the rounds, beside
+the baseline's with ``--baseline-src``.
 """
 
 from __future__ import annotations
@@ -65,11 +70,77 @@ def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, flo
 #: the targets (issue 27), by case name
 TARGETS = {"obscurance --version": 0.3, "obscurance run jacksboro.tif (default)": 0.5}
 
+#: ``--importtime``'s groups: a module counts in the group of its longest matching prefix
+IMPORT_GROUPS = (
+    ("click", ("click",)),
+    ("numpy (without numpy.ma)", ("numpy",)),
+    ("numpy.ma", ("numpy.ma",)),
+    ("rasterio, affine, attrs, certifi", ("rasterio", "affine", "attr", "certifi")),
+    ("pyproj", ("pyproj",)),
+    ("PyYAML (numba's configuration file)", ("yaml",)),
+    ("llvmlite", ("llvmlite",)),
+    ("numba.np.arrayobj and the unicode support it imports",
+     ("numba.np.arrayobj", "numba.cpython.unicode", "numba.cpython.unicode_support",
+      "numba.cpython.charseq", "numba.cpython.hashing", "numba.cpython.randomimpl",
+      "numba.cpython.slicing", "numba.misc.quicksort", "numba.misc.mergesort")),
+    ("numba (the rest)", ("numba",)),
+    ("obscurance", ("obscurance",)),
+)
+
+
+def _import_group(module: str) -> str:
+    best, length = "the standard library and others", 0
+    for label, prefixes in IMPORT_GROUPS:
+        for prefix in prefixes:
+            if (module == prefix or module.startswith(prefix + ".")) and len(prefix) > length:
+                best, length = label, len(prefix)
+    return best
+
+
+def import_times(cmd: list[str], env: dict[str, str]) -> dict[str, float]:
+    """One run of ``cmd`` (a Python program) under ``python -X importtime``: the self time
+    (ms) of its imports by :data:`IMPORT_GROUPS`, and their sum (``all imports``)."""
+    proc = subprocess.run([sys.executable, "-X", "importtime", *cmd], env=env, text=True,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, check=True)
+    groups: dict[str, float] = {}
+    for line in proc.stderr.splitlines():
+        if not line.startswith("import time:") or "self [us]" in line:
+            continue
+        own, _, module = line.split(":", 1)[1].split("|")
+        label = _import_group(module.strip())
+        groups[label] = groups.get(label, 0.0) + int(own) / 1000.0
+    groups["all imports"] = sum(groups.values())
+    return groups
+
+
+def import_breakdown(rounds: int, variants: dict[str, dict[str, str]], out: Path) -> str:
+    """``--importtime``: the default run of jacksboro under ``-X importtime``, ``rounds``
+    interleaved rounds per variant; the medians as a Markdown table."""
+    runs: dict[str, list[dict[str, float]]] = {tag: [] for tag in variants}
+    for _ in range(rounds):
+        for tag, env in variants.items():
+            runs[tag].append(import_times(
+                ["-m", "obscurance", "run", str(DEM), str(out / "w.tif"), "--overwrite", "-q"],
+                env))
+    labels = [label for label, _ in IMPORT_GROUPS] + ["the standard library and others",
+                                                      "all imports"]
+    names = [tag.strip(" []") or "this checkout" for tag in variants]
+    lines = [f"| imports of a default run of jacksboro (self ms, median of {rounds}) | "
+             + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    for label in labels:
+        lines.append(f"| {label} | " + " | ".join(
+            f"{statistics.median(r.get(label, 0.0) for r in runs[tag]):.0f}"
+            for tag in variants) + " |")
+    return "\n".join(lines) + "\n"
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--baseline-src", help="another checkout's src/ to compare with")
+    parser.add_argument("--importtime", type=int, metavar="ROUNDS",
+                        help="instead: the default run's imports by group (python -X "
+                             "importtime), medians of ROUNDS interleaved rounds")
     opts = parser.parse_args()
     obscurance = _executable("obscurance")
     variants = {"": _ENV}
@@ -77,6 +148,10 @@ def main() -> None:
         variants[" [baseline]"] = {**_ENV, "PYTHONPATH": opts.baseline_src}
     for env in variants.values():
         subprocess.run([obscurance, "warm-up", "-q"], check=True, env=env)
+    if opts.importtime:
+        with tempfile.TemporaryDirectory(prefix="bench-startup-") as folder:
+            print(import_breakdown(opts.importtime, variants, Path(folder)))
+        return
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as folder:
         out = Path(folder)
         cases: dict[str, tuple[list[str], dict[str, str] | None]] = {
