@@ -239,9 +239,10 @@ def _llvm_lock_events_off() -> Iterator[None]:
 
     numba sends a start and an end event at each of LLVM's calls (about 2000 for the 7
     kernels of a default run: 0.01 s) for the LLVM-lock timer of a kernel's compile
-    metadata, which a kernel loaded from the cache does not have (numba drops the figure).
-    The load holds numba's compiler lock, under which numba makes its LLVM calls and sends
-    its other events."""
+    metadata, which a kernel loaded from the cache does not have (numba drops the figure;
+    a compile that loads a callee from the cache counts its own LLVM time without the
+    load's). The load holds numba's compiler lock, under which numba makes its LLVM calls
+    and sends its other events (passed on)."""
     event = sys.modules.get("numba.core.event")
     start, end = getattr(event, "start_event", None), getattr(event, "end_event", None)
     if event is None or start is None or end is None:  # pragma: no cover - numba changed
