@@ -287,7 +287,8 @@ def _lean_environments():  # noqa: ANN202 - a context manager factory
 
     def rebuild_env(modname, consts, env_name):  # noqa: ANN001, ANN202 - numba's signature
         if (not isinstance(modname, str) or not modname.startswith("numba.")
-                or modname in sys.modules or environment.lookup_environment(env_name)):
+                or modname in sys.modules
+                or environment.lookup_environment(env_name) is not None):
             return rebuild(modname, consts, env_name)
         env = environment.Environment({"__name__": modname})
         env.consts[:] = consts
