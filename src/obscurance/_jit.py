@@ -283,7 +283,9 @@ def _lean_environments():  # noqa: ANN202 - a context manager factory
     left as it is."""
     from numba.core import environment
 
-    rebuild = environment._rebuild_env
+    rebuild = getattr(environment, "_rebuild_env", None)
+    if rebuild is None or not hasattr(environment, "lookup_environment"):
+        return contextlib.nullcontext  # numba changed: its environments as it builds them
 
     def rebuild_env(modname, consts, env_name):  # noqa: ANN001, ANN202 - numba's signature
         if (not isinstance(modname, str) or not modname.startswith("numba.")
