@@ -1,7 +1,9 @@
 """Compiled (numba) kernels of the multiscale method: the fused pass over the output pixels.
 
 * every level's moment sums, tapered planes and filled pivots are in
-  :mod:`obscurance.methods._tapered_kernels`;
+  :mod:`obscurance.methods._tapered_kernels`, Φ's slopes per row in
+  :mod:`obscurance.methods._phi_kernels`, the rows' exp in
+  :mod:`obscurance.methods._exp_kernels`;
 * :func:`evaluate` — for each output pixel: the near field's and every level's share of the
   hemisphere newly hidden in each direction (Ψ and its gradient by the bicubic Hermite
   patch), their weighted sum, and W = exp(−sum).
@@ -19,44 +21,13 @@ import math
 import numpy as np
 from .._jit import njit
 
+from ._exp_kernels import exp_negative_row
+from ._phi_kernels import phi_row
 from ._patch_kernels import bspline_cubic, row_bspline, row_patches
 from ._spline_kernels import hermite_interval
 
 #: Pixels of a row whose running maxima (8 directions, float32) are updated together.
 CHUNK = 256
-
-
-@njit(cache=True, nogil=True)
-def _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok):
-    """Row ``r``, columns c0:c1: Φ, its slopes per pixel (central differences, one-sided next
-    to nodata or the array's edge, 0 where both neighbours are missing) and validity."""
-    rows, cols = dem.shape
-    for c in range(c0, c1):
-        q = c - c0
-        z = np.float64(dem[r, c])
-        good = valid[r, c] and math.isfinite(z)
-        ok[q] = good
-        phi[q] = z if good else 0.0
-        phi_x[q] = 0.0
-        phi_y[q] = 0.0
-        if not good:
-            continue
-        left = c > 0 and valid[r, c - 1] and math.isfinite(dem[r, c - 1])
-        right = c + 1 < cols and valid[r, c + 1] and math.isfinite(dem[r, c + 1])
-        if left and right:
-            phi_x[q] = (np.float64(dem[r, c + 1]) - np.float64(dem[r, c - 1])) * 0.5
-        elif right:
-            phi_x[q] = np.float64(dem[r, c + 1]) - z
-        elif left:
-            phi_x[q] = z - np.float64(dem[r, c - 1])
-        up = r > 0 and valid[r - 1, c] and math.isfinite(dem[r - 1, c])
-        down = r + 1 < rows and valid[r + 1, c] and math.isfinite(dem[r + 1, c])
-        if up and down:
-            phi_y[q] = (np.float64(dem[r + 1, c]) - np.float64(dem[r - 1, c])) * 0.5
-        elif down:
-            phi_y[q] = np.float64(dem[r + 1, c]) - z
-        elif up:
-            phi_y[q] = z - np.float64(dem[r - 1, c])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -364,7 +335,7 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²), each times c_l.
     Where a level's Ψ is undefined its terms are 0.
 
-    Per row: Φ and its slopes (:func:`_phi_slopes`), the near field
+    Per row: Φ and its slopes (:func:`~._phi_kernels.phi_row`), the near field
     (:func:`_near_field_row`), then per level the patches' columns (:func:`_row_patches`),
     the surface's rise, gradient and local terms (:func:`_level_row`) and its hidden share
     (:func:`_level_hidden_row`).
@@ -389,6 +360,7 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     phi_x = np.empty(n_cols)
     phi_y = np.empty(n_cols)
     ok = np.empty(n_cols, dtype=np.bool_)
+    good = np.empty((3, n_cols + 2), dtype=np.bool_)
     exponent = np.empty(n_cols)
     gain = np.empty(n_cols, dtype=np.float32)
     hidden = np.empty((n_dirs, n_cols), dtype=np.float32)
@@ -402,16 +374,15 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     ey32 = ey.astype(np.float32)
     cover = np.zeros(n_cols)
     local = np.zeros(n_cols)
+    exp_scaled = np.empty(n_cols)
+    exp_bits = np.empty(n_cols)
+    exp_risky = np.empty(n_cols, dtype=np.bool_)
     inv_px = 1.0 / pixel_x
     inv_py = 1.0 / pixel_y
     for r in range(r0, r1):
-        _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok)
+        phi_row(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok, phi32, phi32_x, phi32_y, good)
         exponent[:] = 0.0
         hidden[:, :] = 0.0
-        for q in range(n_cols):
-            phi32[q] = dem[r, c0 + q] if ok[q] else 0.0
-            phi32_x[q] = phi_x[q]
-            phi32_y[q] = phi_y[q]
         _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near_y,
                         inv_length, d_rows, d_cols, near_axes_only, weights, hidden, gain,
                         exponent)
@@ -431,6 +402,5 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                        weights[first_term + 4], rise, grad_x, grad_y, cover, local)
             _level_hidden_row(rise, grad_x, grad_y, cover, local, ex32, ey32, level_dirs,
                               weights[first_term], hidden, gain, exponent)
-        for q in range(n_cols):
-            out[r - r0, q] = math.exp(-exponent[q]) if ok[q] else np.nan
+        exp_negative_row(exponent, ok, out[r - r0], exp_scaled, exp_bits, exp_risky)
     return out

@@ -41,4 +41,6 @@ MULTISCALE = register(MethodEntry(
             "spline surfaces (pieces S, 2S) further out, calibrated to the integral",
     adapter=MultiscaleMethod, resolve=resolve_multiscale,
     kernels=("obscurance.methods._spline_kernels", "obscurance.methods._tapered_kernels",
-             "obscurance.methods._patch_kernels", "obscurance.methods._multiscale_kernels")))
+             "obscurance.methods._patch_kernels", "obscurance.methods._exp_kernels",
+             "obscurance.methods._phi_kernels",
+             "obscurance.methods._multiscale_kernels")))
