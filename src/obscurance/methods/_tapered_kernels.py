@@ -29,6 +29,8 @@ from ._spline_kernels import plane_from_sums
 
 #: Moment sums per piece: count, Σu, Σv, Σu², Σv², Σuv, Σz, Σzu, Σzv (u, v from the centre).
 N_MOMENTS = 9
+#: The largest piece side whose sums of 1, u, v, u², v², u v are exact in any order.
+EXACT_PIECE = 2048
 
 
 @njit(cache=True, nogil=True)
@@ -36,7 +38,66 @@ def piece_moments(dem, valid, top, left, ny, nx, py, px):
     """Moment sums (py, px, 9) of the pieces of ``ny`` × ``nx`` pixels: piece ``(j, i)``
     covers array rows ``[j*ny - top, (j+1)*ny - top)`` and columns ``[i*nx - left,
     (i+1)*nx - left)``; u, v are pixel-centre offsets from the piece's centre. Pixels that
-    are not valid or not finite are left out."""
+    are not valid or not finite are left out.
+
+    Each piece's sums of z, z u and z v are taken pixel by pixel in row-major order; along
+    a row of a piece they are held in registers. The sums of 1, u, v, u², v², u v are sums
+    of multiples of 1/4 below 2^42 for pieces up to :data:`EXACT_PIECE` pixels a side, exact
+    in any order: a row adds its count, Σu and Σu², and v times them. Larger pieces go pixel
+    by pixel (:func:`piece_moments_pixelwise`); both give the same sums.
+    """
+    if nx > EXACT_PIECE or ny > EXACT_PIECE:
+        return piece_moments_pixelwise(dem, valid, top, left, ny, nx, py, px)
+    rows, cols = dem.shape
+    out = np.zeros((py, px, N_MOMENTS))
+    half_x = nx / 2.0
+    half_y = ny / 2.0
+    for r in range(rows):
+        j = (r + top) // ny
+        if j < 0 or j >= py:
+            continue
+        v = (r + top - j * ny) + 0.5 - half_y
+        heights = dem[r]
+        known = valid[r]
+        for i in range(max(left // nx, 0), min((cols - 1 + left) // nx, px - 1) + 1):
+            ca = max(i * nx - left, 0)
+            cb = min((i + 1) * nx - left, cols)
+            s = out[j, i]
+            count = 0.0
+            sum_u = 0.0
+            sum_uu = 0.0
+            sum_z = s[6]
+            sum_zu = s[7]
+            sum_zv = s[8]
+            for c in range(ca, cb):
+                if not known[c]:
+                    continue
+                z = np.float64(heights[c])
+                if not math.isfinite(z):
+                    continue
+                u = (c + left - i * nx) + 0.5 - half_x
+                count += 1.0
+                sum_u += u
+                sum_uu += u * u
+                sum_z += z
+                sum_zu += z * u
+                sum_zv += z * v
+            s[0] += count
+            s[1] += sum_u
+            s[2] += v * count
+            s[3] += sum_uu
+            s[4] += v * v * count
+            s[5] += v * sum_u
+            s[6] = sum_z
+            s[7] = sum_zu
+            s[8] = sum_zv
+    return out
+
+
+@njit(cache=True, nogil=True)
+def piece_moments_pixelwise(dem, valid, top, left, ny, nx, py, px):
+    """:func:`piece_moments` pixel by pixel, each sum in memory (for pieces larger than
+    :data:`EXACT_PIECE`)."""
     rows, cols = dem.shape
     out = np.zeros((py, px, N_MOMENTS))
     half_x = nx / 2.0
