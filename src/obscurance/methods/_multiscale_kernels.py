@@ -26,8 +26,11 @@ from ._phi_kernels import phi_row
 from ._patch_kernels import bspline_cubic, row_bspline, row_patches
 from ._spline_kernels import hermite_interval
 
-#: Pixels of a row whose running maxima (8 directions, float32) are updated together.
-CHUNK = 256
+#: Pixels of a row whose running maxima (8 directions, float32) are updated together. Each
+#: run costs every direction a call and slices of its arrays (their reference counts are
+#: atomic); on a 1536² window the near field took about 45 % less CPU time in runs of 2048
+#: than in runs of 256, whose maxima fitted in the L1 cache. No pixel's value depends on it.
+CHUNK = 2048
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -176,7 +179,7 @@ def _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near
                     inv_length, d_rows, d_cols, near_axes_only, weights, hidden, gain,
                     exponent):
     """Row ``r``: every near step's weighted term added to ``exponent`` (the running maxima
-    ``hidden`` raised), in runs of CHUNK pixels so that a run's maxima stay in the L1 cache.
+    ``hidden`` raised), in runs of CHUNK pixels.
     Steps before ``near_axes_only`` look along the axes only."""
     n_near = near_x.shape[0]
     n_dirs = d_rows.shape[0]
