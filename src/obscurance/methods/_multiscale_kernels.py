@@ -219,10 +219,13 @@ def _level_row(col_index, ct, nx, smooth, n_pivots, a_v, a_x, a_yv, a_yx, a_c, a
     within it: its coefficients
     are constants of the run of columns in the interval, so the run's loop is a few
     multiply-adds per pixel, free of branches and of negative indices (an unsigned counter),
-    which lets LLVM vectorise it.
+    which lets LLVM vectorise it. Where Q and T are weighted 0, T and Q are not computed.
     """
     n_cols = col_index.shape[0]
     inv_n = 1.0 / nx
+    # Q and both T weighted 0 (the default's first level): c_l w_d D alone, the same value
+    # (w_q Q + w_p T adds +0 to w_d D >= 0 and w_m T is +0, T and Q being finite).
+    depth_only = w_q == 0.0 and w_p == 0.0 and w_m == 0.0
     qa = 0
     while qa < n_cols:
         i = col_index[qa]
@@ -265,6 +268,23 @@ def _level_row(col_index, ct, nx, smooth, n_pivots, a_v, a_x, a_yv, a_yx, a_c, a
         d1 = p1 * inv_n
         d2 = 2.0 * p2 * inv_n
         d3 = 3.0 * p3 * inv_n
+        if depth_only:
+            for q in range(np.uint64(qa), np.uint64(qb)):
+                t = ct[q]
+                psi = v0 + t * (p1 + t * (p2 + t * p3))
+                psi_x = d1 + t * (d2 + t * d3)
+                psi_y = y0 + t * (q1 + t * (q2 + t * q3))
+                live = 1.0 if ok[q] else 0.0
+                depth = psi - phi[q]
+                weight = (cc0 + t * (cc1 + t * (cc2 + t * cc3))) * live
+                rise[q] = depth * inv_reach * live
+                grad_x[q] = (psi_x - phi_x[q]) * inv_px * live
+                grad_y[q] = (psi_y - phi_y[q]) * inv_py * live
+                cover[q] = weight
+                d = max(depth, 0.0) * inv_size
+                local[q] = weight * (w_d * d if depth > 0.0 else 0.0)
+            qa = qb
+            continue
         for q in range(np.uint64(qa), np.uint64(qb)):
             t = ct[q]
             psi = v0 + t * (p1 + t * (p2 + t * p3))
