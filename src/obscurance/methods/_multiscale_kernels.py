@@ -89,58 +89,60 @@ def _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, h
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _near_pair(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden_a,
-               hidden_b, gain):
+def _near_pair(dem, valid, r, c0, c1, at, phi, phi_x, phi_y, ox, oy, inv_length, hidden, ka,
+               kb, gain):
     """:func:`_near_hidden` for the offsets (oy, ox) and (−oy, −ox) at once (opposite
-    directions share P's loads): the run of pixels whose two neighbours both lie in the
-    array is done in one loop, the rest (next to the array's edge) one direction at a time."""
+    directions share P's loads), the running maxima in rows ``ka`` and ``kb`` of
+    ``hidden``: the run of pixels whose two neighbours both lie in the array is done in one
+    loop, the rest (next to the array's edge) one direction at a time. The row's arrays
+    (``phi*``, ``hidden``, ``gain``) hold column c0 at index ``at``; the loop indexes them
+    (unsigned) instead of slicing them, a slice's reference count being atomic."""
     rows, cols = dem.shape
     n_cols = c1 - c0
     if r + oy < 0 or r + oy >= rows or r - oy < 0 or r - oy >= rows:
-        _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden_a,
-                     gain)
-        _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, -ox, -oy, inv_length,
-                     hidden_b, gain)
-        return
-    reach = abs(ox)
-    qa = min(max(reach - c0, 0), n_cols)
-    qb = max(min(cols - reach - c0, n_cols), qa)
+        qa = qb = n_cols  # one direction at a time, everywhere
+    else:
+        reach = abs(ox)
+        qa = min(max(reach - c0, 0), n_cols)
+        qb = max(min(cols - reach - c0, n_cols), qa)
     for lo, hi in ((0, qa), (qb, n_cols)):
         if hi > lo:
-            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[lo:hi], phi_x[lo:hi],
-                         phi_y[lo:hi], ox, oy, inv_length, hidden_a[lo:hi], gain[lo:hi])
-            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[lo:hi], phi_x[lo:hi],
-                         phi_y[lo:hi], -ox, -oy, inv_length, hidden_b[lo:hi], gain[lo:hi])
+            run = slice(at + lo, at + hi)
+            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[run], phi_x[run], phi_y[run],
+                         ox, oy, inv_length, hidden[ka, run], gain[run])
+            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[run], phi_x[run], phi_y[run],
+                         -ox, -oy, inv_length, hidden[kb, run], gain[run])
     if qb <= qa:
         return
-    ahead = dem[r + oy, c0 + ox + qa:c0 + ox + qb]
-    behind = dem[r - oy, c0 - ox + qa:c0 - ox + qb]
-    good_a = valid[r + oy, c0 + ox + qa:c0 + ox + qb]
-    good_b = valid[r - oy, c0 - ox + qa:c0 - ox + qb]
-    ha = hidden_a[qa:qb]
-    hb = hidden_b[qa:qb]
-    g = gain[qa:qb]
-    z = phi[qa:qb]
-    zx = phi_x[qa:qb]
-    zy = phi_y[qa:qb]
+    row_a = np.uint64(r + oy)
+    row_b = np.uint64(r - oy)
+    col_a = np.uint64(c0 + ox + qa)
+    col_b = np.uint64(c0 - ox + qa)
+    base = np.uint64(at + qa)
+    dir_a = np.uint64(ka)
+    dir_b = np.uint64(kb)
     shift_x = np.float32(ox)
     shift_y = np.float32(oy)
     scale = np.float32(inv_length)
     zero = np.float32(0.0)
     one = np.float32(1.0)
     for p in range(np.uint64(0), np.uint64(qb - qa)):
-        slope = zx[p] * shift_x + zy[p] * shift_y
-        za = ahead[p]
-        zb = behind[p]
-        ta = (za - z[p] - slope) * scale
-        tb = (zb - z[p] + slope) * scale
-        ta = max(ta, zero) if (good_a[p] and za == za) else zero
-        tb = max(tb, zero) if (good_b[p] and zb == zb) else zero
-        sa = max(ta * ta / (one + ta * ta), ha[p])
-        sb = max(tb * tb / (one + tb * tb), hb[p])
-        g[p] += (sa - ha[p]) + (sb - hb[p])
-        ha[p] = sa
-        hb[p] = sb
+        q = base + p
+        z = phi[q]
+        slope = phi_x[q] * shift_x + phi_y[q] * shift_y
+        za = dem[row_a, col_a + p]
+        zb = dem[row_b, col_b + p]
+        ta = (za - z - slope) * scale
+        tb = (zb - z + slope) * scale
+        ta = max(ta, zero) if (valid[row_a, col_a + p] and za == za) else zero
+        tb = max(tb, zero) if (valid[row_b, col_b + p] and zb == zb) else zero
+        ha = hidden[dir_a, q]
+        hb = hidden[dir_b, q]
+        sa = max(ta * ta / (one + ta * ta), ha)
+        sb = max(tb * tb / (one + tb * tb), hb)
+        gain[q] += (sa - ha) + (sb - hb)
+        hidden[dir_a, q] = sa
+        hidden[dir_b, q] = sb
 
 
 @njit(cache=True, nogil=True)
@@ -198,10 +200,9 @@ def _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near
             for k in range(n_dirs // 2):  # k and k + n_dirs / 2 are opposite
                 if axes_only and d_rows[k] != 0 and d_cols[k] != 0:
                     continue
-                _near_pair(dem, valid, r, c0 + ca, c0 + cb, phi32[ca:cb],
-                           phi32_x[ca:cb], phi32_y[ca:cb], near_x[j, k],
-                           near_y[j, k], inv_length[j, k], hidden[k, ca:cb],
-                           hidden[k + n_dirs // 2, ca:cb], gain[ca:cb])
+                _near_pair(dem, valid, r, c0 + ca, c0 + cb, ca, phi32, phi32_x, phi32_y,
+                           near_x[j, k], near_y[j, k], inv_length[j, k], hidden,
+                           k, k + n_dirs // 2, gain)
             w = weights[j] * (inv_axes if axes_only else inv_dirs)
             for q in range(ca, cb):
                 exponent[q] += w * np.float64(gain[q])
