@@ -1,7 +1,9 @@
 """Compiled (numba) kernels of the multiscale method: the fused pass over the output pixels.
 
 * every level's moment sums, tapered planes and filled pivots are in
-  :mod:`obscurance.methods._tapered_kernels`;
+  :mod:`obscurance.methods._tapered_kernels`, Φ's slopes per row in
+  :mod:`obscurance.methods._phi_kernels`, the rows' exp in
+  :mod:`obscurance.methods._exp_kernels`;
 * :func:`evaluate` — for each output pixel: the near field's and every level's share of the
   hemisphere newly hidden in each direction (Ψ and its gradient by the bicubic Hermite
   patch), their weighted sum, and W = exp(−sum).
@@ -19,44 +21,16 @@ import math
 import numpy as np
 from .._jit import njit
 
+from ._exp_kernels import exp_negative_row
+from ._phi_kernels import phi_row
 from ._patch_kernels import bspline_cubic, row_bspline, row_patches
 from ._spline_kernels import hermite_interval
 
-#: Pixels of a row whose running maxima (8 directions, float32) are updated together.
-CHUNK = 256
-
-
-@njit(cache=True, nogil=True)
-def _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok):
-    """Row ``r``, columns c0:c1: Φ, its slopes per pixel (central differences, one-sided next
-    to nodata or the array's edge, 0 where both neighbours are missing) and validity."""
-    rows, cols = dem.shape
-    for c in range(c0, c1):
-        q = c - c0
-        z = np.float64(dem[r, c])
-        good = valid[r, c] and math.isfinite(z)
-        ok[q] = good
-        phi[q] = z if good else 0.0
-        phi_x[q] = 0.0
-        phi_y[q] = 0.0
-        if not good:
-            continue
-        left = c > 0 and valid[r, c - 1] and math.isfinite(dem[r, c - 1])
-        right = c + 1 < cols and valid[r, c + 1] and math.isfinite(dem[r, c + 1])
-        if left and right:
-            phi_x[q] = (np.float64(dem[r, c + 1]) - np.float64(dem[r, c - 1])) * 0.5
-        elif right:
-            phi_x[q] = np.float64(dem[r, c + 1]) - z
-        elif left:
-            phi_x[q] = z - np.float64(dem[r, c - 1])
-        up = r > 0 and valid[r - 1, c] and math.isfinite(dem[r - 1, c])
-        down = r + 1 < rows and valid[r + 1, c] and math.isfinite(dem[r + 1, c])
-        if up and down:
-            phi_y[q] = (np.float64(dem[r + 1, c]) - np.float64(dem[r - 1, c])) * 0.5
-        elif down:
-            phi_y[q] = np.float64(dem[r + 1, c]) - z
-        elif up:
-            phi_y[q] = z - np.float64(dem[r - 1, c])
+#: Pixels of a row whose running maxima (8 directions, float32) are updated together. Each
+#: run costs every direction a call and slices of its arrays (their reference counts are
+#: atomic); on a 1536² window the near field took about 45 % less CPU time in runs of 2048
+#: than in runs of 256, whose maxima fitted in the L1 cache. No pixel's value depends on it.
+CHUNK = 2048
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -115,58 +89,60 @@ def _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, h
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _near_pair(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden_a,
-               hidden_b, gain):
+def _near_pair(dem, valid, r, c0, c1, at, phi, phi_x, phi_y, ox, oy, inv_length, hidden, ka,
+               kb, gain):
     """:func:`_near_hidden` for the offsets (oy, ox) and (−oy, −ox) at once (opposite
-    directions share P's loads): the run of pixels whose two neighbours both lie in the
-    array is done in one loop, the rest (next to the array's edge) one direction at a time."""
+    directions share P's loads), the running maxima in rows ``ka`` and ``kb`` of
+    ``hidden``: the run of pixels whose two neighbours both lie in the array is done in one
+    loop, the rest (next to the array's edge) one direction at a time. The row's arrays
+    (``phi*``, ``hidden``, ``gain``) hold column c0 at index ``at``; the loop indexes them
+    (unsigned) instead of slicing them, a slice's reference count being atomic."""
     rows, cols = dem.shape
     n_cols = c1 - c0
     if r + oy < 0 or r + oy >= rows or r - oy < 0 or r - oy >= rows:
-        _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden_a,
-                     gain)
-        _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, -ox, -oy, inv_length,
-                     hidden_b, gain)
-        return
-    reach = abs(ox)
-    qa = min(max(reach - c0, 0), n_cols)
-    qb = max(min(cols - reach - c0, n_cols), qa)
+        qa = qb = n_cols  # one direction at a time, everywhere
+    else:
+        reach = abs(ox)
+        qa = min(max(reach - c0, 0), n_cols)
+        qb = max(min(cols - reach - c0, n_cols), qa)
     for lo, hi in ((0, qa), (qb, n_cols)):
         if hi > lo:
-            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[lo:hi], phi_x[lo:hi],
-                         phi_y[lo:hi], ox, oy, inv_length, hidden_a[lo:hi], gain[lo:hi])
-            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[lo:hi], phi_x[lo:hi],
-                         phi_y[lo:hi], -ox, -oy, inv_length, hidden_b[lo:hi], gain[lo:hi])
+            run = slice(at + lo, at + hi)
+            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[run], phi_x[run], phi_y[run],
+                         ox, oy, inv_length, hidden[ka, run], gain[run])
+            _near_hidden(dem, valid, r, c0 + lo, c0 + hi, phi[run], phi_x[run], phi_y[run],
+                         -ox, -oy, inv_length, hidden[kb, run], gain[run])
     if qb <= qa:
         return
-    ahead = dem[r + oy, c0 + ox + qa:c0 + ox + qb]
-    behind = dem[r - oy, c0 - ox + qa:c0 - ox + qb]
-    good_a = valid[r + oy, c0 + ox + qa:c0 + ox + qb]
-    good_b = valid[r - oy, c0 - ox + qa:c0 - ox + qb]
-    ha = hidden_a[qa:qb]
-    hb = hidden_b[qa:qb]
-    g = gain[qa:qb]
-    z = phi[qa:qb]
-    zx = phi_x[qa:qb]
-    zy = phi_y[qa:qb]
+    row_a = np.uint64(r + oy)
+    row_b = np.uint64(r - oy)
+    col_a = np.uint64(c0 + ox + qa)
+    col_b = np.uint64(c0 - ox + qa)
+    base = np.uint64(at + qa)
+    dir_a = np.uint64(ka)
+    dir_b = np.uint64(kb)
     shift_x = np.float32(ox)
     shift_y = np.float32(oy)
     scale = np.float32(inv_length)
     zero = np.float32(0.0)
     one = np.float32(1.0)
     for p in range(np.uint64(0), np.uint64(qb - qa)):
-        slope = zx[p] * shift_x + zy[p] * shift_y
-        za = ahead[p]
-        zb = behind[p]
-        ta = (za - z[p] - slope) * scale
-        tb = (zb - z[p] + slope) * scale
-        ta = max(ta, zero) if (good_a[p] and za == za) else zero
-        tb = max(tb, zero) if (good_b[p] and zb == zb) else zero
-        sa = max(ta * ta / (one + ta * ta), ha[p])
-        sb = max(tb * tb / (one + tb * tb), hb[p])
-        g[p] += (sa - ha[p]) + (sb - hb[p])
-        ha[p] = sa
-        hb[p] = sb
+        q = base + p
+        z = phi[q]
+        slope = phi_x[q] * shift_x + phi_y[q] * shift_y
+        za = dem[row_a, col_a + p]
+        zb = dem[row_b, col_b + p]
+        ta = (za - z - slope) * scale
+        tb = (zb - z + slope) * scale
+        ta = max(ta, zero) if (valid[row_a, col_a + p] and za == za) else zero
+        tb = max(tb, zero) if (valid[row_b, col_b + p] and zb == zb) else zero
+        ha = hidden[dir_a, q]
+        hb = hidden[dir_b, q]
+        sa = max(ta * ta / (one + ta * ta), ha)
+        sb = max(tb * tb / (one + tb * tb), hb)
+        gain[q] += (sa - ha) + (sb - hb)
+        hidden[dir_a, q] = sa
+        hidden[dir_b, q] = sb
 
 
 @njit(cache=True, nogil=True)
@@ -205,7 +181,7 @@ def _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near
                     inv_length, d_rows, d_cols, near_axes_only, weights, hidden, gain,
                     exponent):
     """Row ``r``: every near step's weighted term added to ``exponent`` (the running maxima
-    ``hidden`` raised), in runs of CHUNK pixels so that a run's maxima stay in the L1 cache.
+    ``hidden`` raised), in runs of CHUNK pixels.
     Steps before ``near_axes_only`` look along the axes only."""
     n_near = near_x.shape[0]
     n_dirs = d_rows.shape[0]
@@ -224,10 +200,9 @@ def _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near
             for k in range(n_dirs // 2):  # k and k + n_dirs / 2 are opposite
                 if axes_only and d_rows[k] != 0 and d_cols[k] != 0:
                     continue
-                _near_pair(dem, valid, r, c0 + ca, c0 + cb, phi32[ca:cb],
-                           phi32_x[ca:cb], phi32_y[ca:cb], near_x[j, k],
-                           near_y[j, k], inv_length[j, k], hidden[k, ca:cb],
-                           hidden[k + n_dirs // 2, ca:cb], gain[ca:cb])
+                _near_pair(dem, valid, r, c0 + ca, c0 + cb, ca, phi32, phi32_x, phi32_y,
+                           near_x[j, k], near_y[j, k], inv_length[j, k], hidden,
+                           k, k + n_dirs // 2, gain)
             w = weights[j] * (inv_axes if axes_only else inv_dirs)
             for q in range(ca, cb):
                 exponent[q] += w * np.float64(gain[q])
@@ -245,10 +220,13 @@ def _level_row(col_index, ct, nx, smooth, n_pivots, a_v, a_x, a_yv, a_yx, a_c, a
     within it: its coefficients
     are constants of the run of columns in the interval, so the run's loop is a few
     multiply-adds per pixel, free of branches and of negative indices (an unsigned counter),
-    which lets LLVM vectorise it.
+    which lets LLVM vectorise it. Where Q and T are weighted 0, T and Q are not computed.
     """
     n_cols = col_index.shape[0]
     inv_n = 1.0 / nx
+    # Q and both T weighted 0 (the default's first level): c_l w_d D alone, the same value
+    # (w_q Q + w_p T adds +0 to w_d D >= 0 and w_m T is +0, T and Q being finite).
+    depth_only = w_q == 0.0 and w_p == 0.0 and w_m == 0.0
     qa = 0
     while qa < n_cols:
         i = col_index[qa]
@@ -291,6 +269,23 @@ def _level_row(col_index, ct, nx, smooth, n_pivots, a_v, a_x, a_yv, a_yx, a_c, a
         d1 = p1 * inv_n
         d2 = 2.0 * p2 * inv_n
         d3 = 3.0 * p3 * inv_n
+        if depth_only:
+            for q in range(np.uint64(qa), np.uint64(qb)):
+                t = ct[q]
+                psi = v0 + t * (p1 + t * (p2 + t * p3))
+                psi_x = d1 + t * (d2 + t * d3)
+                psi_y = y0 + t * (q1 + t * (q2 + t * q3))
+                live = 1.0 if ok[q] else 0.0
+                depth = psi - phi[q]
+                weight = (cc0 + t * (cc1 + t * (cc2 + t * cc3))) * live
+                rise[q] = depth * inv_reach * live
+                grad_x[q] = (psi_x - phi_x[q]) * inv_px * live
+                grad_y[q] = (psi_y - phi_y[q]) * inv_py * live
+                cover[q] = weight
+                d = max(depth, 0.0) * inv_size
+                local[q] = weight * (w_d * d if depth > 0.0 else 0.0)
+            qa = qb
+            continue
         for q in range(np.uint64(qa), np.uint64(qb)):
             t = ct[q]
             psi = v0 + t * (p1 + t * (p2 + t * p3))
@@ -364,7 +359,7 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²), each times c_l.
     Where a level's Ψ is undefined its terms are 0.
 
-    Per row: Φ and its slopes (:func:`_phi_slopes`), the near field
+    Per row: Φ and its slopes (:func:`~._phi_kernels.phi_row`), the near field
     (:func:`_near_field_row`), then per level the patches' columns (:func:`_row_patches`),
     the surface's rise, gradient and local terms (:func:`_level_row`) and its hidden share
     (:func:`_level_hidden_row`).
@@ -389,6 +384,7 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     phi_x = np.empty(n_cols)
     phi_y = np.empty(n_cols)
     ok = np.empty(n_cols, dtype=np.bool_)
+    good = np.empty((3, n_cols + 2), dtype=np.bool_)
     exponent = np.empty(n_cols)
     gain = np.empty(n_cols, dtype=np.float32)
     hidden = np.empty((n_dirs, n_cols), dtype=np.float32)
@@ -402,16 +398,15 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     ey32 = ey.astype(np.float32)
     cover = np.zeros(n_cols)
     local = np.zeros(n_cols)
+    exp_scaled = np.empty(n_cols)
+    exp_bits = np.empty(n_cols)
+    exp_risky = np.empty(n_cols, dtype=np.bool_)
     inv_px = 1.0 / pixel_x
     inv_py = 1.0 / pixel_y
     for r in range(r0, r1):
-        _phi_slopes(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok)
+        phi_row(dem, valid, r, c0, c1, phi, phi_x, phi_y, ok, phi32, phi32_x, phi32_y, good)
         exponent[:] = 0.0
         hidden[:, :] = 0.0
-        for q in range(n_cols):
-            phi32[q] = dem[r, c0 + q] if ok[q] else 0.0
-            phi32_x[q] = phi_x[q]
-            phi32_y[q] = phi_y[q]
         _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near_y,
                         inv_length, d_rows, d_cols, near_axes_only, weights, hidden, gain,
                         exponent)
@@ -431,6 +426,5 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
                        weights[first_term + 4], rise, grad_x, grad_y, cover, local)
             _level_hidden_row(rise, grad_x, grad_y, cover, local, ex32, ey32, level_dirs,
                               weights[first_term], hidden, gain, exponent)
-        for q in range(n_cols):
-            out[r - r0, q] = math.exp(-exponent[q]) if ok[q] else np.nan
+        exp_negative_row(exponent, ok, out[r - r0], exp_scaled, exp_bits, exp_risky)
     return out
