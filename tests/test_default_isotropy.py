@@ -88,8 +88,8 @@ def test_rings_of_round_landforms_are_even(tmp_path, name):
 
 
 #: Landforms whose every ring does not yet meet the issue's ring-by-ring target (see
-#: docs/method-default.md: the pieces' tilt and the near field's 8 directions at rims and
-#: kinks narrower than a piece).
+#: docs/method-default.md: the 2 S level's term above Ψ inside the craters' crests, the near
+#: field's 4 and 8 px steps at the cones' kinked base).
 RING_BY_RING_OPEN = {"crater 200 px", "crater 80 px", "cone 200 px", "cone 80 px"}
 
 
@@ -104,6 +104,28 @@ def test_every_ring_within_the_integrals_own_spread(tmp_path, name):
     default = ring_spread(_bytes(tmp_path, dem, MethodOptions(), "landform"))
     exact = ring_spread(_bytes(tmp_path, dem, EXACT, "landform"))
     allowed = np.maximum(SPREAD_ALWAYS, exact + SPREAD_OVER_EXACT)
+    worst = int(np.argmax(default - allowed))
+    assert np.all(default <= allowed), (
+        f"ring {RING_FROM + worst} px: {default[worst]:.0f} DN, allowed {allowed[worst]:.0f}")
+
+
+#: Where the ring-by-ring target is not met yet, how far a crater's rings may exceed it.
+CRATER_EXCESS = 3.0
+
+
+def test_crater_crest_is_not_darkened_steeply(tmp_path):
+    """The crater 80 px across: every ring within the ring-by-ring allowance + 3 DN (now
+    +1 DN at most).
+
+    Catches: where P lies above the 2 S surface, a term that darkens it by its tilt against
+    Ψ alone (|∇Ψ − ∇Φ|², which on a convex crest high above Ψ grows steeply across the crest:
+    +8 DN at the rim's crest), instead of the share Ψ's tangent plane hides seen a piece away
+    (L / r + ∇L · e: a crest high above Ψ sees over it, as the integral does).
+    """
+    dem = LANDFORMS["crater 80 px"]()
+    default = ring_spread(_bytes(tmp_path, dem, MethodOptions(), "landform"))
+    exact = ring_spread(_bytes(tmp_path, dem, EXACT, "landform"))
+    allowed = np.maximum(SPREAD_ALWAYS, exact + SPREAD_OVER_EXACT) + CRATER_EXCESS
     worst = int(np.argmax(default - allowed))
     assert np.all(default <= allowed), (
         f"ring {RING_FROM + worst} px: {default[worst]:.0f} DN, allowed {allowed[worst]:.0f}")

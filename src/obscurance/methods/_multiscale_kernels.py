@@ -79,6 +79,21 @@ def _level_pair(rise, grad_x, grad_y, cx, cy, hidden_a, hidden_b, gain, n_cols):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _far_pair(rise, grad_x, grad_y, cx, cy, far_ratio, far, n_cols):
+    """For a row's pixels where P lies on or above a level's surface (``rise`` <= 0): the
+    share its tangent plane hides at the far distance in e = (cx, cy) and in −e — sin² of
+    tan β = ``far_ratio`` rise ± ∇L·e, of which at most one lies above P's tangent plane
+    there — added to ``far[q]`` (0 where P lies below; float32, eight pixels a vector
+    instruction)."""
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for q in range(np.uint64(0), np.uint64(n_cols)):
+        along = grad_x[q] * cx + grad_y[q] * cy
+        t = max(rise[q] * far_ratio + abs(along), zero) if rise[q] <= zero else zero
+        far[q] += t * t / (one + t * t)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _near_hidden(dem, valid, r, c0, c1, phi, phi_x, phi_y, ox, oy, inv_length, hidden, gain):
     """Row ``r``, pixels c0:c1: the share of the hemisphere newly hidden by the neighbour at
     (row, column) offset (oy, ox) — sin² of its elevation above P's tangent plane (``phi``,
@@ -235,10 +250,11 @@ def _near_field_row(dem, valid, r, c0, c1, phi32, phi32_x, phi32_y, near_x, near
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _level_row(col_index, ct, nx, smooth, n_pivots, a_v, a_x, a_yv, a_yx, a_c, a_k, phi, phi_x, phi_y,
-               ok, inv_reach, inv_size, inv_px, inv_py, w_d, w_q, w_p, w_m, rise, grad_x,
+               ok, inv_reach, inv_size, inv_px, inv_py, w_d, w_q, w_p, rise, grad_x,
                grad_y, cover, local):
     """One level along a row: per pixel the rise L / r and ∇L (float32, for the directions),
-    the coverage c_l and the weighted local terms c_l (D, Q, T below Ψ; T above Ψ).
+    the coverage c_l and the weighted local terms c_l (D, Q, T) where P lies below Ψ (0 where
+    it lies above).
 
     Along a row, each pivot interval's patch (Hermite, or with ``smooth`` the cubic
     B-spline of the pivots' values; ``n_pivots`` columns of them) is a cubic in the position t
@@ -314,40 +330,55 @@ def _level_row(col_index, ct, nx, smooth, n_pivots, a_v, a_x, a_yv, a_yx, a_c, a
             tilt = g2 * one_d * inv
             sine2 = dd * one_g * inv
             below = w_d * d + w_q * sine2 + w_p * tilt
-            above = w_m * tilt
-            local[q] = weight * (below if depth > 0.0 else above)
+            local[q] = weight * below if depth > 0.0 else 0.0
         qa = qb
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _level_hidden_row(rise, grad_x, grad_y, cover, local, ex32, ey32, level_dirs, w_h,
-                      hidden, gain, exponent):
-    """One level along a row: the share its surface newly hides, per direction of
-    ``level_dirs`` and its opposite (the running maxima ``hidden`` raised), weighted by
-    ``w_h`` and the coverage, plus the local terms, added to ``exponent``; in runs of CHUNK
-    pixels."""
+                      hidden_needed, w_far, far_ratio, hidden, gain, far, exponent):
+    """One level along a row, added to ``exponent`` in runs of CHUNK pixels: the share its
+    surface newly hides, per direction of ``level_dirs`` and its opposite (the running maxima
+    ``hidden`` raised; skipped unless ``hidden_needed``: its weight or a later level needs
+    them), weighted by ``w_h`` and the coverage; the local terms; and (unless ``w_far`` is 0)
+    where P lies on or above the surface, the mean share its tangent plane hides at the far
+    distance (its rise ``far_ratio`` times ``rise``), weighted by ``w_far`` and the
+    coverage."""
     n_cols = rise.shape[0]
     n_dirs = hidden.shape[0]
     inv_level_dirs = 1.0 / (2 * level_dirs.shape[0])  # each with its opposite
+    w_far_mean = w_far * inv_level_dirs
     for ca in range(0, n_cols, CHUNK):
         cb = min(ca + CHUNK, n_cols)
         gain[ca:cb] = 0.0
-        for k in level_dirs:  # with its opposite, k + n_dirs / 2
-            _level_pair(rise[ca:cb], grad_x[ca:cb], grad_y[ca:cb], ex32[k], ey32[k],
-                        hidden[k, ca:cb], hidden[k + n_dirs // 2, ca:cb],
-                        gain[ca:cb], cb - ca)
+        if hidden_needed:
+            for k in level_dirs:  # with its opposite, k + n_dirs / 2
+                _level_pair(rise[ca:cb], grad_x[ca:cb], grad_y[ca:cb], ex32[k], ey32[k],
+                            hidden[k, ca:cb], hidden[k + n_dirs // 2, ca:cb],
+                            gain[ca:cb], cb - ca)
+        if w_far == 0.0:
+            for q in range(ca, cb):
+                exponent[q] += (w_h * (cover[q] * (np.float64(gain[q]) * inv_level_dirs))
+                                + local[q])
+            continue
+        far[ca:cb] = 0.0
+        for k in level_dirs:
+            _far_pair(rise[ca:cb], grad_x[ca:cb], grad_y[ca:cb], ex32[k], ey32[k],
+                      far_ratio, far[ca:cb], cb - ca)
         for q in range(ca, cb):
             exponent[q] += (w_h * (cover[q] * (np.float64(gain[q]) * inv_level_dirs))
-                            + local[q])
+                            + local[q] + w_far_mean * (cover[q] * np.float64(far[q])))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, px,
              tops, lefts, nys, nxs, smooth, sizes, near_x, near_y, d_rows, d_cols, ex, ey, level_dirs,
-             near_axes_only, distance, weights, pixel_x, pixel_y, r0, r1, c0, c1):
+             near_axes_only, distance, far_distance, weights, pixel_x, pixel_y, r0, r1, c0,
+             c1):
     """W = exp(−Σ_j w_j F_j) for rows r0:r1 and columns c0:c1 of ``dem`` (float32, NaN
     where there is no data): the near steps' terms, then every level's five (``weights``
-    in that order: per level the share newly hidden, D, Q, T below Ψ, T above Ψ). Near
+    in that order: per level the share newly hidden, D, Q, T below Ψ, the far share above
+    Ψ). Near
     steps before ``near_axes_only`` look along the axes only. Near step j looks in direction k
     at the pixel offset (``near_y[j, k]`` rows, ``near_x[j, k]`` columns), and in direction
     k + n_dirs / 2 at its opposite.
@@ -361,7 +392,10 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     Level l: tan β = (Ψ_l − Φ) / (distance · sizes[l]) + ∇L_l · e, ∇ in ground units
     (``pixel_x``, ``pixel_y``: a pixel's ground size in z units), c_l the piece's valid
     fraction interpolated like Ψ's values; D = max(Ψ_l − Φ, 0) / sizes[l],
-    Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²), each times c_l.
+    Q = D² / (1 + D²), T = |∇L_l|² / (1 + |∇L_l|²) where P lies below Ψ_l (L_l > 0), and
+    where it lies on or above it the far share: the mean over the level's directions of sin²
+    of tan β = L_l / (far_distance · sizes[l]) + ∇L_l · e (no running maximum); each times
+    c_l.
     Where a level's Ψ is undefined its terms are 0.
 
     Per row: Φ and its slopes (:func:`_phi_slopes`), the near field
@@ -391,6 +425,7 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     ok = np.empty(n_cols, dtype=np.bool_)
     exponent = np.empty(n_cols)
     gain = np.empty(n_cols, dtype=np.float32)
+    far = np.empty(n_cols, dtype=np.float32)
     hidden = np.empty((n_dirs, n_cols), dtype=np.float32)
     phi32 = np.empty(n_cols, dtype=np.float32)
     phi32_x = np.empty(n_cols, dtype=np.float32)
@@ -427,10 +462,13 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
             _level_row(col_index[lv], col_t[lv], np.float64(nxs[lv]), smooth[lv], px[lv], a_v, a_x,
                        a_yv, a_yx, a_c, a_k, phi, phi_x, phi_y, ok, 1.0 / (distance * sizes[lv]),
                        1.0 / sizes[lv], inv_px, inv_py, weights[first_term + 1],
-                       weights[first_term + 2], weights[first_term + 3],
-                       weights[first_term + 4], rise, grad_x, grad_y, cover, local)
+                       weights[first_term + 2], weights[first_term + 3], rise, grad_x,
+                       grad_y, cover, local)
+            hidden_needed = lv + 1 < levels or weights[first_term] != 0.0
             _level_hidden_row(rise, grad_x, grad_y, cover, local, ex32, ey32, level_dirs,
-                              weights[first_term], hidden, gain, exponent)
+                              weights[first_term], hidden_needed, weights[first_term + 4],
+                              np.float32(distance / far_distance), hidden, gain, far,
+                              exponent)
         for q in range(n_cols):
             out[r - r0, q] = math.exp(-exponent[q]) if ok[q] else np.nan
     return out

@@ -26,14 +26,20 @@ maximum of sin²β over the nearer distances in direction e, distance j adds
 ``max(sin²β_j, B) − B``. Its average over the 8 directions is the term F_j. Each level also
 keeps the terms of the previous multiscale model, which the fit still uses on DEMs with
 small rasters and long slopes: its relative depth ``D_l = max(L_l, 0) / s_l``,
-``Q_l = D_l² / (1 + D_l²)`` and the tilt ``T_l = |∇L_l|² / (1 + |∇L_l|²)`` counted with
-one weight where P lies below Ψ_l and another where it lies above. A level's terms are
+``Q_l = D_l² / (1 + D_l²)`` and, where P lies below Ψ_l, the tilt
+``T_l = |∇L_l|² / (1 + |∇L_l|²)``; where P lies on or above Ψ_l, the *far share* ``G_l``
+stands for the tilt: the mean over the 8 directions of sin²β with
+tan β = L_l / (FAR_DISTANCE × s_l) + ∇L_l · e (Ψ_l's tangent plane seen a piece away, without
+the running maximum). A crest high above Ψ_l sees over it (G_l = 0, as the integral has it),
+where the tilt alone darkened it, steeply across the crest; on a rough slope (L_l small) G_l
+is about T_l / 4. A level's terms are
 multiplied by ``c_l``, the valid fraction of the pieces around P (interpolated like Ψ's
 values): beyond the raster's edge or in a void there is nothing to occlude, as the integral
 has it. With fixed weights (the integral's ρ(L) = 1 − exp(−kL) counts a nearer hit as
 darker, and the fit finds the weights of the shares falling with distance),
 
-    W = exp(−Σ_j w_j F_j − Σ_l c_l (a_l D_l + b_l Q_l + p_l T_l [L_l > 0] + m_l T_l [L_l ≤ 0]))
+    W = exp(−Σ_j w_j F_j − Σ_l c_l (h_l F_l + a_l D_l + b_l Q_l + p_l T_l [L_l > 0]
+                                     + m_l G_l [L_l ≤ 0]))
 
 The weights are fixed constants fitted to the horizon integral (its defaults) on real DEMs
 and scored leave-one-DEM-out (see the README, "Calibration"); nothing is fitted at run time.
@@ -87,7 +93,7 @@ from .tapered_planes import tapered_fit
 
 from .multiscale_params import (  # noqa: F401 - re-exported: the method's public names
     DEFAULT_LEVELS, DEFAULT_BASE_PER_SCALE, DEFAULT_NEAR_PER_SCALE, LEVEL_TERMS,
-    NEAR_AXES_ONLY, PIECES_OF_HALO, SMOOTH_PIECES_OF_HALO, SMOOTH_FROM, DISTANCE,
+    NEAR_AXES_ONLY, PIECES_OF_HALO, SMOOTH_PIECES_OF_HALO, SMOOTH_FROM, DISTANCE, FAR_DISTANCE,
     DIRECTIONS, LEVEL_DIRECTIONS, DEFAULT_WEIGHTS, LEFT_OUT_TERMS, left_out_terms,
     near_offsets, near_steps, MultiscaleParams, multiscale_halo, multiscale_lattice)
 
@@ -226,7 +232,7 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
     -------
     ndarray of float64, shape (terms, rows, cols)
         F_j per near step, then per level ``c_l`` times F_l, D_l, Q_l, T_l [L_l > 0] and
-        T_l [L_l <= 0] (see the module docstring); NaN where there is no data.
+        G_l [L_l <= 0] (see the module docstring); NaN where there is no data.
         ``W = exp(-Σ weights * features)``; calibration fits the weights to them.
     """
     dem = np.asarray(dem)
@@ -279,8 +285,13 @@ def multiscale_features(dem: np.ndarray, params: MultiscaleParams,
         tilt = g2 / (1.0 + g2)
         depth = np.maximum(psi - phi, 0.0) / size
         below = psi - phi > 0
+        far_rise = (psi - phi) / (FAR_DISTANCE * size)
+        far, none = np.zeros_like(rise), np.zeros_like(rise)  # no running maximum
+        for k in LEVEL_DIRECTIONS:
+            far += _hidden_share(far_rise + gxl * ex[k] + gyl * ey[k], none)
+        far /= len(LEVEL_DIRECTIONS)
         terms = (term / len(LEVEL_DIRECTIONS), depth, depth * depth / (1.0 + depth * depth),
-                 np.where(below, tilt, 0.0), np.where(below, 0.0, tilt))
+                 np.where(below, tilt, 0.0), np.where(below, 0.0, far))
         first = len(params.near_x) + len(LEVEL_TERMS) * level
         for t, value in enumerate(terms):
             out[first + t] = np.where(defined, cov * value, 0.0)
@@ -345,7 +356,7 @@ def _compiled(dem: np.ndarray, valid: np.ndarray | None, params: MultiscaleParam
                       np.array([d[1] for d in DIRECTIONS], dtype=np.int64),
                       *params.direction_cosines(),
                       np.array(LEVEL_DIRECTIONS[:len(LEVEL_DIRECTIONS) // 2], dtype=np.int64),
-                      NEAR_AXES_ONLY, DISTANCE,
+                      NEAR_AXES_ONLY, DISTANCE, FAR_DISTANCE,
                       _weights_array(params),
                       float(params.pixel_x), float(params.pixel_y), r0, r1, c0, c1)
 

@@ -27,8 +27,9 @@ DEFAULT_BASE_PER_SCALE = 1.0
 #: Default near-field steps, relative to the ground scale S (2, 4, 8 px for S = 32 px).
 DEFAULT_NEAR_PER_SCALE = (1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0)
 #: Terms per level: the share it newly hides, its depth D, D's squared sine Q, the tilt
-#: where P lies below Ψ and where it lies above.
-LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "tilt_above")
+#: where P lies below Ψ, and where P lies above Ψ the share Ψ's tangent plane hides seen
+#: :data:`FAR_DISTANCE` pieces away (tan β = L / r + ∇L · e, 0 on a crest high above Ψ).
+LEVEL_TERMS = ("hidden", "depth", "depth_sine2", "tilt_below", "far_above")
 #: Near steps before this one look along the axes only (none: 4 directions are not isotropic).
 NEAR_AXES_ONLY = 0
 #: A level's reach in the pieces of its lattice: its patch's pivots (the Hermite patch one
@@ -40,6 +41,11 @@ SMOOTH_PIECES_OF_HALO = 2 + FILL_PASSES + len(WIDE_TAPS) // 2
 SMOOTH_FROM = 1
 #: A level's surface is seen from P at this many of its pieces.
 DISTANCE = 0.4
+#: Where P lies above a level's surface, the term that stands for its tilt sees the
+#: surface's tangent plane at this many of its pieces (a crest high above Ψ sees over it;
+#: the tilt |∇L|² itself darkened convex crests, steeply across them:
+#: docs/method-default.md).
+FAR_DISTANCE = 1.0
 #: The directions (row step, column step): the grid's axes and diagonals.
 DIRECTIONS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
 #: The directions (indices into :data:`DIRECTIONS`) the levels look along: all eight (a few
@@ -49,13 +55,15 @@ LEVEL_DIRECTIONS = (0, 1, 2, 3, 4, 5, 6, 7)
 #: integral with its defaults on the real DEMs of the project's test data (README,
 #: "Calibration"; ``obscurance calibrate`` refits and scores them leave-one-DEM-out).
 DEFAULT_WEIGHTS: tuple[float, ...] = (
-    1.104, 0.9133, 0.974,
-    0.168, 0.01113, 0.0, 0.0, 0.0,
-    0.01889, 1.472e-06, 0.0, 0.06532, 0.05729,
+    1.096, 0.8954, 0.958,
+    0.1509, 0.02323, 0.0, 0.0, 0.0,
+    0.0, 0.0001695, 0.0, 0.0703, 0.2941,
 )
 #: Terms the default leaves out, (level, name): weights 0, not fitted by calibration. The
-#: smallest level's tilt drew the piece lattice into rings (docs/method-default.md).
-LEFT_OUT_TERMS = ((0, "tilt_below"), (0, "tilt_above"))
+#: smallest level's tilt drew the piece lattice into rings; the 2 S level's newly hidden
+#: share had a weight of 3e-4 (its running maxima are then not computed at all: it is the
+#: last level) (docs/method-default.md).
+LEFT_OUT_TERMS = ((0, "tilt_below"), (0, "far_above"), (1, "hidden"))
 
 
 def left_out_terms(params: MultiscaleParams) -> list[int]:
