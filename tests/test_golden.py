@@ -59,10 +59,10 @@ def _float_output(dem: Path, out: Path, *options: str) -> np.ndarray:
 
 
 #: DEM -> floor of the default's r against the integral. The README claims out-of-sample
-#: r = 0.91-0.99 (median 0.97) on the real DEMs: 0.95 for the real sample (measured 0.975),
-#: 0.90 for the committed synthetic terrains (measured 0.952, 0.920), 0.85 for generated
+#: r = 0.91-0.99 (median 0.97) on the real DEMs: 0.95 for the real sample (measured 0.977),
+#: 0.90 for the committed synthetic terrains (measured 0.952, 0.919), 0.85 for generated
 #: power-law terrain, rough at every scale unlike any DEM of the calibration (measured
-#: 0.937; python tests/golden/correlations.py). The paper's spline heuristic measures 0.65-0.69 on them: the default must beat
+#: 0.933; python tests/golden/correlations.py). The paper's spline heuristic measures 0.65-0.69 on them: the default must beat
 #: it by 0.15.
 FLOORS = {"jacksboro.tif": 0.95, "synthetic_voids.tif": 0.90, "synthetic_feet.tif": 0.90,
           "generated_fractal.tif": 0.85}
