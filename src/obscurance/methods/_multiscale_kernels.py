@@ -378,10 +378,9 @@ def evaluate(dem, valid, value, slope_x, slope_y, known, coverage, offsets, py, 
     """W = exp(−Σ_j w_j F_j) for rows r0:r1 and columns c0:c1 of ``dem`` (float32, NaN
     where there is no data): the near steps' terms, then every level's five (``weights``
     in that order: per level the share newly hidden, D, Q, T below Ψ, the far share above
-    Ψ). Near
-    steps before ``near_axes_only`` look along the axes only. Near step j looks in direction k
-    at the pixel offset (``near_y[j, k]`` rows, ``near_x[j, k]`` columns), and in direction
-    k + n_dirs / 2 at its opposite.
+    Ψ). Near steps before ``near_axes_only`` look along the axes only. Near step j looks in
+    direction k at the pixel offset (``near_y[j, k]`` rows, ``near_x[j, k]`` columns), and in
+    direction k + n_dirs / 2 at its opposite.
 
     Per direction k (row, column steps ``d_rows[k]``, ``d_cols[k]``; ground unit vector
     ``ex[k]``, ``ey[k]``; k and k + n_dirs / 2 are opposite; the levels look along

@@ -38,7 +38,7 @@ values): beyond the raster's edge or in a void there is nothing to occlude, as t
 has it. With fixed weights (the integral's ρ(L) = 1 − exp(−kL) counts a nearer hit as
 darker, and the fit finds the weights of the shares falling with distance),
 
-    W = exp(−Σ_j w_j F_j − Σ_l c_l (h_l F_l + a_l D_l + b_l Q_l + p_l T_l [L_l > 0]
+    W = exp(−Σ_j w_j F_j − Σ_l c_l (a_l D_l + b_l Q_l + p_l T_l [L_l > 0]
                                      + m_l G_l [L_l ≤ 0]))
 
 The weights are fixed constants fitted to the horizon integral (its defaults) on real DEMs
