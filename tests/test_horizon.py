@@ -396,10 +396,11 @@ def test_halo():
     assert horizon_halo_px(100.0, 1.0, 1.0, "exact") == (100, 100)
     assert horizon_halo_px(10.0, 0.3, 2.0, "exact") == (34, 5)
     assert horizon_halo_px(0.0, 1.0, 1.0) == (1, 1)
-    # the far field's windows reach half their width beyond a sample, plus one (level 3,
-    # windows of 8 px, at 100 px)
-    assert horizon_halo_px(100.0, 1.0, 1.0) == (105, 105)
-    assert horizon_halo_px(800.0, 1.0, 1.0) == (800 + 33, 800 + 33)  # level 6: 64 px
+    # the far field's windows reach half their width beyond a sample, plus one (level 2,
+    # windows of 4 px, at 100 px)
+    assert horizon_halo_px(100.0, 1.0, 1.0) == (103, 103)
+    assert horizon_halo_px(800.0, 1.0, 1.0) == (800 + 17, 800 + 17)  # level 5: 32 px
+    assert horizon_halo_px(100.0, 1.0, 1.0, near_px=20, per_octave=10) == (105, 105)
     assert horizon_halo_px(10.0, 1.0, 1.0) == (10, 10)  # within the exact samples
     with pytest.raises(ValueError):
         horizon_halo_px(10.0, 1.0, 1.0, "fast")

@@ -45,14 +45,12 @@ def test_rings_shade_as_evenly_as_the_exact_march(name):
     assert np.all(fast <= exact + 2), (fast - exact).max()
 
 
-@pytest.mark.parametrize("name", [
-    "hill",
-    pytest.param("crater", marks=pytest.mark.xfail(
-        strict=True, reason="p99 3 DN on this crater (its bowl falls to the centre): the far "
-                            "field's 16 samples an octave from 32 px out; target 2")),
-    "cone", "valley30"])
+@pytest.mark.parametrize("name", ["hill", "crater", "cone", "valley30"])
 def test_bytes_agree_with_the_exact_march(name):
-    """p99 of |DN - DN of the exact march| <= 2 (the anchored cells: 4, 8, 6 and 3)."""
+    """p99 of |DN - DN of the exact march| <= 2 (the anchored cells: 4, 8, 6 and 3; the
+    sliding windows 10 an octave with the bands' decay at the windows' centres: 3 on the
+    crater, whose bowl's bands are hit too near and whose walls, climbed obliquely, the
+    windows' sides raise)."""
     ddn = np.abs(tone(shaded(name, "pyramid")) - tone(shaded(name, "exact")))
     assert np.percentile(ddn, 99) <= 2
 

@@ -61,14 +61,14 @@ def test_crop_is_the_crop_of_the_whole():
 
 
 def test_cost_grows_slowly_with_radius():
-    """Sample counts (the work per pixel and direction) with the defaults (20 exact samples,
-    10 per octave beyond): logarithmic beyond the near field, under 2x for 8x the radius."""
+    """Sample counts (the work per pixel and direction) with the defaults (24 exact samples,
+    12 per octave beyond): logarithmic beyond the near field, under 2x for 8x the radius."""
     from obscurance.methods._horizon_kernels import sample_steps
     from obscurance.methods.horizon import DEFAULT_NEAR_PX, DEFAULT_PER_OCTAVE
 
-    assert (DEFAULT_NEAR_PX, DEFAULT_PER_OCTAVE) == (20, 10)  # levels from 1: near / 2 each
-    counts = {r: sample_steps(r, 20, 0)[0].shape[0] for r in (96, 768, 8000)}
-    assert counts[96] <= 45 and counts[768] <= 2 * counts[96] and counts[8000] <= 110
+    assert (DEFAULT_NEAR_PX, DEFAULT_PER_OCTAVE) == (24, 12)  # levels from 1: near / 2 each
+    counts = {r: sample_steps(r, 24, 0)[0].shape[0] for r in (96, 768, 8000)}
+    assert counts[96] <= 48 and counts[768] <= 2 * counts[96] and counts[8000] <= 125
     steps, levels = sample_steps(800, 16, 1)
     assert (np.diff(steps) > 0).all() and steps[-1] <= 800 and (np.diff(levels) >= 0).all()
     assert list(steps[:16]) == list(range(1, 17))

@@ -3,17 +3,20 @@
 The horizon is resolved exactly as ``--method horizon`` resolves it (:func:`~.params.resolve`
 with the horizon method): ``--directions``, ``--radius`` (pixels or a length, default
 3 x the ground scale S, clamped to one pixel past the raster's diagonal),
-``--horizon-algorithm`` and the vertical unit mean the same, with the same defaults and halo.
+``--horizon-algorithm`` and the vertical unit mean the same, with the same defaults; the halo
+is that of the sky's rays (:func:`.methods.sky.sky_halo_px`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from .errors import ParameterError
 from .io.reading import DemInfo
 from .methods.horizon import HorizonMethod
-from .methods.sky import MODELS, SkyMethod, SkyParams
+from .methods.sky import MODELS, SkyMethod, SkyParams, sky_halo_px
 from .methods.relief import ReliefMethod
 from .params import MethodOptions, ReliefOptions, Resolution, parse_light, resolve
 from .resolvers.horizon import HORIZON
@@ -88,10 +91,16 @@ def resolve_sky(options: SkyOptions, method: MethodOptions, info: DemInfo) -> Re
     hp = horizon_method.params
     params = SkyParams(model=options.model, directions=hp.directions, radius_m=hp.radius_m,
                        z_to_m=hp.z_to_m, sun=sun, algorithm=hp.algorithm)
-    # the horizon method's halo (sky_halo_px: the same samples, the same context)
-    rows, halo = horizon_method.rows, horizon_method.halo_px
-    sky = SkyMethod(params=params, rows=rows, halo_px=(int(halo[0]), int(halo[1])))
-    first = horizon.details[0].replace("method: horizon", "horizon")
+    # the sky's rays' context (sky_halo_px: the horizon method's sampler at the sky's
+    # schedule), clamped to the raster as the horizon method's is
+    rows = horizon_method.rows
+    dx_min = float(np.min(rows.dx_at(np.array([0, max(info.height - 1, 0)]))))
+    hx, hy = sky_halo_px(hp.radius_m, dx_min, rows.dy_m, hp.algorithm)
+    halo = (min(hx, max(info.width, 1)), min(hy, max(info.height, 1)))
+    sky = SkyMethod(params=params, rows=rows, halo_px=halo)
+    was = horizon_method.halo_px
+    first = horizon.details[0].replace("method: horizon", "horizon").replace(
+        f"(halo {was[0]} x {was[1]} px)", f"(halo {halo[0]} x {halo[1]} px)")
     model = options.model + (f" (sun {sun[0]:g},{sun[1]:g})" if options.model == "clear"
                              else "")
     details = (f"sky: {model}; S = sky seen above the horizon and the tangent plane, "

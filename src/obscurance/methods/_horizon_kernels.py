@@ -99,7 +99,9 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     2) where it rises above the running maximum (a vectorised loop into bytes); 3) those
     pixels, 64 at a time (found from the bytes packed into a word): the band of rays
     between the old maximum and the new one, buffered and evaluated in batches
-    (:func:`flush`), and the new maximum. Each pixel's bands come in the order of its
+    (:func:`flush`), and the new maximum. A band's rays meet the terrain on the segment
+    between the points the two samples' tangents are of: at the ray's distances for exact
+    samples, at the distance of the pixel a far sample reads (its window's highest). Each pixel's bands come in the order of its
     samples. Pixels whose ray has left the array drop out (the range only shrinks).
     """
     nd = sin_a.shape[0]
@@ -114,6 +116,10 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
     # P itself: tangent 0)
     tcur = np.empty(ncol, np.float32)
     tprv = np.empty(ncol, np.float32)
+    # the ground distances of the pixels the current and the previous far sample read (a far
+    # sample's terrain is its window's highest pixel, at that pixel's own distance)
+    dcur = np.empty(ncol, np.float32)
+    dprv = np.empty(ncol, np.float32)
     nq = (ncol + 63) >> 6  # 64-pixel words
     raised = np.zeros(nq * 64, np.uint8)  # 1 where the current sample raises the horizon
     raised64 = raised.view(np.uint64)  # the same, 8 pixels to a word
@@ -142,6 +148,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
         dxr = dx_m[r]
         tables = row_tables(dxr, dy, radius, sin_a, cos_a, near, coarse)
         nk = tables[0]
+        levels = tables[1]
         dist = tables[9]
         distp32 = np.zeros((nd, dist.shape[1] + 1), np.float32)  # [a, k + 1] = dist[a, k]
         distp32[:, 1:] = dist
@@ -160,7 +167,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                 hi_was = hi
                 # 1) the tangent of each pixel's ray at sample k
                 lo, hi = sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0,
-                                         lo, hi, dxr, dy, zp, zp32, tcur)
+                                         lo, hi, dxr, dy, zp, zp32, tcur, dcur)
                 if hi <= lo:
                     break  # the ray has left the array; later samples are further out
                 # 2) the pixels whose sample raises the horizon (a nodata sample never does);
@@ -175,8 +182,13 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                 for i in range(np.uint64(hi - lo)):
                     rb_s[i] = np.uint8(1) if t_s[i] > bm_s[i] else np.uint8(0)
                 # 3) their bands, 64 pixels at a time, and their new horizon
-                d32 = distp32[a, k + 1]
-                dp32 = distp32[a, k]
+                # the distances of this sample's terrain and the previous one's: the ray's
+                # for an exact sample, the highest pixel's own for a far one (so that a
+                # band's rays meet the segment between the two points the tangents are of)
+                d_ray = distp32[a, k + 1]
+                dp_ray = distp32[a, k]
+                far_now = levels[a, k] > 0
+                far_prev = k > 0 and levels[a, k - 1] > 0
                 for word in range(lo >> 6, ((hi - 1) >> 6) + 1):
                     m = _U0
                     for b in range(8):  # 8 bytes of 0/1 -> 8 bits
@@ -193,6 +205,8 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                         i = word * 64 + int(_ctz(m))
                         m &= m - _U1
                         t = tcur[i]
+                        d32 = dcur[i] if far_now else d_ray
+                        dp32 = dprv[i] if far_prev else dp_ray
                         bm = bmax[i]
                         tprev = tprv[i]
                         den = np.float32(1.0) + bm * t
@@ -214,6 +228,7 @@ def horizon_rows(z, zscale, dx_m, dy, radius, sin_a, cos_a, decay, near, coarse,
                             band_pixel[n_wide:n] = i
                         bmax[i] = t
                 tcur, tprv = tprv, tcur
+                dcur, dprv = dprv, dcur
             flush(n, band_pixel, band_lower, band_width, band_plane, band_prev_tangent,
                   band_dist, band_prev_dist, decay, deficits, dacc)
             for i in range(ncol):

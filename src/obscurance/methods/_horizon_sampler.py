@@ -322,8 +322,28 @@ def gradient(z, r, c, dxr, dy):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _far_tangent(dh, wr, wc, oc_r, oc_c, or_r, or_c, dy, dx, zscale):
+    """Elevation tangent and ground distance (float32, metres) of a far window's highest
+    pixel, ``dh`` above P, from the window's index ``(wr, wc)`` and the offsets of its two
+    extremes facing P (``oc``: along the columns, ``or``: along the rows): the nearer of the
+    two for a pixel above P (the larger tangent), the farther below; ``dh = -inf`` (nodata,
+    or P invalid) gives tangent ``-inf``."""
+    er = (wr + np.float32(oc_r)) * dy
+    ec = (wc + np.float32(oc_c)) * dx
+    er2 = (wr + np.float32(or_r)) * dy
+    ec2 = (wc + np.float32(or_c)) * dx
+    da = er * er + ec * ec
+    db = er2 * er2 + ec2 * ec2
+    lt = da < db
+    dnear = da if lt else db
+    dfar = db if lt else da
+    d = np.sqrt(dnear if dh >= np.float32(0.0) else dfar)
+    return dh * (zscale / d), d
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy, zp, zp32,
-                    tcur):
+                    tcur, dcur):
     """Elevation tangents of sample ``k`` of direction ``a`` for the pixels ``[c0 + lo, c0 +
     hi)`` of row ``r`` of ``z`` (``zscale`` metres per unit, nodata = -inf).
 
@@ -331,7 +351,9 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     ``tables``: :func:`row_tables` of row ``r``; ``sa, ca``: the direction's sine and cosine
     (east, north); ``zp``, ``zp32``: the pixels' own heights (float64, float32; ``inf`` where
     P is not valid: no sample rises above it), indexed from column ``c0``. Writes
-    ``tcur[lo:hi]`` and returns the new ``(lo, hi)``: the pixels whose ray may still meet
+    ``tcur[lo:hi]`` and, for a far sample (level > 0) and unless ``dcur`` is empty, the ground
+    distance (metres, float32) of the pixel it reads into ``dcur[lo:hi]`` (an exact sample's
+    is ``tables[9][a, k]``); returns the new ``(lo, hi)``: the pixels whose ray may still meet
     the array (``hi <= lo``: none, and none at any later sample). A sample off the array
     has tangent -inf (no terrain) while a far sample's window could still reach back into
     the array (within ``pad`` px of it); farther off, the ray stops (rays without far
@@ -414,17 +436,13 @@ def sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy
     dx32 = np.float32(dxr)
     wr32 = np.float32(wr)
     wc32 = np.float32(wc)
+    if dcur.shape[0] == 0:  # (tangents only: the sky's horizon angles)
+        for j in range(np.uint64(hi_s - lo_s)):
+            t_r[j] = _far_tangent(h_s[j] - zp_r[j], wr32, wc32, oc_r[j], oc_c[j], or_r[j],
+                                  or_c[j], dy32, dx32, zs32)[0]
+        return lo, hi
+    d_r = dcur[lo_s:hi_s]
     for j in range(np.uint64(hi_s - lo_s)):
-        dh = h_s[j] - zp_r[j]  # (-inf above an invalid P or over nodata: no record)
-        er = (wr32 + np.float32(oc_r[j])) * dy32
-        ec = (wc32 + np.float32(oc_c[j])) * dx32
-        er2 = (wr32 + np.float32(or_r[j])) * dy32
-        ec2 = (wc32 + np.float32(or_c[j])) * dx32
-        da = er * er + ec * ec
-        db = er2 * er2 + ec2 * ec2
-        lt = da < db
-        dnear = da if lt else db
-        dfar = db if lt else da
-        d2 = dnear if dh >= np.float32(0.0) else dfar
-        t_r[j] = dh * (zs32 / np.sqrt(d2))
+        t_r[j], d_r[j] = _far_tangent(h_s[j] - zp_r[j], wr32, wc32, oc_r[j], oc_c[j], or_r[j],
+                                      or_c[j], dy32, dx32, zs32)
     return lo, hi

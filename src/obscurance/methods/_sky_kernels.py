@@ -34,7 +34,9 @@ def _row_heights(z, r, c0, ncol, zp, zp32):
 def _ray_maxima(z, zscale, far, tables, r, a, sa, ca, c0, ncol, dxr, dy, zp, zp32, tcur, bmax):
     """The horizon tangent of each pixel of row ``r`` in direction ``a`` into ``bmax``: the
     running maximum of :func:`._horizon_sampler.sample_tangents` over the ray's samples
-    (-inf: no sample is terrain; a sample from nodata, NaN, never raises it)."""
+    (-inf: no sample is terrain; a sample from nodata, NaN, never raises it). The samples'
+    distances are not needed (an empty ``dcur``)."""
+    no_distances = tcur[:0]
     ninf = np.float32(-np.inf)
     for i in range(ncol):
         bmax[i] = ninf
@@ -42,7 +44,7 @@ def _ray_maxima(z, zscale, far, tables, r, a, sa, ca, c0, ncol, dxr, dy, zp, zp3
     hi = ncol
     for k in range(tables[0][a]):
         lo, hi = sample_tangents(z, zscale, far, tables, r, a, k, sa, ca, c0, lo, hi, dxr, dy,
-                                 zp, zp32, tcur)
+                                 zp, zp32, tcur, no_distances)
         if hi <= lo:
             break  # the ray has left the array; later samples are further out
         raise_maxima(bmax[lo:hi], tcur[lo:hi])

@@ -72,8 +72,8 @@ Discretisation
 Far field: sliding-window maxima (``algorithm="pyramid"``, the default)
 ---------------------------------------------------------------------
 The exact march above costs one sample per pixel of radius. The default keeps it for the
-first ``near_px`` samples (20) and beyond takes ``per_octave`` samples (10) per octave of
-distance: in octave ``o`` (from ``20 * 2**(o-1)`` to ``20 * 2**o`` steps) one sample every
+first ``near_px`` samples (24) and beyond takes ``per_octave`` samples (12) per octave of
+distance: in octave ``o`` (from ``24 * 2**(o-1)`` to ``24 * 2**o`` steps) one sample every
 ``2**l`` steps, ``l = o`` (with other settings ``l = o + coarse``), read from level ``l`` of
 the *far field*: at every pixel, the highest height in the window of ``2**l x 2**l`` pixels
 centred there, and the positions of the leftmost, rightmost, topmost and bottommost pixels
@@ -81,28 +81,32 @@ of that height (:func:`._horizon_sampler.build_far_field`, by doubling: four rea
 level). A far sample reads the window centred on the ray's sample point (to half a pixel):
 its tangent is that of the window's highest pixel at its own distance from P (of the two
 extremes facing P along the two axes, the nearer for a point above P, the farther below),
-and its distance along the ray is the sample's. The windows move with P, so the result is
+and so is its distance in the bands' decay term: a band's rays meet the segment between the
+points the two samples' tangents are of. The windows move with P, so the result is
 shift-invariant: there is no grid of cells (a pyramid of cells anchored to the pixel grid
-drew a checker of its cells). A ray costs ``20 + 10 log2(R / 20)`` samples instead of
-``R``: 42 instead of 96 at the default radius, 72 instead of 800 at 800 px.
+drew a checker of its cells). A ray costs ``24 + 12 log2(R / 24)`` samples instead of
+``R``: 48 instead of 96 at the default radius, 84 instead of 800 at 800 px.
 
 What is computed: the exact march's records and bands on a profile made of the exact
-samples near P and, farther out, of the highest terrain of windows a tenth to a twentieth
-of the distance wide around the ray. What it approximates:
+samples near P and, farther out, of the highest terrain of windows a twelfth to a
+twenty-fourth of the distance wide around the ray. What it approximates:
 
 * the horizon angle of far terrain: a far peak up to half a window beside the ray counts as
-  on the ray, which raises the horizon a little (W biased low by 1e-5 to 1e-4 on real DEMs);
+  on the ray, which raises the horizon where the ray climbs a slope obliquely (a crater's
+  wall seen from inside its bowl) and lowers it a little where the terrain falls away below
+  P (of a window, the highest pixel is not always the one of the largest tangent): W off
+  by 1e-5 to 1e-4 on real DEMs;
 * the decay term: the distance ``L`` to the first hit of each band of elevations is taken on
-  the straight segment between two successive samples, as in the exact march, but far away
-  the samples are a window apart, so ``L`` is known to a tenth of the distance; a band
+  the straight segment between two successive samples' points, as in the exact march, but far
+  away the samples are a window apart, so ``L`` is known to a twelfth of the distance; a band
   hit at ``L`` has the deficit ``exp(-k L)``, so with the default decay (one over the piece
   size) the far bands weigh little.
 
 Measured against the exact march (``docs/method-horizon.md``, ``tests/test_horizon_artifacts.py``,
 ``tests/test_horizon_pyramid.py``): p99 of |dDN| 1-2 on synthetic landforms and real DEMs
-at the default radius; mean ``|dW|`` below 2e-4 and r >= 0.998. ``algorithm="exact"`` is
+at the default radius; mean ``|dW|`` below 1e-4 and r >= 0.999. ``algorithm="exact"`` is
 the exact march, the reference. The far field holds 12 bytes a pixel a level (int8
-offsets; 20 beyond level 8): levels 1-3 at the default radius, 1-6 at 30 S.
+offsets; 20 beyond level 8): levels 1-2 at the default radius, 1-6 at 30 S.
 
 Implementation: for each row and azimuth, all pixels of the row advance together one
 sample at a time: the ray's elevation tangent at the sample (vectorised loops; for a far
@@ -141,9 +145,10 @@ __all__ = ["ALGORITHMS", "DEFAULT_NEAR_PX", "DEFAULT_PER_OCTAVE", "HorizonMethod
 #: the way (the reference).
 ALGORITHMS = ("pyramid", "exact")
 #: Exact samples before the far field takes over.
-DEFAULT_NEAR_PX = 20
-#: Far samples per octave of distance (a power of two, at most half of ``near_px``).
-DEFAULT_PER_OCTAVE = 10
+DEFAULT_NEAR_PX = 24
+#: Far samples per octave of distance (``near_px / 2``: windows a twelfth to a twenty-fourth
+#: of their distance wide; ``near_px / 4``, ``near_px / 8``, ...: twice, four times as wide).
+DEFAULT_PER_OCTAVE = 12
 #: Most rows a thread takes at a time.
 _ROWS_PER_BLOCK = 8
 
@@ -447,8 +452,8 @@ class HorizonMethod:
         """Bytes per read pixel: the DEM as read (float32) and its mask (5 B), the float64
         copy (8 B), the float32 result (4 B), 7 B of temporaries, and 12 B per level of the
         far field (a float32 maximum and four int8 offset pairs; 20 B beyond level 8), with
-        5 % for its margin: levels 1-3 at the default radius (62 B; 46 B measured, peak RSS,
-        1000 x 1000 px at 100 px), 1-6 at 30 S (100 B; 95 B measured at 800 px)."""
+        5 % for its margin: levels 1-2 at the default radius (49 B), 1-5 at 800 px (87 B),
+        1-6 at 30 S (100 B)."""
         p = self.params
         if p.algorithm == "exact":
             return 24.0

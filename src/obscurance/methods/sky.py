@@ -54,7 +54,8 @@ azimuth, the running maximum of the horizon method's own samples
 beyond from the far field's sliding-window maxima centred on the ray: no grid, cost
 logarithmic in the radius; ``algorithm="exact"``: one sample per pixel step, the
 reference), with the horizon method's schedule (:func:`.horizon.sample_schedule`) and halo
-(:func:`sky_halo_px` is :func:`.horizon.horizon_halo_px`). Everything else is a function of
+(:func:`sky_halo_px` is :func:`.horizon.horizon_halo_px`), at 20 exact samples and 10 an
+octave (:data:`SKY_NEAR_PX`). Everything else is a function of
 those tangents and the gradient; :meth:`HorizonSampler.illumination` turns each row's
 tangents into the azimuths' shares as they come, so no tangent is stored.
 """
@@ -71,8 +72,14 @@ from ..units import GroundRows
 from .horizon import (ALGORITHMS, azimuths, far_field, horizon_halo_px, rows_on_threads,
                       sample_schedule)
 
-__all__ = ["MODELS", "HorizonSampler", "SkyMethod", "SkyParams", "horizon_tangents", "sky_halo_px",
-           "sky_illumination", "sky_tables", "sun_disc_fraction"]
+#: The far field's schedule of the sky's rays (exact samples, far samples per octave): the one
+#: its accuracy against the quadrature was measured with (``docs/sky.md``; the horizon method's
+#: default, :data:`.horizon.DEFAULT_NEAR_PX`, is finer since its bands' distances matter too).
+SKY_NEAR_PX, SKY_PER_OCTAVE = 20, 10
+
+__all__ = ["MODELS", "SKY_NEAR_PX", "SKY_PER_OCTAVE", "HorizonSampler", "SkyMethod", "SkyParams",
+           "horizon_tangents", "sky_halo_px", "sky_illumination", "sky_tables",
+           "sun_disc_fraction"]
 
 #: The sky models.
 MODELS = ("uniform", "overcast", "clear")
@@ -220,7 +227,8 @@ class HorizonSampler:
         self.origin = (int(origin[0]), int(origin[1]))
         self.threads = threads
         self.near, self.coarse, levels = sample_schedule(self.radius_m, float(self.dx.min()),
-                                                         self.dy_m, algorithm)
+                                                         self.dy_m, algorithm, SKY_NEAR_PX,
+                                                         SKY_PER_OCTAVE)
         self.far = far_field(z, levels, threads)
 
     def tangents(self, sin_a: np.ndarray, cos_a: np.ndarray,
@@ -285,7 +293,7 @@ def sky_halo_px(radius_m: float, dx_m_min: float, dy_m: float, algorithm: str = 
                 ) -> tuple[int, int]:
     """Context (x, y) in pixels around a window for :func:`horizon_tangents` (and S): the
     horizon method's for the same radius."""
-    return horizon_halo_px(radius_m, dx_m_min, dy_m, algorithm)
+    return horizon_halo_px(radius_m, dx_m_min, dy_m, algorithm, SKY_NEAR_PX, SKY_PER_OCTAVE)
 
 
 # ---------------------------------------------------------------- S
@@ -366,7 +374,7 @@ def sky_bytes_per_pixel(directions: int, skies: int = 1, reach_px: float = 0.0,
     so the directions cost no memory."""
     from ._horizon_sampler import far_field_bytes_per_pixel
 
-    levels = sample_schedule(float(reach_px), 1.0, 1.0, algorithm)[2]
+    levels = sample_schedule(float(reach_px), 1.0, 1.0, algorithm, SKY_NEAR_PX, SKY_PER_OCTAVE)[2]
     return 21.0 + 1.05 * far_field_bytes_per_pixel(levels) + 4.0 * skies
 
 
