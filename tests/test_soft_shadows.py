@@ -31,16 +31,20 @@ def brute_force_fraction(z, pixels, light, size_deg, length, samples=1000, step=
     dirs = (d0[None, :] + rho * (u[:, None] * east[None, :] + v[:, None] * up[None, :]))
     dirs /= np.linalg.norm(dirs, axis=1)[:, None]
     horiz = np.hypot(dirs[:, 0], dirs[:, 1])
+    rise = dirs[:, 2] / horiz
+    top = float(np.max(z))
     out = []
     for r, c in pixels:
         z0 = z[r, c]
         clear = np.ones(len(dirs), bool)
         for k in range(1, int(length / step) + 1):
             d = k * step
+            if z0 + d * rise.min() > top:  # every ray above the highest terrain: none can hit
+                break
             rr = r - d * dirs[:, 1] / horiz
             cc = c + d * dirs[:, 0] / horiz
             h = map_coordinates(z, [rr, cc], order=1, mode="nearest")
-            clear &= h <= z0 + d * dirs[:, 2] / horiz
+            clear &= h <= z0 + d * rise
         out.append(clear.mean())
     return np.array(out)
 
