@@ -402,13 +402,25 @@ def peak_rss_mb(*args, env) -> float:
 
 
 def test_the_compiling_first_run_stays_within_the_memory_limit(tmp_path):
-    """numba compiles the kernels at a first run (an empty cache): its peak memory stays
-    within a warm tiny run's plus --memory-limit plus 20 MB (the compilation happens in a
-    child process whose memory is given back before the run's windows take theirs)."""
-    import os
+    """numba compiles the kernels at a first run: its peak memory stays within a warm tiny
+    run's plus --memory-limit plus 20 MB (the compilation happens in processes whose memory
+    is given back before the run's windows take theirs).
 
+    The cache is a copy of this session's compiled kernels without the horizon method's
+    (whose largest, ``horizon_rows``, sets the first run's peak: docs/performance.md), so
+    the first run compiles those (with an empty session cache: all of them)."""
+    import os
+    import shutil
+
+    from obscurance import kernel_cache
+
+    cache = tmp_path / "kernel-cache"
+    warm = kernel_cache.cache_location().folder
+    if warm is not None and warm.is_dir():
+        shutil.copytree(warm, cache / "numba" / warm.name,
+                        ignore=shutil.ignore_patterns("_horizon_*"))
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"),
-           "OBSCURANCE_CACHE_DIR": str(tmp_path / "kernel-cache")}  # an empty cache
+           "OBSCURANCE_CACHE_DIR": str(cache)}
     env.pop("OBSCURANCE_NO_PRECOMPILE", None)
     big = write_dem(tmp_path / "big.tif", fractal_terrain(2401, 1201, seed=51, relief=900.0),
                     units="m")
