@@ -406,9 +406,11 @@ def test_the_compiling_first_run_stays_within_the_memory_limit(tmp_path):
     run's plus --memory-limit plus 20 MB (the compilation happens in processes whose memory
     is given back before the run's windows take theirs).
 
-    The cache is a copy of this session's compiled kernels without the horizon method's
-    (whose largest, ``horizon_rows``, sets the first run's peak: docs/performance.md), so
-    the first run compiles those (with an empty session cache: all of them)."""
+    The cache is a copy of this session's compiled kernels without the largest,
+    ``horizon_rows`` (whose compilation sets the first run's peak: docs/performance.md), and
+    without the marks of runs whose kernels are all cached: as a chain stopped part-way
+    leaves it, or another method's runs. The first run compiles that one in the chain, not
+    beside its windows (with an empty session cache: all of them)."""
     import os
     import shutil
 
@@ -418,7 +420,8 @@ def test_the_compiling_first_run_stays_within_the_memory_limit(tmp_path):
     warm = kernel_cache.cache_location().folder
     if warm is not None and warm.is_dir():
         shutil.copytree(warm, cache / "numba" / warm.name,
-                        ignore=shutil.ignore_patterns("_horizon_*"))
+                        ignore=shutil.ignore_patterns("_horizon_kernels.horizon_rows-*",
+                                                       "ready"))
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"),
            "OBSCURANCE_CACHE_DIR": str(cache)}
     env.pop("OBSCURANCE_NO_PRECOMPILE", None)

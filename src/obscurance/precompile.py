@@ -39,6 +39,9 @@ from .kernel_cache import NOTICE_SAID_ENV, cache_location
 NO_PRECOMPILE = "OBSCURANCE_NO_PRECOMPILE"
 #: Set in the restarted command: the compile notice was said already.
 NOTICE_SAID = NOTICE_SAID_ENV
+#: Set in the compiling processes: the file the last of them creates once every stage is
+#: done (:func:`ready_marker`).
+READY_MARKER = "OBSCURANCE_READY_MARKER"
 #: Edge of the synthetic DEM the children shade (pixels).
 PRIMER_SIZE = 72
 #: What each child computes, in order: ``method`` the method's own kernels (the largest
@@ -64,7 +67,7 @@ def _numba_version() -> str | None:
         return None
 
 
-def _module_cached(folder: os.PathLike, name: str, kernel: str | None = None,
+def _module_cached(folder: str | os.PathLike, name: str, kernel: str | None = None,
                    listings: dict | None = None) -> bool:
     """Whether the cache folder holds an index of kernel ``kernel`` of module ``name`` (or of
     any of its kernels): the file names numba gives them (``<module>.<kernel>-<line>.py<X><Y>
@@ -84,17 +87,51 @@ def _module_cached(folder: os.PathLike, name: str, kernel: str | None = None,
     return any(entry.startswith(prefix) and entry.endswith(tag) for entry in listings[where])
 
 
-def kernels_cached(method: str, relief: bool, dtype: str) -> bool:
-    """Whether the kernels a run of ``method`` (with relief shading, into ``dtype``) needs are
-    in numba's cache (True when that cannot be told: nothing is compiled first then). Does
-    not import numba."""
-    from .resolvers import method_entries
+def ready_marker(method: str, relief: bool, dtype: str, variant: str | None = None
+                 ) -> str | None:
+    """The file that says every kernel of such a run is in the cache (None: no cache
+    folder, or no numba).
 
+    A compiling chain creates it when its last stage is done, ``obscurance warm-up`` for
+    every run it warms. Index files alone cannot tell: a chain stopped part-way (Ctrl-C), or
+    another method's run, leaves some kernels of a module cached and not others, and a run
+    that took them for all would compile the rest beside its own windows. ``variant``: an
+    option that chooses other kernels of the same modules (``--horizon-algorithm``)."""
     folder = cache_location().folder
     numba_version = _numba_version()
     if folder is None or numba_version is None:
+        return None
+    name = f"{method}-{variant or 'default'}-{'relief' if relief else 'plain'}-{dtype}"
+    return os.path.join(folder, f"numba-{numba_version}", "ready", name)
+
+
+def mark_ready(marker: str | None) -> None:
+    """Create ``marker`` (see :func:`ready_marker`); a cache that cannot be written is
+    left as it is (the next run compiles first again)."""
+    if not marker:
+        return
+    try:
+        os.makedirs(os.path.dirname(marker), exist_ok=True)
+        with open(marker, "a"):
+            pass
+    except OSError:
+        pass
+
+
+def kernels_cached(method: str, relief: bool, dtype: str, variant: str | None = None
+                   ) -> bool:
+    """Whether the kernels a run of ``method`` (with relief shading, into ``dtype``) needs are
+    in numba's cache (True when that cannot be told: nothing is compiled first then): its
+    :func:`ready_marker` is there and so are the modules' index files. Does not import
+    numba."""
+    from .resolvers import method_entries
+
+    marker = ready_marker(method, relief, dtype, variant)
+    if marker is None:
         return True
-    folder = folder / f"numba-{numba_version}"
+    if not os.path.exists(marker):
+        return False
+    folder = os.path.dirname(os.path.dirname(marker))
     by_method = next((entry.kernels for entry in method_entries() if entry.name == method), ())
     modules: list[tuple[str, str | None]] = [
         (name, None) for name in _ALWAYS + by_method + (_RELIEF if relief else ())]
@@ -189,15 +226,18 @@ def _primer_payload(method_opts, relief_opts, dtype: str) -> bytes | None:  # no
     return pickle.dumps((info, method, dtype))
 
 
-def _run_children(payload: bytes) -> bool:
+def _run_children(payload: bytes, marker: str | None) -> bool:
     """Run the compiling processes (:func:`_stage_main`, the payload on their standard input)
-    as a child of this one, ending with ``python -c pass``; whether that child ended well."""
+    as a child of this one, ending with ``python -c pass``; whether that child ended well.
+    The last of them creates ``marker``."""
+    env = {**os.environ, NO_PRECOMPILE: "1"}
+    if marker:
+        env[READY_MARKER] = marker
     try:
         done = subprocess.run([sys.executable, "-m", "obscurance.precompile", "0", "0.0",
                                sys.executable, "-c", "pass"], input=payload,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              env={**os.environ, NO_PRECOMPILE: "1"}, timeout=1800,
-                              check=False)
+                              env=env, timeout=1800, check=False)
     except (OSError, subprocess.SubprocessError):
         return False
     return done.returncode == 0
@@ -225,10 +265,13 @@ def compile_first(method_opts, relief_opts, dtype: str) -> bool:  # noqa: ANN001
         the run then compiles what it needs itself).
     """
     relief = relief_opts is not None
-    if os.environ.get(NO_PRECOMPILE) or kernels_cached(method_opts.method, relief, dtype):
+    variant = method_opts.horizon_algorithm
+    if os.environ.get(NO_PRECOMPILE) or kernels_cached(method_opts.method, relief, dtype,
+                                                       variant):
         return False
     payload = _primer_payload(method_opts, relief_opts, dtype)
-    return payload is not None and _run_children(payload)
+    return payload is not None and _run_children(
+        payload, ready_marker(method_opts.method, relief, dtype, variant))
 
 
 def can_restart() -> bool:
@@ -271,7 +314,12 @@ def restart_compiling_first(method_opts, relief_opts, dtype: str) -> None:  # no
         return
     payload = _primer_payload(method_opts, relief_opts, dtype)
     if payload is not None:
+        marker = ready_marker(method_opts.method, relief_opts is not None, dtype,
+                              method_opts.horizon_algorithm)
+        if marker:
+            os.environ[READY_MARKER] = marker  # (the stages inherit it)
         _exec_stage(payload, "0.0", sys.orig_argv)
+        os.environ.pop(READY_MARKER, None)
 
 
 #: A compiling stage starts afresh (``exec``, giving its memory back) after saving a kernel
@@ -341,6 +389,7 @@ def _stage_main(argv: Sequence[str]) -> None:
         payload = pipe.read()
     signal.signal(signal.SIGTERM, _terminate)
     environ = {**os.environ, NO_PRECOMPILE: "1", NOTICE_SAID: "1"}
+    marker = environ.pop(READY_MARKER, None)  # the command itself does not need it
     os.environ.update({NO_PRECOMPILE: "1", NOTICE_SAID: "1"})  # no notice again, nor a child
     import warnings
 
@@ -366,6 +415,8 @@ def _stage_main(argv: Sequence[str]) -> None:
         run_command()
     if number + 1 < len(STAGES):
         _exec_stage(payload, f"{number + 1}.{processes + 1}", command)
+    else:
+        mark_ready(marker)  # every stage done: all the run's kernels are cached
     run_command()
 
 

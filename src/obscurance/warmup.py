@@ -65,6 +65,18 @@ def _write_dem(path: Path, origin_x: float, seed: int) -> None:
         dst.write(dem, 1)
 
 
+def _mark_every_run_ready(methods: tuple[str, ...]) -> None:
+    """Every kind of run (method, horizon algorithm, relief or not, output type) has its
+    kernels cached now: say so to the first runs' check (:func:`~.precompile.ready_marker`)."""
+    from .precompile import mark_ready, ready_marker
+
+    for method in methods:
+        for variant in (None, "pyramid", "exact"):
+            for relief in (False, True):
+                for dtype in ("uint8", "float32"):
+                    mark_ready(ready_marker(method, relief, dtype, variant))
+
+
 def warm_up(on_step: Callable[[str], None] | None = None) -> WarmUp:
     """Compile (or load) every kernel the commands use.
 
@@ -121,5 +133,6 @@ def warm_up(on_step: Callable[[str], None] | None = None) -> WarmUp:
             if on_step is not None:
                 on_step(name)
             step()
+    _mark_every_run_ready(method_names())
     _done.append(WarmUp(time.perf_counter() - start, compiled_in_this_process(), location))
     return _done[0]

@@ -258,7 +258,8 @@ def compile_kernels_first(method_opts: MethodOptions, relief: ReliefOptions | No
 
     numpy_dtype = check_dtype(dtype)
     if os.environ.get(NO_PRECOMPILE) or cache_location().folder is None or kernels_cached(
-            method_opts.method, relief is not None, numpy_dtype):
+            method_opts.method, relief is not None, numpy_dtype,
+            method_opts.horizon_algorithm):
         return
     notify_compiling()
     context = click.get_current_context(silent=True)
