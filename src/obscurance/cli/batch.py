@@ -10,7 +10,8 @@ from .. import __version__
 from ..api import WriteOptions
 from ..batch import BatchOptions, plan_batch, run_batch
 from .options import (batch_publish_options, click_error, compile_kernels_first, echo,
-                      io_options, method_options, progress_callback, relief_options)
+                      io_options, mark_kernels_ready, method_options, progress_callback,
+                      relief_options)
 from ..errors import ObscuranceError
 from ..methods.sky import MODELS
 from ..params import MethodOptions, ReliefOptions
@@ -96,6 +97,9 @@ def batch_command(inputs: tuple[str, ...], out_dir: str, product: str, model: st
                   f"output {write.dtype}")
         progress = progress_callback(quiet, product)
         summary = run_batch(plan, progress)
+        if plan.todo and not scheduler:
+            mark_kernels_ready(method_opts, relief if product == "relief" else None,
+                               write.dtype)
     except ObscuranceError as exc:
         raise click_error(exc) from None
     failed = summary.failed

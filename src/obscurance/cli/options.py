@@ -268,6 +268,21 @@ def compile_kernels_first(method_opts: MethodOptions, relief: ReliefOptions | No
     compile_first(method_opts, relief, numpy_dtype)
 
 
+def mark_kernels_ready(method_opts: MethodOptions, relief: ReliefOptions | None,
+                       dtype: str) -> None:
+    """After a run that ended well: every kernel it needed is in the cache now (loaded, or
+    compiled and saved); mark that kind of run so that the next one does not compile first
+    (:func:`~obscurance.precompile.ready_marker`; the compiling chain marks it too, but a run
+    may have compiled in its own process)."""
+    from ..planning import check_dtype
+    from ..precompile import mark_ready, ready_marker
+
+    marker = ready_marker(method_opts.method, relief is not None, check_dtype(dtype),
+                          method_opts.horizon_algorithm)
+    if marker and not os.path.exists(marker):
+        mark_ready(marker)
+
+
 def echo(message: str) -> None:
     click.echo(message, err=True)
 

@@ -7,8 +7,8 @@ import click
 from .. import __version__
 from ..api import WriteOptions, plan_file, run_planned
 from .options import (click_error, compile_kernels_first, echo, io_options,
-                      method_options, nodata_note, progress_callback, publish_options,
-                      relief_options)
+                      mark_kernels_ready, method_options, nodata_note, progress_callback,
+                      publish_options, relief_options)
 from ..errors import ObscuranceError
 from ..params import MethodOptions, ReliefOptions
 from ..params_sky import SkyOptions
@@ -51,6 +51,7 @@ def run_file(input_path: str, output_path: str, method_opts: MethodOptions,
                 echo(f"  {line}")
             echo(f"  windows of {plan.block_size} px, {plan.jobs} job(s), output {write.dtype}")
         summary, extras = run_planned(plan, write, progress_callback(quiet, label))
+        mark_kernels_ready(method_opts, relief, write.dtype)
     except ObscuranceError as exc:
         raise click_error(exc) from None
     clipped = summary.band_statistics.clipped_share() if summary.band_statistics else 0.0
