@@ -198,19 +198,24 @@ def small_dem(tmp_path: Path) -> Path:
                      nodata=-9999.0, units="m")
 
 
+def free_port() -> int:
+    """A TCP port of 127.0.0.1 that nothing listens on (now)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 @pytest.fixture(scope="session")
 def dask_scheduler():
     """The address of a dask.distributed scheduler with one worker process of 2 threads, each
     started as its own process (as on a cluster: the worker sees the tasks' arguments only
     pickled); shut down at the end of the session. Skips without dask.distributed."""
     pytest.importorskip("distributed")
-    import socket
-
     from distributed import Client
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
     quiet = {"env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}

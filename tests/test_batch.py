@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import socket
 import time
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from obscurance.io.reading import describe_dem
 from obscurance.io.batch_inputs import expand_inputs
 from obscurance.batch import build_mosaic
 
-from conftest import REPO, read, write_dem
+from conftest import REPO, free_port, read, write_dem
 
 TILES = REPO / "sample_dems" / "synthetic_tiles"
 FAST = ["--piece-size", "16px", "--dtype", "float32", "-q"]
@@ -286,12 +285,6 @@ def test_mosaic_reader_first_valid_value_wins(tmp_path):
 
 
 # ------------------------------------------------------------------ parallel and dask
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def cut_small_tiles(source: Path, folder: Path, size: int) -> Path:
     """``source`` cut into tiles of ``size`` px (a plain mosaic: read through VRTs)."""
     folder.mkdir()
@@ -332,7 +325,7 @@ def test_unreachable_scheduler_is_a_clean_error(tmp_path):
     pytest.importorskip("distributed")
     import dask
 
-    port = _free_port()
+    port = free_port()
     start = time.perf_counter()
     with dask.config.set({"distributed.comm.timeouts.connect": "2s"}):
         result = batch([TILES], tmp_path / "o", "--scheduler", f"tcp://127.0.0.1:{port}",
